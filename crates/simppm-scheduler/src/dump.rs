@@ -1,0 +1,183 @@
+//! The pass dump: one pass's query locations and photons, so benchmarks and
+//! tests can replay real passes.
+//!
+//! Little-endian, no compression:
+//!
+//! | offset | size | field                                             |
+//! |--------|------|---------------------------------------------------|
+//! | 0      | 8    | magic `SPPMPASS`                                  |
+//! | 8      | 4    | format version, u32 = 1                           |
+//! | 12     | 4    | pass index k (1-based), u32                       |
+//! | 16     | 4    | search radius r_k, f32                            |
+//! | 20     | 4    | reserved, 0                                       |
+//! | 24     | 8    | query count Q, u64                                |
+//! | 32     | 8    | photon count P, u64                               |
+//! | 40     | 48·Q | queries, [`Query`] layout                         |
+//! | …      | 48·P | photons, [`Photon`] layout                        |
+
+use crate::{Photon, Query};
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+
+const MAGIC: &[u8; 8] = b"SPPMPASS";
+const VERSION: u32 = 1;
+const HEADER: usize = 40;
+
+/// A dumped pass.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PassDump {
+    /// Pass index (1-based).
+    pub pass: u32,
+    /// Search radius of the pass.
+    pub radius: f32,
+    /// Query locations.
+    pub queries: Vec<Query>,
+    /// Photons.
+    pub photons: Vec<Photon>,
+}
+
+/// Errors of reading or writing a dump.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum DumpError {
+    /// The file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the OS said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not a dump of this version or is truncated.
+    #[error("{path}: not a valid pass dump: {message}")]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl PassDump {
+    /// Serialises the dump.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut b = Vec::with_capacity(HEADER + 48 * (self.queries.len() + self.photons.len()));
+        b.extend_from_slice(MAGIC);
+        b.extend_from_slice(&VERSION.to_le_bytes());
+        b.extend_from_slice(&self.pass.to_le_bytes());
+        b.extend_from_slice(&self.radius.to_le_bytes());
+        b.extend_from_slice(&0u32.to_le_bytes());
+        b.extend_from_slice(&(self.queries.len() as u64).to_le_bytes());
+        b.extend_from_slice(&(self.photons.len() as u64).to_le_bytes());
+        for q in &self.queries {
+            for w in bytemuck::cast_slice::<Query, u32>(std::slice::from_ref(q)) {
+                b.extend_from_slice(&w.to_le_bytes());
+            }
+        }
+        for p in &self.photons {
+            for w in bytemuck::cast_slice::<Photon, u32>(std::slice::from_ref(p)) {
+                b.extend_from_slice(&w.to_le_bytes());
+            }
+        }
+        b
+    }
+
+    /// Parses a dump; `path` only names the source in errors.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, DumpError> {
+        let bad = |message: String| DumpError::Format {
+            path: path.to_owned(),
+            message,
+        };
+        if bytes.len() < HEADER || &bytes[..8] != MAGIC {
+            return Err(bad("missing the SPPMPASS header".into()));
+        }
+        let u32_at = |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
+        let u64_at = |o: usize| u64::from(u32_at(o)) | (u64::from(u32_at(o + 4)) << 32);
+        let version = u32_at(8);
+        if version != VERSION {
+            return Err(bad(format!("format version {version}, expected {VERSION}")));
+        }
+        let (nq, np) = (u64_at(24), u64_at(32));
+        let expected = (nq.checked_add(np))
+            .and_then(|n| n.checked_mul(48))
+            .and_then(|n| n.checked_add(HEADER as u64));
+        if expected != Some(bytes.len() as u64) {
+            return Err(bad(format!(
+                "{} bytes for {nq} queries and {np} photons (truncated or corrupt)",
+                bytes.len()
+            )));
+        }
+        let words = |range: std::ops::Range<usize>| -> Vec<u32> {
+            bytes[range]
+                .chunks_exact(4)
+                .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect()
+        };
+        let q_end = HEADER + 48 * nq as usize;
+        let queries = bytemuck::cast_slice::<u32, Query>(&words(HEADER..q_end)).to_vec();
+        let photons = bytemuck::cast_slice::<u32, Photon>(&words(q_end..bytes.len())).to_vec();
+        Ok(Self {
+            pass: u32_at(12),
+            radius: f32::from_bits(u32_at(16)),
+            queries,
+            photons,
+        })
+    }
+
+    /// Reads a dump file.
+    pub fn read(path: &Path) -> Result<Self, DumpError> {
+        let mut bytes = Vec::new();
+        std::fs::File::open(path)
+            .and_then(|mut f| f.read_to_end(&mut bytes))
+            .map_err(|source| DumpError::Io {
+                path: path.to_owned(),
+                source,
+            })?;
+        Self::from_bytes(&bytes, path)
+    }
+
+    /// Writes a dump file atomically (temporary file beside it, then rename).
+    pub fn write(&self, path: &Path) -> Result<(), DumpError> {
+        let io = |source| DumpError::Io {
+            path: path.to_owned(),
+            source,
+        };
+        let tmp = temporary_sibling(path);
+        let mut f = std::fs::File::create(&tmp).map_err(io)?;
+        f.write_all(&self.to_bytes())
+            .and_then(|_| f.sync_all())
+            .map_err(io)?;
+        drop(f);
+        std::fs::rename(&tmp, path).map_err(io)
+    }
+}
+
+/// `DIR/.NAME.tmp` beside `path`.
+fn temporary_sibling(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.tmp"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trips_and_rejects_truncation() {
+        let d = PassDump {
+            pass: 7,
+            radius: 0.25,
+            queries: vec![Query::new([1.0, 2.0, 3.0], [0.0, 1.0, 0.0], 9, [0.5; 3])],
+            photons: vec![Photon::new([4.0, 5.0, 6.0], [0.0, 0.0, 1.0], [2.0; 3]); 3],
+        };
+        let b = d.to_bytes();
+        assert_eq!(b.len(), 40 + 48 * 4);
+        assert_eq!(PassDump::from_bytes(&b, Path::new("x")).ok(), Some(d));
+        assert!(PassDump::from_bytes(&b[..b.len() - 1], Path::new("x")).is_err());
+        assert!(PassDump::from_bytes(b"garbage", Path::new("x")).is_err());
+    }
+}

@@ -1,0 +1,88 @@
+//! The renderer library's error type.
+
+use std::path::PathBuf;
+
+/// Everything the renderer library can fail with. Each variant names the file
+/// involved where there is one.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the OS said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The TOML scene description is malformed or has invalid values.
+    #[error("{path}: {message}")]
+    SceneDescription {
+        /// The scene file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The OBJ file could not be parsed.
+    #[error("{path}: cannot load OBJ: {message}")]
+    Obj {
+        /// The OBJ file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The MTL file named by the OBJ's `mtllib` is missing or malformed.
+    #[error("{path}: cannot load its material library: {message}")]
+    Mtl {
+        /// The OBJ file whose `mtllib` failed.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The geometry is unusable (non-finite coordinates, nothing to render).
+    #[error("{path}: {message}")]
+    Geometry {
+        /// The OBJ file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The scene has no emissive triangle, so nothing can be lit.
+    #[error("{path}: no emissive triangle (give some material a positive `Ke`): the scene would be black")]
+    NoLights {
+        /// The OBJ file.
+        path: PathBuf,
+    },
+    /// A render setting is out of range.
+    #[error("invalid setting: {0}")]
+    Settings(String),
+    /// An image could not be encoded.
+    #[error("{path}: cannot write image: {message}")]
+    Image {
+        /// The image file.
+        path: PathBuf,
+        /// What the encoder said.
+        message: String,
+    },
+    /// A pass dump is malformed.
+    #[error("{path}: not a valid pass dump: {message}")]
+    Dump {
+        /// The dump file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Result with this crate's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

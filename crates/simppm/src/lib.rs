@@ -1,0 +1,23 @@
+//! simppm: a progressive photon mapping renderer for OBJ/MTL scenes lit by
+//! emissive triangles, built around the simultaneous hierarchical range
+//! search of [`simppm_scheduler`].
+//!
+//! One pass ([`render::Renderer::render_pass`]): query locations from the
+//! camera ([`ppm::camera_pass`]), photons from the lights
+//! ([`ppm::photon_pass`]), the range search, accumulation into the
+//! [`film::Film`]. A reference path tracer ([`path`]) shares the scene code.
+
+pub mod bvh;
+pub mod camera;
+pub mod error;
+pub mod film;
+pub mod material;
+pub mod path;
+pub mod ppm;
+pub mod render;
+pub mod sampling;
+pub mod scene;
+
+pub use error::{Error, Result};
+pub use render::{Integrator, PassReport, RenderSettings, Renderer};
+pub use scene::Scene;

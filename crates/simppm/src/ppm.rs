@@ -1,0 +1,202 @@
+//! One pass of progressive photon mapping: query locations from the camera,
+//! photons from the lights, the simultaneous range search, and the radius
+//! schedule.
+
+use crate::material::Surface;
+use crate::sampling::{cosine_hemisphere, hash_words, uniform_triangle, PathSampler};
+use crate::scene::Scene;
+use glam::Vec3;
+use rayon::prelude::*;
+use simppm_scheduler::{Photon, Query};
+use std::f32::consts::PI;
+
+/// Photon paths traced per parallel task (fixed, so the photon order does not
+/// depend on the thread count).
+const PHOTON_CHUNK: usize = 4096;
+/// Expected photons within r0 of a query per pass that the default radius aims at.
+const DEFAULT_PHOTONS_IN_RADIUS: f32 = 24.0;
+
+/// Domain-separation tags for the sample streams.
+const CAMERA_STREAM: u32 = 0x00ca_3e7a;
+const PHOTON_STREAM: u32 = 0x0070_f070;
+
+/// The squared radius of pass `k` (1-based): `r0² · k^(α−1)`.
+pub fn radius_squared(r0: f32, alpha: f32, k: u32) -> f32 {
+    r0 * r0 * (k.max(1) as f32).powf(alpha - 1.0)
+}
+
+/// The default initial radius for `photons` photon paths per pass.
+///
+/// The radius at which a query on a uniformly lit diffuse surface would hold
+/// `DEFAULT_PHOTONS_IN_RADIUS` photons per pass (`√(24·A / (π·N))` with `A`
+/// the diffuse area), clamped to between 1 and 8 pixel footprints at the
+/// distance from the eye to `look_at`: small enough not to blur what the
+/// image resolves, large enough not to be all noise.
+pub fn default_radius(scene: &Scene, photons: usize) -> f32 {
+    let cam = &scene.camera;
+    let footprint = cam.pixel_footprint((cam.look_at - cam.eye).length());
+    let density = (DEFAULT_PHOTONS_IN_RADIUS * scene.diffuse_area() / (PI * photons.max(1) as f32)).sqrt();
+    density.clamp(footprint, 8.0 * footprint)
+}
+
+/// What the camera rays of one pass produced.
+#[derive(Debug, Default)]
+pub struct CameraPass {
+    /// Query locations, in pixel order.
+    pub queries: Vec<Query>,
+    /// Per pixel: emission (and background) seen directly or through
+    /// specular bounces.
+    pub emission: Vec<[f32; 3]>,
+}
+
+/// Traces one jittered camera ray per pixel through specular bounces to its
+/// first non-specular hit.
+pub fn camera_pass(scene: &Scene, pass: u32, seed: u32, max_depth: u32) -> CameraPass {
+    let cam = &scene.camera;
+    let width = cam.width as usize;
+    let rows: Vec<(Vec<Query>, Vec<[f32; 3]>)> = (0..cam.height as usize)
+        .into_par_iter()
+        .map(|y| {
+            let mut queries = Vec::with_capacity(width);
+            let mut emission = Vec::with_capacity(width);
+            for x in 0..width {
+                let pixel = (y * width + x) as u32;
+                let mut s = PathSampler::new(u64::from(pass), hash_words(&[seed, CAMERA_STREAM, pixel]));
+                let [jx, jy] = s.next2();
+                let dir = cam.direction(x as f32 + jx, y as f32 + jy);
+                let (q, e) = trace_camera_path(scene, cam.eye, dir, pixel, &mut s, max_depth);
+                if let Some(q) = q {
+                    queries.push(q);
+                }
+                emission.push(e.to_array());
+            }
+            (queries, emission)
+        })
+        .collect();
+    let mut out = CameraPass {
+        queries: Vec::with_capacity(cam.pixels()),
+        emission: Vec::with_capacity(cam.pixels()),
+    };
+    for (q, e) in rows {
+        out.queries.extend(q);
+        out.emission.extend(e);
+    }
+    out
+}
+
+fn trace_camera_path(
+    scene: &Scene,
+    mut origin: Vec3,
+    mut dir: Vec3,
+    pixel: u32,
+    s: &mut PathSampler,
+    max_depth: u32,
+) -> (Option<Query>, Vec3) {
+    let mut weight = Vec3::ONE;
+    let mut emitted = Vec3::ZERO;
+    for _ in 0..=max_depth {
+        let Some(hit) = scene.intersect(origin, dir) else {
+            emitted += weight * scene.background;
+            return (None, emitted);
+        };
+        let m = &scene.materials[hit.material as usize];
+        if hit.front && m.is_emissive() {
+            emitted += weight * m.ke;
+        }
+        if m.surface == Surface::Diffuse {
+            if !hit.front || m.kd.max_element() <= 0.0 {
+                return (None, emitted);
+            }
+            let filter = weight * m.kd / PI;
+            let q = Query::new(
+                hit.position.to_array(),
+                hit.shading_normal.to_array(),
+                pixel,
+                filter.to_array(),
+            );
+            return (Some(q), emitted);
+        }
+        let e = crate::material::scatter_specular(m, dir, hit.shading_normal, hit.front, s.next_1d());
+        weight *= e.weight * e.radiance_scale;
+        if weight.max_element() <= 0.0 {
+            return (None, emitted);
+        }
+        origin = hit.position;
+        dir = e.direction;
+    }
+    (None, emitted)
+}
+
+/// Traces `count` photon paths of pass `pass` and returns the stored photons.
+pub fn photon_pass(scene: &Scene, pass: u32, count: usize, seed: u32, max_depth: u32) -> Vec<Photon> {
+    let chunks = count.div_ceil(PHOTON_CHUNK);
+    let pass_seed = hash_words(&[seed, PHOTON_STREAM, pass]);
+    let parts: Vec<Vec<Photon>> = (0..chunks)
+        .into_par_iter()
+        .map(|c| {
+            let begin = c * PHOTON_CHUNK;
+            let end = (begin + PHOTON_CHUNK).min(count);
+            let mut out = Vec::with_capacity((end - begin) * 2);
+            for i in begin..end {
+                let mut s = PathSampler::new(i as u64, pass_seed);
+                trace_photon(scene, &mut s, count, max_depth, &mut out);
+            }
+            out
+        })
+        .collect();
+    let mut photons = Vec::with_capacity(parts.iter().map(Vec::len).sum());
+    for p in parts {
+        photons.extend(p);
+    }
+    photons
+}
+
+fn trace_photon(scene: &Scene, s: &mut PathSampler, count: usize, max_depth: u32, out: &mut Vec<Photon>) {
+    // Emission: triangle by power, point uniform, direction cosine-weighted.
+    let (li, pdf) = scene.light_distribution.sample(s.next_1d());
+    let tri = &scene.triangles[scene.lights[li] as usize];
+    let m = &scene.materials[tri.material as usize];
+    let (b1, b2) = uniform_triangle(s.next2());
+    let [v0, v1, v2] = tri.vertices;
+    let mut origin = v0 * (1.0 - b1 - b2) + v1 * b1 + v2 * b2;
+    let mut dir = cosine_hemisphere(tri.normal, s.next2());
+    // Le·cosθ / (pdf_tri · (1/A) · cosθ/π) / N
+    let mut flux = m.ke * (PI * tri.area / (pdf as f32 * count as f32));
+    for _ in 0..max_depth {
+        let Some(hit) = scene.intersect(origin, dir) else {
+            return;
+        };
+        let m = &scene.materials[hit.material as usize];
+        if m.surface == Surface::Diffuse {
+            if !hit.front || m.kd.max_element() <= 0.0 {
+                return;
+            }
+            out.push(Photon::new(
+                hit.position.to_array(),
+                (-dir).to_array(),
+                flux.to_array(),
+            ));
+            // Diffuse bounce, Russian roulette on the reflectance.
+            let survive = m.kd.max_element().min(1.0);
+            if s.next_1d() >= survive {
+                return;
+            }
+            flux *= m.kd / survive;
+            let mut d = cosine_hemisphere(hit.shading_normal, s.next2());
+            if d.dot(hit.geometric_normal) <= 0.0 {
+                // Shading normal tilted the sample below the surface.
+                d = cosine_hemisphere(hit.geometric_normal, s.next2());
+            }
+            dir = d;
+        } else {
+            let e = crate::material::scatter_specular(m, dir, hit.shading_normal, hit.front, s.next_1d());
+            let survive = e.weight.max_element().min(1.0);
+            if survive <= 0.0 || s.next_1d() >= survive {
+                return;
+            }
+            flux *= e.weight / survive;
+            dir = e.direction;
+        }
+        origin = hit.position;
+    }
+}

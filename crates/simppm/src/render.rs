@@ -1,0 +1,201 @@
+//! The render loop: passes accumulated into a film.
+
+use crate::error::{Error, Result};
+use crate::film::Film;
+use crate::path::path_pass;
+use crate::ppm::{camera_pass, default_radius, photon_pass, radius_squared};
+use crate::scene::Scene;
+use simppm_scheduler::dump::PassDump;
+use simppm_scheduler::{SearchParams, SearchStats};
+use std::time::{Duration, Instant};
+
+/// Which estimator fills the film.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Integrator {
+    /// Progressive photon mapping with the simultaneous range search.
+    Ppm,
+    /// The reference path tracer (one sample per pixel per pass).
+    Path,
+}
+
+/// Settings of a render.
+#[derive(Clone, Debug)]
+pub struct RenderSettings {
+    /// The estimator.
+    pub integrator: Integrator,
+    /// Photon paths per pass.
+    pub photons: usize,
+    /// Initial radius r0; `None` derives it from the scene ([`default_radius`]).
+    pub radius: Option<f32>,
+    /// Radius schedule exponent α in (0, 1): r_k² = r0² k^(α−1).
+    pub alpha: f32,
+    /// Seed of every random choice.
+    pub seed: u32,
+    /// Longest path (bounces) of camera and photon paths.
+    pub max_depth: u32,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        Self {
+            integrator: Integrator::Ppm,
+            photons: 200_000,
+            radius: None,
+            alpha: 0.5,
+            seed: 0,
+            max_depth: 16,
+        }
+    }
+}
+
+/// What one pass did.
+#[derive(Clone, Debug, Default)]
+pub struct PassReport {
+    /// Pass index (1-based).
+    pub pass: u32,
+    /// Radius used.
+    pub radius: f32,
+    /// Query locations.
+    pub queries: usize,
+    /// Photons stored.
+    pub photons: usize,
+    /// Photon paths traced.
+    pub photon_paths: usize,
+    /// Time tracing camera paths (the whole pass for the path tracer).
+    pub camera: Duration,
+    /// Time tracing photons.
+    pub photon_tracing: Duration,
+    /// Time in the range search.
+    pub search: Duration,
+    /// Range-search statistics.
+    pub search_stats: Option<SearchStats>,
+}
+
+/// A render in progress.
+#[derive(Debug)]
+pub struct Renderer<'a> {
+    scene: &'a Scene,
+    settings: RenderSettings,
+    r0: f32,
+    film: Film,
+}
+
+impl<'a> Renderer<'a> {
+    /// Checks the settings and prepares an empty film.
+    pub fn new(scene: &'a Scene, settings: RenderSettings) -> Result<Self> {
+        if !(settings.alpha > 0.0 && settings.alpha < 1.0) {
+            return Err(Error::Settings(format!(
+                "--alpha must lie strictly between 0 and 1, got {}",
+                settings.alpha
+            )));
+        }
+        if settings.integrator == Integrator::Ppm && settings.photons == 0 {
+            return Err(Error::Settings("--photons must be at least 1".into()));
+        }
+        if settings.photons > 1 << 28 {
+            return Err(Error::Settings(format!(
+                "--photons {} is more than 2^28 paths per pass; use more passes instead",
+                settings.photons
+            )));
+        }
+        let r0 = match settings.radius {
+            Some(r) if r.is_finite() && r > 0.0 => r,
+            Some(r) => {
+                return Err(Error::Settings(format!(
+                    "--radius must be a positive number of scene units, got {r}"
+                )))
+            }
+            None => default_radius(scene, settings.photons),
+        };
+        let cam = &scene.camera;
+        Ok(Self {
+            scene,
+            settings,
+            r0,
+            film: Film::new(cam.width, cam.height),
+        })
+    }
+
+    /// The initial radius r0.
+    pub fn initial_radius(&self) -> f32 {
+        self.r0
+    }
+
+    /// The radius of pass `k`.
+    pub fn radius(&self, k: u32) -> f32 {
+        radius_squared(self.r0, self.settings.alpha, k).sqrt()
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &RenderSettings {
+        &self.settings
+    }
+
+    /// The accumulated film.
+    pub fn film(&self) -> &Film {
+        &self.film
+    }
+
+    /// The query locations and photons of pass `k`, exactly as the render
+    /// would search them.
+    pub fn pass_inputs(&self, k: u32) -> PassDump {
+        let s = &self.settings;
+        let cam = camera_pass(self.scene, k, s.seed, s.max_depth);
+        let photons = photon_pass(self.scene, k, s.photons, s.seed, s.max_depth);
+        PassDump {
+            pass: k,
+            radius: self.radius(k),
+            queries: cam.queries,
+            photons,
+        }
+    }
+
+    /// Renders the next pass into the film.
+    pub fn render_pass(&mut self) -> PassReport {
+        let k = self.film.passes() + 1;
+        let s = &self.settings;
+        let mut report = PassReport {
+            pass: k,
+            ..PassReport::default()
+        };
+        match s.integrator {
+            Integrator::Path => {
+                let t = Instant::now();
+                let values = path_pass(self.scene, k, s.seed, s.max_depth);
+                report.camera = t.elapsed();
+                self.film.add_pass(&values);
+            }
+            Integrator::Ppm => {
+                // Phase 1: query locations from the camera.
+                let t = Instant::now();
+                let cam = camera_pass(self.scene, k, s.seed, s.max_depth);
+                report.camera = t.elapsed();
+                // Phase 2: photons from the lights.
+                let t = Instant::now();
+                let photons = photon_pass(self.scene, k, s.photons, s.seed, s.max_depth);
+                report.photon_tracing = t.elapsed();
+                // Phase 3: the simultaneous range search.
+                let t = Instant::now();
+                let radius = self.radius(k);
+                let (radiance, stats) =
+                    simppm_scheduler::radiance(&cam.queries, &photons, &SearchParams::new(radius));
+                report.search = t.elapsed();
+                // Phase 4: accumulate; photons and queries are dropped here.
+                let mut values = cam.emission;
+                for (q, l) in cam.queries.iter().zip(&radiance) {
+                    let v = &mut values[q.pixel as usize];
+                    for c in 0..3 {
+                        v[c] += l[c];
+                    }
+                }
+                self.film.add_pass(&values);
+                report.radius = radius;
+                report.queries = cam.queries.len();
+                report.photons = photons.len();
+                report.photon_paths = s.photons;
+                report.search_stats = Some(stats);
+            }
+        }
+        report
+    }
+}

@@ -1,0 +1,564 @@
+//! Scenes: a TOML description naming an OBJ (with its MTL) and a camera, or
+//! a bare OBJ framed by a default camera, or the embedded Cornell box.
+
+use crate::bvh::{Bvh, Hit};
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::material::{Material, Surface};
+use crate::sampling::Distribution;
+use glam::Vec3;
+use serde::Deserialize;
+use std::collections::BTreeSet;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+/// Largest image side accepted.
+pub const MAX_RESOLUTION: u32 = 16384;
+
+/// The embedded default scene.
+const DEFAULT_OBJ: &str = include_str!("../../../scenes/cornell-box/cornell-box.obj");
+const DEFAULT_MTL: &str = include_str!("../../../scenes/cornell-box/cornell-box.mtl");
+const DEFAULT_TOML: &str = include_str!("../../../scenes/cornell-box/cornell-box.toml");
+const DEFAULT_NAME: &str = "(embedded cornell-box)";
+
+/// The `[camera]` table of a scene file; every key optional.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraDescription {
+    eye: Option<[f32; 3]>,
+    look_at: Option<[f32; 3]>,
+    up: Option<[f32; 3]>,
+    fov_y_deg: Option<f32>,
+    resolution: Option<[u32; 2]>,
+    background: Option<[f32; 3]>,
+}
+
+/// A scene file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneDescription {
+    obj: PathBuf,
+    #[serde(default)]
+    camera: CameraDescription,
+}
+
+/// One triangle's shading data.
+#[derive(Clone, Copy, Debug)]
+pub struct Triangle {
+    /// Vertices, counter-clockwise seen from the front.
+    pub vertices: [Vec3; 3],
+    /// Unit geometric normal (front side).
+    pub normal: Vec3,
+    /// Unit vertex normals, if the OBJ has them.
+    pub vertex_normals: Option<[Vec3; 3]>,
+    /// Index into [`Scene::materials`].
+    pub material: u32,
+    /// Area.
+    pub area: f32,
+}
+
+/// A surface point hit by a ray.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfaceHit {
+    /// Position.
+    pub position: Vec3,
+    /// Geometric normal, front side.
+    pub geometric_normal: Vec3,
+    /// Shading normal, on the same side as the geometric normal.
+    pub shading_normal: Vec3,
+    /// Whether the ray arrived on the front side.
+    pub front: bool,
+    /// Material index.
+    pub material: u32,
+    /// Ray distance.
+    pub t: f32,
+}
+
+/// A loaded scene, ready to trace.
+#[derive(Debug)]
+pub struct Scene {
+    /// Where it came from (for messages).
+    pub source: String,
+    /// Triangles in OBJ order (degenerate ones dropped).
+    pub triangles: Vec<Triangle>,
+    /// Materials.
+    pub materials: Vec<Material>,
+    /// The camera.
+    pub camera: Camera,
+    /// Radiance of rays that leave the scene (seen directly or through
+    /// specular bounces; it does not light the scene).
+    pub background: Vec3,
+    /// Emissive triangles.
+    pub lights: Vec<u32>,
+    /// Light choice, proportional to emitted power.
+    pub light_distribution: Distribution,
+    /// Bounds of the geometry.
+    pub bounds_min: Vec3,
+    /// Bounds of the geometry.
+    pub bounds_max: Vec3,
+    /// Warnings gathered while loading (ignored MTL keys, dropped triangles).
+    pub warnings: Vec<String>,
+    epsilon: f32,
+    bvh: Bvh,
+}
+
+impl Scene {
+    /// Loads a TOML scene description (`.toml`) or a bare OBJ (anything else).
+    pub fn load(path: &Path) -> Result<Self> {
+        let is_toml = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+        if is_toml {
+            let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+            let desc: SceneDescription = toml::from_str(&text).map_err(|e| Error::SceneDescription {
+                path: path.to_owned(),
+                message: e.to_string(),
+            })?;
+            let obj = path.parent().unwrap_or(Path::new(".")).join(&desc.obj);
+            let mesh = load_obj_file(&obj)?;
+            Self::assemble(mesh, &desc.camera, path)
+        } else {
+            let mesh = load_obj_file(path)?;
+            Self::assemble(mesh, &CameraDescription::default(), path)
+        }
+    }
+
+    /// The embedded Cornell box with two blocks and a ceiling light.
+    pub fn default_scene() -> Result<Self> {
+        let name = PathBuf::from(DEFAULT_NAME);
+        let desc: SceneDescription = toml::from_str(DEFAULT_TOML).map_err(|e| Error::SceneDescription {
+            path: name.clone(),
+            message: e.to_string(),
+        })?;
+        let (models, materials) = tobj::load_obj_buf(&mut DEFAULT_OBJ.as_bytes(), &load_options(), |_| {
+            tobj::load_mtl_buf(&mut DEFAULT_MTL.as_bytes())
+        })
+        .map_err(|e| Error::Obj {
+            path: name.clone(),
+            message: e.to_string(),
+        })?;
+        let materials = materials.map_err(|e| Error::Mtl {
+            path: name.clone(),
+            message: e.to_string(),
+        })?;
+        Self::assemble(
+            RawMesh {
+                path: name.clone(),
+                models,
+                materials,
+            },
+            &desc.camera,
+            &name,
+        )
+    }
+
+    fn assemble(mesh: RawMesh, cam: &CameraDescription, description_path: &Path) -> Result<Self> {
+        let mut warnings = Vec::new();
+        let materials: Vec<Material> = mesh
+            .materials
+            .iter()
+            .map(|m| convert_material(m, &mesh.path, &mut warnings))
+            .collect::<Result<_>>()?;
+        let mut materials = materials;
+        let default_material = materials.len() as u32;
+        materials.push(Material::default_diffuse());
+
+        let mut triangles = Vec::new();
+        let mut degenerate = 0usize;
+        for model in &mesh.models {
+            let m = &model.mesh;
+            let pos = &m.positions;
+            if let Some(i) = pos.iter().position(|c| !c.is_finite()) {
+                return Err(Error::Geometry {
+                    path: mesh.path.clone(),
+                    message: format!(
+                        "object '{}': vertex {} has a non-finite coordinate",
+                        model.name,
+                        i / 3 + 1
+                    ),
+                });
+            }
+            let vertex = |i: u32| {
+                let i = i as usize * 3;
+                Vec3::new(pos[i], pos[i + 1], pos[i + 2])
+            };
+            let normal_at = |i: u32| {
+                let i = i as usize * 3;
+                m.normals.get(i..i + 3).map(|n| Vec3::new(n[0], n[1], n[2]))
+            };
+            let material = m
+                .material_id
+                .filter(|&id| id < mesh.materials.len())
+                .map_or(default_material, |id| id as u32);
+            for f in m.indices.chunks_exact(3) {
+                let v = [vertex(f[0]), vertex(f[1]), vertex(f[2])];
+                let cross = (v[1] - v[0]).cross(v[2] - v[0]);
+                let len = cross.length();
+                if len.is_nan() || len <= 0.0 || !len.is_finite() {
+                    degenerate += 1;
+                    continue;
+                }
+                let normal = cross / len;
+                let vertex_normals = match (normal_at(f[0]), normal_at(f[1]), normal_at(f[2])) {
+                    (Some(a), Some(b), Some(c)) => {
+                        let ns = [a, b, c].map(|n| n.normalize_or_zero());
+                        ns.iter().all(|n| n.length_squared() > 0.5).then_some(ns)
+                    }
+                    _ => None,
+                };
+                triangles.push(Triangle {
+                    vertices: v,
+                    normal,
+                    vertex_normals,
+                    material,
+                    area: 0.5 * len,
+                });
+            }
+        }
+        if degenerate > 0 {
+            warnings.push(format!(
+                "{}: dropped {degenerate} degenerate triangle(s) (zero area)",
+                mesh.path.display()
+            ));
+        }
+        if triangles.is_empty() {
+            return Err(Error::Geometry {
+                path: mesh.path.clone(),
+                message: "no triangles with non-zero area: nothing to render".into(),
+            });
+        }
+
+        let lights: Vec<u32> = (0..triangles.len() as u32)
+            .filter(|&t| materials[triangles[t as usize].material as usize].is_emissive())
+            .collect();
+        if lights.is_empty() {
+            return Err(Error::NoLights {
+                path: mesh.path.clone(),
+            });
+        }
+        let light_distribution = Distribution::new(lights.iter().map(|&t| {
+            let tri = &triangles[t as usize];
+            let ke = materials[tri.material as usize].ke;
+            f64::from(tri.area) * f64::from(ke.x + ke.y + ke.z) / 3.0
+        }));
+
+        let mut bounds_min = Vec3::splat(f32::INFINITY);
+        let mut bounds_max = Vec3::splat(f32::NEG_INFINITY);
+        for t in &triangles {
+            for v in t.vertices {
+                bounds_min = bounds_min.min(v);
+                bounds_max = bounds_max.max(v);
+            }
+        }
+        let camera = build_camera(cam, bounds_min, bounds_max, description_path)?;
+        let background = Vec3::from(cam.background.unwrap_or([0.0; 3]));
+        if !background.is_finite() || background.min_element() < 0.0 {
+            return Err(Error::SceneDescription {
+                path: description_path.to_owned(),
+                message: "camera.background must be finite and non-negative".into(),
+            });
+        }
+        let bvh = Bvh::build(&triangles.iter().map(|t| t.vertices).collect::<Vec<_>>());
+        Ok(Self {
+            source: description_path.display().to_string(),
+            triangles,
+            materials,
+            camera,
+            background,
+            lights,
+            light_distribution,
+            bounds_min,
+            bounds_max,
+            warnings,
+            epsilon: 1e-5 * (bounds_max - bounds_min).length(),
+            bvh,
+        })
+    }
+
+    /// Length of the bounding box diagonal.
+    pub fn diagonal(&self) -> f32 {
+        (self.bounds_max - self.bounds_min).length()
+    }
+
+    /// The closest surface hit along the ray, if any.
+    pub fn intersect(&self, origin: Vec3, dir: Vec3) -> Option<SurfaceHit> {
+        let hit = self
+            .bvh
+            .intersect(origin, dir, self.ray_epsilon(origin), f32::INFINITY)?;
+        Some(self.surface_hit(origin, dir, &hit))
+    }
+
+    /// Whether the segment from `a` to `b` is blocked.
+    pub fn occluded(&self, a: Vec3, b: Vec3) -> bool {
+        let d = b - a;
+        let len = d.length();
+        let eps = self.ray_epsilon(a);
+        self.bvh
+            .occluded(a, d / len, eps, len - eps.max(self.ray_epsilon(b)))
+    }
+
+    /// Offset along rays that keeps them from hitting the surface they leave.
+    /// A fixed part from the scene size plus a few ulps of the coordinate.
+    #[inline]
+    fn ray_epsilon(&self, p: Vec3) -> f32 {
+        self.epsilon + p.abs().max_element() * 4e-6
+    }
+
+    fn surface_hit(&self, origin: Vec3, dir: Vec3, hit: &Hit) -> SurfaceHit {
+        let tri = &self.triangles[hit.triangle as usize];
+        let ng = tri.normal;
+        let front = dir.dot(ng) < 0.0;
+        let ns = match tri.vertex_normals {
+            Some(n) => {
+                let s = (n[0] * (1.0 - hit.u - hit.v) + n[1] * hit.u + n[2] * hit.v).normalize_or_zero();
+                if s.dot(ng) > 0.0 {
+                    s
+                } else {
+                    ng
+                }
+            }
+            None => ng,
+        };
+        SurfaceHit {
+            position: origin + dir * hit.t,
+            geometric_normal: ng,
+            shading_normal: ns,
+            front,
+            material: tri.material,
+            t: hit.t,
+        }
+    }
+
+    /// Total area of diffuse triangles that reflect light.
+    pub fn diffuse_area(&self) -> f32 {
+        self.triangles
+            .iter()
+            .filter(|t| {
+                let m = &self.materials[t.material as usize];
+                m.surface == Surface::Diffuse && m.kd.max_element() > 0.0
+            })
+            .map(|t| t.area)
+            .sum()
+    }
+
+    /// Number of BVH nodes.
+    pub fn bvh_nodes(&self) -> usize {
+        self.bvh.node_count()
+    }
+}
+
+struct RawMesh {
+    path: PathBuf,
+    models: Vec<tobj::Model>,
+    materials: Vec<tobj::Material>,
+}
+
+fn load_options() -> tobj::LoadOptions {
+    tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ..Default::default()
+    }
+}
+
+fn load_obj_file(path: &Path) -> Result<RawMesh> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let dir = path.parent().unwrap_or(Path::new(".")).to_owned();
+    let mut reader = BufReader::new(file);
+    let mtl_error: std::cell::RefCell<Option<String>> = Default::default();
+    let (models, materials) = tobj::load_obj_buf(&mut reader, &load_options(), |mtl| {
+        let full = dir.join(mtl);
+        match std::fs::File::open(&full) {
+            Ok(f) => tobj::load_mtl_buf(&mut BufReader::new(f)).inspect_err(|e| {
+                *mtl_error.borrow_mut() = Some(format!("{}: {e}", full.display()));
+            }),
+            Err(e) => {
+                *mtl_error.borrow_mut() = Some(format!("{}: {e}", full.display()));
+                Err(tobj::LoadError::OpenFileFailed)
+            }
+        }
+    })
+    .map_err(|e| Error::Obj {
+        path: path.to_owned(),
+        message: match e {
+            tobj::LoadError::OpenFileFailed | tobj::LoadError::ReadError => {
+                format!("{e} (is it a text OBJ file?)")
+            }
+            other => other.to_string(),
+        },
+    })?;
+    let materials = materials.map_err(|e| Error::Mtl {
+        path: path.to_owned(),
+        message: mtl_error.take().unwrap_or_else(|| e.to_string()),
+    })?;
+    if models.iter().all(|m| m.mesh.indices.is_empty()) {
+        return Err(Error::Geometry {
+            path: path.to_owned(),
+            message: "no faces found (is this an OBJ file?)".into(),
+        });
+    }
+    Ok(RawMesh {
+        path: path.to_owned(),
+        models,
+        materials,
+    })
+}
+
+fn color(v: Option<[f32; 3]>, default: [f32; 3], key: &str, m: &tobj::Material, path: &Path) -> Result<Vec3> {
+    let c = Vec3::from(v.unwrap_or(default));
+    if !c.is_finite() || c.min_element() < 0.0 {
+        return Err(Error::Mtl {
+            path: path.to_owned(),
+            message: format!(
+                "material '{}': {key} must be finite and non-negative, got {:?}",
+                m.name,
+                c.to_array()
+            ),
+        });
+    }
+    Ok(c)
+}
+
+fn convert_material(m: &tobj::Material, path: &Path, warnings: &mut Vec<String>) -> Result<Material> {
+    let illum = m.illumination_model.unwrap_or(2);
+    let surface = match illum {
+        5 => Surface::Mirror,
+        7 => Surface::Dielectric,
+        _ => Surface::Diffuse,
+    };
+    let mut ignored = BTreeSet::new();
+    let mut kd = color(m.diffuse, [0.8; 3], "Kd", m, path)?;
+    if kd.max_element() > 1.0 {
+        warnings.push(format!(
+            "material '{}': Kd {:?} reflects more than it receives; clamped to 1",
+            m.name,
+            kd.to_array()
+        ));
+        kd = kd.min(Vec3::ONE);
+    }
+    let ke = color(m.emissive, [0.0; 3], "Ke", m, path)?;
+    let ks = color(m.specular, [1.0; 3], "Ks", m, path)?;
+    let tf = match m.unknown_param.get("Tf") {
+        Some(text) => {
+            let parts: Vec<f32> = text.split_whitespace().filter_map(|w| w.parse().ok()).collect();
+            let v = match parts.as_slice() {
+                [g] => [*g; 3],
+                [r, g, b] => [*r, *g, *b],
+                _ => {
+                    return Err(Error::Mtl {
+                        path: path.to_owned(),
+                        message: format!("material '{}': Tf '{text}' is not one or three numbers", m.name),
+                    })
+                }
+            };
+            color(Some(v), [1.0; 3], "Tf", m, path)?
+        }
+        None => Vec3::ONE,
+    };
+    let ior = m.optical_density.unwrap_or(1.5);
+    if surface == Surface::Dielectric && !(ior.is_finite() && ior > 0.0) {
+        return Err(Error::Mtl {
+            path: path.to_owned(),
+            message: format!("material '{}': Ni must be a positive number, got {ior}", m.name),
+        });
+    }
+    if surface != Surface::Mirror && m.specular.is_some_and(|s| s.iter().any(|&c| c > 0.0)) {
+        ignored.insert("Ks (glossy reflection is not modelled)".to_string());
+    }
+    if surface != Surface::Dielectric {
+        if m.optical_density.is_some_and(|n| n != 1.0) && surface == Surface::Mirror {
+            ignored.insert("Ni".to_string());
+        }
+        if m.unknown_param.contains_key("Tf") {
+            ignored.insert("Tf".to_string());
+        }
+    }
+    if m.ambient.is_some_and(|a| a.iter().any(|&c| c > 0.0)) {
+        ignored.insert("Ka".to_string());
+    }
+    if m.dissolve.is_some_and(|d| d < 1.0) {
+        ignored.insert("d (transparency)".to_string());
+    }
+    if !matches!(illum, 0..=2 | 5 | 7) {
+        ignored.insert(format!("illum {illum} (treated as diffuse)"));
+    }
+    for (key, tex) in [
+        ("map_Ka", &m.ambient_texture),
+        ("map_Kd", &m.diffuse_texture),
+        ("map_Ks", &m.specular_texture),
+        ("map_Bump/norm", &m.normal_texture),
+        ("map_Ns", &m.shininess_texture),
+        ("map_d", &m.dissolve_texture),
+    ] {
+        if tex.is_some() {
+            ignored.insert(key.to_string());
+        }
+    }
+    for key in m.unknown_param.keys() {
+        if key != "Tf" {
+            ignored.insert(key.clone());
+        }
+    }
+    if !ignored.is_empty() {
+        warnings.push(format!(
+            "{}: material '{}': ignored {}",
+            path.display(),
+            m.name,
+            ignored.into_iter().collect::<Vec<_>>().join(", ")
+        ));
+    }
+    Ok(Material {
+        name: m.name.clone(),
+        surface,
+        kd,
+        ke,
+        ks,
+        ior,
+        tf,
+    })
+}
+
+fn build_camera(c: &CameraDescription, lo: Vec3, hi: Vec3, path: &Path) -> Result<Camera> {
+    let err = |message: String| Error::SceneDescription {
+        path: path.to_owned(),
+        message,
+    };
+    let fov = c.fov_y_deg.unwrap_or(40.0);
+    if !(fov > 0.0 && fov < 179.0) {
+        return Err(err(format!(
+            "camera.fov_y_deg must be between 0 and 179 degrees, got {fov}"
+        )));
+    }
+    let [w, h] = c.resolution.unwrap_or([512, 512]);
+    if w == 0 || h == 0 || w > MAX_RESOLUTION || h > MAX_RESOLUTION {
+        return Err(err(format!(
+            "camera.resolution {w}x{h} is out of range (each side 1 to {MAX_RESOLUTION})"
+        )));
+    }
+    let centre = (lo + hi) * 0.5;
+    let look_at = c.look_at.map_or(centre, Vec3::from);
+    let up = c.up.map_or(Vec3::Y, Vec3::from);
+    let eye = match c.eye {
+        Some(e) => Vec3::from(e),
+        None => {
+            // Frame the bounding sphere from +z with a 10% margin.
+            let radius = ((hi - lo).length() * 0.5).max(1e-3);
+            let half = (fov.to_radians() * 0.5).min((fov.to_radians() * 0.5 * w as f32 / h as f32).atan());
+            let dist = radius / half.sin() * 1.1;
+            look_at + Vec3::Z * dist
+        }
+    };
+    for (name, v) in [("eye", eye), ("look_at", look_at), ("up", up)] {
+        if !v.is_finite() {
+            return Err(err(format!("camera.{name} must be finite")));
+        }
+    }
+    let forward = look_at - eye;
+    if forward.length() <= 0.0 {
+        return Err(err("camera.eye and camera.look_at coincide".into()));
+    }
+    if forward.normalize().cross(up.normalize_or_zero()).length() < 1e-4 {
+        return Err(err(
+            "camera.up is parallel to the viewing direction (or zero)".into()
+        ));
+    }
+    Ok(Camera::new(eye, look_at, up, fov, w, h))
+}

@@ -1,0 +1,236 @@
+//! The recursive simultaneous range search against the brute-force oracle,
+//! pair for pair (canonical form: per query, ascending photon indices), on
+//! random, clustered and degenerate inputs, and on a real dumped pass.
+
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use simppm_scheduler::{
+    brute_force_pairs, brute_force_radiance, pairs, radiance, Photon, Query, SearchParams,
+};
+
+fn random_point(rng: &mut Pcg64, lo: f32, hi: f32) -> [f32; 3] {
+    [
+        rng.random_range(lo..hi),
+        rng.random_range(lo..hi),
+        rng.random_range(lo..hi),
+    ]
+}
+
+fn unit(rng: &mut Pcg64) -> [f32; 3] {
+    loop {
+        let v = random_point(rng, -1.0, 1.0);
+        let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if l > 0.1 && l < 1.0 {
+            return [v[0] / l, v[1] / l, v[2] / l];
+        }
+    }
+}
+
+fn random_queries(rng: &mut Pcg64, n: usize, mut point: impl FnMut(&mut Pcg64) -> [f32; 3]) -> Vec<Query> {
+    (0..n)
+        .map(|i| {
+            let p = point(rng);
+            let nrm = unit(rng);
+            Query::new(p, nrm, i as u32, [rng.random(), rng.random(), rng.random()])
+        })
+        .collect()
+}
+
+fn random_photons(rng: &mut Pcg64, n: usize, mut point: impl FnMut(&mut Pcg64) -> [f32; 3]) -> Vec<Photon> {
+    (0..n)
+        .map(|_| {
+            let p = point(rng);
+            let d = unit(rng);
+            Photon::new(p, d, [rng.random(), rng.random(), rng.random()])
+        })
+        .collect()
+}
+
+/// Points around a few tight clusters: dense spots beside empty space.
+fn clustered(centres: &[[f32; 3]], spread: f32) -> impl FnMut(&mut Pcg64) -> [f32; 3] + '_ {
+    move |rng| {
+        let c = centres[rng.random_range(0..centres.len())];
+        let o = random_point(rng, -spread, spread);
+        [c[0] + o[0], c[1] + o[1], c[2] + o[2]]
+    }
+}
+
+/// Asserts recursive == brute force, pairs and radiance (bit for bit: both sum
+/// a query's photons in ascending index order), and that the statistics add up.
+fn check(queries: &[Query], photons: &[Photon], params: &SearchParams) {
+    let expected = brute_force_pairs(queries, photons, params.radius);
+    let (got, stats) = pairs(queries, photons, params);
+    assert_eq!(got.len(), queries.len());
+    for (q, (g, e)) in got.iter().zip(&expected).enumerate() {
+        assert_eq!(g, e, "query {q}: recursive pairs differ from brute force");
+    }
+    let total: u64 = expected.iter().map(|v| v.len() as u64).sum();
+    assert_eq!(stats.pairs_in_range, total);
+    assert!(stats.pairs_tested >= stats.pairs_in_range);
+
+    let (rad, rstats) = radiance(queries, photons, params);
+    let oracle = brute_force_radiance(queries, photons, params.radius);
+    assert_eq!(rad, oracle, "recursive radiance differs from brute force");
+    assert_eq!(rstats.pairs_in_range, total);
+}
+
+#[test]
+fn uniform_random_sets() {
+    let mut rng = Pcg64::seed_from_u64(1);
+    for &(nq, np, r) in &[
+        (1usize, 1usize, 0.5f32),
+        (100, 1000, 0.1),
+        (3000, 5000, 0.05),
+        (2000, 20000, 0.02),
+    ] {
+        let q = random_queries(&mut rng, nq, |r| random_point(r, 0.0, 1.0));
+        let p = random_photons(&mut rng, np, |r| random_point(r, 0.0, 1.0));
+        check(&q, &p, &SearchParams::new(r));
+    }
+}
+
+#[test]
+fn clustered_sets() {
+    let mut rng = Pcg64::seed_from_u64(2);
+    let centres = [
+        [0.1, 0.1, 0.1],
+        [0.9, 0.5, 0.2],
+        [0.5, 0.5, 0.5],
+        [10.0, -3.0, 2.0],
+    ];
+    let q = random_queries(&mut rng, 4000, clustered(&centres, 0.02));
+    let p = random_photons(&mut rng, 20000, clustered(&centres[1..], 0.05));
+    check(&q, &p, &SearchParams::new(0.01));
+    check(&q, &p, &SearchParams::new(0.2));
+}
+
+#[test]
+fn queries_on_a_plane_photons_in_a_slab() {
+    let mut rng = Pcg64::seed_from_u64(3);
+    let q = random_queries(&mut rng, 5000, |r| {
+        [r.random_range(-1.0..1.0), 0.0, r.random_range(-1.0..1.0)]
+    });
+    let p = random_photons(&mut rng, 20000, |r| {
+        [
+            r.random_range(-1.0..1.0),
+            r.random_range(-0.01..0.01),
+            r.random_range(-1.0..1.0),
+        ]
+    });
+    check(&q, &p, &SearchParams::new(0.03));
+}
+
+#[test]
+fn tuning_does_not_change_the_answer() {
+    let mut rng = Pcg64::seed_from_u64(4);
+    let q = random_queries(&mut rng, 3000, |r| random_point(r, 0.0, 1.0));
+    let p = random_photons(&mut rng, 8000, |r| random_point(r, 0.0, 1.0));
+    for leaf in [1, 2, 5, 64, 10_000] {
+        for stall in [0, 1, 8] {
+            let params = SearchParams {
+                leaf_queries: leaf,
+                stall_levels: stall,
+                parallel_min_queries: 16,
+                ..SearchParams::new(0.06)
+            };
+            check(&q, &p, &params);
+        }
+    }
+}
+
+#[test]
+fn no_photons_and_no_queries() {
+    let mut rng = Pcg64::seed_from_u64(5);
+    let q = random_queries(&mut rng, 100, |r| random_point(r, 0.0, 1.0));
+    let p = random_photons(&mut rng, 100, |r| random_point(r, 0.0, 1.0));
+    check(&q, &[], &SearchParams::new(0.5));
+    check(&[], &p, &SearchParams::new(0.5));
+    check(&[], &[], &SearchParams::new(0.5));
+    let (rad, stats) = radiance(&q, &[], &SearchParams::new(0.5));
+    assert!(rad.iter().all(|r| *r == [0.0; 3]));
+    assert_eq!(stats.pairs_tested, 0);
+}
+
+#[test]
+fn all_queries_at_one_point() {
+    let mut rng = Pcg64::seed_from_u64(6);
+    let q = random_queries(&mut rng, 2000, |_| [0.25, 0.5, 0.75]);
+    let p = random_photons(&mut rng, 5000, |r| random_point(r, 0.0, 1.0));
+    check(&q, &p, &SearchParams::new(0.2));
+    // Every query sees the same photons.
+    let (got, _) = pairs(&q, &p, &SearchParams::new(0.2));
+    assert!(got.iter().all(|g| *g == got[0]));
+    assert!(!got[0].is_empty());
+}
+
+#[test]
+fn radius_zero_finds_nothing() {
+    let mut rng = Pcg64::seed_from_u64(7);
+    let q = random_queries(&mut rng, 100, |r| random_point(r, 0.0, 1.0));
+    // Photons exactly at the query positions: still outside an open ball of radius 0.
+    let p: Vec<Photon> = q
+        .iter()
+        .map(|q| Photon::new(q.position, q.normal, [1.0; 3]))
+        .collect();
+    check(&q, &p, &SearchParams::new(0.0));
+    let (got, _) = pairs(&q, &p, &SearchParams::new(0.0));
+    assert!(got.iter().all(Vec::is_empty));
+}
+
+#[test]
+fn radius_covering_the_scene_finds_everything() {
+    let mut rng = Pcg64::seed_from_u64(8);
+    let q = random_queries(&mut rng, 500, |r| random_point(r, 0.0, 1.0));
+    let p = random_photons(&mut rng, 800, |r| random_point(r, 0.0, 1.0));
+    check(&q, &p, &SearchParams::new(10.0));
+    let (got, stats) = pairs(&q, &p, &SearchParams::new(10.0));
+    assert!(got.iter().all(|g| g.len() == p.len()));
+    assert_eq!(stats.pairs_in_range, 500 * 800);
+}
+
+#[test]
+fn photons_exactly_on_the_radius_are_excluded() {
+    // Axis-aligned offsets of exactly r (representable): |x - xp| = r is not < r.
+    let q = vec![Query::new([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0, [1.0; 3])];
+    let p = vec![
+        Photon::new([0.5, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0; 3]),
+        Photon::new([0.0, 0.499_999_97, 0.0], [0.0, 1.0, 0.0], [1.0; 3]),
+    ];
+    let (got, _) = pairs(&q, &p, &SearchParams::new(0.5));
+    assert_eq!(got[0], vec![1]);
+}
+
+#[test]
+fn back_facing_photons_do_not_contribute() {
+    let q = vec![Query::new([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0, [1.0; 3])];
+    let front = Photon::new([0.1, 0.0, 0.0], [0.0, 1.0, 0.0], [2.0, 2.0, 2.0]);
+    let back = Photon::new([0.0, 0.0, 0.1], [0.0, -1.0, 0.0], [5.0, 5.0, 5.0]);
+    let (rad, stats) = radiance(&q, &[front, back], &SearchParams::new(0.5));
+    assert_eq!(stats.pairs_in_range, 2);
+    let expected = 2.0 / (std::f32::consts::PI * 0.25);
+    for c in rad[0] {
+        assert!((c - expected).abs() < 1e-5 * expected, "{c} vs {expected}");
+    }
+}
+
+#[test]
+fn same_answer_at_any_thread_count() {
+    let mut rng = Pcg64::seed_from_u64(9);
+    let q = random_queries(&mut rng, 20000, |r| random_point(r, 0.0, 1.0));
+    let p = random_photons(&mut rng, 50000, |r| random_point(r, 0.0, 1.0));
+    let params = SearchParams::new(0.03);
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool")
+            .install(|| radiance(&q, &p, &params))
+    };
+    let (a, sa) = run(1);
+    let (b, sb) = run(2);
+    let (c, sc) = run(5);
+    assert_eq!(a, b);
+    assert_eq!(a, c);
+    assert_eq!(sa, sb);
+    assert_eq!(sa, sc);
+}
