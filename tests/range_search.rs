@@ -234,3 +234,31 @@ fn same_answer_at_any_thread_count() {
     assert_eq!(sa, sb);
     assert_eq!(sa, sc);
 }
+
+#[test]
+fn dumped_real_passes_of_the_default_scene() {
+    use simppm_scheduler::dump::PassDump;
+    let mut scene = simppm::Scene::default_scene().expect("default scene");
+    let c = scene.camera.clone();
+    scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 64, 64);
+    let settings = simppm::RenderSettings {
+        photons: 20_000,
+        ..simppm::RenderSettings::default()
+    };
+    let renderer = simppm::Renderer::new(&scene, settings).expect("settings");
+    let dir = tempfile::tempdir().expect("tempdir");
+    for pass in [1, 5] {
+        let path = dir.path().join(format!("pass{pass}.dump"));
+        renderer.pass_inputs(pass).write(&path).expect("write dump");
+        let dump = PassDump::read(&path).expect("read dump");
+        assert_eq!(dump.pass, pass);
+        assert!(dump.queries.len() > 3000 && dump.photons.len() > 20_000);
+        check(&dump.queries, &dump.photons, &SearchParams::new(dump.radius));
+        // A larger radius, where leaves overlap far more.
+        check(
+            &dump.queries,
+            &dump.photons,
+            &SearchParams::new(dump.radius * 4.0),
+        );
+    }
+}

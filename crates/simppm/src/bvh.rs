@@ -1,19 +1,19 @@
-//! A bounding volume hierarchy over triangles: binned SAH build, stack
-//! traversal with near-child-first ordering and Möller–Trumbore tests on
+//! A bounding volume hierarchy over triangles: binned SAH build of a binary
+//! tree, collapsed into 4-wide nodes whose four boxes one SIMD slab test
+//! checks; stack traversal nearest box first; Möller–Trumbore tests on
 //! precomputed edges.
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 
 /// Number of SAH bins per axis.
-const BINS: usize = 16;
+const BINS: usize = 32;
 /// Leaves hold at most this many triangles.
 const MAX_LEAF: usize = 4;
 /// Cost of a node traversal relative to one triangle test.
-const TRAVERSAL_COST: f32 = 1.0;
+const TRAVERSAL_COST: f32 = 2.0;
 /// Below this depth the build splits by SAH; deeper it splits at the median,
-/// so no tree is deeper than `SAH_DEPTH + log2(triangles)` < `STACK_DEPTH`.
+/// so no tree is deeper than `SAH_DEPTH + log2(triangles)`.
 const SAH_DEPTH: usize = 48;
-const STACK_DEPTH: usize = 96;
 
 #[derive(Clone, Copy, Debug)]
 struct Bounds {
@@ -60,6 +60,83 @@ struct TriangleData {
     id: u32,
 }
 
+/// Up to four triangles of one leaf in SIMD layout; unused lanes are
+/// degenerate (zero edges) and never hit.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(16))]
+struct Packet {
+    v0: [Vec4; 3],
+    e1: [Vec4; 3],
+    e2: [Vec4; 3],
+    id: [u32; 4],
+}
+
+impl Packet {
+    fn new(tris: &[TriangleData]) -> Self {
+        let mut p = Packet {
+            v0: [Vec4::ZERO; 3],
+            e1: [Vec4::ZERO; 3],
+            e2: [Vec4::ZERO; 3],
+            id: [u32::MAX; 4],
+        };
+        for (lane, t) in tris.iter().enumerate() {
+            for k in 0..3 {
+                p.v0[k][lane] = t.v0[k];
+                p.e1[k][lane] = t.e1[k];
+                p.e2[k][lane] = t.e2[k];
+            }
+            p.id[lane] = t.id;
+        }
+        p
+    }
+
+    /// Möller–Trumbore on four triangles at once: the nearest hit in
+    /// (t_min, t_max) as (t, lane, u, v).
+    #[inline(always)]
+    fn intersect(
+        &self,
+        o: &[Vec4; 3],
+        d: &[Vec4; 3],
+        t_min: f32,
+        t_max: f32,
+    ) -> Option<(f32, usize, f32, f32)> {
+        let cross = |a: &[Vec4; 3], b: &[Vec4; 3]| {
+            [
+                a[1] * b[2] - a[2] * b[1],
+                a[2] * b[0] - a[0] * b[2],
+                a[0] * b[1] - a[1] * b[0],
+            ]
+        };
+        let dot = |a: &[Vec4; 3], b: &[Vec4; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let p = cross(d, &self.e2);
+        let det = dot(&self.e1, &p);
+        let inv_det = det.recip();
+        let s = [o[0] - self.v0[0], o[1] - self.v0[1], o[2] - self.v0[2]];
+        let u = dot(&s, &p) * inv_det;
+        let q = cross(&s, &self.e1);
+        let v = dot(d, &q) * inv_det;
+        let t = dot(&self.e2, &q) * inv_det;
+        let ok = det.abs().cmpgt(Vec4::splat(1e-20))
+            & u.cmpge(Vec4::ZERO)
+            & v.cmpge(Vec4::ZERO)
+            & (u + v).cmple(Vec4::ONE)
+            & t.cmpgt(Vec4::splat(t_min))
+            & t.cmplt(Vec4::splat(t_max));
+        let mask = ok.bitmask();
+        if mask == 0 {
+            return None;
+        }
+        let t = t.to_array();
+        let mut best = None::<usize>;
+        for lane in 0..4 {
+            if mask & (1 << lane) != 0 && best.is_none_or(|b| t[lane] < t[b]) {
+                best = Some(lane);
+            }
+        }
+        best.map(|l| (t[l], l, u[l], v[l]))
+    }
+}
+
 /// A ray hit: distance along the ray, triangle index in scene order and the
 /// barycentric coordinates of vertices 1 and 2.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -74,11 +151,29 @@ pub struct Hit {
     pub v: f32,
 }
 
-/// The hierarchy.
+/// A 4-wide node: the boxes of up to four children in SIMD-friendly layout.
+/// A lane is an inner child, a leaf packet or empty (inverted box, never hit).
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Node4 {
+    /// `bounds[0]` the minima, `bounds[1]` the maxima, per axis, per lane.
+    bounds: [[Vec4; 3]; 2],
+    /// Per lane: node index, or packet index with [`LEAF_BIT`] set.
+    child: [u32; 4],
+    /// Bit `i` set: lane `i` holds a child.
+    lanes: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<Node4>() == 128);
+
+/// The hierarchy: built binary with SAH, then collapsed to 4-wide nodes so
+/// that one SIMD slab test covers four boxes.
 #[derive(Clone, Debug)]
 pub struct Bvh {
-    nodes: Vec<Node>,
-    triangles: Vec<TriangleData>,
+    nodes: Vec<Node4>,
+    packets: Vec<Packet>,
+    /// The whole scene is one leaf (few triangles): its packet.
+    root_leaf: Option<u32>,
 }
 
 struct BuildItem {
@@ -105,8 +200,8 @@ impl Bvh {
                 }
             })
             .collect();
-        let mut nodes = Vec::with_capacity(2 * items.len().max(1));
-        nodes.push(Node {
+        let mut binary = Vec::with_capacity(2 * items.len().max(1));
+        binary.push(Node {
             min: [0.0; 3],
             index: 0,
             max: [0.0; 3],
@@ -114,9 +209,9 @@ impl Bvh {
         });
         if !items.is_empty() {
             let n = items.len();
-            build_node(&mut nodes, 0, &mut items, 0, n, 0);
+            build_node(&mut binary, 0, &mut items, 0, n, 0);
         }
-        let triangles = items
+        let triangles: Vec<TriangleData> = items
             .iter()
             .map(|it| {
                 let t = &triangles[it.id as usize];
@@ -128,10 +223,28 @@ impl Bvh {
                 }
             })
             .collect();
-        Self { nodes, triangles }
+        let mut nodes = Vec::with_capacity(binary.len() / 2 + 1);
+        let mut packets = Vec::with_capacity(triangles.len() / 2 + 1);
+        let mut root_leaf = None;
+        if !items.is_empty() {
+            let root = &binary[0];
+            if root.count > 0 {
+                root_leaf = Some(0);
+                packets.push(Packet::new(
+                    &triangles[root.index as usize..(root.index + root.count) as usize],
+                ));
+            } else {
+                collapse(&binary, &triangles, 0, &mut nodes, &mut packets);
+            }
+        }
+        Self {
+            nodes,
+            packets,
+            root_leaf,
+        }
     }
 
-    /// Number of nodes (for statistics).
+    /// Number of 4-wide nodes (for statistics).
     pub fn node_count(&self) -> usize {
         self.nodes.len()
     }
@@ -140,12 +253,13 @@ impl Bvh {
     pub fn intersect(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         let mut t_far = t_max;
-        self.traverse(origin, dir, t_min, &mut t_far, |tri, t_far| {
-            if let Some((t, u, v)) = tri.intersect(origin, dir, t_min, *t_far) {
+        let (o, d) = (splat3(origin), splat3(dir));
+        self.traverse(origin, dir, t_min, &mut t_far, |packet, t_far| {
+            if let Some((t, lane, u, v)) = packet.intersect(&o, &d, t_min, *t_far) {
                 *t_far = t;
                 best = Some(Hit {
                     t,
-                    triangle: tri.id,
+                    triangle: packet.id[lane],
                     u,
                     v,
                 });
@@ -159,14 +273,15 @@ impl Bvh {
     pub fn occluded(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> bool {
         let mut hit = false;
         let mut t_far = t_max;
-        self.traverse(origin, dir, t_min, &mut t_far, |tri, t_far| {
-            hit = tri.intersect(origin, dir, t_min, *t_far).is_some();
+        let (o, d) = (splat3(origin), splat3(dir));
+        self.traverse(origin, dir, t_min, &mut t_far, |packet, t_far| {
+            hit = packet.intersect(&o, &d, t_min, *t_far).is_some();
             hit
         });
         hit
     }
 
-    /// Visits the triangles of every leaf the ray reaches, nearer children
+    /// Visits the triangles of every leaf the ray reaches, nearer boxes
     /// first; `visit` may shorten `t_far` and returns true to stop.
     #[inline]
     fn traverse(
@@ -175,59 +290,91 @@ impl Bvh {
         dir: Vec3,
         t_min: f32,
         t_far: &mut f32,
-        mut visit: impl FnMut(&TriangleData, &mut f32) -> bool,
+        mut visit: impl FnMut(&Packet, &mut f32) -> bool,
     ) {
-        if self.triangles.is_empty() {
+        if let Some(p) = self.root_leaf {
+            visit(&self.packets[p as usize], t_far);
             return;
         }
-        let inv = dir.recip();
-        let mut stack = [0u32; STACK_DEPTH];
-        let mut top = 0usize;
-        let mut node = &self.nodes[0];
-        if slab(node, origin, inv, t_min, *t_far).is_none() {
+        if self.nodes.is_empty() {
             return;
         }
-        loop {
-            if node.count > 0 {
-                let first = node.index as usize;
-                for tri in &self.triangles[first..first + node.count as usize] {
-                    if visit(tri, t_far) {
+        // Zero direction components become tiny ones, so that slab
+        // distances stay finite (never 0 · ∞).
+        let safe = |c: f32| if c.abs() < 1e-30 { 1e-30f32.copysign(c) } else { c };
+        let inv = Vec3::new(1.0 / safe(dir.x), 1.0 / safe(dir.y), 1.0 / safe(dir.z));
+        let (ix, iy, iz) = (Vec4::splat(inv.x), Vec4::splat(inv.y), Vec4::splat(inv.z));
+        let (ox, oy, oz) = (
+            Vec4::splat(origin.x),
+            Vec4::splat(origin.y),
+            Vec4::splat(origin.z),
+        );
+        // Which bound is the near plane on each axis (0: min, 1: max).
+        let (nx, ny, nz) = (
+            usize::from(inv.x < 0.0),
+            usize::from(inv.y < 0.0),
+            usize::from(inv.z < 0.0),
+        );
+        let t_lo = Vec4::splat(t_min);
+        let mut stack = Stack::new();
+        let mut child = 0u32;
+        'traverse: loop {
+            'descend: {
+                if child & LEAF_BIT != 0 {
+                    if visit(&self.packets[(child & !LEAF_BIT) as usize], t_far) {
                         return;
                     }
+                    break 'descend;
                 }
-            } else {
-                let l = node.index as usize;
-                let (a, b) = (&self.nodes[l], &self.nodes[l + 1]);
-                let ta = slab(a, origin, inv, t_min, *t_far);
-                let tb = slab(b, origin, inv, t_min, *t_far);
-                match (ta, tb) {
-                    (Some(da), Some(db)) => {
-                        let (near, far) = if da <= db { (l, l + 1) } else { (l + 1, l) };
-                        stack[top] = far as u32;
-                        top += 1;
-                        node = &self.nodes[near];
-                        continue;
-                    }
-                    (Some(_), None) => {
-                        node = a;
-                        continue;
-                    }
-                    (None, Some(_)) => {
-                        node = b;
-                        continue;
-                    }
-                    (None, None) => {}
+                let n = &self.nodes[child as usize];
+                let near = ((n.bounds[nx][0] - ox) * ix)
+                    .max((n.bounds[ny][1] - oy) * iy)
+                    .max(((n.bounds[nz][2] - oz) * iz).max(t_lo));
+                let far = ((n.bounds[1 - nx][0] - ox) * ix)
+                    .min((n.bounds[1 - ny][1] - oy) * iy)
+                    .min(((n.bounds[1 - nz][2] - oz) * iz).min(Vec4::splat(*t_far)));
+                let mask = near.cmple(far).bitmask() & n.lanes;
+                if mask == 0 {
+                    break 'descend;
                 }
+                if mask.count_ones() == 1 {
+                    let lane = mask.trailing_zeros() as usize;
+                    child = n.child[lane];
+                    continue 'traverse;
+                }
+                // Several boxes hit: go to the nearest, stack the others
+                // farthest first.
+                let near = near.to_array();
+                let mut lanes = [(0.0f32, 0usize); 4];
+                let mut k = 0;
+                for lane in 0..4 {
+                    if mask & (1 << lane) != 0 {
+                        lanes[k] = (near[lane], lane);
+                        k += 1;
+                    }
+                }
+                let lanes = &mut lanes[..k];
+                for i in 1..lanes.len() {
+                    let mut j = i;
+                    while j > 0 && lanes[j - 1].0 < lanes[j].0 {
+                        lanes.swap(j - 1, j);
+                        j -= 1;
+                    }
+                }
+                let (last, rest) = lanes.split_last().unwrap_or((&(0.0, 0), &[]));
+                for &(t, lane) in rest {
+                    stack.push(n.child[lane], t);
+                }
+                child = n.child[last.1];
+                continue 'traverse;
             }
-            // Pop the next node still in reach.
+            // Pop the nearest stacked entry still in reach.
             loop {
-                if top == 0 {
+                let Some((c, t)) = stack.pop() else {
                     return;
-                }
-                top -= 1;
-                let n = &self.nodes[stack[top] as usize];
-                if slab(n, origin, inv, t_min, *t_far).is_some() {
-                    node = n;
+                };
+                if t <= *t_far {
+                    child = c;
                     break;
                 }
             }
@@ -235,18 +382,111 @@ impl Bvh {
     }
 }
 
-/// Entry distance of the ray into the node's box, if it enters within range.
-#[inline(always)]
-fn slab(n: &Node, o: Vec3, inv: Vec3, t_min: f32, t_max: f32) -> Option<f32> {
-    let t0 = (Vec3::from(n.min) - o) * inv;
-    let t1 = (Vec3::from(n.max) - o) * inv;
-    let near = t0.min(t1).max_element().max(t_min);
-    let far = t0.max(t1).min_element().min(t_max);
-    (near <= far).then_some(near)
+/// The traversal stack: a small inline array (cheap to set up per ray) that
+/// spills to the heap only for unusually deep trees. An entry is a child
+/// reference (as in [`Node4::child`]) with its entry distance.
+struct Stack {
+    inline: [(u32, f32); 32],
+    len: usize,
+    spill: Vec<(u32, f32)>,
 }
 
-impl TriangleData {
+const LEAF_BIT: u32 = 1 << 31;
+
+impl Stack {
     #[inline(always)]
+    fn new() -> Self {
+        Self {
+            inline: [(0, 0.0); 32],
+            len: 0,
+            spill: Vec::new(),
+        }
+    }
+
+    #[inline(always)]
+    fn push(&mut self, child: u32, t: f32) {
+        let e = (child, t);
+        if self.len < self.inline.len() {
+            self.inline[self.len] = e;
+            self.len += 1;
+        } else {
+            self.spill.push(e);
+        }
+    }
+
+    #[inline(always)]
+    fn pop(&mut self) -> Option<(u32, f32)> {
+        match self.spill.pop() {
+            Some(e) => Some(e),
+            None if self.len > 0 => {
+                self.len -= 1;
+                Some(self.inline[self.len])
+            }
+            None => None,
+        }
+    }
+}
+
+/// Appends the 4-wide node for binary inner node `at` (and its subtree) to
+/// `out`; returns its index. The four lanes are found by opening, among the
+/// current children, the inner one with the largest surface area.
+fn collapse(
+    binary: &[Node],
+    triangles: &[TriangleData],
+    at: usize,
+    out: &mut Vec<Node4>,
+    packets: &mut Vec<Packet>,
+) -> u32 {
+    let mut lanes: Vec<usize> = vec![binary[at].index as usize, binary[at].index as usize + 1];
+    while lanes.len() < 4 {
+        let open = lanes
+            .iter()
+            .enumerate()
+            .filter(|(_, &c)| binary[c].count == 0)
+            .max_by(|(_, &a), (_, &b)| half_area(&binary[a]).total_cmp(&half_area(&binary[b])))
+            .map(|(i, _)| i);
+        let Some(i) = open else { break };
+        let c = lanes.swap_remove(i);
+        lanes.push(binary[c].index as usize);
+        lanes.push(binary[c].index as usize + 1);
+    }
+    let me = out.len();
+    out.push(Node4 {
+        bounds: [[Vec4::INFINITY; 3], [Vec4::NEG_INFINITY; 3]],
+        child: [0; 4],
+        lanes: (1 << lanes.len()) - 1,
+    });
+    for (lane, &c) in lanes.iter().enumerate() {
+        let b = &binary[c];
+        let child = if b.count > 0 {
+            packets.push(Packet::new(
+                &triangles[b.index as usize..(b.index + b.count) as usize],
+            ));
+            (packets.len() as u32 - 1) | LEAF_BIT
+        } else {
+            collapse(binary, triangles, c, out, packets)
+        };
+        let n = &mut out[me];
+        for k in 0..3 {
+            n.bounds[0][k][lane] = b.min[k];
+            n.bounds[1][k][lane] = b.max[k];
+        }
+        n.child[lane] = child;
+    }
+    me as u32
+}
+
+fn half_area(n: &Node) -> f32 {
+    let e = Vec3::from(n.max) - Vec3::from(n.min);
+    e.x * e.y + e.y * e.z + e.z * e.x
+}
+
+fn splat3(v: Vec3) -> [Vec4; 3] {
+    [Vec4::splat(v.x), Vec4::splat(v.y), Vec4::splat(v.z)]
+}
+
+#[cfg(test)]
+impl TriangleData {
     fn intersect(&self, o: Vec3, d: Vec3, t_min: f32, t_max: f32) -> Option<(f32, f32, f32)> {
         let p = d.cross(self.e2);
         let det = self.e1.dot(p);

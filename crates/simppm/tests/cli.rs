@@ -1,0 +1,307 @@
+//! The `simppm` binary as a user meets it: bad input gives a clear message
+//! naming the file and the problem, a non-zero exit and no panic, and leaves
+//! no output behind; good input writes the EXR, the PNG preview and dumps.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn simppm(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_simppm"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run simppm")
+}
+
+const GOOD_MTL: &str = "newmtl white\nKd 0.7 0.7 0.7\nnewmtl lamp\nKe 5 5 5\n";
+const GOOD_OBJ: &str = "\
+v -1 0 -1\nv -1 0 1\nv 1 0 1\nv 1 0 -1\nusemtl white\nf 1 2 3 4\n\
+v -0.2 1 -0.2\nv 0.2 1 -0.2\nv 0.2 1 0.2\nv -0.2 1 0.2\nusemtl lamp\nf 5 6 7 8\n";
+const CAMERA: &str = "[camera]\neye = [0.0, 2.0, 3.0]\nlook_at = [0.0, 0.0, 0.0]\nresolution = [16, 12]\n";
+
+struct Case {
+    dir: tempfile::TempDir,
+}
+
+impl Case {
+    fn new() -> Self {
+        Self {
+            dir: tempfile::tempdir().expect("tempdir"),
+        }
+    }
+    fn path(&self) -> &Path {
+        self.dir.path()
+    }
+    fn write(&self, name: &str, text: &str) -> PathBuf {
+        let p = self.path().join(name);
+        std::fs::write(&p, text).expect("write");
+        p
+    }
+    /// A scene with the given OBJ body (mtllib added), MTL and camera table.
+    fn scene(&self, obj: &str, mtl: &str, camera: &str) {
+        self.write("s.obj", &format!("mtllib s.mtl\n{obj}"));
+        self.write("s.mtl", mtl);
+        self.write("s.toml", &format!("obj = \"s.obj\"\n{camera}"));
+    }
+    /// Runs `render s.toml` and asserts a clean failure whose message holds
+    /// every one of `needles`.
+    fn fails(&self, args: &[&str], needles: &[&str]) {
+        let out = simppm(args, self.path());
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success(),
+            "expected failure for {args:?}; stderr: {stderr}"
+        );
+        assert_eq!(
+            out.status.code(),
+            Some(1),
+            "exit code for {args:?}; stderr: {stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "panic for {args:?}: {stderr}");
+        for n in needles {
+            assert!(stderr.contains(n), "message for {args:?} lacks '{n}': {stderr}");
+        }
+        assert!(
+            !self.path().join("out.exr").exists(),
+            "output left behind for {args:?}"
+        );
+        assert!(
+            !self.path().join("out.png").exists(),
+            "preview left behind for {args:?}"
+        );
+    }
+}
+
+const RENDER: [&str; 6] = ["render", "s.toml", "--passes", "2", "--out", "out.exr"];
+
+#[test]
+fn missing_scene_file() {
+    let c = Case::new();
+    c.fails(
+        &["render", "nowhere.toml", "--out", "out.exr"],
+        &["nowhere.toml", "No such file"],
+    );
+    c.fails(&["render", "nowhere.obj", "--out", "out.exr"], &["nowhere.obj"]);
+}
+
+#[test]
+fn missing_obj_named_by_the_toml() {
+    let c = Case::new();
+    c.write("s.toml", &format!("obj = \"gone.obj\"\n{CAMERA}"));
+    c.fails(&RENDER, &["gone.obj"]);
+}
+
+#[test]
+fn malformed_obj() {
+    let c = Case::new();
+    c.scene("v 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 9\n", GOOD_MTL, CAMERA);
+    c.fails(&RENDER, &["s.obj", "out of bounds"]);
+    c.scene("v 1 zero 0\nf 1 1 1\n", GOOD_MTL, CAMERA);
+    c.fails(&RENDER, &["s.obj", "parse"]);
+    c.write("s.obj", "this is not an obj file\n");
+    c.fails(&RENDER, &["s.obj"]);
+}
+
+#[test]
+fn missing_mtl() {
+    let c = Case::new();
+    c.write("s.obj", &format!("mtllib absent.mtl\n{GOOD_OBJ}"));
+    c.write("s.toml", &format!("obj = \"s.obj\"\n{CAMERA}"));
+    c.fails(&RENDER, &["s.obj", "absent.mtl"]);
+}
+
+#[test]
+fn no_emissive_triangle() {
+    let c = Case::new();
+    c.scene(
+        GOOD_OBJ,
+        "newmtl white\nKd 0.7 0.7 0.7\nnewmtl lamp\nKd 0.5 0.5 0.5\n",
+        CAMERA,
+    );
+    c.fails(&RENDER, &["s.obj", "no emissive triangle"]);
+}
+
+#[test]
+fn non_finite_coordinates() {
+    let c = Case::new();
+    for bad in ["nan", "inf", "-inf"] {
+        c.scene(
+            &GOOD_OBJ.replacen("v -1 0 -1", &format!("v -1 {bad} -1"), 1),
+            GOOD_MTL,
+            CAMERA,
+        );
+        c.fails(&RENDER, &["s.obj", "non-finite", "vertex 1"]);
+    }
+}
+
+#[test]
+fn degenerate_triangles() {
+    let c = Case::new();
+    // Only degenerate triangles: an error.
+    c.scene(
+        "v 0 0 0\nv 1 0 0\nv 2 0 0\nusemtl lamp\nf 1 2 3\n",
+        GOOD_MTL,
+        CAMERA,
+    );
+    c.fails(&RENDER, &["s.obj", "non-zero area"]);
+    // Some degenerate triangles: dropped with a warning, the render goes on.
+    c.scene(
+        &format!("{GOOD_OBJ}v 0 0 0\nv 1 0 0\nv 2 0 0\nf 9 10 11\n"),
+        GOOD_MTL,
+        CAMERA,
+    );
+    let out = simppm(&RENDER, c.path());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("dropped 1 degenerate triangle"), "{stderr}");
+}
+
+#[test]
+fn bad_resolution() {
+    let c = Case::new();
+    for res in ["[0, 10]", "[10, 0]", "[100000, 100]"] {
+        c.scene(GOOD_OBJ, GOOD_MTL, &CAMERA.replace("[16, 12]", res));
+        c.fails(&RENDER, &["s.toml", "resolution"]);
+    }
+    c.scene(GOOD_OBJ, GOOD_MTL, &CAMERA.replace("[16, 12]", "[-4, 10]"));
+    c.fails(&RENDER, &["s.toml", "resolution"]);
+}
+
+#[test]
+fn bad_toml() {
+    let c = Case::new();
+    c.scene(GOOD_OBJ, GOOD_MTL, "[camera\neye = 3");
+    c.fails(&RENDER, &["s.toml"]);
+    c.scene(GOOD_OBJ, GOOD_MTL, "[camera]\nfov = 30\n");
+    c.fails(&RENDER, &["s.toml", "fov"]);
+    c.write("s.toml", "obj = \"s.obj\"\ncamera = 1\n");
+    c.fails(&RENDER, &["s.toml", "camera"]);
+    c.write("s.toml", "[camera]\n");
+    c.fails(&RENDER, &["s.toml", "missing field `obj`"]);
+    c.scene(
+        GOOD_OBJ,
+        GOOD_MTL,
+        &CAMERA.replace("resolution", "fov_y_deg = 0.0\nresolution"),
+    );
+    c.fails(&RENDER, &["s.toml", "fov_y_deg"]);
+    c.scene(
+        GOOD_OBJ,
+        GOOD_MTL,
+        "[camera]\neye = [0.0, 0.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\n",
+    );
+    c.fails(&RENDER, &["s.toml", "coincide"]);
+}
+
+#[test]
+fn bad_mtl_values_and_settings() {
+    let c = Case::new();
+    c.scene(
+        GOOD_OBJ,
+        "newmtl white\nKd 0.7 -1 0.7\nnewmtl lamp\nKe 5 5 5\n",
+        CAMERA,
+    );
+    c.fails(&RENDER, &["s.obj", "Kd", "white"]);
+    c.scene(GOOD_OBJ, GOOD_MTL, CAMERA);
+    c.fails(
+        &["render", "s.toml", "--alpha", "1.5", "--out", "out.exr"],
+        &["alpha"],
+    );
+    c.fails(
+        &["render", "s.toml", "--radius=-1", "--out", "out.exr"],
+        &["radius"],
+    );
+    c.fails(
+        &["render", "s.toml", "--photons", "0", "--out", "out.exr"],
+        &["photons"],
+    );
+    c.fails(
+        &["render", "s.toml", "--out", "missing-dir/out.exr"],
+        &["missing-dir"],
+    );
+    c.fails(&["render", "s.toml", "--out", "out.png"], &["out.png", ".exr"]);
+}
+
+#[test]
+fn renders_writes_exr_and_png_and_dumps_a_pass() {
+    let c = Case::new();
+    c.scene(
+        GOOD_OBJ,
+        &format!("{GOOD_MTL}newmtl odd\nKd 1 1 1\nNs 50\nmap_Kd wood.png\n"),
+        CAMERA,
+    );
+    let out = simppm(
+        &[
+            "render",
+            "s.toml",
+            "--passes",
+            "3",
+            "--photons",
+            "5000",
+            "--out",
+            "out.exr",
+            "--stats",
+        ],
+        c.path(),
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("pairs tested"),
+        "--stats prints the search counters: {stderr}"
+    );
+    let (w, h, px) = simppm::film::read_exr(&c.path().join("out.exr")).expect("read exr");
+    assert_eq!((w, h), (16, 12));
+    assert!(px.iter().all(|p| p.iter().all(|v| v.is_finite() && *v >= 0.0)));
+    assert!(px.iter().any(|p| p[0] > 0.0), "the lit floor is not black");
+    let png = std::fs::read(c.path().join("out.png")).expect("png preview");
+    assert_eq!(&png[1..4], b"PNG");
+    // No temporary files remain.
+    let names: Vec<String> = std::fs::read_dir(c.path())
+        .expect("dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().all(|n| !n.ends_with(".tmp")), "{names:?}");
+
+    let out = simppm(
+        &[
+            "dump-pass",
+            "s.toml",
+            "--pass",
+            "2",
+            "--photons",
+            "5000",
+            "--out",
+            "p.dump",
+        ],
+        c.path(),
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let dump = simppm_scheduler::dump::PassDump::read(&c.path().join("p.dump")).expect("dump");
+    assert_eq!(dump.pass, 2);
+    assert!(!dump.queries.is_empty() && !dump.photons.is_empty());
+    assert!(dump.radius > 0.0);
+}
+
+#[test]
+fn bare_obj_gets_a_default_camera_and_time_budget_stops() {
+    let c = Case::new();
+    c.write("s.obj", &format!("mtllib s.mtl\n{GOOD_OBJ}"));
+    c.write("s.mtl", GOOD_MTL);
+    let out = simppm(
+        &[
+            "render",
+            "s.obj",
+            "--time",
+            "1",
+            "--photons",
+            "2000",
+            "--out",
+            "out.exr",
+        ],
+        c.path(),
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let (w, h, _) = simppm::film::read_exr(&c.path().join("out.exr")).expect("read exr");
+    assert_eq!((w, h), (512, 512));
+}

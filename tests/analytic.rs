@@ -1,0 +1,241 @@
+//! Light transport against closed forms: the furnace (a closed diffuse
+//! enclosure) and a small area light over a large diffuse plane, for the
+//! photon mapper and the path tracer; PPM converging to the path tracer; and
+//! determinism across runs and thread counts.
+
+mod common;
+
+use common::*;
+use glam::Vec3;
+use simppm::{Integrator, RenderSettings, Scene};
+
+/// Furnace: every face emits Le = 1 and reflects with albedo a = 0.5, so the
+/// radiance is Le / (1 − a) = 2 everywhere. The density is uniform, so the
+/// radius adds no bias away from the edges; the camera sees only the middle
+/// of one wall (at least 0.7 from any edge, radius 0.05). Truncation at 64
+/// bounces leaves 0.5^64 of the answer out.
+#[test]
+fn furnace_ppm_and_path_tracer_give_le_over_one_minus_albedo() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let toml = write_scene(
+        dir.path(),
+        "furnace",
+        &closed_cube("glow"),
+        "newmtl glow\nKd 0.5 0.5 0.5\nKe 1 1 1\n",
+        "eye = [0.0, 0.0, 0.0]\nlook_at = [0.0, 0.0, -1.0]\nfov_y_deg = 30\nresolution = [24, 24]",
+    );
+    let scene = Scene::load(&toml).expect("furnace scene");
+    let expected = 2.0;
+    let ppm = render(
+        &scene,
+        RenderSettings {
+            photons: 100_000,
+            radius: Some(0.05),
+            max_depth: 64,
+            ..RenderSettings::default()
+        },
+        16,
+    );
+    // Per pass a query gathers ~65 photons (N·πr²/A · 2 hits per path) at
+    // the first radius, ~30 on average over 16 passes with the shrinking
+    // radius: reflected part (1 of 2) has ~1/sqrt(16·30) = 4.6% noise, so
+    // the pixel noise is ~2.3% of 2 and the 576-pixel mean ~0.1%.
+    let m = mean(&ppm);
+    eprintln!("furnace: PPM mean {m}, expected {expected}");
+    assert!(
+        (m - expected).abs() < 0.01 * expected,
+        "PPM furnace mean {m}, expected {expected}"
+    );
+    let worst = ppm
+        .iter()
+        .map(|p| (f64::from(p[0]) - expected).abs())
+        .fold(0.0, f64::max);
+    eprintln!("furnace: PPM worst pixel off by {worst}");
+    assert!(worst < 0.15 * expected, "PPM furnace worst pixel off by {worst}");
+
+    let path = render(
+        &scene,
+        RenderSettings {
+            integrator: Integrator::Path,
+            max_depth: 64,
+            ..RenderSettings::default()
+        },
+        1024,
+    );
+    let m = mean(&path);
+    eprintln!("furnace: path mean {m}");
+    assert!(
+        (m - expected).abs() < 0.01 * expected,
+        "path furnace mean {m}, expected {expected}"
+    );
+}
+
+/// Irradiance at `x` (normal `n`) from a uniform Lambertian polygon of
+/// radiance `le`, by Lambert's closed form: E = le/2 · Σ θ_i (n · ĝ_i) with
+/// θ_i the angle subtended by edge i and ĝ_i the unit normal of the plane
+/// through x and that edge.
+fn polygon_irradiance(x: Vec3, n: Vec3, polygon: &[Vec3], le: f32) -> f32 {
+    let mut sum = 0.0;
+    for i in 0..polygon.len() {
+        let a = (polygon[i] - x).normalize();
+        let b = (polygon[(i + 1) % polygon.len()] - x).normalize();
+        let theta = a.dot(b).clamp(-1.0, 1.0).acos();
+        sum += theta * n.dot(a.cross(b).normalize());
+    }
+    0.5 * le * sum.abs()
+}
+
+/// A 0.2 × 0.2 light of radiance 10 at height 1 facing a 40 × 40 plane of
+/// albedo 0.5. The plane's radiance is a/π · E(x) with E from Lambert's
+/// formula; the camera looks at x ≈ 0.7 from the axis, away from the light.
+#[test]
+fn small_area_light_over_a_plane_matches_the_closed_form() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let s = 0.1;
+    let light = [[-s, 1.0, -s], [s, 1.0, -s], [s, 1.0, s], [-s, 1.0, s]]; // faces -y
+    let plane = [[-20., 0., -20.], [-20., 0., 20.], [20., 0., 20.], [20., 0., -20.]]; // faces +y
+    let obj = quad(plane, 0, "floor") + &quad(light, 4, "lamp");
+    let camera = "eye = [3.0, 1.5, 0.0]\nlook_at = [0.7, 0.0, 0.0]\nfov_y_deg = 8\nresolution = [16, 16]";
+    let toml = write_scene(
+        dir.path(),
+        "lamp",
+        &obj,
+        "newmtl floor\nKd 0.5 0.5 0.5\nnewmtl lamp\nKd 0 0 0\nKe 10 10 10\n",
+        camera,
+    );
+    let scene = Scene::load(&toml).expect("lamp scene");
+    let cam = &scene.camera;
+    let polygon: Vec<Vec3> = light.iter().map(|p| Vec3::from(*p)).collect();
+    let expected: Vec<f32> = (0..cam.pixels())
+        .map(|i| {
+            let (x, y) = ((i % 16) as f32 + 0.5, (i / 16) as f32 + 0.5);
+            let d = cam.direction(x, y);
+            let hit = cam.eye + d * (-cam.eye.y / d.y);
+            0.5 / std::f32::consts::PI * polygon_irradiance(hit, Vec3::Y, &polygon, 10.0)
+        })
+        .collect();
+    let expected_mean = expected.iter().map(|&e| f64::from(e)).sum::<f64>() / expected.len() as f64;
+
+    // ~80 photons per query per pass at r = 0.03 (density N·E/Φ); 32 passes.
+    // The kernel bias r²/8·∇²E is below 0.1% here. Measured per-pixel noise
+    // ~4% (the worst of 256 pixels ~13%), so pixels get 25% and the mean 1.5%.
+    let ppm = render(
+        &scene,
+        RenderSettings {
+            photons: 200_000,
+            radius: Some(0.03),
+            ..RenderSettings::default()
+        },
+        32,
+    );
+    let path = render(
+        &scene,
+        RenderSettings {
+            integrator: Integrator::Path,
+            ..RenderSettings::default()
+        },
+        64,
+    );
+    for (name, image, tol_mean, tol_pixel) in [("ppm", &ppm, 0.015, 0.25), ("path", &path, 0.01, 0.1)] {
+        let m = mean(image);
+        let worst = image
+            .iter()
+            .zip(&expected)
+            .map(|(p, e)| ((p[1] - e) / e).abs())
+            .fold(0.0f32, f32::max);
+        eprintln!("area light: {name} mean {m}, closed form {expected_mean}, worst pixel {worst:.4}");
+        assert!(
+            (m - expected_mean).abs() < tol_mean * expected_mean,
+            "{name}: mean {m}, closed form {expected_mean}"
+        );
+        for (p, e) in image.iter().zip(&expected) {
+            assert!(
+                (p[1] - e).abs() < tol_pixel * e,
+                "{name}: pixel {} vs closed form {e}",
+                p[1]
+            );
+        }
+    }
+}
+
+/// PPM converges to the path tracer on a small diffuse scene (the embedded
+/// Cornell box at 32 × 32): the error falls as passes grow.
+#[test]
+fn ppm_converges_to_the_path_tracer() {
+    let mut scene = Scene::default_scene().expect("default scene");
+    let c = scene.camera.clone();
+    scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 32, 32);
+    let reference = render(
+        &scene,
+        RenderSettings {
+            integrator: Integrator::Path,
+            ..RenderSettings::default()
+        },
+        4096,
+    );
+    let settings = RenderSettings {
+        photons: 50_000,
+        radius: Some(0.08),
+        ..RenderSettings::default()
+    };
+    let mut r = simppm::Renderer::new(&scene, settings).expect("settings");
+    let mut errors = Vec::new();
+    for passes in [4u32, 16, 64, 256] {
+        while r.film().passes() < passes {
+            r.render_pass();
+        }
+        errors.push((passes, rmse(&r.film().image(), &reference)));
+    }
+    eprintln!("PPM vs path tracer RMSE by passes: {errors:?}");
+    for w in errors.windows(2) {
+        assert!(
+            w[1].1 < w[0].1,
+            "error did not fall from {:?} to {:?}",
+            w[0],
+            w[1]
+        );
+    }
+    let scale = mean(&reference);
+    let last = errors.last().expect("errors").1;
+    assert!(
+        last < 0.1 * scale,
+        "RMSE {last} after 256 passes vs mean radiance {scale}"
+    );
+}
+
+/// The same seed and settings give the same image bit for bit, across runs
+/// and thread counts, for both integrators.
+#[test]
+fn images_are_deterministic_across_runs_and_thread_counts() {
+    let mut scene = Scene::default_scene().expect("default scene");
+    let c = scene.camera.clone();
+    scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 40);
+    for integrator in [Integrator::Ppm, Integrator::Path] {
+        let settings = RenderSettings {
+            integrator,
+            photons: 30_000,
+            seed: 7,
+            ..RenderSettings::default()
+        };
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool")
+                .install(|| render(&scene, settings.clone(), 3))
+        };
+        let a = run(1);
+        assert_eq!(a, run(2), "{integrator:?}: 1 vs 2 threads");
+        assert_eq!(a, run(3), "{integrator:?}: 1 vs 3 threads");
+        assert_eq!(a, run(2), "{integrator:?}: second run");
+        let other_seed = render(
+            &scene,
+            RenderSettings {
+                seed: 8,
+                ..settings.clone()
+            },
+            3,
+        );
+        assert_ne!(a, other_seed, "{integrator:?}: the seed changes nothing");
+    }
+}

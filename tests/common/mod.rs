@@ -1,0 +1,83 @@
+//! Helpers shared by the integration tests: scenes written to temporary
+//! directories, and image comparisons.
+
+#![allow(dead_code)]
+
+use simppm::{RenderSettings, Renderer, Scene};
+use std::path::{Path, PathBuf};
+
+/// Writes `name.obj`, `name.mtl` and `name.toml` into `dir`; returns the TOML path.
+pub fn write_scene(dir: &Path, name: &str, obj: &str, mtl: &str, camera: &str) -> PathBuf {
+    std::fs::write(
+        dir.join(format!("{name}.obj")),
+        format!("mtllib {name}.mtl\n{obj}"),
+    )
+    .expect("write obj");
+    std::fs::write(dir.join(format!("{name}.mtl")), mtl).expect("write mtl");
+    let toml = dir.join(format!("{name}.toml"));
+    std::fs::write(&toml, format!("obj = \"{name}.obj\"\n[camera]\n{camera}\n")).expect("write toml");
+    toml
+}
+
+/// OBJ text of an axis-aligned quad: four vertices (counter-clockwise seen
+/// from the front) appended after `base` existing vertices.
+pub fn quad(v: [[f32; 3]; 4], base: usize, material: &str) -> String {
+    let mut s = String::new();
+    for p in v {
+        s += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+    }
+    s += &format!(
+        "usemtl {material}\nf {} {} {} {}\n",
+        base + 1,
+        base + 2,
+        base + 3,
+        base + 4
+    );
+    s
+}
+
+/// The inside of the cube [-1, 1]^3, every face facing inwards.
+pub fn closed_cube(material: &str) -> String {
+    let faces = [
+        [[-1., -1., -1.], [-1., -1., 1.], [1., -1., 1.], [1., -1., -1.]], // floor, +y
+        [[-1., 1., -1.], [1., 1., -1.], [1., 1., 1.], [-1., 1., 1.]],     // ceiling, -y
+        [[-1., -1., -1.], [1., -1., -1.], [1., 1., -1.], [-1., 1., -1.]], // back, +z
+        [[-1., -1., 1.], [-1., 1., 1.], [1., 1., 1.], [1., -1., 1.]],     // front, -z
+        [[-1., -1., -1.], [-1., 1., -1.], [-1., 1., 1.], [-1., -1., 1.]], // left, +x
+        [[1., -1., -1.], [1., -1., 1.], [1., 1., 1.], [1., 1., -1.]],     // right, -x
+    ];
+    faces
+        .iter()
+        .enumerate()
+        .map(|(i, f)| quad(*f, 4 * i, material))
+        .collect()
+}
+
+/// Renders `passes` passes and returns the image.
+pub fn render(scene: &Scene, settings: RenderSettings, passes: u32) -> Vec<[f32; 3]> {
+    let mut r = Renderer::new(scene, settings).expect("settings");
+    for _ in 0..passes {
+        r.render_pass();
+    }
+    r.film().image()
+}
+
+/// Mean of the channel average over pixels.
+pub fn mean(image: &[[f32; 3]]) -> f64 {
+    image
+        .iter()
+        .map(|p| f64::from(p[0] + p[1] + p[2]) / 3.0)
+        .sum::<f64>()
+        / image.len() as f64
+}
+
+/// Root-mean-square difference over all channels.
+pub fn rmse(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let s: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (0..3).map(|c| f64::from(x[c] - y[c]).powi(2)).sum::<f64>())
+        .sum();
+    (s / (3 * a.len()) as f64).sqrt()
+}
