@@ -1,1 +1,52 @@
-fn main() {}
+//! The recursive simultaneous range search on a real pass of the default
+//! scene (generated in-process, as `simppm dump-pass` would write it) and on
+//! a synthetic uniform set, beside brute force on a small case.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use rand::{Rng, SeedableRng};
+use simppm_scheduler::{brute_force_radiance, radiance, Photon, Query, SearchParams};
+
+fn uniform(nq: usize, np: usize) -> (Vec<Query>, Vec<Photon>) {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+    let mut p3 = || [rng.random::<f32>(), rng.random::<f32>(), rng.random::<f32>()];
+    let q = (0..nq)
+        .map(|i| Query::new(p3(), [0.0, 1.0, 0.0], i as u32, [1.0; 3]))
+        .collect();
+    let p = (0..np)
+        .map(|_| Photon::new(p3(), [0.0, 1.0, 0.0], [1.0; 3]))
+        .collect();
+    (q, p)
+}
+
+fn bench(c: &mut Criterion) {
+    let scene = simppm::Scene::default_scene().expect("default scene");
+    let renderer = simppm::Renderer::new(&scene, simppm::RenderSettings::default()).expect("settings");
+    let pass = renderer.pass_inputs(1);
+    let mut g = c.benchmark_group("range_search");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(pass.queries.len() as u64));
+    g.bench_function(
+        BenchmarkId::new(
+            "recursive_default_scene_pass1",
+            format!("{}q_{}p", pass.queries.len(), pass.photons.len()),
+        ),
+        |b| b.iter(|| radiance(&pass.queries, &pass.photons, &SearchParams::new(pass.radius))),
+    );
+    let (q, p) = uniform(1 << 16, 1 << 18);
+    g.throughput(Throughput::Elements(q.len() as u64));
+    g.bench_function("recursive_uniform_64Kq_256Kp_r0.01", |b| {
+        b.iter(|| radiance(&q, &p, &SearchParams::new(0.01)))
+    });
+    let (q, p) = uniform(1 << 12, 1 << 14);
+    g.throughput(Throughput::Elements(q.len() as u64));
+    g.bench_function("recursive_uniform_4Kq_16Kp_r0.03", |b| {
+        b.iter(|| radiance(&q, &p, &SearchParams::new(0.03)))
+    });
+    g.bench_function("brute_force_uniform_4Kq_16Kp_r0.03", |b| {
+        b.iter(|| brute_force_radiance(&q, &p, 0.03))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -45,12 +45,13 @@ impl Aabb {
     /// Whether `p` lies in the closed box.
     #[inline(always)]
     pub fn contains(&self, p: [f32; 3]) -> bool {
-        p[0] >= self.min[0]
-            && p[0] <= self.max[0]
-            && p[1] >= self.min[1]
-            && p[1] <= self.max[1]
-            && p[2] >= self.min[2]
-            && p[2] <= self.max[2]
+        // Non-short-circuit `&`: branch-free, which matters in the clipping loop.
+        (p[0] >= self.min[0])
+            & (p[0] <= self.max[0])
+            & (p[1] >= self.min[1])
+            & (p[1] <= self.max[1])
+            & (p[2] >= self.min[2])
+            & (p[2] <= self.max[2])
     }
 
     /// The axis of largest extent and that extent (0 for a point, negative

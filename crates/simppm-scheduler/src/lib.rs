@@ -41,7 +41,7 @@ impl SearchParams {
     pub fn new(radius: f32) -> Self {
         Self {
             radius,
-            leaf_queries: 8,
+            leaf_queries: 16,
             stall_levels: 3,
             parallel_min_queries: 1024,
         }
@@ -164,12 +164,82 @@ struct RadianceLeaf<'a> {
     norm: f32,
 }
 
+/// Lanes of the leaf's distance loop (a multiple of every SIMD width in use).
+const LANES: usize = 8;
+
+/// A leaf's photon positions, structure of arrays, padded to [`LANES`] with
+/// points at infinity (never in range), so the distance loop vectorises.
+#[derive(Default)]
+struct LeafPhotons {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+}
+
+impl LeafPhotons {
+    fn gather(photons: &[Photon], indices: &[u32]) -> Self {
+        let n = indices.len().div_ceil(LANES) * LANES;
+        let mut s = Self {
+            x: Vec::with_capacity(n),
+            y: Vec::with_capacity(n),
+            z: Vec::with_capacity(n),
+        };
+        for &i in indices {
+            let p = photons[i as usize].position;
+            s.x.push(p[0]);
+            s.y.push(p[1]);
+            s.z.push(p[2]);
+        }
+        for v in [&mut s.x, &mut s.y, &mut s.z] {
+            v.resize(n, f32::INFINITY);
+        }
+        s
+    }
+
+    /// Calls `hit(k)` for every leaf photon `k` strictly within `r2` of `q`,
+    /// in ascending `k`.
+    #[inline]
+    fn for_each_in_range(&self, q: [f32; 3], r2: f32, mut hit: impl FnMut(usize)) {
+        let chunks = self
+            .x
+            .chunks_exact(LANES)
+            .zip(self.y.chunks_exact(LANES))
+            .zip(self.z.chunks_exact(LANES));
+        for (c, ((xs, ys), zs)) in chunks.enumerate() {
+            let mut mask = 0u32;
+            for j in 0..LANES {
+                let dx = xs[j] - q[0];
+                let dy = ys[j] - q[1];
+                let dz = zs[j] - q[2];
+                mask |= u32::from(dx * dx + dy * dy + dz * dz < r2) << j;
+            }
+            while mask != 0 {
+                let j = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                hit(c * LANES + j);
+            }
+        }
+    }
+}
+
 impl Leaf for RadianceLeaf<'_> {
     type Out = [f32; 3];
     fn run(&self, queries: &[u32], out: &mut [[f32; 3]], photons: &[u32], stats: &mut LeafStats) {
+        let leaf = LeafPhotons::gather(self.photons, photons);
         for (qi, o) in queries.iter().zip(out.iter_mut()) {
             let q = &self.queries[*qi as usize];
-            let (flux, hits) = gather(q, self.photons, photons.iter().copied(), self.r2);
+            let mut flux = [0.0f32; 3];
+            let mut hits = 0u64;
+            // Same order and arithmetic as `gather`: bit-identical sums.
+            leaf.for_each_in_range(q.position, self.r2, |k| {
+                let p = &self.photons[photons[k] as usize];
+                hits += 1;
+                if front_facing(q, p) {
+                    flux[0] += p.flux[0];
+                    flux[1] += p.flux[1];
+                    flux[2] += p.flux[2];
+                }
+            });
             stats.pairs_in_range += hits;
             *o = radiance_of(q, flux, self.norm);
         }
@@ -186,14 +256,10 @@ struct PairsLeaf<'a> {
 impl Leaf for PairsLeaf<'_> {
     type Out = Vec<u32>;
     fn run(&self, queries: &[u32], out: &mut [Vec<u32>], photons: &[u32], stats: &mut LeafStats) {
+        let leaf = LeafPhotons::gather(self.photons, photons);
         for (qi, o) in queries.iter().zip(out.iter_mut()) {
             let q = &self.queries[*qi as usize];
-            o.extend(
-                photons
-                    .iter()
-                    .copied()
-                    .filter(|&p| in_range(q, &self.photons[p as usize], self.r2)),
-            );
+            leaf.for_each_in_range(q.position, self.r2, |k| o.push(photons[k]));
             stats.pairs_in_range += o.len() as u64;
         }
         stats.pairs_tested += (queries.len() * photons.len()) as u64;

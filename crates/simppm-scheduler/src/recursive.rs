@@ -90,11 +90,14 @@ fn integrate<L: Leaf>(
     stats.max_depth = depth;
     let bounds = Aabb::of_points(queries.iter().map(|&q| ctx.query_positions[q as usize]));
     let reach = bounds.grown_conservatively(ctx.params.radius);
-    let photons: Vec<u32> = parent_photons
-        .iter()
-        .copied()
-        .filter(|&p| reach.contains(ctx.photon_positions[p as usize]))
-        .collect();
+    let mut photons: Vec<u32> = Vec::with_capacity(parent_photons.len());
+    for &p in parent_photons {
+        // Branch-free append: write always, advance only when inside.
+        photons.push(p);
+        let inside = reach.contains(ctx.photon_positions[p as usize]);
+        let len = photons.len() - usize::from(!inside);
+        photons.truncate(len);
+    }
     if photons.is_empty() {
         return stats;
     }

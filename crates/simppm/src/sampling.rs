@@ -34,7 +34,11 @@ pub fn hash_words(words: &[u32]) -> u32 {
 pub struct PathSampler {
     index: u32,
     seed: u32,
-    dimension: u32,
+    /// Next dimension set of four to draw.
+    set: u32,
+    buffer: [f32; 4],
+    /// Values of `buffer` already used.
+    used: usize,
 }
 
 /// Sobol indices per scramble: sobol_burley takes indices below 2^16.
@@ -47,21 +51,30 @@ impl PathSampler {
         Self {
             index: (index % u64::from(INDICES_PER_SEED)) as u32,
             seed: hash_words(&[seed, block]),
-            dimension: 0,
+            set: 0,
+            buffer: [0.0; 4],
+            used: 4,
         }
     }
 
     /// The next value in [0, 1).
     #[inline]
     pub fn next_1d(&mut self) -> f32 {
-        let d = self.dimension;
-        self.dimension += 1;
-        if d < sobol_burley::NUM_DIMENSIONS {
-            sobol_burley::sample(self.index, d, self.seed)
-        } else {
-            let h = hash_words(&[self.index, d, self.seed]);
-            (h >> 8) as f32 * (1.0 / (1u32 << 24) as f32)
+        if self.used == 4 {
+            let set = self.set;
+            self.set += 1;
+            self.buffer = if set < sobol_burley::NUM_DIMENSION_SETS_4D {
+                sobol_burley::sample_4d(self.index, set, self.seed)
+            } else {
+                std::array::from_fn(|k| {
+                    let h = hash_words(&[self.index, set, k as u32, self.seed]);
+                    (h >> 8) as f32 * (1.0 / (1u32 << 24) as f32)
+                })
+            };
+            self.used = 0;
         }
+        self.used += 1;
+        self.buffer[self.used - 1]
     }
 
     /// The next two values.
