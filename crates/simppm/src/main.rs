@@ -9,6 +9,9 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+/// Passes rendered when neither --passes nor --time is given.
+const DEFAULT_PASSES: u32 = 128;
+
 #[derive(Parser, Debug)]
 #[command(
     name = "simppm",
@@ -64,7 +67,7 @@ struct SceneArgs {
 struct RenderArgs {
     #[command(flatten)]
     scene: SceneArgs,
-    /// Number of passes (default 32 when --time is not given).
+    /// Number of passes (default 128 when --time is not given).
     #[arg(long)]
     passes: Option<u32>,
     /// Time budget in seconds: stops after the last pass that fits.
@@ -181,7 +184,7 @@ fn render(args: RenderArgs) -> Result<()> {
     let passes = match (args.passes, args.time) {
         (Some(p), _) => Some(p),
         (None, Some(_)) => None,
-        (None, None) => Some(32),
+        (None, None) => Some(DEFAULT_PASSES),
     };
     let budget = args.time.map(Duration::from_secs_f64);
     let cam = &scene.camera;

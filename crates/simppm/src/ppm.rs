@@ -14,7 +14,7 @@ use std::f32::consts::PI;
 /// depend on the thread count).
 const PHOTON_CHUNK: usize = 4096;
 /// Expected photons within r0 of a query per pass that the default radius aims at.
-const DEFAULT_PHOTONS_IN_RADIUS: f32 = 24.0;
+const DEFAULT_PHOTONS_IN_RADIUS: f32 = 96.0;
 
 /// Domain-separation tags for the sample streams.
 const CAMERA_STREAM: u32 = 0x00ca_3e7a;
