@@ -342,9 +342,18 @@ impl Bvh {
                     child = n.child[lane];
                     continue 'traverse;
                 }
-                // Several boxes hit: go to the nearest, stack the others
-                // farthest first.
                 let near = near.to_array();
+                if mask.count_ones() == 2 {
+                    // The common case: go to the nearer, stack the farther.
+                    let a = mask.trailing_zeros() as usize;
+                    let b = (31 - mask.leading_zeros()) as usize;
+                    let (first, second) = if near[a] <= near[b] { (a, b) } else { (b, a) };
+                    stack.push(n.child[second], near[second]);
+                    child = n.child[first];
+                    continue 'traverse;
+                }
+                // Three or four boxes hit: go to the nearest, stack the
+                // others farthest first.
                 let mut lanes = [(0.0f32, 0usize); 4];
                 let mut k = 0;
                 for lane in 0..4 {
