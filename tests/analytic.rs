@@ -239,3 +239,132 @@ fn images_are_deterministic_across_runs_and_thread_counts() {
         assert_ne!(a, other_seed, "{integrator:?}: the seed changes nothing");
     }
 }
+
+/// Unpolarised Fresnel reflectance at an air–glass interface for incidence
+/// cosine `mu` (an independent implementation of the textbook formula).
+fn fresnel_air_glass(mu: f64, n: f64) -> f64 {
+    let sin_t = (1.0 - mu * mu).max(0.0).sqrt() / n;
+    let cos_t = (1.0 - sin_t * sin_t).sqrt();
+    let rs = (mu - n * cos_t) / (mu + n * cos_t);
+    let rp = (n * mu - cos_t) / (n * mu + cos_t);
+    0.5 * (rs * rs + rp * rp)
+}
+
+/// Caustics through glass with a closed form: a uniform emitter (Le = 1,
+/// facing down, absorbing) over a parallel glass slab (n = 1.5) over a
+/// diffuse floor of albedo a, all inside perfect mirror walls, which make
+/// the 2 × 2 box an infinite plane-parallel layout (the image method). Every
+/// interface reflects R(θ); a non-absorbing slab, summing its internal
+/// reflections incoherently, reflects ρ(θ) = 2R/(1+R) and transmits 1−ρ.
+/// With ρ_h = 2∫ρ(μ)μ dμ its hemispherical reflectance, the floor's radiance
+/// is a·Le·(1−ρ_h) / (1 − a·ρ_h) (light bouncing between floor and slab
+/// included). All light reaching the floor went through glass: a caustic for
+/// the photon mapper, paths through specular vertices for the path tracer.
+/// The field is uniform, so the radius adds no bias.
+#[test]
+fn glass_slab_under_a_uniform_sky_matches_the_fresnel_closed_form() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut obj = String::new();
+    let mut n = 0;
+    let mut add = |v: [[f32; 3]; 4], m: &str| {
+        obj += &quad(v, n, m);
+        n += 4;
+    };
+    add(
+        [[-1., 0., -1.], [-1., 0., 1.], [1., 0., 1.], [1., 0., -1.]],
+        "floor",
+    ); // faces +y
+    add(
+        [[-1., 1., -1.], [1., 1., -1.], [1., 1., 1.], [-1., 1., 1.]],
+        "sky",
+    ); // faces -y
+    let (lo, hi) = (0.4f32, 0.6f32);
+    add(
+        [[-1., hi, -1.], [-1., hi, 1.], [1., hi, 1.], [1., hi, -1.]],
+        "glass",
+    ); // top, +y
+    add(
+        [[-1., lo, -1.], [1., lo, -1.], [1., lo, 1.], [-1., lo, 1.]],
+        "glass",
+    ); // bottom, -y
+    for (a, b) in
+        [(-1., -1.), (1., -1.), (1., 1.), (-1., 1.)]
+            .iter()
+            .zip([(1., -1.), (1., 1.), (-1., 1.), (-1., -1.)])
+    {
+        add(
+            [[a.0, 0., a.1], [b.0, 0., b.1], [b.0, 1., b.1], [a.0, 1., a.1]],
+            "mirror",
+        );
+    }
+    let albedo = 0.5;
+    for tf in [1.0, 0.5] {
+        let toml = write_scene(
+            dir.path(),
+            "slab",
+            &obj,
+            &format!(
+                "newmtl floor\nKd {albedo} {albedo} {albedo}\nnewmtl sky\nKd 0 0 0\nKe 1 1 1\n\
+                 newmtl glass\nillum 7\nNi 1.5\nTf {tf} {tf} {tf}\nnewmtl mirror\nillum 5\nKs 1 1 1\n"
+            ),
+            "eye = [0.0, 0.3, 0.0]\nlook_at = [0.0, 0.0, 0.0]\nup = [0.0, 0.0, -1.0]\nfov_y_deg = 60\nresolution = [12, 12]",
+        );
+        let scene = Scene::load(&toml).expect("slab scene");
+        // With the filter t applied once per passage (on entering), the slab
+        // transmits T = t(1−R)/(1+R) and reflects ρ = R + tR(1−R)/(1+R).
+        let t = f64::from(tf);
+        let simpson = |f: &dyn Fn(f64) -> f64| {
+            let steps = 20_000;
+            let h = 1.0 / steps as f64;
+            (0..=steps)
+                .map(|i| {
+                    let w = if i == 0 || i == steps {
+                        1.0
+                    } else if i % 2 == 1 {
+                        4.0
+                    } else {
+                        2.0
+                    };
+                    w * f(i as f64 * h)
+                })
+                .sum::<f64>()
+                * h
+                / 3.0
+        };
+        let r = |mu: f64| fresnel_air_glass(mu, 1.5);
+        let t_h = 2.0 * simpson(&|mu| t * (1.0 - r(mu)) / (1.0 + r(mu)) * mu);
+        let rho_h = 2.0 * simpson(&|mu| (r(mu) + t * r(mu) * (1.0 - r(mu)) / (1.0 + r(mu))) * mu);
+        let expected = albedo * t_h / (1.0 - albedo * rho_h);
+
+        // ~670 photons per query per pass at r = 0.1; the 144 queries share
+        // most of them, so the image mean carries ~1.5% noise at most (QMC
+        // does better); the path tracer's 147K paths ~0.5%.
+        let ppm = render(
+            &scene,
+            RenderSettings {
+                photons: 100_000,
+                radius: Some(0.1),
+                max_depth: 64,
+                ..RenderSettings::default()
+            },
+            8,
+        );
+        let path = render(
+            &scene,
+            RenderSettings {
+                integrator: Integrator::Path,
+                max_depth: 64,
+                ..RenderSettings::default()
+            },
+            1024,
+        );
+        for (name, image) in [("ppm", &ppm), ("path", &path)] {
+            let m = mean(image);
+            eprintln!("slab Tf {tf}: {name} mean {m}, closed form {expected}");
+            assert!(
+                (m - expected).abs() < 0.015 * expected,
+                "Tf {tf}: {name}: mean {m}, closed form {expected}"
+            );
+        }
+    }
+}

@@ -7,6 +7,8 @@
 //! | `illum 5`      | perfect mirror with reflectance `Ks` (default 1 1 1)         |
 //! | `illum 7`      | smooth dielectric: index `Ni` (default 1.5), filter `Tf`     |
 //!
+//! `Tf` filters light once per passage through the object (on entering).
+//!
 //! Every other key is ignored with one warning per material.
 
 use glam::Vec3;
@@ -122,7 +124,8 @@ pub fn scatter_specular(m: &Material, d: Vec3, n: Vec3, front: bool, u: f32) -> 
                     let t = d * eta + facing * (eta * cos_i - cos_t);
                     SpecularEvent {
                         direction: t.normalize(),
-                        weight: m.tf,
+                        // The filter applies once per passage: on the way in.
+                        weight: if front { m.tf } else { Vec3::ONE },
                         radiance_scale: eta * eta,
                     }
                 }
