@@ -312,7 +312,7 @@ fn glass_slab_under_a_uniform_sky_matches_the_fresnel_closed_form() {
         let scene = Scene::load(&toml).expect("slab scene");
         // With the filter t applied once per passage (on entering), the slab
         // transmits T = t(1−R)/(1+R) and reflects ρ = R + tR(1−R)/(1+R).
-        let t = f64::from(tf);
+        let t: f64 = tf;
         let simpson = |f: &dyn Fn(f64) -> f64| {
             let steps = 20_000;
             let h = 1.0 / steps as f64;
