@@ -15,6 +15,7 @@ pub mod dump;
 mod geometry;
 mod layout;
 mod recursive;
+pub mod twins;
 
 pub use geometry::Aabb;
 pub use layout::{distance_squared, front_facing, in_range, Photon, Query};

@@ -29,6 +29,8 @@ enum Command {
     Render(RenderArgs),
     /// Write one pass's query locations and photons to a file (format in docs/ARCHITECTURE.md).
     DumpPass(DumpArgs),
+    /// List the Vulkan devices (name, type, driver, subgroup size, memory).
+    Devices,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -104,6 +106,7 @@ fn main() {
     let result = match cli.command {
         Command::Render(args) => render(args),
         Command::DumpPass(args) => dump_pass(args),
+        Command::Devices => list_devices(),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -372,5 +375,32 @@ fn dump_pass(args: DumpArgs) -> Result<()> {
         dump.queries.len(),
         dump.photons.len()
     );
+    Ok(())
+}
+
+fn list_devices() -> Result<()> {
+    let devices = simppm_vulkan::devices()?;
+    if devices.is_empty() {
+        bail!("the Vulkan loader found no device with a compute queue");
+    }
+    for d in &devices {
+        println!(
+            "{}: {} [{}] driver: {}; subgroup size {}{}; device-local memory {:.1} GiB; \
+             max workgroups {:?}; max storage buffer {} MiB",
+            d.index,
+            d.name,
+            d.device_type,
+            d.driver,
+            d.subgroup_size,
+            if d.subgroup_arithmetic {
+                ""
+            } else {
+                " (no subgroup arithmetic)"
+            },
+            d.device_local_bytes as f64 / (1u64 << 30) as f64,
+            d.max_workgroup_count,
+            d.max_storage_buffer_range >> 20
+        );
+    }
     Ok(())
 }

@@ -305,3 +305,16 @@ fn bare_obj_gets_a_default_camera_and_time_budget_stops() {
     let (w, h, _) = simppm::film::read_exr(&c.path().join("out.exr")).expect("read exr");
     assert_eq!((w, h), (512, 512));
 }
+
+#[test]
+fn devices_lists_the_vulkan_devices() {
+    let c = Case::new();
+    let out = simppm(&["devices"], c.path());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "simppm devices failed (is a Vulkan driver installed?): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("subgroup size"), "{stdout}");
+}

@@ -1,0 +1,180 @@
+//! CPU twins of the GLSL kernels (`glsl/`): same buffers in the same order,
+//! looping over workgroups as the GPU does, so every buffer, intermediate
+//! ones included, can be compared with the GPU's bit for bit.
+//!
+//! A twin has the signature [`Twin`]: the workgroup size, the number of
+//! workgroups, the push-constant words and the buffers as u32 words, in
+//! binding order.
+
+/// The signature of every CPU twin.
+pub type Twin = fn(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]);
+
+/// How a kernel is launched on `n` elements: its buffers' lengths in words
+/// (binding order), its push constants (the `groups_x` word, if any, is
+/// filled in by whoever lays out the grid) and its workgroup count.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Launch {
+    /// Buffer lengths in u32 words, in binding order.
+    pub buffer_words: Vec<usize>,
+    /// Push-constant words.
+    pub push: Vec<u32>,
+    /// Workgroups.
+    pub groups: u32,
+}
+
+/// The launch of one level of the scan kernels for `n` elements with tiles
+/// of `wg`; `inclusive` selects the downsweep's flavour.
+pub fn scan_reduce_launch(n: u32, wg: u32) -> Launch {
+    let groups = n.div_ceil(wg);
+    Launch {
+        buffer_words: vec![n as usize, groups as usize],
+        push: vec![n, 0, 0],
+        groups,
+    }
+}
+
+/// See [`scan_reduce_launch`].
+pub fn scan_downsweep_launch(n: u32, wg: u32, inclusive: bool) -> Launch {
+    let groups = n.div_ceil(wg).max(1);
+    Launch {
+        buffer_words: vec![n as usize, groups as usize, n as usize],
+        push: vec![n, u32::from(inclusive), 0],
+        groups,
+    }
+}
+
+/// Push constants of the scan kernels: `[n, inclusive, groups_x]`.
+pub mod scan {
+    /// Elements in this level.
+    pub const N: usize = 0;
+    /// 1: inclusive, 0: exclusive.
+    pub const INCLUSIVE: usize = 1;
+    /// Workgroups per row of the 2-D grid (not used by the twins).
+    pub const GROUPS_X: usize = 2;
+    /// Push-constant words.
+    pub const WORDS: u32 = 3;
+}
+
+/// `scan_reduce.comp`: buffers `[values, partials]`;
+/// `partials[g] = Σ values[g·WG .. min(n, g·WG + WG)]` (wrapping).
+pub fn scan_reduce(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
+    let n = push[scan::N] as usize;
+    let wg = wg as usize;
+    let (values, rest) = buffers.split_at_mut(1);
+    let (values, partials) = (&values[0], &mut rest[0]);
+    for g in 0..groups as usize {
+        if g * wg >= n {
+            continue;
+        }
+        let end = (g * wg + wg).min(n);
+        partials[g] = values[g * wg..end].iter().fold(0u32, |a, &v| a.wrapping_add(v));
+    }
+}
+
+/// `scan_downsweep.comp`: buffers `[values, offsets, output]`;
+/// `output[i] = offsets[g] + Σ values[g·WG ..= i]` (inclusive) or `..< i`.
+pub fn scan_downsweep(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
+    let n = push[scan::N] as usize;
+    let inclusive = push[scan::INCLUSIVE] != 0;
+    let wg = wg as usize;
+    let (inputs, output) = buffers.split_at_mut(2);
+    let (values, offsets, output) = (&inputs[0], &inputs[1], &mut output[0]);
+    for g in 0..groups as usize {
+        if g * wg >= n.max(1) {
+            continue;
+        }
+        let mut running = offsets[g];
+        for i in g * wg..(g * wg + wg).min(n) {
+            let before = running;
+            running = running.wrapping_add(values[i]);
+            output[i] = if inclusive { running } else { before };
+        }
+    }
+}
+
+/// The levels of a device-wide reduce-then-scan of `n` elements with tiles
+/// of `wg`: `[n, ⌈n/wg⌉, ⌈n/wg²⌉, …]` down to the first level that fits one
+/// tile. Shared by the Vulkan driver and [`scan_device`], so both run the
+/// same schedule.
+pub fn scan_levels(n: u32, wg: u32) -> Vec<u32> {
+    let mut levels = vec![n];
+    while *levels.last().unwrap_or(&0) > wg {
+        let last = *levels.last().unwrap_or(&0);
+        levels.push(last.div_ceil(wg));
+    }
+    levels
+}
+
+/// The whole device-wide scan on the CPU, by the same schedule and twins as
+/// the GPU: reduce every level, then downsweep from the top. Returns the
+/// output and the per-level scanned partials (for intermediate comparisons).
+pub fn scan_device(values: &[u32], wg: u32, inclusive: bool) -> (Vec<u32>, Vec<Vec<u32>>) {
+    let n = values.len() as u32;
+    let levels = scan_levels(n, wg);
+    // sums[j] holds level j's values (level 0: the input).
+    let mut sums: Vec<Vec<u32>> = vec![values.to_vec()];
+    for j in 1..levels.len() {
+        let mut bufs = vec![std::mem::take(&mut sums[j - 1]), vec![0u32; levels[j] as usize]];
+        scan_reduce(wg, levels[j], &[levels[j - 1], 0, 0], &mut bufs);
+        sums[j - 1] = std::mem::take(&mut bufs[0]);
+        sums.push(std::mem::take(&mut bufs[1]));
+    }
+    // Downsweep from the top: scanned[j] = exclusive scan of level j.
+    let top = levels.len() - 1;
+    let mut offsets = vec![0u32];
+    let mut scanned = vec![Vec::new(); levels.len()];
+    for j in (0..=top).rev() {
+        let groups = levels[j].div_ceil(wg).max(1);
+        let incl = j == 0 && inclusive;
+        let mut bufs = vec![
+            std::mem::take(&mut sums[j]),
+            std::mem::take(&mut offsets),
+            vec![0u32; levels[j] as usize],
+        ];
+        scan_downsweep(wg, groups, &[levels[j], u32::from(incl), 0], &mut bufs);
+        scanned[j] = std::mem::take(&mut bufs[2]);
+        offsets = scanned[j].clone();
+    }
+    let out = std::mem::take(&mut scanned[0]);
+    (out, scanned)
+}
+
+/// The sequential oracle: a plain loop.
+pub fn scan_sequential(values: &[u32], inclusive: bool) -> Vec<u32> {
+    let mut running = 0u32;
+    values
+        .iter()
+        .map(|&v| {
+            let before = running;
+            running = running.wrapping_add(v);
+            if inclusive {
+                running
+            } else {
+                before
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn device_scan_twin_matches_the_sequential_loop() {
+        for n in [0u32, 1, 7, 255, 256, 257, 65536, 65537, 300_000] {
+            let values: Vec<u32> = (0..n).map(|i| i.wrapping_mul(2_654_435_761) >> 7).collect();
+            for inclusive in [false, true] {
+                let (out, _) = scan_device(&values, 256, inclusive);
+                assert_eq!(out, scan_sequential(&values, inclusive), "n = {n}");
+            }
+        }
+        // iota: exclusive scan gives the triangular numbers.
+        let iota: Vec<u32> = (0..1000).collect();
+        let (out, _) = scan_device(&iota, 64, false);
+        assert!(out
+            .iter()
+            .enumerate()
+            .all(|(i, &v)| v as usize == i * i.saturating_sub(1) / 2));
+    }
+}

@@ -1,0 +1,371 @@
+//! Compute pipelines and command submission.
+
+use crate::buffer::Buffer;
+use crate::context::{Context, Shared};
+use crate::error::{vk_error, Error, Result};
+use crate::kernels::KernelInfo;
+use ash::vk;
+use std::sync::Arc;
+
+/// A compute pipeline for one kernel of the table: storage buffers at
+/// bindings 0..n of set 0, push constants, specialization constants 0..k.
+pub struct Kernel {
+    shared: Arc<Shared>,
+    /// The table entry.
+    pub info: &'static KernelInfo,
+    module: vk::ShaderModule,
+    set_layout: vk::DescriptorSetLayout,
+    layout: vk::PipelineLayout,
+    pipeline: vk::Pipeline,
+}
+
+impl std::fmt::Debug for Kernel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Kernel")
+            .field("name", &self.info.name)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Kernel {
+    /// Builds the pipeline with specialization constants `spec` (ids 0, 1, ...).
+    pub fn new(ctx: &Context, info: &'static KernelInfo, spec: &[u32]) -> Result<Self> {
+        let shared = ctx.shared.clone();
+        let words = ash::util::read_spv(&mut std::io::Cursor::new(info.spirv)).map_err(|_| Error::Vk {
+            call: "read_spv",
+            result: vk::Result::ERROR_INVALID_SHADER_NV,
+        })?;
+        let module_info = vk::ShaderModuleCreateInfo::default().code(&words);
+        // SAFETY: the SPIR-V was produced by glslang at build time; the create info lives for the call.
+        let module = unsafe { shared.device.create_shader_module(&module_info, None) }
+            .map_err(vk_error("vkCreateShaderModule"))?;
+        // Objects are handed to `Kernel` as soon as they exist, so that its
+        // Drop cleans up after a failure at any later step.
+        let mut kernel = Self {
+            shared,
+            info,
+            module,
+            set_layout: vk::DescriptorSetLayout::null(),
+            layout: vk::PipelineLayout::null(),
+            pipeline: vk::Pipeline::null(),
+        };
+        let bindings: Vec<vk::DescriptorSetLayoutBinding<'_>> = (0..info.bindings)
+            .map(|b| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(b)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_count(1)
+                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            })
+            .collect();
+        let set_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
+        // SAFETY: the device is valid and the create info lives for the call.
+        kernel.set_layout = unsafe { kernel.shared.device.create_descriptor_set_layout(&set_info, None) }
+            .map_err(vk_error("vkCreateDescriptorSetLayout"))?;
+        let ranges = [vk::PushConstantRange::default()
+            .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            .size(info.push_constant_words * 4)];
+        let set_layouts = [kernel.set_layout];
+        let mut layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
+        if info.push_constant_words > 0 {
+            layout_info = layout_info.push_constant_ranges(&ranges);
+        }
+        // SAFETY: the set layout belongs to this device; the create info lives for the call.
+        kernel.layout = unsafe { kernel.shared.device.create_pipeline_layout(&layout_info, None) }
+            .map_err(vk_error("vkCreatePipelineLayout"))?;
+        let entries: Vec<vk::SpecializationMapEntry> = (0..spec.len() as u32)
+            .map(|i| vk::SpecializationMapEntry {
+                constant_id: i,
+                offset: i * 4,
+                size: 4,
+            })
+            .collect();
+        let spec_data: &[u8] = bytemuck::cast_slice(spec);
+        let spec_info = vk::SpecializationInfo::default()
+            .map_entries(&entries)
+            .data(spec_data);
+        let stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::COMPUTE)
+            .module(kernel.module)
+            .name(c"main")
+            .specialization_info(&spec_info);
+        let pipeline_info = [vk::ComputePipelineCreateInfo::default()
+            .stage(stage)
+            .layout(kernel.layout)];
+        // SAFETY: module and layout belong to this device; the create infos live for the call.
+        let pipelines = unsafe {
+            kernel
+                .shared
+                .device
+                .create_compute_pipelines(vk::PipelineCache::null(), &pipeline_info, None)
+        }
+        .map_err(|(_, e)| vk_error("vkCreateComputePipelines")(e))?;
+        kernel.pipeline = pipelines[0];
+        Ok(kernel)
+    }
+}
+
+impl Drop for Kernel {
+    fn drop(&mut self) {
+        let d = &self.shared.device;
+        // SAFETY: destroyed once; no submission using it is pending (every submit waits).
+        unsafe { d.destroy_pipeline(self.pipeline, None) };
+        // SAFETY: as above; null handles are ignored by Vulkan.
+        unsafe { d.destroy_pipeline_layout(self.layout, None) };
+        // SAFETY: as above.
+        unsafe { d.destroy_descriptor_set_layout(self.set_layout, None) };
+        // SAFETY: as above.
+        unsafe { d.destroy_shader_module(self.module, None) };
+    }
+}
+
+/// One dispatch of a sequence: the kernel, its buffers in binding order,
+/// its push constants and its workgroup grid.
+#[derive(Debug)]
+pub struct Dispatch<'a> {
+    /// The kernel.
+    pub kernel: &'a Kernel,
+    /// Buffers for bindings 0, 1, ...
+    pub buffers: Vec<&'a Buffer>,
+    /// Push constant words.
+    pub push: Vec<u32>,
+    /// Workgroups in x and y.
+    pub groups: [u32; 2],
+}
+
+/// Splits `groups` workgroups into a 2-D grid within `max` per dimension:
+/// (x, y) with x·y ≥ groups; kernels recover the linear index as y·x_count + x
+/// and ignore indices ≥ groups.
+pub fn grid(groups: u32, max: u32) -> [u32; 2] {
+    let max = max.max(1);
+    if groups <= max {
+        return [groups.max(1), 1];
+    }
+    let y = groups.div_ceil(max);
+    [groups.div_ceil(y), y]
+}
+
+/// Records `record` into a fresh command buffer, submits it and waits.
+pub(crate) fn submit(
+    ctx: &Context,
+    what: &'static str,
+    record: impl FnOnce(vk::CommandBuffer),
+) -> Result<()> {
+    let s = &ctx.shared;
+    let _guard = s
+        .submit_lock
+        .lock()
+        .map_err(|_| Error::DeviceLost("a submission that panicked"))?;
+    let alloc = vk::CommandBufferAllocateInfo::default()
+        .command_pool(s.command_pool)
+        .level(vk::CommandBufferLevel::PRIMARY)
+        .command_buffer_count(1);
+    // SAFETY: the pool belongs to this device; `submit_lock` serialises its use.
+    let cmd = unsafe { s.device.allocate_command_buffers(&alloc) }
+        .map_err(vk_error("vkAllocateCommandBuffers"))?[0];
+    let result = (|| {
+        let begin = vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
+        // SAFETY: the command buffer was just allocated and is not in use.
+        unsafe { s.device.begin_command_buffer(cmd, &begin) }.map_err(vk_error("vkBeginCommandBuffer"))?;
+        record(cmd);
+        // SAFETY: recording began above.
+        unsafe { s.device.end_command_buffer(cmd) }.map_err(vk_error("vkEndCommandBuffer"))?;
+        // SAFETY: the device is valid.
+        let fence = unsafe { s.device.create_fence(&vk::FenceCreateInfo::default(), None) }
+            .map_err(vk_error("vkCreateFence"))?;
+        let cmds = [cmd];
+        let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
+        // SAFETY: the command buffer is recorded; queue and fence belong to this device.
+        let submitted = unsafe { s.device.queue_submit(s.queue, &submit, fence) }.map_err(vk_error(what));
+        let waited = submitted.and_then(|_| {
+            // SAFETY: the fence was submitted with the work above.
+            unsafe { s.device.wait_for_fences(&[fence], true, u64::MAX) }.map_err(vk_error(what))
+        });
+        // SAFETY: the fence is signalled or was never submitted.
+        unsafe { s.device.destroy_fence(fence, None) };
+        waited
+    })();
+    // SAFETY: the work has completed (or never started), so the buffer is no longer in use.
+    unsafe { s.device.free_command_buffers(s.command_pool, &[cmd]) };
+    result
+}
+
+/// Copies `bytes` from `src` to `dst`.
+pub(crate) fn copy(ctx: &Context, src: &Buffer, dst: &Buffer, bytes: u64) -> Result<()> {
+    submit(ctx, "buffer copy", |cmd| {
+        let region = [vk::BufferCopy::default().size(bytes)];
+        // SAFETY: both buffers belong to this device and hold at least `bytes`.
+        unsafe {
+            ctx.shared
+                .device
+                .cmd_copy_buffer(cmd, src.buffer, dst.buffer, &region)
+        };
+    })
+}
+
+/// The barrier between dependent dispatches: all shader writes before are
+/// visible to all shader reads and writes after.
+fn compute_barrier(ctx: &Context, cmd: vk::CommandBuffer) {
+    let barrier = [vk::MemoryBarrier::default()
+        .src_access_mask(vk::AccessFlags::SHADER_WRITE | vk::AccessFlags::TRANSFER_WRITE)
+        .dst_access_mask(
+            vk::AccessFlags::SHADER_READ | vk::AccessFlags::SHADER_WRITE | vk::AccessFlags::TRANSFER_READ,
+        )];
+    // SAFETY: the command buffer is recording; the barrier struct lives for the call.
+    unsafe {
+        ctx.shared.device.cmd_pipeline_barrier(
+            cmd,
+            vk::PipelineStageFlags::COMPUTE_SHADER | vk::PipelineStageFlags::TRANSFER,
+            vk::PipelineStageFlags::COMPUTE_SHADER | vk::PipelineStageFlags::TRANSFER,
+            vk::DependencyFlags::empty(),
+            &barrier,
+            &[],
+            &[],
+        )
+    };
+}
+
+/// Runs the dispatches in order in one submission, with a barrier between
+/// consecutive ones, and waits for them.
+pub fn run(ctx: &Context, dispatches: &[Dispatch<'_>]) -> Result<()> {
+    if dispatches.is_empty() {
+        return Ok(());
+    }
+    let s = &ctx.shared;
+    let max = s.info.max_workgroup_count;
+    for d in dispatches {
+        if d.buffers.len() != d.kernel.info.bindings as usize
+            || d.push.len() != d.kernel.info.push_constant_words as usize
+        {
+            return Err(Error::TooLarge(format!(
+                "dispatch of {} with {} buffers and {} push words (expects {} and {})",
+                d.kernel.info.name,
+                d.buffers.len(),
+                d.push.len(),
+                d.kernel.info.bindings,
+                d.kernel.info.push_constant_words
+            )));
+        }
+        if d.groups[0] > max[0] || d.groups[1] > max[1] {
+            return Err(Error::TooLarge(format!(
+                "{}: {}x{} workgroups exceed the device's {}x{}",
+                d.kernel.info.name, d.groups[0], d.groups[1], max[0], max[1]
+            )));
+        }
+        if let Some(b) = d
+            .buffers
+            .iter()
+            .find(|b| b.size() > u64::from(s.info.max_storage_buffer_range))
+        {
+            return Err(Error::TooLarge(format!(
+                "{}: buffer {} of {} bytes exceeds the device's storage-buffer range of {} bytes",
+                d.kernel.info.name,
+                b.name(),
+                b.size(),
+                s.info.max_storage_buffer_range
+            )));
+        }
+    }
+    let descriptors: u32 = dispatches.iter().map(|d| d.kernel.info.bindings).sum();
+    let sizes = [vk::DescriptorPoolSize::default()
+        .ty(vk::DescriptorType::STORAGE_BUFFER)
+        .descriptor_count(descriptors.max(1))];
+    let pool_info = vk::DescriptorPoolCreateInfo::default()
+        .max_sets(dispatches.len() as u32)
+        .pool_sizes(&sizes);
+    // SAFETY: the device is valid and the create info lives for the call.
+    let pool = unsafe { s.device.create_descriptor_pool(&pool_info, None) }
+        .map_err(vk_error("vkCreateDescriptorPool"))?;
+    let result = (|| {
+        let layouts: Vec<vk::DescriptorSetLayout> = dispatches.iter().map(|d| d.kernel.set_layout).collect();
+        let alloc = vk::DescriptorSetAllocateInfo::default()
+            .descriptor_pool(pool)
+            .set_layouts(&layouts);
+        // SAFETY: pool and layouts belong to this device; the pool has room for every set.
+        let sets = unsafe { s.device.allocate_descriptor_sets(&alloc) }
+            .map_err(vk_error("vkAllocateDescriptorSets"))?;
+        let infos: Vec<Vec<vk::DescriptorBufferInfo>> = dispatches
+            .iter()
+            .map(|d| {
+                d.buffers
+                    .iter()
+                    .map(|b| {
+                        vk::DescriptorBufferInfo::default()
+                            .buffer(b.buffer)
+                            .range(vk::WHOLE_SIZE)
+                    })
+                    .collect()
+            })
+            .collect();
+        let writes: Vec<vk::WriteDescriptorSet<'_>> = sets
+            .iter()
+            .zip(&infos)
+            .flat_map(|(set, infos)| {
+                infos.iter().enumerate().map(move |(b, info)| {
+                    vk::WriteDescriptorSet::default()
+                        .dst_set(*set)
+                        .dst_binding(b as u32)
+                        .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                        .buffer_info(std::slice::from_ref(info))
+                })
+            })
+            .collect();
+        // SAFETY: every set, buffer and info is valid and lives for the call.
+        unsafe { s.device.update_descriptor_sets(&writes, &[]) };
+        submit(ctx, "compute dispatch", |cmd| {
+            for (i, (d, set)) in dispatches.iter().zip(&sets).enumerate() {
+                if i > 0 {
+                    compute_barrier(ctx, cmd);
+                }
+                // SAFETY: the command buffer is recording and the pipeline belongs to this device.
+                unsafe {
+                    s.device
+                        .cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, d.kernel.pipeline)
+                };
+                // SAFETY: the set matches the pipeline layout's set 0.
+                unsafe {
+                    s.device.cmd_bind_descriptor_sets(
+                        cmd,
+                        vk::PipelineBindPoint::COMPUTE,
+                        d.kernel.layout,
+                        0,
+                        &[*set],
+                        &[],
+                    )
+                };
+                if !d.push.is_empty() {
+                    // SAFETY: the range matches the layout's push-constant range.
+                    unsafe {
+                        s.device.cmd_push_constants(
+                            cmd,
+                            d.kernel.layout,
+                            vk::ShaderStageFlags::COMPUTE,
+                            0,
+                            bytemuck::cast_slice(&d.push),
+                        )
+                    };
+                }
+                // SAFETY: the grid was checked against the device limits above.
+                unsafe { s.device.cmd_dispatch(cmd, d.groups[0], d.groups[1], 1) };
+            }
+        })
+    })();
+    // SAFETY: the submission has completed, so no set from the pool is in use.
+    unsafe { s.device.destroy_descriptor_pool(pool, None) };
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::grid;
+
+    #[test]
+    fn grid_covers_every_group_within_the_limit() {
+        for groups in [0u32, 1, 7, 65535, 65536, 1 << 20, (1 << 28) / 256 + 3] {
+            let [x, y] = grid(groups, 65535);
+            assert!(x <= 65535 && y <= 65535);
+            assert!(u64::from(x) * u64::from(y) >= u64::from(groups));
+            assert!(u64::from(x) * u64::from(y) < u64::from(groups) + u64::from(y).max(1) + 1);
+        }
+    }
+}

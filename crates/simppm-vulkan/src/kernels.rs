@@ -1,0 +1,169 @@
+//! The kernel table and the drivers that chain kernels into algorithms.
+//!
+//! Every `glsl/*.comp` is compiled by the build script; the table gives each
+//! its bindings, push-constant size and CPU twin. Conformance tests walk the
+//! table, so a kernel without a twin cannot slip in (a test also checks that
+//! every compiled shader has a row).
+
+use crate::buffer::Buffer;
+use crate::context::Context;
+use crate::error::{Error, Result};
+use crate::gpu::{grid, run, Dispatch, Kernel};
+use simppm_scheduler::twins::{self, Launch, Twin};
+
+/// Workgroup size of the scan kernels (specialization constant 0).
+pub const SCAN_WORKGROUP: u32 = 256;
+
+/// Every compiled kernel: (file stem, SPIR-V bytes).
+pub const SPIRV: &[(&str, &[u8])] = include!(concat!(env!("OUT_DIR"), "/spirv_list.rs"));
+
+/// A row of the kernel table.
+#[derive(Debug)]
+pub struct KernelInfo {
+    /// File stem in `glsl/`.
+    pub name: &'static str,
+    /// Compiled SPIR-V.
+    pub spirv: &'static [u8],
+    /// Storage buffers at bindings 0..bindings of set 0.
+    pub bindings: u32,
+    /// Push-constant words.
+    pub push_constant_words: u32,
+    /// Specialization constants, by id.
+    pub specialization: &'static [u32],
+    /// The CPU twin (same buffers in the same order).
+    pub twin: Twin,
+    /// The launch on `n` elements (with a flavour bit where the kernel has
+    /// one), for tests that walk the table.
+    pub launch: fn(n: u32, flag: bool) -> Launch,
+}
+
+fn spirv(name: &str) -> &'static [u8] {
+    SPIRV.iter().find(|(n, _)| *n == name).map_or(&[], |(_, s)| *s)
+}
+
+macro_rules! kernel_table {
+    ($($name:literal => bindings $b:expr, push $p:expr, spec $s:expr, twin $t:path, launch $l:expr;)*) => {
+        /// The kernel table.
+        pub fn table() -> &'static [KernelInfo] {
+            static TABLE: std::sync::OnceLock<Vec<KernelInfo>> = std::sync::OnceLock::new();
+            TABLE.get_or_init(|| vec![$(KernelInfo {
+                name: $name,
+                spirv: spirv($name),
+                bindings: $b,
+                push_constant_words: $p,
+                specialization: $s,
+                twin: $t,
+                launch: $l,
+            }),*])
+        }
+    };
+}
+
+kernel_table! {
+    "scan_reduce" => bindings 2, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::scan_reduce,
+        launch |n, _| twins::scan_reduce_launch(n, SCAN_WORKGROUP);
+    "scan_downsweep" => bindings 3, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::scan_downsweep,
+        launch |n, inclusive| twins::scan_downsweep_launch(n, SCAN_WORKGROUP, inclusive);
+}
+
+/// The row named `name`.
+pub fn kernel_info(name: &str) -> Result<&'static KernelInfo> {
+    table()
+        .iter()
+        .find(|k| k.name == name)
+        .ok_or_else(|| Error::UnknownKernel(name.to_string()))
+}
+
+/// Builds the pipeline of a table row with its specialization constants.
+pub fn build(ctx: &Context, name: &str) -> Result<Kernel> {
+    let info = kernel_info(name)?;
+    Kernel::new(ctx, info, info.specialization)
+}
+
+/// Device-wide scan of u32 (reduce-then-scan, any number of levels; no
+/// workgroup ever waits on another, so it needs no forward-progress guarantee).
+#[derive(Debug)]
+pub struct Scan {
+    reduce: Kernel,
+    downsweep: Kernel,
+}
+
+/// Buffers of one scan: the scanned partials of every level, for tests that
+/// compare intermediates.
+#[derive(Debug)]
+pub struct ScanBuffers {
+    /// Level j ≥ 1: the tile sums of level j − 1.
+    pub sums: Vec<Buffer>,
+    /// Level j: the exclusive scan of level j's values (level 0: the output).
+    pub scanned: Vec<Buffer>,
+    /// Element counts per level.
+    pub levels: Vec<u32>,
+}
+
+impl Scan {
+    /// Builds the pipelines.
+    pub fn new(ctx: &Context) -> Result<Self> {
+        Ok(Self {
+            reduce: build(ctx, "scan_reduce")?,
+            downsweep: build(ctx, "scan_downsweep")?,
+        })
+    }
+
+    /// Scans the first `n` words of `input`; returns the buffers, the output
+    /// being `scanned[0]`.
+    pub fn run(&self, ctx: &Context, input: &Buffer, n: u32, inclusive: bool) -> Result<ScanBuffers> {
+        let wg = SCAN_WORKGROUP;
+        let levels = twins::scan_levels(n, wg);
+        let max = ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1]);
+        let mut sums = Vec::with_capacity(levels.len());
+        for (j, &len) in levels.iter().enumerate().skip(1) {
+            sums.push(Buffer::new(
+                ctx,
+                &format!("scan level {j} sums"),
+                u64::from(len) * 4,
+            )?);
+        }
+        let mut scanned = Vec::with_capacity(levels.len());
+        for (j, &len) in levels.iter().enumerate() {
+            scanned.push(Buffer::new(
+                ctx,
+                &format!("scan level {j} scanned"),
+                u64::from(len) * 4,
+            )?);
+        }
+        let zero = Buffer::from_slice(ctx, "scan zero offset", &[0u32])?;
+        let mut dispatches = Vec::new();
+        for j in 1..levels.len() {
+            let groups = grid(levels[j], max);
+            let src = if j == 1 { input } else { &sums[j - 2] };
+            dispatches.push(Dispatch {
+                kernel: &self.reduce,
+                buffers: vec![src, &sums[j - 1]],
+                push: vec![levels[j - 1], 0, groups[0]],
+                groups,
+            });
+        }
+        for j in (0..levels.len()).rev() {
+            let groups = grid(levels[j].div_ceil(wg).max(1), max);
+            let src = if j == 0 { input } else { &sums[j - 1] };
+            let offsets = if j + 1 == levels.len() {
+                &zero
+            } else {
+                &scanned[j + 1]
+            };
+            dispatches.push(Dispatch {
+                kernel: &self.downsweep,
+                buffers: vec![src, offsets, &scanned[j]],
+                push: vec![levels[j], u32::from(j == 0 && inclusive), groups[0]],
+                groups,
+            });
+        }
+        run(ctx, &dispatches)?;
+        drop(dispatches);
+        Ok(ScanBuffers {
+            sums,
+            scanned,
+            levels,
+        })
+    }
+}

@@ -1,0 +1,41 @@
+// scan_downsweep: the scan of each workgroup's tile of WG elements plus the
+// tile's offset (the exclusive scan of the tile sums from the level above):
+// output[i] = offsets[g] + sum(values[g*WG .. i]) (inclusive) or .. i-1 (exclusive).
+#version 450
+#extension GL_KHR_shader_subgroup_arithmetic : require
+#extension GL_GOOGLE_include_directive : require
+#include "scan.glsl"
+
+layout(local_size_x_id = 0) in;
+layout(std430, binding = 0) readonly buffer Input { uint values[]; };
+layout(std430, binding = 1) readonly buffer Offsets { uint offsets[]; };
+layout(std430, binding = 2) writeonly buffer Output { uint result[]; };
+
+shared uint subgroup_sums[WG];
+
+void main() {
+    uint g = group_index();
+    if (g * WG >= max(params.n, 1u)) {
+        return; // padding of the 2-D grid: the whole workgroup leaves
+    }
+    uint i = g * WG + gl_LocalInvocationID.x;
+    uint v = i < params.n ? values[i] : 0u;
+    uint inclusive = subgroupInclusiveAdd(v);
+    if (gl_SubgroupInvocationID == gl_SubgroupSize - 1u) {
+        subgroup_sums[gl_SubgroupID] = inclusive;
+    }
+    barrier();
+    if (gl_LocalInvocationID.x == 0u) {
+        uint running = 0u;
+        for (uint k = 0u; k < gl_NumSubgroups; ++k) {
+            uint s = subgroup_sums[k];
+            subgroup_sums[k] = running;
+            running += s;
+        }
+    }
+    barrier();
+    uint value = offsets[g] + subgroup_sums[gl_SubgroupID] + inclusive;
+    if (i < params.n) {
+        result[i] = params.inclusive != 0u ? value : value - v;
+    }
+}

@@ -1,0 +1,163 @@
+//! Conformance of the Vulkan kernel set against the CPU twins and plain
+//! sequential oracles, on the Vulkan device (lavapipe on our machines), with
+//! the validation layer and synchronization validation on when installed:
+//! any validation message of warning level or above fails the test.
+//!
+//! These tests fail, never skip, when no Vulkan device can be opened.
+
+use rand::{Rng, SeedableRng};
+use simppm_scheduler::twins;
+use simppm_vulkan::kernels::{self, Scan, SCAN_WORKGROUP};
+use simppm_vulkan::{grid, Buffer, Context, ContextOptions, Dispatch};
+
+fn context() -> Context {
+    match Context::new(&ContextOptions { validation: true }) {
+        Ok(c) => c,
+        Err(e) => panic!(
+            "no Vulkan device for the conformance tests ({e}); install one (Debian: mesa-vulkan-drivers, \
+             see scripts/ensure-toolchain.sh) — these tests fail rather than skip"
+        ),
+    }
+}
+
+fn assert_no_validation_messages(ctx: &Context) {
+    let messages = ctx.take_validation_messages();
+    assert!(
+        messages.is_empty(),
+        "validation messages:\n{}",
+        messages.join("\n")
+    );
+}
+
+/// Sizes that find bugs: empty, one, around one tile, around one tile of
+/// tiles, and a size that needs three levels.
+fn sizes() -> Vec<u32> {
+    let wg = SCAN_WORKGROUP;
+    vec![
+        0,
+        1,
+        wg - 1,
+        wg,
+        wg + 1,
+        2 * wg + 7,
+        wg * wg - 1,
+        wg * wg,
+        wg * wg + 1,
+        3 * wg * wg + 5,
+    ]
+}
+
+#[test]
+fn every_compiled_shader_has_a_table_row_and_a_twin() {
+    for (name, spirv) in kernels::SPIRV {
+        let row = kernels::kernel_info(name).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(row.spirv.len(), spirv.len());
+        assert!(!row.spirv.is_empty(), "{name}: empty SPIR-V");
+    }
+    for row in kernels::table() {
+        assert!(
+            kernels::SPIRV.iter().any(|(n, _)| *n == row.name),
+            "{}: no SPIR-V",
+            row.name
+        );
+    }
+}
+
+/// Walks the kernel table: every kernel, at every size, on random buffers
+/// (outputs included, so untouched words must stay equal too), on the GPU and
+/// with its CPU twin; every buffer must match bit for bit.
+#[test]
+fn every_kernel_matches_its_cpu_twin_on_every_buffer() {
+    let ctx = context();
+    eprintln!("device: {:?}", ctx.info());
+    let max = ctx.info().max_workgroup_count[0];
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
+    for row in kernels::table() {
+        let kernel = kernels::build(&ctx, row.name).expect("pipeline");
+        for n in sizes() {
+            for flag in [false, true] {
+                let launch = (row.launch)(n, flag);
+                let groups = grid(launch.groups, max);
+                let mut push = launch.push.clone();
+                if push.len() > twins::scan::GROUPS_X {
+                    push[twins::scan::GROUPS_X] = groups[0];
+                }
+                let mut cpu: Vec<Vec<u32>> = launch
+                    .buffer_words
+                    .iter()
+                    .map(|&len| (0..len).map(|_| rng.random::<u32>() >> 4).collect())
+                    .collect();
+                let gpu_buffers: Vec<Buffer> = cpu
+                    .iter()
+                    .enumerate()
+                    .map(|(b, data)| {
+                        Buffer::from_slice(&ctx, &format!("{} binding {b}", row.name), data).expect("upload")
+                    })
+                    .collect();
+                simppm_vulkan::run(
+                    &ctx,
+                    &[Dispatch {
+                        kernel: &kernel,
+                        buffers: gpu_buffers.iter().collect(),
+                        push: push.clone(),
+                        groups,
+                    }],
+                )
+                .expect("dispatch");
+                (row.twin)(SCAN_WORKGROUP, launch.groups, &push, &mut cpu);
+                for (b, (gpu, want)) in gpu_buffers.iter().zip(&cpu).enumerate() {
+                    let got: Vec<u32> = gpu.download(&ctx, want.len()).expect("download");
+                    assert!(
+                        got == *want,
+                        "{} n={n} flag={flag}: binding {b} differs from the twin",
+                        row.name
+                    );
+                }
+                assert_no_validation_messages(&ctx);
+            }
+        }
+    }
+}
+
+/// The device-wide scan: GPU against the twin schedule (output and every
+/// level's scanned partials) and against a sequential loop.
+#[test]
+fn device_scan_matches_the_twin_and_the_sequential_loop() {
+    let ctx = context();
+    let scan = Scan::new(&ctx).expect("scan pipelines");
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(2);
+    let mut cases: Vec<Vec<u32>> = sizes()
+        .into_iter()
+        .map(|n| (0..n).map(|_| rng.random::<u32>()).collect())
+        .collect();
+    // iota: the exclusive scan is the triangular numbers (wrapping).
+    cases.push((0..100_000u32).collect());
+    for values in &cases {
+        let n = values.len() as u32;
+        let input = Buffer::from_slice(&ctx, "scan input", values).expect("upload");
+        for inclusive in [false, true] {
+            let result = scan.run(&ctx, &input, n, inclusive).expect("scan");
+            let got: Vec<u32> = result.scanned[0].download(&ctx, n as usize).expect("download");
+            let oracle = twins::scan_sequential(values, inclusive);
+            assert!(
+                got == oracle,
+                "n={n} inclusive={inclusive}: GPU scan differs from the sequential loop"
+            );
+            let (twin, levels) = twins::scan_device(values, SCAN_WORKGROUP, inclusive);
+            assert!(twin == oracle);
+            for (j, level) in levels.iter().enumerate().skip(1) {
+                let got: Vec<u32> = result.scanned[j].download(&ctx, level.len()).expect("download");
+                assert!(got == *level, "n={n}: level {j} partials differ from the twin");
+            }
+            assert_no_validation_messages(&ctx);
+        }
+        if n == 100_000 {
+            let result = scan.run(&ctx, &input, n, false).expect("scan");
+            let got: Vec<u32> = result.scanned[0].download(&ctx, n as usize).expect("download");
+            assert!(got
+                .iter()
+                .enumerate()
+                .all(|(i, &v)| v == ((i as u64 * (i as u64).saturating_sub(1) / 2) as u32)));
+        }
+    }
+}
