@@ -7,7 +7,7 @@
 
 use rand::{Rng, SeedableRng};
 use simppm_scheduler::twins;
-use simppm_vulkan::kernels::{self, Scan, SCAN_WORKGROUP};
+use simppm_vulkan::kernels::{self, Scan, SegmentedScan, SCAN_WORKGROUP};
 use simppm_vulkan::{grid, Buffer, Context, ContextOptions, Dispatch};
 
 fn context() -> Context {
@@ -75,7 +75,7 @@ fn every_kernel_matches_its_cpu_twin_on_every_buffer() {
     for row in kernels::table() {
         let kernel = kernels::build(&ctx, row.name).expect("pipeline");
         for n in sizes() {
-            for flag in [false, true] {
+            for &flag in row.variants {
                 let launch = (row.launch)(n, flag);
                 let groups = grid(launch.groups, max);
                 let mut push = launch.push.clone();
@@ -85,7 +85,19 @@ fn every_kernel_matches_its_cpu_twin_on_every_buffer() {
                 let mut cpu: Vec<Vec<u32>> = launch
                     .buffer_words
                     .iter()
-                    .map(|&len| (0..len).map(|_| rng.random::<u32>() >> 4).collect())
+                    // Three words in four zero: sparse head flags, and values
+                    // with runs of zeros.
+                    .map(|&len| {
+                        (0..len)
+                            .map(|_| {
+                                if rng.random_ratio(1, 4) {
+                                    rng.random::<u32>() >> 4
+                                } else {
+                                    0
+                                }
+                            })
+                            .collect()
+                    })
                     .collect();
                 let gpu_buffers: Vec<Buffer> = cpu
                     .iter()
@@ -160,4 +172,94 @@ fn device_scan_matches_the_twin_and_the_sequential_loop() {
                 .all(|(i, &v)| v == ((i as u64 * (i as u64).saturating_sub(1) / 2) as u32)));
         }
     }
+}
+
+/// The segmented scan: one giant segment, all singletons, random layouts of
+/// several densities, heads at tile boundaries; GPU against the twin
+/// schedule (output and every level's carries) and a sequential loop.
+#[test]
+fn device_segmented_scan_matches_the_twin_and_the_sequential_loop() {
+    let ctx = context();
+    let seg = SegmentedScan::new(&ctx).expect("segmented scan pipelines");
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+    let wg = SCAN_WORKGROUP;
+    for n in sizes() {
+        let values: Vec<u32> = (0..n).map(|_| rng.random::<u32>()).collect();
+        let mut layouts: Vec<(&str, Vec<u32>)> = vec![
+            ("one segment", (0..n).map(|i| u32::from(i == 0)).collect()),
+            ("no head at all", vec![0; n as usize]),
+            ("singletons", vec![1; n as usize]),
+            (
+                "heads at tile starts",
+                (0..n).map(|i| u32::from(i % wg == 0)).collect(),
+            ),
+            (
+                "heads just after tile starts",
+                (0..n).map(|i| u32::from(i % wg == 1)).collect(),
+            ),
+        ];
+        for density in [3u32, 100, 5000] {
+            layouts.push((
+                "random",
+                (0..n).map(|_| u32::from(rng.random_ratio(1, density))).collect(),
+            ));
+        }
+        for (name, flags) in &layouts {
+            let vb = Buffer::from_slice(&ctx, "segscan values", &values).expect("upload");
+            let fb = Buffer::from_slice(&ctx, "segscan flags", flags).expect("upload");
+            for inclusive in [false, true] {
+                let result = seg.run(&ctx, &vb, &fb, n, inclusive).expect("segmented scan");
+                let got: Vec<u32> = result.carries[0].download(&ctx, n as usize).expect("download");
+                let oracle = twins::segscan_sequential(&values, flags, inclusive);
+                assert!(
+                    got == oracle,
+                    "n={n} {name} inclusive={inclusive}: differs from the sequential loop"
+                );
+                let mode = if inclusive {
+                    twins::segscan::INCLUSIVE
+                } else {
+                    twins::segscan::EXCLUSIVE
+                };
+                let (twin, carries) = twins::segscan_device(&values, flags, wg, mode);
+                assert!(twin == oracle);
+                for (j, level) in carries.iter().enumerate().skip(1) {
+                    let got: Vec<u32> = result.carries[j].download(&ctx, level.len()).expect("download");
+                    assert!(
+                        got == *level,
+                        "n={n} {name}: level {j} carries differ from the twin"
+                    );
+                }
+                assert_no_validation_messages(&ctx);
+            }
+        }
+    }
+}
+
+/// More than 65 535 workgroups in a level: the grid goes 2-D and the kernels
+/// rebuild the linear workgroup index (2^24 + 1 elements: 65 537 tiles).
+#[test]
+fn scans_beyond_65535_workgroups() {
+    let ctx = context();
+    let n = 65_536 * SCAN_WORKGROUP + 1;
+    assert!(n.div_ceil(SCAN_WORKGROUP) > ctx.info().max_workgroup_count[0].min(65_535));
+    let values: Vec<u32> = (0..n).map(|i| i.wrapping_mul(2_654_435_761) >> 20).collect();
+    let flags: Vec<u32> = (0..n)
+        .map(|i| u32::from(i.wrapping_mul(40_503) % 9973 == 0))
+        .collect();
+    let vb = Buffer::from_slice(&ctx, "large values", &values).expect("upload");
+    let fb = Buffer::from_slice(&ctx, "large flags", &flags).expect("upload");
+    let scan = Scan::new(&ctx).expect("scan");
+    let got: Vec<u32> = scan.run(&ctx, &vb, n, true).expect("scan").scanned[0]
+        .download(&ctx, n as usize)
+        .expect("download");
+    assert!(got == twins::scan_sequential(&values, true), "large scan differs");
+    let seg = SegmentedScan::new(&ctx).expect("segmented scan");
+    let got: Vec<u32> = seg.run(&ctx, &vb, &fb, n, false).expect("segscan").carries[0]
+        .download(&ctx, n as usize)
+        .expect("download");
+    assert!(
+        got == twins::segscan_sequential(&values, &flags, false),
+        "large segmented scan differs"
+    );
+    assert_no_validation_messages(&ctx);
 }

@@ -178,3 +178,181 @@ mod tests {
             .all(|(i, &v)| v as usize == i * i.saturating_sub(1) / 2));
     }
 }
+
+/// Output modes of the segmented downsweep (push word `INCLUSIVE`).
+pub mod segscan {
+    /// Sum of the segment's values before the element.
+    pub const EXCLUSIVE: u32 = 0;
+    /// Sum of the segment's values up to and including the element.
+    pub const INCLUSIVE: u32 = 1;
+    /// Value part of the monoid product of all earlier elements (the carry
+    /// into the next level down).
+    pub const CARRY: u32 = 2;
+}
+
+/// The segmented-scan monoid on (head flag, value): associative, not commutative.
+#[inline]
+pub fn segmented_combine(a: (u32, u32), b: (u32, u32)) -> (u32, u32) {
+    (a.0 | b.0, if b.0 != 0 { b.1 } else { a.1.wrapping_add(b.1) })
+}
+
+/// `segscan_reduce.comp`: buffers `[values, flags, out_values, out_flags]`;
+/// the monoid product of each tile.
+pub fn segscan_reduce(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
+    let n = push[scan::N] as usize;
+    let wg = wg as usize;
+    let (inputs, outputs) = buffers.split_at_mut(2);
+    let (values, flags) = (&inputs[0], &inputs[1]);
+    let (out_values, out_flags) = outputs.split_at_mut(1);
+    for g in 0..groups as usize {
+        if g * wg >= n {
+            continue;
+        }
+        let mut acc = (0u32, 0u32);
+        for i in g * wg..(g * wg + wg).min(n) {
+            acc = segmented_combine(acc, (u32::from(flags[i] != 0), values[i]));
+        }
+        out_values[0][g] = acc.1;
+        out_flags[0][g] = acc.0;
+    }
+}
+
+/// `segscan_downsweep.comp`: buffers `[values, flags, offsets, output]`.
+pub fn segscan_downsweep(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
+    let n = push[scan::N] as usize;
+    let mode = push[scan::INCLUSIVE];
+    let wg = wg as usize;
+    let (inputs, output) = buffers.split_at_mut(3);
+    let (values, flags, offsets) = (&inputs[0], &inputs[1], &inputs[2]);
+    let output = &mut output[0];
+    for g in 0..groups as usize {
+        if g * wg >= n.max(1) {
+            continue;
+        }
+        let carry = offsets[g];
+        let mut local = (0u32, 0u32);
+        let value_of = |l: (u32, u32)| if l.0 != 0 { l.1 } else { carry.wrapping_add(l.1) };
+        for i in g * wg..(g * wg + wg).min(n) {
+            let before = value_of(local);
+            local = segmented_combine(local, (u32::from(flags[i] != 0), values[i]));
+            let inclusive = value_of(local);
+            output[i] = match mode {
+                segscan::INCLUSIVE => inclusive,
+                segscan::EXCLUSIVE => inclusive.wrapping_sub(values[i]),
+                _ => before,
+            };
+        }
+    }
+}
+
+/// Launch of one level of [`segscan_reduce`].
+pub fn segscan_reduce_launch(n: u32, wg: u32) -> Launch {
+    let groups = n.div_ceil(wg);
+    Launch {
+        buffer_words: vec![n as usize, n as usize, groups as usize, groups as usize],
+        push: vec![n, 0, 0],
+        groups,
+    }
+}
+
+/// Launch of one level of [`segscan_downsweep`] in `mode`.
+pub fn segscan_downsweep_launch(n: u32, wg: u32, mode: u32) -> Launch {
+    let groups = n.div_ceil(wg).max(1);
+    Launch {
+        buffer_words: vec![n as usize, n as usize, groups as usize, n as usize],
+        push: vec![n, mode, 0],
+        groups,
+    }
+}
+
+/// The whole device-wide segmented scan on the CPU by the GPU's schedule
+/// (the levels of [`scan_levels`]); returns the output and every level's
+/// carries.
+pub fn segscan_device(values: &[u32], flags: &[u32], wg: u32, mode: u32) -> (Vec<u32>, Vec<Vec<u32>>) {
+    let n = values.len() as u32;
+    let levels = scan_levels(n, wg);
+    let mut vals: Vec<Vec<u32>> = vec![values.to_vec()];
+    let mut flgs: Vec<Vec<u32>> = vec![flags.to_vec()];
+    for j in 1..levels.len() {
+        let len = levels[j] as usize;
+        let mut bufs = vec![
+            std::mem::take(&mut vals[j - 1]),
+            std::mem::take(&mut flgs[j - 1]),
+            vec![0u32; len],
+            vec![0u32; len],
+        ];
+        segscan_reduce(wg, levels[j], &[levels[j - 1], 0, 0], &mut bufs);
+        flgs.push(bufs.pop().unwrap_or_default());
+        vals.push(bufs.pop().unwrap_or_default());
+        flgs[j - 1] = bufs.pop().unwrap_or_default();
+        vals[j - 1] = bufs.pop().unwrap_or_default();
+    }
+    let mut offsets = vec![0u32];
+    let mut carries = vec![Vec::new(); levels.len()];
+    for j in (0..levels.len()).rev() {
+        let groups = levels[j].div_ceil(wg).max(1);
+        let m = if j == 0 { mode } else { segscan::CARRY };
+        let mut bufs = vec![
+            std::mem::take(&mut vals[j]),
+            std::mem::take(&mut flgs[j]),
+            std::mem::take(&mut offsets),
+            vec![0u32; levels[j] as usize],
+        ];
+        segscan_downsweep(wg, groups, &[levels[j], m, 0], &mut bufs);
+        carries[j] = bufs.pop().unwrap_or_default();
+        offsets = carries[j].clone();
+    }
+    let out = std::mem::take(&mut carries[0]);
+    (out, carries)
+}
+
+/// The sequential oracle of the segmented scan.
+pub fn segscan_sequential(values: &[u32], flags: &[u32], inclusive: bool) -> Vec<u32> {
+    let mut running = 0u32;
+    values
+        .iter()
+        .zip(flags)
+        .map(|(&v, &f)| {
+            if f != 0 {
+                running = 0;
+            }
+            let before = running;
+            running = running.wrapping_add(v);
+            if inclusive {
+                running
+            } else {
+                before
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod segscan_tests {
+    use super::*;
+
+    #[test]
+    fn device_segmented_scan_twin_matches_the_sequential_loop() {
+        let mut s = 7u32;
+        let mut rnd = move || {
+            s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            s >> 8
+        };
+        for n in [0u32, 1, 5, 255, 256, 257, 4097, 70_000] {
+            for density in [0u32, 1, 50, 1000] {
+                let values: Vec<u32> = (0..n).map(|_| rnd()).collect();
+                let flags: Vec<u32> = (0..n)
+                    .map(|_| u32::from(density > 0 && rnd() % density == 0))
+                    .collect();
+                for (mode, inclusive) in [(segscan::EXCLUSIVE, false), (segscan::INCLUSIVE, true)] {
+                    let (out, _) = segscan_device(&values, &flags, 64, mode);
+                    assert_eq!(
+                        out,
+                        segscan_sequential(&values, &flags, inclusive),
+                        "n={n} density={density}"
+                    );
+                }
+            }
+        }
+    }
+}

@@ -32,9 +32,11 @@ pub struct KernelInfo {
     pub specialization: &'static [u32],
     /// The CPU twin (same buffers in the same order).
     pub twin: Twin,
-    /// The launch on `n` elements (with a flavour bit where the kernel has
-    /// one), for tests that walk the table.
-    pub launch: fn(n: u32, flag: bool) -> Launch,
+    /// The kernel's flavours (values of its mode push word); one entry, 0,
+    /// when it has none.
+    pub variants: &'static [u32],
+    /// The launch on `n` elements in a flavour, for tests that walk the table.
+    pub launch: fn(n: u32, variant: u32) -> Launch,
 }
 
 fn spirv(name: &str) -> &'static [u8] {
@@ -42,7 +44,7 @@ fn spirv(name: &str) -> &'static [u8] {
 }
 
 macro_rules! kernel_table {
-    ($($name:literal => bindings $b:expr, push $p:expr, spec $s:expr, twin $t:path, launch $l:expr;)*) => {
+    ($($name:literal => bindings $b:expr, push $p:expr, spec $s:expr, twin $t:path, variants $v:expr, launch $l:expr;)*) => {
         /// The kernel table.
         pub fn table() -> &'static [KernelInfo] {
             static TABLE: std::sync::OnceLock<Vec<KernelInfo>> = std::sync::OnceLock::new();
@@ -53,6 +55,7 @@ macro_rules! kernel_table {
                 push_constant_words: $p,
                 specialization: $s,
                 twin: $t,
+                variants: $v,
                 launch: $l,
             }),*])
         }
@@ -61,9 +64,15 @@ macro_rules! kernel_table {
 
 kernel_table! {
     "scan_reduce" => bindings 2, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::scan_reduce,
-        launch |n, _| twins::scan_reduce_launch(n, SCAN_WORKGROUP);
+        variants &[0], launch |n, _| twins::scan_reduce_launch(n, SCAN_WORKGROUP);
     "scan_downsweep" => bindings 3, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::scan_downsweep,
-        launch |n, inclusive| twins::scan_downsweep_launch(n, SCAN_WORKGROUP, inclusive);
+        variants &[0, 1], launch |n, inclusive| twins::scan_downsweep_launch(n, SCAN_WORKGROUP, inclusive != 0);
+    "segscan_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::segscan_reduce,
+        variants &[0], launch |n, _| twins::segscan_reduce_launch(n, SCAN_WORKGROUP);
+    "segscan_downsweep" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP],
+        twin twins::segscan_downsweep,
+        variants &[twins::segscan::EXCLUSIVE, twins::segscan::INCLUSIVE, twins::segscan::CARRY],
+        launch |n, mode| twins::segscan_downsweep_launch(n, SCAN_WORKGROUP, mode);
 }
 
 /// The row named `name`.
@@ -163,6 +172,112 @@ impl Scan {
         Ok(ScanBuffers {
             sums,
             scanned,
+            levels,
+        })
+    }
+}
+
+/// Device-wide segmented scan of u32 with head flags (reduce-then-scan of the
+/// (flag, value) monoid over the same levels as [`Scan`]).
+#[derive(Debug)]
+pub struct SegmentedScan {
+    reduce: Kernel,
+    downsweep: Kernel,
+}
+
+/// Buffers of one segmented scan.
+#[derive(Debug)]
+pub struct SegmentedScanBuffers {
+    /// Level j ≥ 1: the tile products of level j − 1 (values, flags).
+    pub sums: Vec<(Buffer, Buffer)>,
+    /// Level j: its carries (level 0: the output).
+    pub carries: Vec<Buffer>,
+    /// Element counts per level.
+    pub levels: Vec<u32>,
+}
+
+impl SegmentedScan {
+    /// Builds the pipelines.
+    pub fn new(ctx: &Context) -> Result<Self> {
+        Ok(Self {
+            reduce: build(ctx, "segscan_reduce")?,
+            downsweep: build(ctx, "segscan_downsweep")?,
+        })
+    }
+
+    /// Segmented scan of the first `n` words of `values` with head flags
+    /// `flags` (non-zero: a segment starts); `inclusive` picks the flavour.
+    /// The output is `carries[0]`.
+    pub fn run(
+        &self,
+        ctx: &Context,
+        values: &Buffer,
+        flags: &Buffer,
+        n: u32,
+        inclusive: bool,
+    ) -> Result<SegmentedScanBuffers> {
+        let wg = SCAN_WORKGROUP;
+        let levels = twins::scan_levels(n, wg);
+        let max = ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1]);
+        let mut sums = Vec::with_capacity(levels.len());
+        for (j, &len) in levels.iter().enumerate().skip(1) {
+            sums.push((
+                Buffer::new(ctx, &format!("segscan level {j} values"), u64::from(len) * 4)?,
+                Buffer::new(ctx, &format!("segscan level {j} flags"), u64::from(len) * 4)?,
+            ));
+        }
+        let mut carries = Vec::with_capacity(levels.len());
+        for (j, &len) in levels.iter().enumerate() {
+            carries.push(Buffer::new(
+                ctx,
+                &format!("segscan level {j} carries"),
+                u64::from(len) * 4,
+            )?);
+        }
+        let zero = Buffer::from_slice(ctx, "segscan zero carry", &[0u32])?;
+        let level_inputs = |j: usize| -> (&Buffer, &Buffer) {
+            if j == 0 {
+                (values, flags)
+            } else {
+                (&sums[j - 1].0, &sums[j - 1].1)
+            }
+        };
+        let mut dispatches = Vec::new();
+        for j in 1..levels.len() {
+            let groups = grid(levels[j], max);
+            let (v, f) = level_inputs(j - 1);
+            dispatches.push(Dispatch {
+                kernel: &self.reduce,
+                buffers: vec![v, f, &sums[j - 1].0, &sums[j - 1].1],
+                push: vec![levels[j - 1], 0, groups[0]],
+                groups,
+            });
+        }
+        for j in (0..levels.len()).rev() {
+            let groups = grid(levels[j].div_ceil(wg).max(1), max);
+            let (v, f) = level_inputs(j);
+            let offsets = if j + 1 == levels.len() {
+                &zero
+            } else {
+                &carries[j + 1]
+            };
+            let mode = match (j, inclusive) {
+                (0, true) => twins::segscan::INCLUSIVE,
+                (0, false) => twins::segscan::EXCLUSIVE,
+                _ => twins::segscan::CARRY,
+            };
+            dispatches.push(Dispatch {
+                kernel: &self.downsweep,
+                buffers: vec![v, f, offsets, &carries[j]],
+                push: vec![levels[j], mode, groups[0]],
+                groups,
+            });
+        }
+        run(ctx, &dispatches)?;
+        drop(dispatches);
+        Ok(SegmentedScanBuffers {
+            sums,
+            carries,
             levels,
         })
     }

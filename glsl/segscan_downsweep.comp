@@ -1,0 +1,39 @@
+// segscan_downsweep: the segmented scan of each tile, continuing the segment
+// open at the tile's start with carry = offsets[g]. Modes (params.inclusive):
+// 0 exclusive, 1 inclusive, 2 carry (the value of the monoid product of all earlier elements).
+#version 450
+#extension GL_GOOGLE_include_directive : require
+#include "segscan.glsl"
+
+layout(local_size_x_id = 0) in;
+layout(std430, binding = 0) readonly buffer Values { uint values[]; };
+layout(std430, binding = 1) readonly buffer Flags { uint flags[]; };
+layout(std430, binding = 2) readonly buffer Offsets { uint offsets[]; };
+layout(std430, binding = 3) writeonly buffer Output { uint result[]; };
+
+void main() {
+    uint g = group_index();
+    if (g * WG >= max(params.n, 1u)) {
+        return; // padding of the 2-D grid: the whole workgroup leaves
+    }
+    uint t = gl_LocalInvocationID.x;
+    uint i = g * WG + t;
+    bool live = i < params.n;
+    uint v = live ? values[i] : 0u;
+    segmented_tile_scan(live ? (flags[i] != 0u ? 1u : 0u) : 0u, v);
+    uint carry = offsets[g];
+    uint inclusive = seg_flag[t] != 0u ? seg_value[t] : carry + seg_value[t];
+    uint out_value;
+    if (params.inclusive == SEG_INCLUSIVE) {
+        out_value = inclusive;
+    } else if (params.inclusive == SEG_EXCLUSIVE) {
+        out_value = inclusive - v;
+    } else if (t == 0u) {
+        out_value = carry;
+    } else {
+        out_value = seg_flag[t - 1u] != 0u ? seg_value[t - 1u] : carry + seg_value[t - 1u];
+    }
+    if (live) {
+        result[i] = out_value;
+    }
+}
