@@ -7,7 +7,7 @@
 
 use rand::{Rng, SeedableRng};
 use simppm_scheduler::twins;
-use simppm_vulkan::kernels::{self, Scan, SegmentedScan, SCAN_WORKGROUP};
+use simppm_vulkan::kernels::{self, Compact, Scan, SegmentedScan, SCAN_WORKGROUP};
 use simppm_vulkan::{grid, Buffer, Context, ContextOptions, Dispatch};
 
 fn context() -> Context {
@@ -99,6 +99,7 @@ fn every_kernel_matches_its_cpu_twin_on_every_buffer() {
                             .collect()
                     })
                     .collect();
+                (launch.prepare)(&mut cpu);
                 let gpu_buffers: Vec<Buffer> = cpu
                     .iter()
                     .enumerate()
@@ -262,4 +263,28 @@ fn scans_beyond_65535_workgroups() {
         "large segmented scan differs"
     );
     assert_no_validation_messages(&ctx);
+}
+
+/// Stream compaction: indices of the flagged elements in order, and the
+/// count, against the sequential filter; none kept, all kept, sparse, dense.
+#[test]
+fn compaction_matches_the_sequential_filter() {
+    let ctx = context();
+    let compact = Compact::new(&ctx).expect("compaction pipelines");
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
+    for n in sizes() {
+        for (name, keep_one_in) in [("none", 0u32), ("all", 1), ("dense", 2), ("sparse", 97)] {
+            let flags: Vec<u32> = (0..n)
+                .map(|_| u32::from(keep_one_in > 0 && rng.random_ratio(1, keep_one_in)))
+                .collect();
+            let fb = Buffer::from_slice(&ctx, "compaction flags", &flags).expect("upload");
+            let out = compact.run(&ctx, &fb, n).expect("compaction");
+            let count: Vec<u32> = out.count.download(&ctx, 1).expect("download");
+            let oracle = twins::compact_sequential(&flags);
+            assert_eq!(count[0] as usize, oracle.len(), "n={n} {name}: count");
+            let got: Vec<u32> = out.indices.download(&ctx, oracle.len()).expect("download");
+            assert!(got == oracle, "n={n} {name}: kept indices differ");
+            assert_no_validation_messages(&ctx);
+        }
+    }
 }

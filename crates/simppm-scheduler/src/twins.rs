@@ -12,7 +12,7 @@ pub type Twin = fn(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>])
 /// How a kernel is launched on `n` elements: its buffers' lengths in words
 /// (binding order), its push constants (the `groups_x` word, if any, is
 /// filled in by whoever lays out the grid) and its workgroup count.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug)]
 pub struct Launch {
     /// Buffer lengths in u32 words, in binding order.
     pub buffer_words: Vec<usize>,
@@ -20,7 +20,13 @@ pub struct Launch {
     pub push: Vec<u32>,
     /// Workgroups.
     pub groups: u32,
+    /// Makes arbitrary buffer contents valid input (e.g. offsets that must
+    /// be the scan of flags); tests that fill buffers at random call it.
+    pub prepare: fn(&mut [Vec<u32>]),
 }
+
+/// A [`Launch::prepare`] for kernels that accept any contents.
+pub fn any_input(_: &mut [Vec<u32>]) {}
 
 /// The launch of one level of the scan kernels for `n` elements with tiles
 /// of `wg`; `inclusive` selects the downsweep's flavour.
@@ -30,6 +36,7 @@ pub fn scan_reduce_launch(n: u32, wg: u32) -> Launch {
         buffer_words: vec![n as usize, groups as usize],
         push: vec![n, 0, 0],
         groups,
+        prepare: any_input,
     }
 }
 
@@ -40,6 +47,7 @@ pub fn scan_downsweep_launch(n: u32, wg: u32, inclusive: bool) -> Launch {
         buffer_words: vec![n as usize, groups as usize, n as usize],
         push: vec![n, u32::from(inclusive), 0],
         groups,
+        prepare: any_input,
     }
 }
 
@@ -252,6 +260,7 @@ pub fn segscan_reduce_launch(n: u32, wg: u32) -> Launch {
         buffer_words: vec![n as usize, n as usize, groups as usize, groups as usize],
         push: vec![n, 0, 0],
         groups,
+        prepare: any_input,
     }
 }
 
@@ -262,6 +271,7 @@ pub fn segscan_downsweep_launch(n: u32, wg: u32, mode: u32) -> Launch {
         buffer_words: vec![n as usize, n as usize, groups as usize, n as usize],
         push: vec![n, mode, 0],
         groups,
+        prepare: any_input,
     }
 }
 
@@ -355,4 +365,51 @@ mod segscan_tests {
             }
         }
     }
+}
+
+/// `compact_scatter.comp`: buffers `[flags, offsets, indices, count]`; every
+/// flagged element writes its index to `indices[offsets[i]]` (offsets: the
+/// exclusive scan of the flags as 0/1), and `count[0]` the number kept.
+pub fn compact_scatter(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
+    let n = push[scan::N] as usize;
+    let wg = wg as usize;
+    let (inputs, outputs) = buffers.split_at_mut(2);
+    let (flags, offsets) = (&inputs[0], &inputs[1]);
+    let (indices, count) = outputs.split_at_mut(1);
+    if n == 0 {
+        count[0][0] = 0;
+        return;
+    }
+    for g in 0..groups as usize {
+        for i in g * wg..(g * wg + wg).min(n) {
+            let keep = flags[i] != 0;
+            if keep {
+                indices[0][offsets[i] as usize] = i as u32;
+            }
+            if i == n - 1 {
+                count[0][0] = offsets[i].wrapping_add(u32::from(keep));
+            }
+        }
+    }
+}
+
+/// Launch of [`compact_scatter`] on `n` flags; `prepare` makes the offsets
+/// the exclusive scan of the flags, as the compaction driver does.
+pub fn compact_scatter_launch(n: u32, wg: u32) -> Launch {
+    Launch {
+        buffer_words: vec![n as usize, n as usize, n.max(1) as usize, 1],
+        push: vec![n, 0, 0],
+        groups: n.div_ceil(wg).max(1),
+        prepare: |buffers| {
+            let flags: Vec<u32> = buffers[0].iter().map(|&f| u32::from(f != 0)).collect();
+            buffers[1] = scan_sequential(&flags, false);
+        },
+    }
+}
+
+/// The sequential oracle of stream compaction: the indices of the flagged elements.
+pub fn compact_sequential(flags: &[u32]) -> Vec<u32> {
+    (0..flags.len() as u32)
+        .filter(|&i| flags[i as usize] != 0)
+        .collect()
 }

@@ -73,6 +73,8 @@ kernel_table! {
         twin twins::segscan_downsweep,
         variants &[twins::segscan::EXCLUSIVE, twins::segscan::INCLUSIVE, twins::segscan::CARRY],
         launch |n, mode| twins::segscan_downsweep_launch(n, SCAN_WORKGROUP, mode);
+    "compact_scatter" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::compact_scatter,
+        variants &[0], launch |n, _| twins::compact_scatter_launch(n, SCAN_WORKGROUP);
 }
 
 /// The row named `name`.
@@ -280,5 +282,52 @@ impl SegmentedScan {
             carries,
             levels,
         })
+    }
+}
+
+/// Stream compaction: the indices of the flagged elements, in order, and
+/// their count (an exclusive scan of the flags, then a scatter).
+#[derive(Debug)]
+pub struct Compact {
+    scan: Scan,
+    scatter: Kernel,
+}
+
+/// Result buffers of a compaction.
+#[derive(Debug)]
+pub struct Compacted {
+    /// Kept indices (the first `count` words are valid).
+    pub indices: Buffer,
+    /// One word: the count.
+    pub count: Buffer,
+}
+
+impl Compact {
+    /// Builds the pipelines.
+    pub fn new(ctx: &Context) -> Result<Self> {
+        Ok(Self {
+            scan: Scan::new(ctx)?,
+            scatter: build(ctx, "compact_scatter")?,
+        })
+    }
+
+    /// Compacts the first `n` flags (non-zero: keep; flags must be 0 or 1
+    /// for the scan of offsets to count them).
+    pub fn run(&self, ctx: &Context, flags: &Buffer, n: u32) -> Result<Compacted> {
+        let offsets = self.scan.run(ctx, flags, n, false)?;
+        let indices = Buffer::new(ctx, "compacted indices", u64::from(n.max(1)) * 4)?;
+        let count = Buffer::new(ctx, "compacted count", 4)?;
+        let max = ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1]);
+        let groups = grid(n.div_ceil(SCAN_WORKGROUP).max(1), max);
+        run(
+            ctx,
+            &[Dispatch {
+                kernel: &self.scatter,
+                buffers: vec![flags, &offsets.scanned[0], &indices, &count],
+                push: vec![n, 0, groups[0]],
+                groups,
+            }],
+        )?;
+        Ok(Compacted { indices, count })
     }
 }
