@@ -36,6 +36,6 @@ void main() {
     barrier();
     uint value = offsets[g] + subgroup_sums[gl_SubgroupID] + inclusive;
     if (i < params.n) {
-        result[i] = params.inclusive != 0u ? value : value - v;
+        result[i] = params.mode != 0u ? value : value - v;
     }
 }

@@ -1,5 +1,5 @@
 // segscan_downsweep: the segmented scan of each tile, continuing the segment
-// open at the tile's start with carry = offsets[g]. Modes (params.inclusive):
+// open at the tile's start with carry = offsets[g]. Modes (params.mode):
 // 0 exclusive, 1 inclusive, 2 carry (the value of the monoid product of all earlier elements).
 #version 450
 #extension GL_GOOGLE_include_directive : require
@@ -24,9 +24,9 @@ void main() {
     uint carry = offsets[g];
     uint inclusive = seg_flag[t] != 0u ? seg_value[t] : carry + seg_value[t];
     uint out_value;
-    if (params.inclusive == SEG_INCLUSIVE) {
+    if (params.mode == SEG_INCLUSIVE) {
         out_value = inclusive;
-    } else if (params.inclusive == SEG_EXCLUSIVE) {
+    } else if (params.mode == SEG_EXCLUSIVE) {
         out_value = inclusive - v;
     } else if (t == 0u) {
         out_value = carry;

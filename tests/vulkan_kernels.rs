@@ -7,7 +7,7 @@
 
 use rand::{Rng, SeedableRng};
 use simppm_scheduler::twins;
-use simppm_vulkan::kernels::{self, Compact, Scan, SegmentedScan, SCAN_WORKGROUP};
+use simppm_vulkan::kernels::{self, Compact, Scan, SegmentedBoxes, SegmentedScan, SCAN_WORKGROUP};
 use simppm_vulkan::{grid, Buffer, Context, ContextOptions, Dispatch};
 
 fn context() -> Context {
@@ -284,6 +284,70 @@ fn compaction_matches_the_sequential_filter() {
             assert_eq!(count[0] as usize, oracle.len(), "n={n} {name}: count");
             let got: Vec<u32> = out.indices.download(&ctx, oracle.len()).expect("download");
             assert!(got == oracle, "n={n} {name}: kept indices differ");
+            assert_no_validation_messages(&ctx);
+        }
+    }
+}
+
+/// Segmented box reduction straight from `Query` records (stride 12 words):
+/// the box of every segment, GPU against the twin schedule and a sequential
+/// loop, bit for bit (min and max are exact).
+#[test]
+fn segmented_boxes_of_query_records_match_the_sequential_loop() {
+    let ctx = context();
+    let boxes = SegmentedBoxes::new(&ctx).expect("box pipelines");
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+    let wg = SCAN_WORKGROUP;
+    for n in sizes().into_iter().filter(|&n| n > 0) {
+        let queries: Vec<simppm_scheduler::Query> = (0..n)
+            .map(|i| {
+                let p = [
+                    rng.random_range(-5.0..5.0),
+                    rng.random_range(-5.0..5.0),
+                    rng.random_range(-5.0..5.0),
+                ];
+                simppm_scheduler::Query::new(p, [0.0, 1.0, 0.0], i, [1.0; 3])
+            })
+            .collect();
+        let words: Vec<u32> = bytemuck::cast_slice(&queries).to_vec();
+        let stride = (std::mem::size_of::<simppm_scheduler::Query>() / 4) as u32;
+        let mut layouts: Vec<(&str, Vec<u32>)> = vec![
+            ("one segment", (0..n).map(|i| u32::from(i == 0)).collect()),
+            (
+                "implicit first head",
+                (0..n).map(|i| u32::from(i > 0 && i % 1000 == 0)).collect(),
+            ),
+            ("singletons", vec![1; n as usize]),
+            (
+                "heads at tile starts",
+                (0..n).map(|i| u32::from(i % wg == 0)).collect(),
+            ),
+        ];
+        for density in [2u32, 300] {
+            layouts.push((
+                "random",
+                (0..n)
+                    .map(|i| u32::from(i == 0 || rng.random_ratio(1, density)))
+                    .collect(),
+            ));
+        }
+        let pb = Buffer::from_slice(&ctx, "query records", &words).expect("upload");
+        for (name, flags) in &layouts {
+            let oracle = twins::segbox_sequential(&words, flags, n as usize, stride as usize);
+            let twin = twins::segbox_device(&words, flags, n, stride, wg);
+            assert!(
+                twin == oracle,
+                "n={n} {name}: twin differs from the sequential loop"
+            );
+            let fb = Buffer::from_slice(&ctx, "segment heads", flags).expect("upload");
+            let out = boxes
+                .run(&ctx, &pb, &fb, n, stride, oracle.len() as u32)
+                .expect("boxes");
+            let got: Vec<[f32; 6]> = out.download(&ctx, oracle.len()).expect("download");
+            assert!(
+                got == oracle,
+                "n={n} {name}: GPU boxes differ from the sequential loop"
+            );
             assert_no_validation_messages(&ctx);
         }
     }

@@ -8,8 +8,9 @@ layout(constant_id = 0) const uint WG = 256;
 
 layout(push_constant) uniform ScanParams {
     uint n;          // elements in this level
-    uint inclusive;  // 1: inclusive scan, 0: exclusive
+    uint mode;       // kernel-specific flavour: inclusive flag, output mode
     uint groups_x;   // workgroups per row of the 2-D dispatch
+    uint stride;     // kernel-specific: words per input point (box kernels)
 } params;
 
 uint group_index() {

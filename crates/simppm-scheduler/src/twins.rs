@@ -34,7 +34,7 @@ pub fn scan_reduce_launch(n: u32, wg: u32) -> Launch {
     let groups = n.div_ceil(wg);
     Launch {
         buffer_words: vec![n as usize, groups as usize],
-        push: vec![n, 0, 0],
+        push: vec![n, 0, 0, 0],
         groups,
         prepare: any_input,
     }
@@ -45,22 +45,26 @@ pub fn scan_downsweep_launch(n: u32, wg: u32, inclusive: bool) -> Launch {
     let groups = n.div_ceil(wg).max(1);
     Launch {
         buffer_words: vec![n as usize, groups as usize, n as usize],
-        push: vec![n, u32::from(inclusive), 0],
+        push: vec![n, u32::from(inclusive), 0, 0],
         groups,
         prepare: any_input,
     }
 }
 
-/// Push constants of the scan kernels: `[n, inclusive, groups_x]`.
+/// Push constants of the scan-family kernels (`glsl/common/scan.glsl`):
+/// `[n, mode, groups_x, stride]`.
 pub mod scan {
     /// Elements in this level.
     pub const N: usize = 0;
-    /// 1: inclusive, 0: exclusive.
+    /// Kernel flavour: 1 inclusive / 0 exclusive for the scans, an output
+    /// mode for the segmented kernels.
     pub const INCLUSIVE: usize = 1;
     /// Workgroups per row of the 2-D grid (not used by the twins).
     pub const GROUPS_X: usize = 2;
+    /// Words per input point of the box kernels (0: 6-word boxes).
+    pub const STRIDE: usize = 3;
     /// Push-constant words.
-    pub const WORDS: u32 = 3;
+    pub const WORDS: u32 = 4;
 }
 
 /// `scan_reduce.comp`: buffers `[values, partials]`;
@@ -123,7 +127,7 @@ pub fn scan_device(values: &[u32], wg: u32, inclusive: bool) -> (Vec<u32>, Vec<V
     let mut sums: Vec<Vec<u32>> = vec![values.to_vec()];
     for j in 1..levels.len() {
         let mut bufs = vec![std::mem::take(&mut sums[j - 1]), vec![0u32; levels[j] as usize]];
-        scan_reduce(wg, levels[j], &[levels[j - 1], 0, 0], &mut bufs);
+        scan_reduce(wg, levels[j], &[levels[j - 1], 0, 0, 0], &mut bufs);
         sums[j - 1] = std::mem::take(&mut bufs[0]);
         sums.push(std::mem::take(&mut bufs[1]));
     }
@@ -139,7 +143,7 @@ pub fn scan_device(values: &[u32], wg: u32, inclusive: bool) -> (Vec<u32>, Vec<V
             std::mem::take(&mut offsets),
             vec![0u32; levels[j] as usize],
         ];
-        scan_downsweep(wg, groups, &[levels[j], u32::from(incl), 0], &mut bufs);
+        scan_downsweep(wg, groups, &[levels[j], u32::from(incl), 0, 0], &mut bufs);
         scanned[j] = std::mem::take(&mut bufs[2]);
         offsets = scanned[j].clone();
     }
@@ -258,7 +262,7 @@ pub fn segscan_reduce_launch(n: u32, wg: u32) -> Launch {
     let groups = n.div_ceil(wg);
     Launch {
         buffer_words: vec![n as usize, n as usize, groups as usize, groups as usize],
-        push: vec![n, 0, 0],
+        push: vec![n, 0, 0, 0],
         groups,
         prepare: any_input,
     }
@@ -269,7 +273,7 @@ pub fn segscan_downsweep_launch(n: u32, wg: u32, mode: u32) -> Launch {
     let groups = n.div_ceil(wg).max(1);
     Launch {
         buffer_words: vec![n as usize, n as usize, groups as usize, n as usize],
-        push: vec![n, mode, 0],
+        push: vec![n, mode, 0, 0],
         groups,
         prepare: any_input,
     }
@@ -291,7 +295,7 @@ pub fn segscan_device(values: &[u32], flags: &[u32], wg: u32, mode: u32) -> (Vec
             vec![0u32; len],
             vec![0u32; len],
         ];
-        segscan_reduce(wg, levels[j], &[levels[j - 1], 0, 0], &mut bufs);
+        segscan_reduce(wg, levels[j], &[levels[j - 1], 0, 0, 0], &mut bufs);
         flgs.push(bufs.pop().unwrap_or_default());
         vals.push(bufs.pop().unwrap_or_default());
         flgs[j - 1] = bufs.pop().unwrap_or_default();
@@ -308,7 +312,7 @@ pub fn segscan_device(values: &[u32], flags: &[u32], wg: u32, mode: u32) -> (Vec
             std::mem::take(&mut offsets),
             vec![0u32; levels[j] as usize],
         ];
-        segscan_downsweep(wg, groups, &[levels[j], m, 0], &mut bufs);
+        segscan_downsweep(wg, groups, &[levels[j], m, 0, 0], &mut bufs);
         carries[j] = bufs.pop().unwrap_or_default();
         offsets = carries[j].clone();
     }
@@ -398,7 +402,7 @@ pub fn compact_scatter(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u3
 pub fn compact_scatter_launch(n: u32, wg: u32) -> Launch {
     Launch {
         buffer_words: vec![n as usize, n as usize, n.max(1) as usize, 1],
-        push: vec![n, 0, 0],
+        push: vec![n, 0, 0, 0],
         groups: n.div_ceil(wg).max(1),
         prepare: |buffers| {
             let flags: Vec<u32> = buffers[0].iter().map(|&f| u32::from(f != 0)).collect();
@@ -412,4 +416,252 @@ pub fn compact_sequential(flags: &[u32]) -> Vec<u32> {
     (0..flags.len() as u32)
         .filter(|&i| flags[i as usize] != 0)
         .collect()
+}
+
+/// Output modes of the segmented box downsweep.
+pub mod segbox {
+    /// Level 0: the box of every segment, at `out[segment]`.
+    pub const SEGMENTS: u32 = 0;
+    /// Levels above: the box of the product of all earlier elements.
+    pub const CARRY: u32 = 1;
+}
+
+/// An axis-aligned box as the GPU stores it: min xyz, max xyz.
+pub type Box6 = [f32; 6];
+
+/// The empty box, identity of the box monoid.
+pub const EMPTY_BOX: Box6 = [
+    f32::INFINITY,
+    f32::INFINITY,
+    f32::INFINITY,
+    f32::NEG_INFINITY,
+    f32::NEG_INFINITY,
+    f32::NEG_INFINITY,
+];
+
+#[inline]
+fn min_of(a: f32, b: f32) -> f32 {
+    if b < a {
+        b
+    } else {
+        a
+    }
+}
+
+#[inline]
+fn max_of(a: f32, b: f32) -> f32 {
+    if b > a {
+        b
+    } else {
+        a
+    }
+}
+
+/// Union of boxes, with the GPU's comparison order (bit-exact twin).
+#[inline]
+pub fn box_union(a: &Box6, b: &Box6) -> Box6 {
+    [
+        min_of(a[0], b[0]),
+        min_of(a[1], b[1]),
+        min_of(a[2], b[2]),
+        max_of(a[3], b[3]),
+        max_of(a[4], b[4]),
+        max_of(a[5], b[5]),
+    ]
+}
+
+/// The (flag, box) monoid.
+#[inline]
+pub fn box_combine(a: (u32, Box6), b: (u32, Box6)) -> (u32, Box6) {
+    (a.0 | b.0, if b.0 != 0 { b.1 } else { box_union(&a.1, &b.1) })
+}
+
+fn box_at(words: &[u32], i: usize, stride: usize) -> Box6 {
+    let f = |k: usize| f32::from_bits(words[k]);
+    if stride == 0 {
+        let s = i * 6;
+        [f(s), f(s + 1), f(s + 2), f(s + 3), f(s + 4), f(s + 5)]
+    } else {
+        let s = i * stride;
+        [f(s), f(s + 1), f(s + 2), f(s), f(s + 1), f(s + 2)]
+    }
+}
+
+fn store_box(words: &mut [u32], at: usize, b: &Box6) {
+    for k in 0..6 {
+        words[at * 6 + k] = b[k].to_bits();
+    }
+}
+
+/// `segbox_reduce.comp`: buffers `[points, flags, out_boxes, out_flags]`;
+/// element 0 always starts a segment.
+pub fn segbox_reduce(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
+    let n = push[scan::N] as usize;
+    let stride = push[scan::STRIDE] as usize;
+    let wg = wg as usize;
+    let (inputs, outputs) = buffers.split_at_mut(2);
+    let (points, flags) = (&inputs[0], &inputs[1]);
+    let (boxes, out_flags) = outputs.split_at_mut(1);
+    for g in 0..groups as usize {
+        if g * wg >= n {
+            continue;
+        }
+        let mut acc = (0u32, EMPTY_BOX);
+        for i in g * wg..(g * wg + wg).min(n) {
+            let head = u32::from(flags[i] != 0 || i == 0);
+            acc = box_combine(acc, (head, box_at(points, i, stride)));
+        }
+        store_box(&mut boxes[0], g, &acc.1);
+        out_flags[0][g] = acc.0;
+    }
+}
+
+/// `segbox_downsweep.comp`: buffers `[points, flags, carries, segment_ids, output]`.
+pub fn segbox_downsweep(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
+    let n = push[scan::N] as usize;
+    let mode = push[scan::INCLUSIVE];
+    let stride = push[scan::STRIDE] as usize;
+    let wg = wg as usize;
+    let (inputs, output) = buffers.split_at_mut(4);
+    let (points, flags, carries, ids) = (&inputs[0], &inputs[1], &inputs[2], &inputs[3]);
+    let output = &mut output[0];
+    for g in 0..groups as usize {
+        if g * wg >= n.max(1) {
+            continue;
+        }
+        let carry = box_at(carries, g, 0);
+        let with_carry = |l: &(u32, Box6)| if l.0 != 0 { l.1 } else { box_union(&carry, &l.1) };
+        let mut local = (0u32, EMPTY_BOX);
+        for i in g * wg..(g * wg + wg).min(n) {
+            let before = with_carry(&local);
+            let head = u32::from(flags[i] != 0 || i == 0);
+            local = box_combine(local, (head, box_at(points, i, stride)));
+            if mode == segbox::SEGMENTS {
+                if i + 1 == n || flags[i + 1] != 0 {
+                    let segment = ids[i].wrapping_sub(u32::from(flags[0] != 0)) as usize;
+                    store_box(output, segment, &with_carry(&local));
+                }
+            } else {
+                store_box(output, i, &before);
+            }
+        }
+    }
+}
+
+/// Launch of [`segbox_reduce`]: `n` points of `stride` words (0: boxes).
+pub fn segbox_reduce_launch(n: u32, wg: u32, stride: u32) -> Launch {
+    let groups = n.div_ceil(wg);
+    let width = if stride == 0 { 6 } else { stride as usize };
+    Launch {
+        buffer_words: vec![
+            n as usize * width,
+            n as usize,
+            groups as usize * 6,
+            groups as usize,
+        ],
+        push: vec![n, 0, 0, stride],
+        groups,
+        prepare: sanitize_box_inputs,
+    }
+}
+
+/// Launch of [`segbox_downsweep`] in `mode` on `n` points of `stride` words.
+pub fn segbox_downsweep_launch(n: u32, wg: u32, mode: u32, stride: u32) -> Launch {
+    let groups = n.div_ceil(wg).max(1);
+    let width = if stride == 0 { 6 } else { stride as usize };
+    Launch {
+        buffer_words: vec![
+            n as usize * width,
+            n as usize,
+            groups as usize * 6,
+            n as usize,
+            n.max(1) as usize * 6,
+        ],
+        push: vec![n, mode, 0, stride],
+        groups,
+        prepare: sanitize_box_inputs,
+    }
+}
+
+/// Random words made valid box-kernel input: points and carries become
+/// finite normal floats (GPUs may flush denormals and order NaNs freely),
+/// flags 0/1, segment ids the inclusive scan of the flags.
+fn sanitize_box_inputs(buffers: &mut [Vec<u32>]) {
+    let to_float = |w: u32| {
+        let v = (w % 2_000_001) as f32 / 1000.0 - 1000.0;
+        v.to_bits()
+    };
+    for w in buffers[0].iter_mut() {
+        *w = to_float(*w);
+    }
+    for f in buffers[1].iter_mut() {
+        *f = u32::from(*f != 0);
+    }
+    for w in buffers[2].iter_mut() {
+        *w = to_float(*w);
+    }
+    if buffers.len() == 5 {
+        buffers[3] = scan_sequential(&buffers[1], true);
+    }
+}
+
+/// The device-wide segmented box reduction on the CPU by the GPU's schedule:
+/// the box of every segment of `n` points (`stride` words each, xyz first).
+pub fn segbox_device(points: &[u32], flags: &[u32], n: u32, stride: u32, wg: u32) -> Vec<Box6> {
+    let levels = scan_levels(n, wg);
+    let mut inputs: Vec<(Vec<u32>, Vec<u32>)> = vec![(points.to_vec(), flags.to_vec())];
+    for j in 1..levels.len() {
+        let len = levels[j] as usize;
+        let (p, f) = std::mem::take(&mut inputs[j - 1]);
+        let s = if j == 1 { stride } else { 0 };
+        let mut bufs = vec![p, f, vec![0u32; len * 6], vec![0u32; len]];
+        segbox_reduce(wg, levels[j], &[levels[j - 1], 0, 0, s], &mut bufs);
+        let of = bufs.pop().unwrap_or_default();
+        let ob = bufs.pop().unwrap_or_default();
+        let f = bufs.pop().unwrap_or_default();
+        let p = bufs.pop().unwrap_or_default();
+        inputs[j - 1] = (p, f);
+        inputs.push((ob, of));
+    }
+    let ids = scan_sequential(flags, true);
+    let segments = compact_sequential(flags).len() + usize::from(n > 0 && flags.first() == Some(&0));
+    let mut carries: Vec<u32> = EMPTY_BOX.iter().map(|v| v.to_bits()).collect();
+    let mut result = Vec::new();
+    for j in (0..levels.len()).rev() {
+        let groups = levels[j].div_ceil(wg).max(1);
+        let (p, f) = std::mem::take(&mut inputs[j]);
+        let (mode, s, out_len) = if j == 0 {
+            (segbox::SEGMENTS, stride, segments.max(1) * 6)
+        } else {
+            (segbox::CARRY, 0, levels[j] as usize * 6)
+        };
+        let id_buf = if j == 0 {
+            ids.clone()
+        } else {
+            vec![0u32; levels[j] as usize]
+        };
+        let mut bufs = vec![p, f, std::mem::take(&mut carries), id_buf, vec![0u32; out_len]];
+        segbox_downsweep(wg, groups, &[levels[j], mode, 0, s], &mut bufs);
+        let out = bufs.pop().unwrap_or_default();
+        if j == 0 {
+            result = (0..segments).map(|k| box_at(&out, k, 0)).collect();
+        } else {
+            carries = out;
+        }
+    }
+    result
+}
+
+/// The sequential oracle: the box of every segment (element 0 always starts one).
+pub fn segbox_sequential(points: &[u32], flags: &[u32], n: usize, stride: usize) -> Vec<Box6> {
+    let mut out: Vec<Box6> = Vec::new();
+    for i in 0..n {
+        let p = box_at(points, i, stride);
+        if i == 0 || flags[i] != 0 {
+            out.push(p);
+        } else if let Some(last) = out.last_mut() {
+            *last = box_union(last, &p);
+        }
+    }
+    out
 }

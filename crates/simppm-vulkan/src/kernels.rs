@@ -73,6 +73,10 @@ kernel_table! {
         twin twins::segscan_downsweep,
         variants &[twins::segscan::EXCLUSIVE, twins::segscan::INCLUSIVE, twins::segscan::CARRY],
         launch |n, mode| twins::segscan_downsweep_launch(n, SCAN_WORKGROUP, mode);
+    "segbox_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::segbox_reduce,
+        variants &[0, 4, 12], launch |n, stride| twins::segbox_reduce_launch(n, SCAN_WORKGROUP, stride);
+    "segbox_downsweep" => bindings 5, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::segbox_downsweep,
+        variants &[0, 1, 2, 3], launch |n, v| twins::segbox_downsweep_launch(n, SCAN_WORKGROUP, v & 1, [0, 12][v as usize >> 1]);
     "compact_scatter" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::compact_scatter,
         variants &[0], launch |n, _| twins::compact_scatter_launch(n, SCAN_WORKGROUP);
 }
@@ -150,7 +154,7 @@ impl Scan {
             dispatches.push(Dispatch {
                 kernel: &self.reduce,
                 buffers: vec![src, &sums[j - 1]],
-                push: vec![levels[j - 1], 0, groups[0]],
+                push: vec![levels[j - 1], 0, groups[0], 0],
                 groups,
             });
         }
@@ -165,7 +169,7 @@ impl Scan {
             dispatches.push(Dispatch {
                 kernel: &self.downsweep,
                 buffers: vec![src, offsets, &scanned[j]],
-                push: vec![levels[j], u32::from(j == 0 && inclusive), groups[0]],
+                push: vec![levels[j], u32::from(j == 0 && inclusive), groups[0], 0],
                 groups,
             });
         }
@@ -251,7 +255,7 @@ impl SegmentedScan {
             dispatches.push(Dispatch {
                 kernel: &self.reduce,
                 buffers: vec![v, f, &sums[j - 1].0, &sums[j - 1].1],
-                push: vec![levels[j - 1], 0, groups[0]],
+                push: vec![levels[j - 1], 0, groups[0], 0],
                 groups,
             });
         }
@@ -271,7 +275,7 @@ impl SegmentedScan {
             dispatches.push(Dispatch {
                 kernel: &self.downsweep,
                 buffers: vec![v, f, offsets, &carries[j]],
-                push: vec![levels[j], mode, groups[0]],
+                push: vec![levels[j], mode, groups[0], 0],
                 groups,
             });
         }
@@ -324,10 +328,111 @@ impl Compact {
             &[Dispatch {
                 kernel: &self.scatter,
                 buffers: vec![flags, &offsets.scanned[0], &indices, &count],
-                push: vec![n, 0, groups[0]],
+                push: vec![n, 0, groups[0], 0],
                 groups,
             }],
         )?;
         Ok(Compacted { indices, count })
+    }
+}
+
+/// Segmented box reduction: the box of every segment of points (head flags;
+/// element 0 always starts a segment), e.g. BBox(Q) of every node's queries.
+#[derive(Debug)]
+pub struct SegmentedBoxes {
+    scan: Scan,
+    reduce: Kernel,
+    downsweep: Kernel,
+}
+
+impl SegmentedBoxes {
+    /// Builds the pipelines.
+    pub fn new(ctx: &Context) -> Result<Self> {
+        Ok(Self {
+            scan: Scan::new(ctx)?,
+            reduce: build(ctx, "segbox_reduce")?,
+            downsweep: build(ctx, "segbox_downsweep")?,
+        })
+    }
+
+    /// Boxes of the segments of the first `n` points of `points` (`stride`
+    /// u32 words each, xyz first as f32) with head flags `flags` (0 or 1);
+    /// `segments` is their number (one more than the heads after element 0).
+    /// Returns a buffer of `segments` boxes, 6 floats each (min xyz, max xyz).
+    pub fn run(
+        &self,
+        ctx: &Context,
+        points: &Buffer,
+        flags: &Buffer,
+        n: u32,
+        stride: u32,
+        segments: u32,
+    ) -> Result<Buffer> {
+        if stride < 3 {
+            return Err(Error::TooLarge(format!("point stride {stride} is below 3 words")));
+        }
+        let wg = SCAN_WORKGROUP;
+        let levels = twins::scan_levels(n, wg);
+        let max = ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1]);
+        let ids = self.scan.run(ctx, flags, n, true)?;
+        let mut sums = Vec::with_capacity(levels.len());
+        for (j, &len) in levels.iter().enumerate().skip(1) {
+            sums.push((
+                Buffer::new(ctx, &format!("segbox level {j} boxes"), u64::from(len) * 24)?,
+                Buffer::new(ctx, &format!("segbox level {j} flags"), u64::from(len) * 4)?,
+            ));
+        }
+        let mut carries = Vec::with_capacity(levels.len());
+        for (j, &len) in levels.iter().enumerate().skip(1) {
+            carries.push(Buffer::new(
+                ctx,
+                &format!("segbox level {j} carries"),
+                u64::from(len) * 24,
+            )?);
+        }
+        let out = Buffer::new(ctx, "segment boxes", u64::from(segments.max(1)) * 24)?;
+        let empty: Vec<u32> = twins::EMPTY_BOX.iter().map(|v| v.to_bits()).collect();
+        let empty = Buffer::from_slice(ctx, "segbox empty carry", &empty)?;
+        let inputs = |j: usize| -> (&Buffer, &Buffer) {
+            if j == 0 {
+                (points, flags)
+            } else {
+                (&sums[j - 1].0, &sums[j - 1].1)
+            }
+        };
+        let mut dispatches = Vec::new();
+        for j in 1..levels.len() {
+            let groups = grid(levels[j], max);
+            let (p, f) = inputs(j - 1);
+            dispatches.push(Dispatch {
+                kernel: &self.reduce,
+                buffers: vec![p, f, &sums[j - 1].0, &sums[j - 1].1],
+                push: vec![levels[j - 1], 0, groups[0], if j == 1 { stride } else { 0 }],
+                groups,
+            });
+        }
+        for j in (0..levels.len()).rev() {
+            let groups = grid(levels[j].div_ceil(wg).max(1), max);
+            let (p, f) = inputs(j);
+            let carry = if j + 1 == levels.len() {
+                &empty
+            } else {
+                &carries[j]
+            };
+            let (mode, s, target) = if j == 0 {
+                (twins::segbox::SEGMENTS, stride, &out)
+            } else {
+                (twins::segbox::CARRY, 0, &carries[j - 1])
+            };
+            dispatches.push(Dispatch {
+                kernel: &self.downsweep,
+                buffers: vec![p, f, carry, &ids.scanned[0], target],
+                push: vec![levels[j], mode, groups[0], s],
+                groups,
+            });
+        }
+        run(ctx, &dispatches)?;
+        drop(dispatches);
+        Ok(out)
     }
 }
