@@ -190,8 +190,8 @@ pub(crate) fn submit(
     result
 }
 
-/// Copies `bytes` from `src` to `dst`.
-pub(crate) fn copy(ctx: &Context, src: &Buffer, dst: &Buffer, bytes: u64) -> Result<()> {
+/// Copies `bytes` from `src` to `dst` (`vkCmdCopyBuffer`) and waits.
+pub fn copy(ctx: &Context, src: &Buffer, dst: &Buffer, bytes: u64) -> Result<()> {
     submit(ctx, "buffer copy", |cmd| {
         let region = [vk::BufferCopy::default().size(bytes)];
         // SAFETY: both buffers belong to this device and hold at least `bytes`.

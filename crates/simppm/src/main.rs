@@ -31,6 +31,21 @@ enum Command {
     DumpPass(DumpArgs),
     /// List the Vulkan devices (name, type, driver, subgroup size, memory).
     Devices,
+    /// Measure the Vulkan kernels (scan, segmented scan, boxes, compaction) against a buffer copy.
+    BenchKernels(BenchKernelsArgs),
+}
+
+#[derive(Args, Debug)]
+struct BenchKernelsArgs {
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Element counts as powers of two.
+    #[arg(long, value_delimiter = ',', default_values_t = [16u32, 20, 24])]
+    log2_sizes: Vec<u32>,
+    /// Timed runs per measurement (the median is reported).
+    #[arg(long, default_value_t = 7)]
+    reps: usize,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -107,6 +122,7 @@ fn main() {
         Command::Render(args) => render(args),
         Command::DumpPass(args) => dump_pass(args),
         Command::Devices => list_devices(),
+        Command::BenchKernels(args) => bench_kernels(args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -401,6 +417,56 @@ fn list_devices() -> Result<()> {
             d.max_workgroup_count,
             d.max_storage_buffer_range >> 20
         );
+    }
+    Ok(())
+}
+
+fn bench_kernels(args: BenchKernelsArgs) -> Result<()> {
+    if let Some(&bad) = args.log2_sizes.iter().find(|&&s| s > 24) {
+        bail!(
+            "--log2-sizes {bad}: at most 24 (2^24 elements) until buffers beyond one binding are supported"
+        );
+    }
+    let ctx = simppm_vulkan::Context::new(&simppm_vulkan::ContextOptions::default())?;
+    let device = ctx.info().name.clone();
+    if !args.json {
+        eprintln!("device: {device}");
+        println!("| kernel | elements | median | GB/s | copy GB/s | of copy |");
+        println!("|---|---|---|---|---|---|");
+    }
+    let mut results = Vec::new();
+    for kernel in simppm_vulkan::bench::KERNELS {
+        for &log2 in &args.log2_sizes {
+            let t = match simppm_vulkan::bench::measure(&ctx, kernel, 1 << log2, args.reps) {
+                Ok(t) => t,
+                Err(simppm_vulkan::Error::TooLarge(why)) => {
+                    eprintln!("{kernel} at 2^{log2}: not measured: {why}");
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            };
+            if args.json {
+                results.push(serde_json::json!({
+                    "kernel": t.kernel,
+                    "elements": t.elements,
+                    "median_s": t.median_s,
+                    "gbps": t.gbps(),
+                    "copy_gbps": t.copy_gbps(),
+                }));
+            } else {
+                println!(
+                    "| {} | 2^{log2} | {:.3} ms | {:.2} | {:.2} | {:.0}% |",
+                    t.kernel,
+                    t.median_s * 1e3,
+                    t.gbps(),
+                    t.copy_gbps(),
+                    100.0 * t.gbps() / t.copy_gbps()
+                );
+            }
+        }
+    }
+    if args.json {
+        println!("{}", serde_json::json!({ "device": device, "results": results }));
     }
     Ok(())
 }
