@@ -1,0 +1,26 @@
+// The records of one pass, as the host lays them out (crates/simppm-scheduler/src/layout.rs:
+// #[repr(C)] Query and Photon, 48 bytes each). std430: a vec3 takes 16-byte alignment and the
+// scalar after it fills its last 4 bytes. tests/layouts.rs checks these offsets in compiled
+// SPIR-V against the Rust structs.
+#ifndef SIMPPM_RECORDS_GLSL
+#define SIMPPM_RECORDS_GLSL
+
+struct Query {
+    vec3 position;
+    uint pixel;
+    vec3 normal;
+    uint flags;
+    vec3 filter_weight;
+    uint pad;
+};
+
+struct Photon {
+    vec3 position;
+    uint pad0;
+    vec3 direction;
+    uint pad1;
+    vec3 flux;
+    uint pad2;
+};
+
+#endif
