@@ -352,3 +352,33 @@ fn segmented_boxes_of_query_records_match_the_sequential_loop() {
         }
     }
 }
+
+/// GPU timestamps: one duration per dispatch, each positive and together no
+/// longer than the wall time of the submission.
+#[test]
+fn timestamps_time_every_dispatch() {
+    let ctx = context();
+    let kernel = kernels::build(&ctx, "scan_reduce").expect("pipeline");
+    let n = 1u32 << 20;
+    let values: Vec<u32> = (0..n).collect();
+    let input = Buffer::from_slice(&ctx, "timed input", &values).expect("upload");
+    let partials = Buffer::new(&ctx, "timed partials", u64::from(n / SCAN_WORKGROUP) * 4).expect("buffer");
+    let groups = grid(n / SCAN_WORKGROUP, ctx.info().max_workgroup_count[0]);
+    let d = || Dispatch {
+        kernel: &kernel,
+        buffers: vec![&input, &partials],
+        push: vec![n, 0, groups[0], 0],
+        groups,
+    };
+    let start = std::time::Instant::now();
+    let times = simppm_vulkan::run_timed(&ctx, &[d(), d(), d()]).expect("timed run");
+    let wall = start.elapsed();
+    let times = times.expect("lavapipe and every GPU we target have compute timestamps");
+    assert_eq!(times.len(), 3);
+    assert!(times.iter().all(|t| !t.is_zero()), "{times:?}");
+    assert!(
+        times.iter().sum::<std::time::Duration>() <= wall,
+        "{times:?} vs wall {wall:?}"
+    );
+    assert_no_validation_messages(&ctx);
+}

@@ -228,6 +228,48 @@ fn compute_barrier(ctx: &Context, cmd: vk::CommandBuffer) {
 /// Runs the dispatches in order in one submission, with a barrier between
 /// consecutive ones, and waits for them.
 pub fn run(ctx: &Context, dispatches: &[Dispatch<'_>]) -> Result<()> {
+    run_inner(ctx, dispatches, None)
+}
+
+/// As [`run`], and returns the GPU time of each dispatch from timestamps
+/// (`None` when the device has no compute timestamps).
+pub fn run_timed(ctx: &Context, dispatches: &[Dispatch<'_>]) -> Result<Option<Vec<std::time::Duration>>> {
+    let period = ctx.shared.info.timestamp_period_ns;
+    if period <= 0.0 || dispatches.is_empty() {
+        run(ctx, dispatches)?;
+        return Ok(None);
+    }
+    let s = &ctx.shared;
+    let info = vk::QueryPoolCreateInfo::default()
+        .query_type(vk::QueryType::TIMESTAMP)
+        .query_count(2 * dispatches.len() as u32);
+    // SAFETY: the device is valid and the create info lives for the call.
+    let pool = unsafe { s.device.create_query_pool(&info, None) }.map_err(vk_error("vkCreateQueryPool"))?;
+    let result = run_inner(ctx, dispatches, Some(pool)).and_then(|_| {
+        let mut ticks = vec![0u64; 2 * dispatches.len()];
+        // SAFETY: every query was written by the completed submission; the slice matches the count.
+        unsafe {
+            s.device.get_query_pool_results(
+                pool,
+                0,
+                &mut ticks,
+                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+            )
+        }
+        .map_err(vk_error("vkGetQueryPoolResults"))?;
+        Ok(ticks
+            .chunks_exact(2)
+            .map(|t| {
+                std::time::Duration::from_nanos((t[1].saturating_sub(t[0]) as f64 * f64::from(period)) as u64)
+            })
+            .collect())
+    });
+    // SAFETY: the submission that used the pool has completed.
+    unsafe { s.device.destroy_query_pool(pool, None) };
+    result.map(Some)
+}
+
+fn run_inner(ctx: &Context, dispatches: &[Dispatch<'_>], timestamps: Option<vk::QueryPool>) -> Result<()> {
     if dispatches.is_empty() {
         return Ok(());
     }
@@ -313,9 +355,27 @@ pub fn run(ctx: &Context, dispatches: &[Dispatch<'_>]) -> Result<()> {
         // SAFETY: every set, buffer and info is valid and lives for the call.
         unsafe { s.device.update_descriptor_sets(&writes, &[]) };
         submit(ctx, "compute dispatch", |cmd| {
+            if let Some(pool) = timestamps {
+                // SAFETY: the pool belongs to this device and holds 2 queries per dispatch.
+                unsafe {
+                    s.device
+                        .cmd_reset_query_pool(cmd, pool, 0, 2 * dispatches.len() as u32)
+                };
+            }
             for (i, (d, set)) in dispatches.iter().zip(&sets).enumerate() {
                 if i > 0 {
                     compute_barrier(ctx, cmd);
+                }
+                if let Some(pool) = timestamps {
+                    // SAFETY: query 2i is reset above and written once.
+                    unsafe {
+                        s.device.cmd_write_timestamp(
+                            cmd,
+                            vk::PipelineStageFlags::TOP_OF_PIPE,
+                            pool,
+                            2 * i as u32,
+                        )
+                    };
                 }
                 // SAFETY: the command buffer is recording and the pipeline belongs to this device.
                 unsafe {
@@ -347,6 +407,17 @@ pub fn run(ctx: &Context, dispatches: &[Dispatch<'_>]) -> Result<()> {
                 }
                 // SAFETY: the grid was checked against the device limits above.
                 unsafe { s.device.cmd_dispatch(cmd, d.groups[0], d.groups[1], 1) };
+                if let Some(pool) = timestamps {
+                    // SAFETY: query 2i+1 is reset above and written once.
+                    unsafe {
+                        s.device.cmd_write_timestamp(
+                            cmd,
+                            vk::PipelineStageFlags::BOTTOM_OF_PIPE,
+                            pool,
+                            2 * i as u32 + 1,
+                        )
+                    };
+                }
             }
         })
     })();

@@ -17,7 +17,7 @@ pub use buffer::Buffer;
 pub use context::{devices, Context, ContextOptions, DeviceInfo};
 pub use error::{Error, Result};
 pub mod bench;
-pub use gpu::{copy, grid, run, Dispatch, Kernel};
+pub use gpu::{copy, grid, run, run_timed, Dispatch, Kernel};
 
 /// Whether `SIMPPM_REQUIRE_VULKAN=1` asks that a missing Vulkan device be a
 /// failure rather than a fallback (CI sets it).
