@@ -112,7 +112,7 @@ impl<'a> Renderer<'a> {
             scene,
             settings,
             r0,
-            film: Film::new(cam.width, cam.height),
+            film: Film::new(cam.width, cam.height, 1),
         })
     }
 
@@ -136,6 +136,21 @@ impl<'a> Renderer<'a> {
         &self.film
     }
 
+    /// Replaces the film, e.g. with one restored from a state or one that
+    /// starts at a later pass (sharding); the next pass rendered is
+    /// `film.next_pass()`.
+    pub fn set_film(&mut self, film: Film) -> Result<()> {
+        let cam = &self.scene.camera;
+        if (film.width, film.height) != (cam.width, cam.height) {
+            return Err(Error::Settings(format!(
+                "the film is {}x{} but the camera renders {}x{}",
+                film.width, film.height, cam.width, cam.height
+            )));
+        }
+        self.film = film;
+        Ok(())
+    }
+
     /// The query locations and photons of pass `k`, exactly as the render
     /// would search them.
     pub fn pass_inputs(&self, k: u32) -> PassDump {
@@ -152,7 +167,7 @@ impl<'a> Renderer<'a> {
 
     /// Renders the next pass into the film.
     pub fn render_pass(&mut self) -> PassReport {
-        let k = self.film.passes() + 1;
+        let k = self.film.next_pass();
         let s = &self.settings;
         let mut report = PassReport {
             pass: k,
