@@ -65,6 +65,14 @@ pub enum Error {
         /// What the encoder said.
         message: String,
     },
+    /// A render state is malformed or does not fit this render.
+    #[error("{path}: {message}")]
+    State {
+        /// The state file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// A pass dump is malformed.
     #[error("{path}: not a valid pass dump: {message}")]
     Dump {

@@ -58,7 +58,13 @@ impl Film {
     }
 
     /// A film from stored sums.
-    pub fn from_parts(width: u32, height: u32, first_pass: u32, passes: u32, sum: Vec<[i128; 3]>) -> Result<Self> {
+    pub fn from_parts(
+        width: u32,
+        height: u32,
+        first_pass: u32,
+        passes: u32,
+        sum: Vec<[i128; 3]>,
+    ) -> Result<Self> {
         if sum.len() != width as usize * height as usize || first_pass == 0 {
             return Err(SimError::Settings(format!(
                 "film of {width}x{height} pixels cannot hold {} sums from pass {first_pass}",
@@ -137,7 +143,13 @@ impl Film {
         let n = f64::from(self.passes.max(1)) * FIXED_ONE;
         self.sum
             .iter()
-            .map(|s| [(s[0] as f64 / n) as f32, (s[1] as f64 / n) as f32, (s[2] as f64 / n) as f32])
+            .map(|s| {
+                [
+                    (s[0] as f64 / n) as f32,
+                    (s[1] as f64 / n) as f32,
+                    (s[2] as f64 / n) as f32,
+                ]
+            })
             .collect()
     }
 

@@ -17,6 +17,7 @@ pub mod ppm;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod state;
 
 pub use error::{Error, Result};
 pub use render::{Integrator, PassReport, RenderSettings, Renderer};

@@ -3,10 +3,13 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use simppm::film::preview_path;
+use simppm::film::{preview_path, Film};
+use simppm::state::{state_path, Fingerprint, RenderState};
 use simppm::{Integrator, PassReport, RenderSettings, Renderer, Scene};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// Passes rendered when neither --passes nor --time is given.
@@ -29,6 +32,8 @@ enum Command {
     Render(RenderArgs),
     /// Write one pass's query locations and photons to a file (format in docs/ARCHITECTURE.md).
     DumpPass(DumpArgs),
+    /// Sum render states of pass ranges into the image of their union.
+    Merge(MergeArgs),
     /// List the Vulkan devices (name, type, driver, subgroup size, memory).
     Devices,
     /// Measure the Vulkan kernels (scan, segmented scan, boxes, compaction) against a buffer copy.
@@ -99,9 +104,31 @@ struct RenderArgs {
     /// Print per-pass statistics (range search counters, phase times).
     #[arg(long)]
     stats: bool,
-    /// Write the image every this many seconds during the render.
+    /// Write the image (and the state) every this many seconds during the render.
     #[arg(long, default_value_t = 30.0)]
     write_every: f64,
+    /// Where to keep the render state (default: the image path with extension .state).
+    #[arg(long)]
+    state: Option<PathBuf>,
+    /// Continue the render saved in this state (same scene and settings).
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// First pass to render (1-based), for splitting a render across machines.
+    #[arg(long)]
+    passes_from: Option<u32>,
+    /// Last pass to render (included).
+    #[arg(long)]
+    passes_to: Option<u32>,
+}
+
+#[derive(Args, Debug)]
+struct MergeArgs {
+    /// States of renders of disjoint, contiguous pass ranges (from --passes-from/--passes-to).
+    #[arg(required = true)]
+    states: Vec<PathBuf>,
+    /// Output EXR of the merged image (a PNG preview and a merged state are written beside it).
+    #[arg(long)]
+    out: PathBuf,
 }
 
 #[derive(Args, Debug)]
@@ -121,6 +148,7 @@ fn main() {
     let result = match cli.command {
         Command::Render(args) => render(args),
         Command::DumpPass(args) => dump_pass(args),
+        Command::Merge(args) => merge(args),
         Command::Devices => list_devices(),
         Command::BenchKernels(args) => bench_kernels(args),
     };
@@ -184,6 +212,9 @@ fn render(args: RenderArgs) -> Result<()> {
     if args.passes == Some(0) {
         bail!("--passes must be at least 1");
     }
+    if args.passes_from == Some(0) {
+        bail!("--passes-from is 1-based: it must be at least 1");
+    }
     let is_exr = args
         .out
         .extension()
@@ -194,19 +225,63 @@ fn render(args: RenderArgs) -> Result<()> {
             args.out.display()
         );
     }
+    let state_file = args.state.clone().unwrap_or_else(|| state_path(&args.out));
+    if let Some(dir) = state_file.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !dir.is_dir() {
+            bail!("{}: the state's directory does not exist", dir.display());
+        }
+    }
     let integrator = match args.integrator {
         IntegratorArg::Ppm => Integrator::Ppm,
         IntegratorArg::Path => Integrator::Path,
     };
     let scene = load_scene(&args.scene)?;
     let mut renderer = Renderer::new(&scene, settings(&args.scene, integrator))?;
-    let passes = match (args.passes, args.time) {
-        (Some(p), _) => Some(p),
-        (None, Some(_)) => None,
-        (None, None) => Some(DEFAULT_PASSES),
-    };
-    let budget = args.time.map(Duration::from_secs_f64);
+    let fingerprint = Fingerprint::of(&renderer);
     let cam = &scene.camera;
+
+    // The pass range: from --passes-from (or the resumed state) to
+    // --passes-to, or --passes passes, or the resumed state's target.
+    let mut target_last = None;
+    if let Some(resume) = &args.resume {
+        let state = RenderState::read(resume)?;
+        let diff = state.fingerprint.differences(&fingerprint);
+        if !diff.is_empty() {
+            bail!(
+                "{}: this state comes from another render, so it cannot be resumed here:\n  {}",
+                resume.display(),
+                diff.join("\n  ")
+            );
+        }
+        if args.passes_from.is_some_and(|a| a != state.film.first_pass()) {
+            bail!(
+                "{}: the state's passes start at {}, not at --passes-from {}",
+                resume.display(),
+                state.film.first_pass(),
+                args.passes_from.unwrap_or(1)
+            );
+        }
+        target_last = state.target_last_pass;
+        renderer.set_film(state.film)?;
+    } else {
+        let first = args.passes_from.unwrap_or(1);
+        renderer.set_film(Film::new(cam.width, cam.height, first))?;
+    }
+    let first = renderer.film().first_pass();
+    if let Some(b) = args.passes_to {
+        target_last = Some(b);
+    } else if let Some(p) = args.passes {
+        target_last = Some(first + p - 1);
+    } else if target_last.is_none() && args.time.is_none() {
+        target_last = Some(first + DEFAULT_PASSES - 1);
+    }
+    if let Some(b) = target_last {
+        if b < first {
+            bail!("--passes-to {b} is before the first pass {first}");
+        }
+    }
+    let passes = target_last.map(|b| b + 1 - first);
+    let budget = args.time.map(Duration::from_secs_f64);
     eprintln!(
         "simppm: {} — {} triangles, {} emissive, {}x{}, {} on {} threads",
         scene.source,
@@ -225,43 +300,123 @@ fn render(args: RenderArgs) -> Result<()> {
         },
         rayon::current_num_threads()
     );
+    if renderer.film().passes() > 0 {
+        eprintln!(
+            "resuming after pass {} (passes {}..{} done)",
+            renderer.film().next_pass() - 1,
+            first,
+            renderer.film().next_pass() - 1
+        );
+    }
 
+    let interrupted = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupted.clone();
+        // A second Ctrl-C during the final write falls through to the default: exit.
+        let _ = ctrlc::set_handler(move || {
+            if flag.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+        });
+    }
     let png = preview_path(&args.out);
+    let save = |r: &Renderer<'_>| -> Result<()> {
+        r.film().write(&args.out, Some(&png))?;
+        RenderState {
+            fingerprint: fingerprint.clone(),
+            film: r.film().clone(),
+            target_last_pass: target_last,
+        }
+        .write(&state_file)?;
+        Ok(())
+    };
     let progress = Progress::new(passes, budget);
     let start = Instant::now();
     let mut last_write = Instant::now();
     let mut photon_paths = 0usize;
+    let mut done_here = 0u32;
     loop {
-        let done = renderer.film().passes();
-        if passes.is_some_and(|p| done >= p) {
+        if interrupted.load(Ordering::SeqCst) {
             break;
         }
-        if let (Some(b), true) = (budget, done > 0) {
+        let next = renderer.film().next_pass();
+        if target_last.is_some_and(|b| next > b) {
+            break;
+        }
+        if let (Some(b), true) = (budget, done_here > 0) {
             // Stop when one more pass of the mean length would overrun.
-            let mean = start.elapsed() / done;
+            let mean = start.elapsed() / done_here;
             if start.elapsed() + mean > b {
                 break;
             }
         }
         let report = renderer.render_pass();
+        done_here += 1;
         photon_paths += report.photon_paths;
         if args.stats {
             progress.println(&stats_line(&report));
         }
-        progress.update(report.pass, photon_paths, start.elapsed());
+        progress.update(report.pass + 1 - first, photon_paths, start.elapsed());
         if last_write.elapsed().as_secs_f64() >= args.write_every {
-            renderer.film().write(&args.out, Some(&png))?;
+            save(&renderer)?;
             last_write = Instant::now();
         }
     }
     progress.finish();
-    renderer.film().write(&args.out, Some(&png))?;
+    save(&renderer)?;
+    let film = renderer.film();
+    let range = if film.passes() == 0 {
+        "no passes".to_string()
+    } else {
+        format!("passes {}..{}", film.first_pass(), film.next_pass() - 1)
+    };
     eprintln!(
-        "wrote {} and {} ({} passes in {:.1} s)",
+        "wrote {}, {} and {} ({range}, {} this run in {:.1} s)",
         args.out.display(),
         png.display(),
-        renderer.film().passes(),
+        state_file.display(),
+        done_here,
         start.elapsed().as_secs_f64()
+    );
+    if interrupted.load(Ordering::SeqCst) {
+        eprintln!(
+            "interrupted: continue with the same command and --resume {}",
+            state_file.display()
+        );
+        std::process::exit(130);
+    }
+    Ok(())
+}
+
+fn merge(args: MergeArgs) -> Result<()> {
+    check_output(&args.out)?;
+    if !args
+        .out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("exr"))
+    {
+        bail!(
+            "{}: --out must end in .exr (a PNG preview is written beside it)",
+            args.out.display()
+        );
+    }
+    let states = args
+        .states
+        .iter()
+        .map(|p| RenderState::read(p).map(|s| (p.clone(), s)))
+        .collect::<simppm::Result<Vec<_>>>()?;
+    let merged = simppm::state::merge(&states)?;
+    let png = preview_path(&args.out);
+    merged.film.write(&args.out, Some(&png))?;
+    let state_file = state_path(&args.out);
+    merged.write(&state_file)?;
+    eprintln!(
+        "merged {} states: passes 1..{} into {}, {} and {}",
+        states.len(),
+        merged.film.next_pass() - 1,
+        args.out.display(),
+        png.display(),
+        state_file.display()
     );
     Ok(())
 }

@@ -131,6 +131,11 @@ impl<'a> Renderer<'a> {
         &self.settings
     }
 
+    /// The scene.
+    pub fn scene(&self) -> &Scene {
+        self.scene
+    }
+
     /// The accumulated film.
     pub fn film(&self) -> &Film {
         &self.film

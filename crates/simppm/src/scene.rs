@@ -98,6 +98,9 @@ pub struct Scene {
     pub bounds_max: Vec3,
     /// Warnings gathered while loading (ignored MTL keys, dropped triangles).
     pub warnings: Vec<String>,
+    /// FNV-1a hash of every byte the scene was loaded from (TOML, OBJ, MTL):
+    /// render states record it so a state is never resumed on another scene.
+    pub content_hash: u64,
     epsilon: f32,
     bvh: Bvh,
 }
@@ -114,10 +117,10 @@ impl Scene {
             })?;
             let obj = path.parent().unwrap_or(Path::new(".")).join(&desc.obj);
             let mesh = load_obj_file(&obj)?;
-            Self::assemble(mesh, &desc.camera, path)
+            Self::assemble(mesh, &desc.camera, path, fnv1a(FNV_OFFSET, text.as_bytes()))
         } else {
             let mesh = load_obj_file(path)?;
-            Self::assemble(mesh, &CameraDescription::default(), path)
+            Self::assemble(mesh, &CameraDescription::default(), path, 0)
         }
     }
 
@@ -139,18 +142,28 @@ impl Scene {
             path: name.clone(),
             message: e.to_string(),
         })?;
+        let hash = [DEFAULT_OBJ, DEFAULT_MTL]
+            .iter()
+            .fold(FNV_OFFSET, |h, t| fnv1a(h, t.as_bytes()));
         Self::assemble(
             RawMesh {
                 path: name.clone(),
                 models,
                 materials,
+                hash,
             },
             &desc.camera,
             &name,
+            fnv1a(FNV_OFFSET, DEFAULT_TOML.as_bytes()),
         )
     }
 
-    fn assemble(mesh: RawMesh, cam: &CameraDescription, description_path: &Path) -> Result<Self> {
+    fn assemble(
+        mesh: RawMesh,
+        cam: &CameraDescription,
+        description_path: &Path,
+        description_hash: u64,
+    ) -> Result<Self> {
         let mut warnings = Vec::new();
         let materials: Vec<Material> = mesh
             .materials
@@ -268,6 +281,7 @@ impl Scene {
             bounds_min,
             bounds_max,
             warnings,
+            content_hash: mesh.hash ^ description_hash,
             epsilon: 1e-5 * (bounds_max - bounds_min).length(),
             bvh,
         })
@@ -349,6 +363,20 @@ struct RawMesh {
     path: PathBuf,
     models: Vec<tobj::Model>,
     materials: Vec<tobj::Material>,
+    /// Hash of the OBJ and MTL bytes.
+    hash: u64,
+}
+
+/// FNV-1a offset basis.
+pub const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// Continues an FNV-1a 64 hash over `bytes`.
+pub fn fnv1a(mut h: u64, bytes: &[u8]) -> u64 {
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
 }
 
 fn load_options() -> tobj::LoadOptions {
@@ -360,16 +388,20 @@ fn load_options() -> tobj::LoadOptions {
 }
 
 fn load_obj_file(path: &Path) -> Result<RawMesh> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let hash = std::cell::Cell::new(fnv1a(FNV_OFFSET, &bytes));
     let dir = path.parent().unwrap_or(Path::new(".")).to_owned();
-    let mut reader = BufReader::new(file);
+    let mut reader = BufReader::new(bytes.as_slice());
     let mtl_error: std::cell::RefCell<Option<String>> = Default::default();
     let (models, materials) = tobj::load_obj_buf(&mut reader, &load_options(), |mtl| {
         let full = dir.join(mtl);
-        match std::fs::File::open(&full) {
-            Ok(f) => tobj::load_mtl_buf(&mut BufReader::new(f)).inspect_err(|e| {
-                *mtl_error.borrow_mut() = Some(format!("{}: {e}", full.display()));
-            }),
+        match std::fs::read(&full) {
+            Ok(b) => {
+                hash.set(fnv1a(hash.get(), &b));
+                tobj::load_mtl_buf(&mut BufReader::new(b.as_slice())).inspect_err(|e| {
+                    *mtl_error.borrow_mut() = Some(format!("{}: {e}", full.display()));
+                })
+            }
             Err(e) => {
                 *mtl_error.borrow_mut() = Some(format!("{}: {e}", full.display()));
                 Err(tobj::LoadError::OpenFileFailed)
@@ -399,6 +431,7 @@ fn load_obj_file(path: &Path) -> Result<RawMesh> {
         path: path.to_owned(),
         models,
         materials,
+        hash: hash.get(),
     })
 }
 
