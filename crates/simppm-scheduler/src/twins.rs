@@ -153,10 +153,19 @@ pub fn scan_device(values: &[u32], wg: u32, inclusive: bool) -> (Vec<u32>, Vec<V
 
 /// The sequential oracle: a plain loop.
 pub fn scan_sequential(values: &[u32], inclusive: bool) -> Vec<u32> {
+    running_sums(values, std::iter::repeat(false), inclusive)
+}
+
+/// Running sums restarting at every head: the loop both sequential oracles share.
+fn running_sums(values: &[u32], heads: impl Iterator<Item = bool>, inclusive: bool) -> Vec<u32> {
     let mut running = 0u32;
     values
         .iter()
-        .map(|&v| {
+        .zip(heads)
+        .map(|(&v, head)| {
+            if head {
+                running = 0;
+            }
             let before = running;
             running = running.wrapping_add(v);
             if inclusive {
@@ -322,23 +331,7 @@ pub fn segscan_device(values: &[u32], flags: &[u32], wg: u32, mode: u32) -> (Vec
 
 /// The sequential oracle of the segmented scan.
 pub fn segscan_sequential(values: &[u32], flags: &[u32], inclusive: bool) -> Vec<u32> {
-    let mut running = 0u32;
-    values
-        .iter()
-        .zip(flags)
-        .map(|(&v, &f)| {
-            if f != 0 {
-                running = 0;
-            }
-            let before = running;
-            running = running.wrapping_add(v);
-            if inclusive {
-                running
-            } else {
-                before
-            }
-        })
-        .collect()
+    running_sums(values, flags.iter().map(|&f| f != 0), inclusive)
 }
 
 #[cfg(test)]
