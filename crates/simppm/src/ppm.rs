@@ -129,26 +129,46 @@ fn trace_camera_path(
 
 /// Traces `count` photon paths of pass `pass` and returns the stored photons.
 pub fn photon_pass(scene: &Scene, pass: u32, count: usize, seed: u32, max_depth: u32) -> Vec<Photon> {
+    let mut buffers = PhotonBuffers::default();
+    photon_pass_into(scene, pass, count, seed, max_depth, &mut buffers);
+    buffers.photons
+}
+
+/// Buffers of the photon pass kept from pass to pass, so that a long render
+/// stops allocating after its first passes (and memory stays flat).
+#[derive(Debug, Default)]
+pub struct PhotonBuffers {
+    /// One buffer per chunk of paths, filled in parallel.
+    chunks: Vec<Vec<Photon>>,
+    /// The pass's photons, in path order.
+    pub photons: Vec<Photon>,
+}
+
+/// [`photon_pass`] into reused buffers: `buffers.photons` holds the result.
+pub fn photon_pass_into(
+    scene: &Scene,
+    pass: u32,
+    count: usize,
+    seed: u32,
+    max_depth: u32,
+    buffers: &mut PhotonBuffers,
+) {
     let chunks = count.div_ceil(PHOTON_CHUNK);
     let pass_seed = hash_words(&[seed, PHOTON_STREAM, pass]);
-    let parts: Vec<Vec<Photon>> = (0..chunks)
-        .into_par_iter()
-        .map(|c| {
-            let begin = c * PHOTON_CHUNK;
-            let end = (begin + PHOTON_CHUNK).min(count);
-            let mut out = Vec::with_capacity((end - begin) * 2);
-            for i in begin..end {
-                let mut s = PathSampler::new(i as u64, pass_seed);
-                trace_photon(scene, &mut s, count, max_depth, &mut out);
-            }
-            out
-        })
-        .collect();
-    let mut photons = Vec::with_capacity(parts.iter().map(Vec::len).sum());
-    for p in parts {
-        photons.extend(p);
+    buffers.chunks.resize_with(chunks, Vec::new);
+    buffers.chunks.par_iter_mut().enumerate().for_each(|(c, out)| {
+        out.clear();
+        let begin = c * PHOTON_CHUNK;
+        let end = (begin + PHOTON_CHUNK).min(count);
+        for i in begin..end {
+            let mut s = PathSampler::new(i as u64, pass_seed);
+            trace_photon(scene, &mut s, count, max_depth, out);
+        }
+    });
+    buffers.photons.clear();
+    for p in &buffers.chunks {
+        buffers.photons.extend_from_slice(p);
     }
-    photons
 }
 
 fn trace_photon(scene: &Scene, s: &mut PathSampler, count: usize, max_depth: u32, out: &mut Vec<Photon>) {

@@ -3,7 +3,7 @@
 use crate::error::{Error, Result};
 use crate::film::Film;
 use crate::path::path_pass;
-use crate::ppm::{camera_pass, default_radius, photon_pass, radius_squared};
+use crate::ppm::{camera_pass, default_radius, photon_pass, photon_pass_into, radius_squared, PhotonBuffers};
 use crate::scene::Scene;
 use simppm_scheduler::dump::PassDump;
 use simppm_scheduler::{SearchParams, SearchStats};
@@ -78,6 +78,7 @@ pub struct Renderer<'a> {
     settings: RenderSettings,
     r0: f32,
     film: Film,
+    photon_buffers: PhotonBuffers,
 }
 
 impl<'a> Renderer<'a> {
@@ -113,6 +114,7 @@ impl<'a> Renderer<'a> {
             settings,
             r0,
             film: Film::new(cam.width, cam.height, 1),
+            photon_buffers: PhotonBuffers::default(),
         })
     }
 
@@ -192,13 +194,21 @@ impl<'a> Renderer<'a> {
                 report.camera = t.elapsed();
                 // Phase 2: photons from the lights.
                 let t = Instant::now();
-                let photons = photon_pass(self.scene, k, s.photons, s.seed, s.max_depth);
+                photon_pass_into(
+                    self.scene,
+                    k,
+                    s.photons,
+                    s.seed,
+                    s.max_depth,
+                    &mut self.photon_buffers,
+                );
+                let photons = &self.photon_buffers.photons;
                 report.photon_tracing = t.elapsed();
                 // Phase 3: the simultaneous range search.
                 let t = Instant::now();
                 let radius = self.radius(k);
                 let (radiance, stats) =
-                    simppm_scheduler::radiance(&cam.queries, &photons, &SearchParams::new(radius));
+                    simppm_scheduler::radiance(&cam.queries, photons, &SearchParams::new(radius));
                 report.search = t.elapsed();
                 // Phase 4: accumulate; photons and queries are dropped here.
                 let mut values = cam.emission;
