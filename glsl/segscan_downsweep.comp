@@ -20,9 +20,17 @@ void main() {
     uint i = g * WG + t;
     bool live = i < params.n;
     uint v = live ? values[i] : 0u;
-    segmented_tile_scan(live ? (flags[i] != 0u ? 1u : 0u) : 0u, v);
+    uint f = live ? (flags[i] != 0u ? 1u : 0u) : 0u;
+    SegPrefix p = segmented_tile_scan(f, v);
     uint carry = offsets[g];
-    uint inclusive = seg_flag[t] != 0u ? seg_value[t] : carry + seg_value[t];
+    uint inclusive = p.flag != 0u ? p.value : carry + p.value;
+    // The inclusive product of the previous element (for SEG_CARRY): from the
+    // lane below, or for a subgroup's first lane from the products of the
+    // subgroups before it (shared memory, still valid after the scan).
+    uint lane = gl_SubgroupInvocationID;
+    uint below = subgroupShuffle(inclusive, lane == 0u ? 0u : lane - 1u);
+    uint sid = gl_SubgroupID;
+    uint first_lane_prev = sg_flag[sid] != 0u ? sg_value[sid] : carry + sg_value[sid];
     uint out_value;
     if (params.mode == SEG_INCLUSIVE) {
         out_value = inclusive;
@@ -31,7 +39,7 @@ void main() {
     } else if (t == 0u) {
         out_value = carry;
     } else {
-        out_value = seg_flag[t - 1u] != 0u ? seg_value[t - 1u] : carry + seg_value[t - 1u];
+        out_value = lane == 0u ? first_lane_prev : below;
     }
     if (live) {
         result[i] = out_value;

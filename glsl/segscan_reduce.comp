@@ -17,9 +17,9 @@ void main() {
     }
     uint i = g * WG + gl_LocalInvocationID.x;
     bool live = i < params.n;
-    segmented_tile_scan(live ? (flags[i] != 0u ? 1u : 0u) : 0u, live ? values[i] : 0u);
+    SegPrefix p = segmented_tile_scan(live ? (flags[i] != 0u ? 1u : 0u) : 0u, live ? values[i] : 0u);
     if (gl_LocalInvocationID.x == WG - 1u) {
-        out_values[g] = seg_value[WG - 1u];
-        out_flags[g] = seg_flag[WG - 1u];
+        out_values[g] = p.value;
+        out_flags[g] = p.flag;
     }
 }

@@ -1,14 +1,22 @@
 // Shared code of the segmented scan: the (head flag, value) monoid and a
-// workgroup-wide inclusive scan of it in shared memory.
+// workgroup-wide inclusive scan of it.
 //
 // Segments are described by head flags (1 where a segment starts), one u32
 // per element: the breadth-first search produces its node ranges as flags
 // naturally, and flags let the segmented scan be the plain scan of a monoid,
 //   (fa, va) . (fb, vb) = (fa | fb, fb != 0 ? vb : va + vb),
 // which is associative but not commutative.
+//
+// Within a subgroup the segmented sum is a difference of plain prefix sums:
+// with P the inclusive subgroup sum and h the last head at or before a lane
+// (an inclusive subgroup max of head lanes), seg = P[lane] - (P[h] - v[h]),
+// exact in wrapping u32 arithmetic. Subgroup products then combine across
+// the workgroup through shared memory: two barriers a tile, at any subgroup size.
 #ifndef SIMPPM_SEGSCAN_GLSL
 #define SIMPPM_SEGSCAN_GLSL
 
+#extension GL_KHR_shader_subgroup_arithmetic : require
+#extension GL_KHR_shader_subgroup_shuffle : require
 #include "scan.glsl"
 
 // Output modes of segscan_downsweep.
@@ -16,33 +24,49 @@ const uint SEG_EXCLUSIVE = 0u; // sum of the segment's values before i
 const uint SEG_INCLUSIVE = 1u; // sum of the segment's values up to and including i
 const uint SEG_CARRY = 2u;     // value part of the monoid product of elements 0..i-1 (levels above 0)
 
-shared uint seg_flag[WG];
-shared uint seg_value[WG];
+// Per subgroup: its product, then (after the scan) the product of all subgroups before it.
+shared uint sg_flag[WG];
+shared uint sg_value[WG];
 
-// Inclusive scan of (flag, value) over the workgroup (Hillis-Steele); on
-// return seg_flag/seg_value hold the inclusive products of the tile.
-void segmented_tile_scan(uint flag, uint value) {
-    uint t = gl_LocalInvocationID.x;
-    seg_flag[t] = flag;
-    seg_value[t] = value;
-    barrier();
-    for (uint offset = 1u; offset < WG; offset <<= 1u) {
-        uint f = seg_flag[t];
-        uint v = seg_value[t];
-        uint pf = 0u;
-        uint pv = 0u;
-        bool has = t >= offset;
-        if (has) {
-            pf = seg_flag[t - offset];
-            pv = seg_value[t - offset];
-        }
-        barrier();
-        if (has) {
-            seg_value[t] = f != 0u ? v : pv + v;
-            seg_flag[t] = f | pf;
-        }
-        barrier();
+// The tile's inclusive products, as seen by one invocation.
+struct SegPrefix {
+    uint flag;   // a head at or before this element in the tile
+    uint value;  // value part of the product from the tile start (or last head) to here
+};
+
+SegPrefix segmented_tile_scan(uint flag, uint value) {
+    uint lane = gl_SubgroupInvocationID;
+    uint prefix = subgroupInclusiveAdd(value);
+    // Last head lane at or before this lane, +1 (0: none in the subgroup so far).
+    uint head = subgroupInclusiveMax(flag != 0u ? lane + 1u : 0u);
+    uint before_head = subgroupShuffle(prefix - value, head == 0u ? 0u : head - 1u);
+    SegPrefix local;
+    local.flag = head != 0u ? 1u : 0u;
+    local.value = head != 0u ? prefix - before_head : prefix;
+    if (lane == gl_SubgroupSize - 1u) {
+        sg_flag[gl_SubgroupID] = local.flag;
+        sg_value[gl_SubgroupID] = local.value;
     }
+    barrier();
+    if (gl_LocalInvocationID.x == 0u) {
+        // Exclusive monoid scan of the subgroup products, in place.
+        uint f = 0u;
+        uint v = 0u;
+        for (uint k = 0u; k < gl_NumSubgroups; ++k) {
+            uint kf = sg_flag[k];
+            uint kv = sg_value[k];
+            sg_flag[k] = f;
+            sg_value[k] = v;
+            v = kf != 0u ? kv : v + kv;
+            f |= kf;
+        }
+    }
+    barrier();
+    if (local.flag == 0u) {
+        local.value += sg_value[gl_SubgroupID];
+    }
+    local.flag |= sg_flag[gl_SubgroupID];
+    return local;
 }
 
 #endif
