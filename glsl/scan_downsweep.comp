@@ -1,12 +1,13 @@
-// scan_downsweep: the scan of each workgroup's tile of WG elements plus the
+// scan_downsweep: the scan of each workgroup's tile of WG*ITEMS elements plus the
 // tile's offset (the exclusive scan of the tile sums from the level above):
-// output[i] = offsets[g] + sum(values[g*WG .. i]) (inclusive) or .. i-1 (exclusive).
+// output[i] = offsets[g] + sum(values[g*TILE .. i]) (inclusive) or .. i-1 (exclusive).
 #version 450
 #extension GL_KHR_shader_subgroup_arithmetic : require
 #extension GL_GOOGLE_include_directive : require
 #include "scan.glsl"
 
 layout(local_size_x_id = 0) in;
+layout(constant_id = 1) const uint ITEMS = 16;
 layout(std430, binding = 0) readonly buffer Input { uint values[]; };
 layout(std430, binding = 1) readonly buffer Offsets { uint offsets[]; };
 layout(std430, binding = 2) writeonly buffer Output { uint result[]; };
@@ -15,12 +16,19 @@ shared uint subgroup_sums[WG];
 
 void main() {
     uint g = group_index();
-    if (g * WG >= max(params.n, 1u)) {
+    uint tile = WG * ITEMS;
+    if (g * tile >= max(params.n, 1u)) {
         return; // padding of the 2-D grid: the whole workgroup leaves
     }
-    uint i = g * WG + gl_LocalInvocationID.x;
-    uint v = i < params.n ? values[i] : 0u;
-    uint inclusive = subgroupInclusiveAdd(v);
+    // Each invocation owns ITEMS consecutive elements: a sequential scan in
+    // registers, then a workgroup scan of the invocations' totals.
+    uint first = g * tile + gl_LocalInvocationID.x * ITEMS;
+    uint total = 0u;
+    for (uint k = 0u; k < ITEMS; ++k) {
+        uint i = first + k;
+        total += i < params.n ? values[i] : 0u;
+    }
+    uint inclusive = subgroupInclusiveAdd(total);
     if (gl_SubgroupInvocationID == gl_SubgroupSize - 1u) {
         subgroup_sums[gl_SubgroupID] = inclusive;
     }
@@ -34,8 +42,14 @@ void main() {
         }
     }
     barrier();
-    uint value = offsets[g] + subgroup_sums[gl_SubgroupID] + inclusive;
-    if (i < params.n) {
-        result[i] = params.mode != 0u ? value : value - v;
+    uint running = offsets[g] + subgroup_sums[gl_SubgroupID] + inclusive - total;
+    for (uint k = 0u; k < ITEMS; ++k) {
+        uint i = first + k;
+        if (i < params.n) {
+            uint v = values[i];
+            uint before = running;
+            running += v;
+            result[i] = params.mode != 0u ? running : before;
+        }
     }
 }

@@ -1,11 +1,12 @@
-// scan_reduce: the sum of each workgroup's tile of WG input elements
-// (the first level of reduce-then-scan). partials[g] = sum(input[g*WG .. g*WG+WG)).
+// scan_reduce: the sum of each workgroup's tile of WG*ITEMS input elements
+// (the first level of reduce-then-scan). partials[g] = sum(input[g*TILE .. g*TILE+TILE)).
 #version 450
 #extension GL_KHR_shader_subgroup_arithmetic : require
 #extension GL_GOOGLE_include_directive : require
 #include "scan.glsl"
 
 layout(local_size_x_id = 0) in;
+layout(constant_id = 1) const uint ITEMS = 16;
 layout(std430, binding = 0) readonly buffer Input { uint values[]; };
 layout(std430, binding = 1) writeonly buffer Partials { uint partials[]; };
 
@@ -13,11 +14,18 @@ shared uint subgroup_sums[WG];
 
 void main() {
     uint g = group_index();
-    if (g * WG >= params.n) {
+    uint tile = WG * ITEMS;
+    if (g * tile >= params.n) {
         return; // padding of the 2-D grid: the whole workgroup leaves
     }
-    uint i = g * WG + gl_LocalInvocationID.x;
-    uint v = i < params.n ? values[i] : 0u;
+    // Strided loads (consecutive invocations read consecutive words); the
+    // sum does not depend on the order.
+    uint base = g * tile + gl_LocalInvocationID.x;
+    uint v = 0u;
+    for (uint k = 0u; k < ITEMS; ++k) {
+        uint i = base + k * WG;
+        v += i < params.n ? values[i] : 0u;
+    }
     uint s = subgroupAdd(v);
     if (subgroupElect()) {
         subgroup_sums[gl_SubgroupID] = s;

@@ -29,22 +29,31 @@ fn assert_no_validation_messages(ctx: &Context) {
     );
 }
 
-/// Sizes that find bugs: empty, one, around one tile, around one tile of
-/// tiles, and a size that needs three levels.
+/// Sizes that find bugs: empty, one, around one tile and one tile of tiles
+/// of both tile sizes (a workgroup of one element per invocation, and the
+/// plain scan's 16 per invocation), and sizes that need three levels of the
+/// former (the latter's third level is in `scans_beyond_65535_workgroups`).
 fn sizes() -> Vec<u32> {
     let wg = SCAN_WORKGROUP;
-    vec![
+    let tile = kernels::SCAN_TILE;
+    let mut v = vec![
         0,
         1,
         wg - 1,
         wg,
         wg + 1,
         2 * wg + 7,
+        tile - 1,
+        tile,
+        tile + 1,
         wg * wg - 1,
         wg * wg,
         wg * wg + 1,
         3 * wg * wg + 5,
-    ]
+    ];
+    v.sort_unstable();
+    v.dedup();
+    v
 }
 
 #[test]
@@ -117,7 +126,7 @@ fn every_kernel_matches_its_cpu_twin_on_every_buffer() {
                     }],
                 )
                 .expect("dispatch");
-                (row.twin)(SCAN_WORKGROUP, launch.groups, &push, &mut cpu);
+                (row.twin)(row.tile, launch.groups, &push, &mut cpu);
                 for (b, (gpu, want)) in gpu_buffers.iter().zip(&cpu).enumerate() {
                     let got: Vec<u32> = gpu.download(&ctx, want.len()).expect("download");
                     assert!(
@@ -156,7 +165,7 @@ fn device_scan_matches_the_twin_and_the_sequential_loop() {
                 got == oracle,
                 "n={n} inclusive={inclusive}: GPU scan differs from the sequential loop"
             );
-            let (twin, levels) = twins::scan_device(values, SCAN_WORKGROUP, inclusive);
+            let (twin, levels) = twins::scan_device(values, kernels::SCAN_TILE, inclusive);
             assert!(twin == oracle);
             for (j, level) in levels.iter().enumerate().skip(1) {
                 let got: Vec<u32> = result.scanned[j].download(&ctx, level.len()).expect("download");
@@ -241,6 +250,7 @@ fn device_segmented_scan_matches_the_twin_and_the_sequential_loop() {
 #[test]
 fn scans_beyond_65535_workgroups() {
     let ctx = context();
+    // Beyond 65 535 tiles for the segmented scan (one element per invocation).
     let n = 65_536 * SCAN_WORKGROUP + 1;
     assert!(n.div_ceil(SCAN_WORKGROUP) > ctx.info().max_workgroup_count[0].min(65_535));
     let values: Vec<u32> = (0..n).map(|i| i.wrapping_mul(2_654_435_761) >> 20).collect();

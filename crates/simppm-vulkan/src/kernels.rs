@@ -11,8 +11,14 @@ use crate::error::{Error, Result};
 use crate::gpu::{grid, run, Dispatch, Kernel};
 use simppm_scheduler::twins::{self, Launch, Twin};
 
-/// Workgroup size of the scan kernels (specialization constant 0).
+/// Workgroup size of the scan-family kernels (specialization constant 0).
 pub const SCAN_WORKGROUP: u32 = 256;
+/// Elements per invocation of the plain scan kernels (specialization
+/// constant 1): fewer, larger workgroups, which lavapipe (a fixed cost per
+/// workgroup) and GPUs (more work per load) both prefer.
+pub const SCAN_ITEMS: u32 = 16;
+/// Elements per workgroup tile of the plain scan kernels.
+pub const SCAN_TILE: u32 = SCAN_WORKGROUP * SCAN_ITEMS;
 
 /// Every compiled kernel: (file stem, SPIR-V bytes).
 pub const SPIRV: &[(&str, &[u8])] = include!(concat!(env!("OUT_DIR"), "/spirv_list.rs"));
@@ -30,6 +36,8 @@ pub struct KernelInfo {
     pub push_constant_words: u32,
     /// Specialization constants, by id.
     pub specialization: &'static [u32],
+    /// Elements per workgroup tile (what the twin takes as `wg`).
+    pub tile: u32,
     /// The CPU twin (same buffers in the same order).
     pub twin: Twin,
     /// The kernel's flavours (values of its mode push word); one entry, 0,
@@ -44,7 +52,7 @@ fn spirv(name: &str) -> &'static [u8] {
 }
 
 macro_rules! kernel_table {
-    ($($name:literal => bindings $b:expr, push $p:expr, spec $s:expr, twin $t:path, variants $v:expr, launch $l:expr;)*) => {
+    ($($name:literal => bindings $b:expr, push $p:expr, spec $s:expr, tile $tile:expr, twin $t:path, variants $v:expr, launch $l:expr;)*) => {
         /// The kernel table.
         pub fn table() -> &'static [KernelInfo] {
             static TABLE: std::sync::OnceLock<Vec<KernelInfo>> = std::sync::OnceLock::new();
@@ -54,6 +62,7 @@ macro_rules! kernel_table {
                 bindings: $b,
                 push_constant_words: $p,
                 specialization: $s,
+                tile: $tile,
                 twin: $t,
                 variants: $v,
                 launch: $l,
@@ -63,21 +72,22 @@ macro_rules! kernel_table {
 }
 
 kernel_table! {
-    "scan_reduce" => bindings 2, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::scan_reduce,
-        variants &[0], launch |n, _| twins::scan_reduce_launch(n, SCAN_WORKGROUP);
-    "scan_downsweep" => bindings 3, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::scan_downsweep,
-        variants &[0, 1], launch |n, inclusive| twins::scan_downsweep_launch(n, SCAN_WORKGROUP, inclusive != 0);
-    "segscan_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::segscan_reduce,
+    "scan_reduce" => bindings 2, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SCAN_ITEMS], tile SCAN_TILE,
+        twin twins::scan_reduce, variants &[0], launch |n, _| twins::scan_reduce_launch(n, SCAN_TILE);
+    "scan_downsweep" => bindings 3, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SCAN_ITEMS], tile SCAN_TILE,
+        twin twins::scan_downsweep, variants &[0, 1],
+        launch |n, inclusive| twins::scan_downsweep_launch(n, SCAN_TILE, inclusive != 0);
+    "segscan_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::segscan_reduce,
         variants &[0], launch |n, _| twins::segscan_reduce_launch(n, SCAN_WORKGROUP);
-    "segscan_downsweep" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP],
+    "segscan_downsweep" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP,
         twin twins::segscan_downsweep,
         variants &[twins::segscan::EXCLUSIVE, twins::segscan::INCLUSIVE, twins::segscan::CARRY],
         launch |n, mode| twins::segscan_downsweep_launch(n, SCAN_WORKGROUP, mode);
-    "segbox_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::segbox_reduce,
+    "segbox_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::segbox_reduce,
         variants &[0, 4, 12], launch |n, stride| twins::segbox_reduce_launch(n, SCAN_WORKGROUP, stride);
-    "segbox_downsweep" => bindings 5, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::segbox_downsweep,
+    "segbox_downsweep" => bindings 5, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::segbox_downsweep,
         variants &[0, 1, 2, 3], launch |n, v| twins::segbox_downsweep_launch(n, SCAN_WORKGROUP, v & 1, [0, 12][v as usize >> 1]);
-    "compact_scatter" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], twin twins::compact_scatter,
+    "compact_scatter" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::compact_scatter,
         variants &[0], launch |n, _| twins::compact_scatter_launch(n, SCAN_WORKGROUP);
 }
 
@@ -127,7 +137,7 @@ impl Scan {
     /// Scans the first `n` words of `input`; returns the buffers, the output
     /// being `scanned[0]`.
     pub fn run(&self, ctx: &Context, input: &Buffer, n: u32, inclusive: bool) -> Result<ScanBuffers> {
-        let wg = SCAN_WORKGROUP;
+        let wg = SCAN_TILE;
         let levels = twins::scan_levels(n, wg);
         let max = ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1]);
         let mut sums = Vec::with_capacity(levels.len());
