@@ -11,9 +11,11 @@
 //!   path), parallel with rayon near the root.
 //! - [`brute_force_radiance`] / [`brute_force_pairs`]: the oracle.
 
+pub mod bfs;
 pub mod dump;
 mod geometry;
 mod layout;
+pub mod level;
 mod recursive;
 pub mod twins;
 

@@ -1,0 +1,935 @@
+//! The breadth-first form of the simultaneous search, scheduled from the
+//! host: the node queue and the backend trait.
+//!
+//! Each level runs the kernels of [`crate::level`] over all active nodes at
+//! once. A node's queries and photons are contiguous ranges of flat element
+//! buffers, so the per-element kernels cut every node into tiles of WG
+//! elements: one huge node (the root) fills every workgroup, and segmented
+//! scans carry each node across the tiles it spans (this is the chunking of
+//! large nodes). Leaves are cut into chunks of WG queries (work items) for
+//! the radiance kernel.
+//!
+//! Between levels the host reads back six counters ([`crate::level::column`]
+//! totals) and nothing else: they size the next level's buffers. When the
+//! next level would not fit the memory budget, the frontier is split into
+//! two batches of nodes that are searched one after the other (depth first
+//! over batches); a single node that alone cannot fit turns its children
+//! into leaves. Either way the answer is the same.
+//!
+//! The same schedule runs on every [`Backend`]: [`CpuBackend`] (the kernels'
+//! CPU twins) here, and the Vulkan backend in `simppm-vulkan`.
+
+use crate::level::{self, column, mode, node, push, QUERY_ELEMENT_WORDS};
+use crate::{kernel_normalization, Photon, Query, SearchParams, SearchStats};
+use std::cell::RefCell;
+use std::convert::Infallible as Never;
+
+/// The level kernels, by name (`glsl/<name>.comp`) and CPU twin.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum LevelKernel {
+    /// [`level::split`].
+    Split,
+    /// [`level::query_scatter`].
+    QueryScatter,
+    /// [`level::photon_flags`].
+    PhotonFlags,
+    /// [`level::children`].
+    Children,
+    /// [`level::totals`].
+    Totals,
+    /// [`level::photon_scatter`].
+    PhotonScatter,
+    /// [`level::query_compact`].
+    QueryCompact,
+    /// [`level::node_compact`].
+    NodeCompact,
+    /// [`level::radiance`].
+    Radiance,
+    /// [`level::rebase`].
+    Rebase,
+}
+
+/// Invocations per workgroup of the element kernels.
+pub const ELEMENT_WORKGROUP: u32 = 256;
+/// Queries per work item (and invocations per workgroup) of the radiance
+/// kernel; photons are staged through shared memory in tiles of as many.
+pub const RADIANCE_WORKGROUP: u32 = 64;
+
+impl LevelKernel {
+    /// Every level kernel.
+    pub const ALL: [LevelKernel; 10] = [
+        Self::Split,
+        Self::QueryScatter,
+        Self::PhotonFlags,
+        Self::Children,
+        Self::Totals,
+        Self::PhotonScatter,
+        Self::QueryCompact,
+        Self::NodeCompact,
+        Self::Radiance,
+        Self::Rebase,
+    ];
+
+    /// The shader's file stem.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Split => "bfs_split",
+            Self::QueryScatter => "bfs_query_scatter",
+            Self::PhotonFlags => "bfs_photon_flags",
+            Self::Children => "bfs_children",
+            Self::Totals => "bfs_totals",
+            Self::PhotonScatter => "bfs_photon_scatter",
+            Self::QueryCompact => "bfs_query_compact",
+            Self::NodeCompact => "bfs_node_compact",
+            Self::Radiance => "bfs_radiance",
+            Self::Rebase => "bfs_rebase",
+        }
+    }
+
+    /// Storage buffers it binds.
+    pub fn bindings(self) -> u32 {
+        match self {
+            Self::Split => 5,
+            Self::QueryScatter => 9,
+            Self::PhotonFlags => 9,
+            Self::Children => 9,
+            Self::Totals => 2,
+            Self::PhotonScatter => 11,
+            Self::QueryCompact => 6,
+            Self::NodeCompact => 4,
+            Self::Radiance => 11,
+            Self::Rebase => 1,
+        }
+    }
+
+    /// Invocations per workgroup (specialization constant 0).
+    pub fn workgroup(self) -> u32 {
+        match self {
+            Self::Radiance => RADIANCE_WORKGROUP,
+            _ => ELEMENT_WORKGROUP,
+        }
+    }
+
+    /// The CPU twin.
+    pub fn twin(self) -> crate::twins::Twin {
+        match self {
+            Self::Split => level::split,
+            Self::QueryScatter => level::query_scatter,
+            Self::PhotonFlags => level::photon_flags,
+            Self::Children => level::children,
+            Self::Totals => level::totals,
+            Self::PhotonScatter => level::photon_scatter,
+            Self::QueryCompact => level::query_compact,
+            Self::NodeCompact => level::node_compact,
+            Self::Radiance => level::radiance,
+            Self::Rebase => level::rebase,
+        }
+    }
+}
+
+/// What the schedule needs of a device: buffers of u32 words, the three
+/// scan-family drivers and the level kernels.
+pub trait Backend {
+    /// A device buffer of u32 words.
+    type Buffer;
+    /// The backend's error.
+    type Error: std::error::Error + Send + Sync + 'static;
+
+    /// One line naming the backend and its device.
+    fn description(&self) -> String;
+    /// A buffer holding `words`.
+    fn upload(&mut self, name: &'static str, words: &[u32]) -> Result<Self::Buffer, Self::Error>;
+    /// A buffer of `words` words (at least one) whose contents the kernels
+    /// will write before reading.
+    fn alloc(&mut self, name: &'static str, words: usize) -> Result<Self::Buffer, Self::Error>;
+    /// Words `offset .. offset + words` of `buffer`.
+    fn read(&mut self, buffer: &Self::Buffer, offset: usize, words: usize) -> Result<Vec<u32>, Self::Error>;
+    /// A new buffer with words `offset .. offset + words` of `buffer`.
+    fn copy(
+        &mut self,
+        name: &'static str,
+        buffer: &Self::Buffer,
+        offset: usize,
+        words: usize,
+    ) -> Result<Self::Buffer, Self::Error>;
+    /// Exclusive scan of the first `n` words.
+    fn scan(&mut self, values: &Self::Buffer, n: u32) -> Result<Self::Buffer, Self::Error>;
+    /// Exclusive segmented scan of the first `n` words (`heads`: 1 where a
+    /// segment starts).
+    fn segmented_scan(
+        &mut self,
+        values: &Self::Buffer,
+        heads: &Self::Buffer,
+        n: u32,
+    ) -> Result<Self::Buffer, Self::Error>;
+    /// Box (6 floats) of each of `segments` segments of the first `n` points
+    /// (4 words each, xyz first; `heads[0]` must be 1).
+    fn segment_boxes(
+        &mut self,
+        points: &Self::Buffer,
+        heads: &Self::Buffer,
+        n: u32,
+        segments: u32,
+    ) -> Result<Self::Buffer, Self::Error>;
+    /// Runs a level kernel on `groups` workgroups.
+    fn run(
+        &mut self,
+        kernel: LevelKernel,
+        groups: u32,
+        push: &[u32; 8],
+        buffers: &[&Self::Buffer],
+    ) -> Result<(), Self::Error>;
+    /// The memory the search may use when the caller sets no budget.
+    fn default_budget(&self) -> u64;
+    /// The largest buffer the device can bind.
+    fn max_buffer_bytes(&self) -> u64;
+}
+
+/// Parameters of a breadth-first search.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BfsParams {
+    /// Radius, leaf size and stall rule (the same terminate rule as the
+    /// recursive search; `parallel_min_queries` is not used).
+    pub search: SearchParams,
+    /// Bytes of device buffers the search may hold at once; `None` takes the
+    /// backend's default.
+    pub memory_budget: Option<u64>,
+}
+
+impl BfsParams {
+    /// Default tuning for `radius`.
+    pub fn new(radius: f32) -> Self {
+        Self {
+            search: SearchParams::new(radius),
+            memory_budget: None,
+        }
+    }
+}
+
+/// The result of a breadth-first search.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BfsOutput {
+    /// Per-query radiance, in query order.
+    pub radiance: Vec<[f32; 3]>,
+    /// Per-query photons in range.
+    pub hits: Vec<u32>,
+    /// Counters (`nodes` counts active nodes and leaves over all levels).
+    pub stats: SearchStats,
+    /// Levels run (batches of one level count once each).
+    pub levels: u32,
+    /// Times a frontier was split into batches to fit the budget.
+    pub batches: u32,
+    /// Times a single node's children were made leaves to fit the budget.
+    pub forced_leaves: u32,
+    /// Most bytes of search buffers held at once (the schedule's own count).
+    pub peak_bytes: u64,
+}
+
+/// One buffer of one level, handed to an observer (test mode).
+#[derive(Debug)]
+pub struct Snapshot<'a> {
+    /// Frontier sequence number (levels and batches in schedule order).
+    pub step: u32,
+    /// Depth of the children the step produced (the root is depth 0).
+    pub depth: u32,
+    /// Buffer name.
+    pub name: &'static str,
+    /// Its words.
+    pub words: &'a [u32],
+}
+
+/// A frontier: the active nodes of one level (or of a batch of one).
+struct Frontier<B: Backend> {
+    nodes: B::Buffer,
+    qe: B::Buffer,
+    qn: B::Buffer,
+    pe: B::Buffer,
+    pn: B::Buffer,
+    n: u32,
+    q: u32,
+    p: u32,
+    depth: u32,
+    mode: u32,
+}
+
+impl<B: Backend> Frontier<B> {
+    fn bytes(&self) -> u64 {
+        frontier_bytes(self.n, self.q, self.p)
+    }
+}
+
+fn frontier_bytes(n: u32, q: u32, p: u32) -> u64 {
+    u64::from(n) * (node::WORDS as u64 * 4) + u64::from(q) * 20 + u64::from(p) * 8
+}
+
+/// Scratch bytes of one level's first phase.
+fn phase_a_bytes(n: u32, q: u32, p: u32) -> u64 {
+    let n = u64::from(n);
+    36 * u64::from(q) + 24 * u64::from(p) + n * (4 + 48 + 2 * 48 + 2 * 4 * (column::COUNT as u64 + 1))
+}
+
+fn groups_for(n: u32, wg: u32) -> u32 {
+    n.div_ceil(wg).max(1)
+}
+
+fn to_words(v: [f32; 3], w: u32) -> [u32; 4] {
+    [v[0].to_bits(), v[1].to_bits(), v[2].to_bits(), w]
+}
+
+/// The breadth-first search of every query against every photon on
+/// `backend`. `observer`, when given, receives every buffer of every level
+/// (read back; slow, for tests).
+pub fn search<B: Backend>(
+    backend: &mut B,
+    queries: &[Query],
+    photons: &[Photon],
+    params: &BfsParams,
+    mut observer: Option<&mut dyn FnMut(Snapshot<'_>)>,
+) -> Result<BfsOutput, B::Error> {
+    let r = params.search.radius;
+    let mut out = BfsOutput {
+        radiance: vec![[0.0; 3]; queries.len()],
+        hits: vec![0; queries.len()],
+        stats: SearchStats {
+            queries: queries.len() as u64,
+            photons: photons.len() as u64,
+            ..SearchStats::default()
+        },
+        ..BfsOutput::default()
+    };
+    if queries.is_empty() || photons.is_empty() || !(r > 0.0 && r.is_finite()) {
+        return Ok(out);
+    }
+    let (nq, np) = (queries.len() as u32, photons.len() as u32);
+    let budget = params.memory_budget.unwrap_or_else(|| backend.default_budget());
+    let max_words = backend.max_buffer_bytes() / 4;
+
+    // Inputs, uploaded once: every binding holds at most 16 bytes per element.
+    let flat = |f: &dyn Fn(usize) -> [u32; 4], n: usize| -> Vec<u32> { (0..n).flat_map(f).collect() };
+    let q_normal = backend.upload(
+        "query normals",
+        &flat(&|i| to_words(queries[i].normal, 0), queries.len()),
+    )?;
+    let q_filter = backend.upload(
+        "query filters",
+        &flat(&|i| to_words(queries[i].filter, 0), queries.len()),
+    )?;
+    let p_pos = backend.upload(
+        "photon positions",
+        &flat(&|i| to_words(photons[i].position, 0), photons.len()),
+    )?;
+    let p_dir = backend.upload(
+        "photon directions",
+        &flat(&|i| to_words(photons[i].direction, 0), photons.len()),
+    )?;
+    let p_flux = backend.upload(
+        "photon flux",
+        &flat(&|i| to_words(photons[i].flux, 0), photons.len()),
+    )?;
+    let radiance = backend.upload("radiance", &vec![0u32; 4 * queries.len()])?;
+    let hits = backend.upload("hits", &vec![0u32; queries.len()])?;
+    let tested = backend.upload("pairs tested", &vec![0u32; queries.len()])?;
+    let fixed_bytes = 16 * 3 * u64::from(np) + 16 * 3 * u64::from(nq) + 8 * u64::from(nq);
+
+    let mut root = vec![0u32; node::WORDS];
+    root[node::Q_CNT] = nq;
+    root[node::P_CNT] = np;
+    let first = Frontier::<B> {
+        nodes: backend.upload("nodes", &root)?,
+        qe: backend.upload(
+            "query elements",
+            &flat(&|i| to_words(queries[i].position, i as u32), queries.len()),
+        )?,
+        qn: backend.upload("query nodes", &vec![0u32; queries.len()])?,
+        pe: backend.upload("photon elements", &(0..np).collect::<Vec<u32>>())?,
+        pn: backend.upload("photon nodes", &vec![0u32; photons.len()])?,
+        n: 1,
+        q: nq,
+        p: np,
+        depth: 0,
+        mode: mode::ROOT,
+    };
+    let mut stack = vec![first];
+    let mut step = 0u32;
+    let lp = &params.search;
+    let base_push = |n: u32, m: u32| -> [u32; 8] {
+        let mut p = [0u32; 8];
+        p[push::N] = n;
+        p[push::MODE] = m;
+        p[push::RADIUS] = r.to_bits();
+        p[push::LEAF_QUERIES] = lp.leaf_queries as u32;
+        p[push::STALL_LEVELS] = lp.stall_levels;
+        p
+    };
+    let mut held: u64 = fixed_bytes + stack.iter().map(Frontier::bytes).sum::<u64>();
+    out.peak_bytes = held;
+    while let Some(mut fr) = stack.pop() {
+        held -= fr.bytes();
+        let (n, q, p) = (fr.n, fr.q, fr.p);
+        let children_n = 2 * n;
+        let a_bytes = phase_a_bytes(n, q, p);
+        if n > 1 && (held + fr.bytes() + a_bytes > budget || u64::from(p) * 2 > max_words) {
+            let (a, b) = split_frontier(backend, fr)?;
+            out.batches += 1;
+            held += a.bytes() + b.bytes();
+            out.peak_bytes = out.peak_bytes.max(held);
+            stack.push(b);
+            stack.push(a);
+            continue;
+        }
+        // Phase A: partition, child boxes, photon flags, child records, counts.
+        let flags = backend.alloc("left flags", q as usize)?;
+        let heads = backend.alloc("query heads", q as usize)?;
+        backend.run(
+            LevelKernel::Split,
+            groups_for(q, ELEMENT_WORKGROUP),
+            &base_push(q, fr.mode),
+            &[&fr.nodes, &fr.qe, &fr.qn, &flags, &heads],
+        )?;
+        let lrank = backend.segmented_scan(&flags, &heads, q)?;
+        let qp = backend.alloc("partitioned query elements", QUERY_ELEMENT_WORDS * q as usize)?;
+        let qc = backend.alloc("query children", q as usize)?;
+        let heads2 = backend.alloc("child heads", q as usize)?;
+        let split = backend.alloc("split counts", n as usize)?;
+        backend.run(
+            LevelKernel::QueryScatter,
+            groups_for(q, ELEMENT_WORKGROUP),
+            &base_push(q, fr.mode),
+            &[
+                &fr.nodes, &fr.qe, &fr.qn, &flags, &lrank, &qp, &qc, &heads2, &split,
+            ],
+        )?;
+        let segments = if fr.mode & mode::ROOT != 0 { 1 } else { children_n };
+        let boxes = backend.segment_boxes(&qp, &heads2, q, segments)?;
+        // The root level has one segment; give the kernels 2N boxes to bind.
+        let boxes = if segments < children_n {
+            let mut w = backend.read(&boxes, 0, 6)?;
+            w.extend(crate::twins::EMPTY_BOX.iter().map(|v| v.to_bits()));
+            backend.upload("child boxes", &w)?
+        } else {
+            boxes
+        };
+        let fl = backend.alloc("left photon flags", p as usize)?;
+        let frr = backend.alloc("right photon flags", p as usize)?;
+        let pheads = backend.alloc("photon heads", p as usize)?;
+        backend.run(
+            LevelKernel::PhotonFlags,
+            groups_for(p, ELEMENT_WORKGROUP),
+            &base_push(p, fr.mode),
+            &[
+                &fr.nodes, &split, &fr.pe, &fr.pn, &p_pos, &boxes, &fl, &frr, &pheads,
+            ],
+        )?;
+        let rl = backend.segmented_scan(&fl, &pheads, p)?;
+        let rr = backend.segmented_scan(&frr, &pheads, p)?;
+        let mut totals;
+        let (children, scan) = loop {
+            let children = backend.alloc("children", node::WORDS * children_n as usize)?;
+            let counts_len = column::COUNT * children_n as usize + 1;
+            let counts = backend.alloc("child counts", counts_len)?;
+            let mut pc = base_push(children_n, fr.mode);
+            pc[push::CHILDREN] = children_n;
+            backend.run(
+                LevelKernel::Children,
+                groups_for(children_n, ELEMENT_WORKGROUP),
+                &pc,
+                &[&fr.nodes, &split, &boxes, &fl, &rl, &frr, &rr, &children, &counts],
+            )?;
+            let scan = backend.scan(&counts, counts_len as u32)?;
+            let t = backend.alloc("totals", column::COUNT)?;
+            let mut pt = base_push(1, fr.mode);
+            pt[push::CHILDREN] = children_n;
+            backend.run(LevelKernel::Totals, 1, &pt, &[&scan, &t])?;
+            totals = backend.read(&t, 0, column::COUNT)?;
+            let next = frontier_bytes(
+                totals[column::ACTIVE],
+                totals[column::ACTIVE_QUERIES],
+                totals[column::ACTIVE_PHOTONS],
+            );
+            let leaves = u64::from(totals[column::LEAVES]) * 32 + u64::from(totals[column::LEAF_PHOTONS]) * 4;
+            let over = held + fr.bytes() + a_bytes + next + leaves > budget
+                || u64::from(totals[column::ACTIVE_PHOTONS]) > max_words
+                || u64::from(totals[column::LEAF_PHOTONS]) > max_words;
+            out.peak_bytes = out.peak_bytes.max(held + fr.bytes() + a_bytes + next + leaves);
+            if over && fr.mode & mode::FORCE_LEAVES == 0 && totals[column::ACTIVE] > 0 {
+                if n > 1 {
+                    break (None, None);
+                }
+                fr.mode |= mode::FORCE_LEAVES;
+                out.forced_leaves += 1;
+                continue;
+            }
+            break (Some(children), Some(scan));
+        };
+        let (Some(children), Some(scan)) = (children, scan) else {
+            let (a, b) = split_frontier(backend, fr)?;
+            out.batches += 1;
+            held += a.bytes() + b.bytes();
+            stack.push(b);
+            stack.push(a);
+            continue;
+        };
+        step += 1;
+        let depth = fr.depth;
+        if let Some(obs) = observer.as_deref_mut() {
+            let named: [(&'static str, &B::Buffer, usize); 13] = [
+                ("left flags", &flags, q as usize),
+                ("query heads", &heads, q as usize),
+                ("left ranks", &lrank, q as usize),
+                ("partitioned query elements", &qp, 4 * q as usize),
+                ("query children", &qc, q as usize),
+                ("child heads", &heads2, q as usize),
+                ("split counts", &split, n as usize),
+                ("left photon flags", &fl, p as usize),
+                ("right photon flags", &frr, p as usize),
+                ("left photon ranks", &rl, p as usize),
+                ("right photon ranks", &rr, p as usize),
+                ("children", &children, node::WORDS * children_n as usize),
+                ("child count scan", &scan, column::COUNT * children_n as usize + 1),
+            ];
+            for (name, buf, len) in named {
+                let words = backend.read(buf, 0, len)?;
+                obs(Snapshot {
+                    step,
+                    depth,
+                    name,
+                    words: &words,
+                });
+            }
+            let words = backend.read(&boxes, 0, 6 * children_n as usize)?;
+            // Boxes of empty children are not written by the reduction.
+            let mut words = words;
+            let cw = backend.read(&children, 0, node::WORDS * children_n as usize)?;
+            for c in 0..children_n as usize {
+                if cw[c * node::WORDS + node::Q_CNT] == 0 {
+                    words[c * 6..c * 6 + 6].fill(0);
+                }
+            }
+            obs(Snapshot {
+                step,
+                depth,
+                name: "child boxes",
+                words: &words,
+            });
+        }
+        drop((flags, heads, lrank, heads2, boxes));
+        out.levels += 1;
+
+        // Phase B: the next frontier, the leaves and their radiance.
+        let next_n = totals[column::ACTIVE];
+        let next_q = totals[column::ACTIVE_QUERIES];
+        let next_p = totals[column::ACTIVE_PHOTONS];
+        let leaves_n = totals[column::LEAVES];
+        let leaf_p = totals[column::LEAF_PHOTONS];
+        let work = totals[column::LEAF_WORK];
+        let next_pe = backend.alloc("photon elements", next_p as usize)?;
+        let next_pn = backend.alloc("photon nodes", next_p as usize)?;
+        let leaf_pe = backend.alloc("leaf photon elements", leaf_p as usize)?;
+        let mut ps = base_push(p, fr.mode);
+        ps[push::CHILDREN] = children_n;
+        backend.run(
+            LevelKernel::PhotonScatter,
+            groups_for(p, ELEMENT_WORKGROUP),
+            &ps,
+            &[
+                &fr.pe, &fr.pn, &fl, &rl, &frr, &rr, &children, &scan, &next_pe, &next_pn, &leaf_pe,
+            ],
+        )?;
+        drop((fl, rl, frr, rr));
+        let next_qe = backend.alloc("query elements", QUERY_ELEMENT_WORDS * next_q as usize)?;
+        let next_qn = backend.alloc("query nodes", next_q as usize)?;
+        let mut qs = base_push(q, fr.mode);
+        qs[push::CHILDREN] = children_n;
+        backend.run(
+            LevelKernel::QueryCompact,
+            groups_for(q, ELEMENT_WORKGROUP),
+            &qs,
+            &[&qp, &qc, &children, &scan, &next_qe, &next_qn],
+        )?;
+        let next_nodes = backend.alloc("nodes", node::WORDS * next_n as usize)?;
+        let leaves = backend.alloc("leaves", level::leaf::WORDS * leaves_n as usize)?;
+        backend.run(
+            LevelKernel::NodeCompact,
+            groups_for(children_n, ELEMENT_WORKGROUP),
+            &base_push(children_n, fr.mode),
+            &[&children, &scan, &next_nodes, &leaves],
+        )?;
+        if work > 0 {
+            let mut pr = base_push(work, fr.mode);
+            pr[push::NORM] = kernel_normalization(r).to_bits();
+            pr[push::LEAVES] = leaves_n;
+            backend.run(
+                LevelKernel::Radiance,
+                work,
+                &pr,
+                &[
+                    &leaves, &qp, &leaf_pe, &q_normal, &q_filter, &p_pos, &p_dir, &p_flux, &radiance, &hits,
+                    &tested,
+                ],
+            )?;
+        }
+        if let Some(obs) = observer.as_deref_mut() {
+            let named: [(&'static str, &B::Buffer, usize); 7] = [
+                ("next photon elements", &next_pe, next_p as usize),
+                ("next photon nodes", &next_pn, next_p as usize),
+                ("leaf photon elements", &leaf_pe, leaf_p as usize),
+                ("next query elements", &next_qe, 4 * next_q as usize),
+                ("next query nodes", &next_qn, next_q as usize),
+                ("next nodes", &next_nodes, node::WORDS * next_n as usize),
+                ("leaves", &leaves, level::leaf::WORDS * leaves_n as usize),
+            ];
+            for (name, buf, len) in named {
+                let words = backend.read(buf, 0, len)?;
+                obs(Snapshot {
+                    step,
+                    depth,
+                    name,
+                    words: &words,
+                });
+            }
+        }
+        out.stats.nodes += u64::from(next_n) + u64::from(leaves_n);
+        out.stats.leaves += u64::from(leaves_n);
+        out.stats.leaf_photons += u64::from(leaf_p);
+        if next_n + leaves_n > 0 {
+            out.stats.max_depth = out.stats.max_depth.max(depth);
+        }
+        if next_n > 0 {
+            let next = Frontier {
+                nodes: next_nodes,
+                qe: next_qe,
+                qn: next_qn,
+                pe: next_pe,
+                pn: next_pn,
+                n: next_n,
+                q: next_q,
+                p: next_p,
+                depth: depth + 1,
+                mode: 0,
+            };
+            held += next.bytes();
+            stack.push(next);
+        }
+    }
+    let rad = backend.read(&radiance, 0, 4 * queries.len())?;
+    let h = backend.read(&hits, 0, queries.len())?;
+    let t = backend.read(&tested, 0, queries.len())?;
+    for i in 0..queries.len() {
+        out.radiance[i] = [
+            f32::from_bits(rad[4 * i]),
+            f32::from_bits(rad[4 * i + 1]),
+            f32::from_bits(rad[4 * i + 2]),
+        ];
+    }
+    out.stats.pairs_in_range = h.iter().map(|&v| u64::from(v)).sum();
+    out.stats.pairs_tested = t.iter().map(|&v| u64::from(v)).sum();
+    out.hits = h;
+    Ok(out)
+}
+
+/// Splits a frontier of two or more nodes into two batches (first half of
+/// the nodes, second half), each with its own compact buffers.
+fn split_frontier<B: Backend>(
+    backend: &mut B,
+    fr: Frontier<B>,
+) -> Result<(Frontier<B>, Frontier<B>), B::Error> {
+    let half = fr.n / 2;
+    let mid = backend.read(&fr.nodes, half as usize * node::WORDS, node::WORDS)?;
+    let (q0, p0) = (mid[node::Q_OFF], mid[node::P_OFF]);
+    let part = |backend: &mut B, from: u32, to: u32, qa: u32, qb: u32, pa: u32, pb: u32| {
+        let nodes = backend.copy(
+            "nodes",
+            &fr.nodes,
+            from as usize * node::WORDS,
+            (to - from) as usize * node::WORDS,
+        )?;
+        let qe = backend.copy(
+            "query elements",
+            &fr.qe,
+            qa as usize * QUERY_ELEMENT_WORDS,
+            (qb - qa) as usize * QUERY_ELEMENT_WORDS,
+        )?;
+        let qn = backend.copy("query nodes", &fr.qn, qa as usize, (qb - qa) as usize)?;
+        let pe = backend.copy("photon elements", &fr.pe, pa as usize, (pb - pa) as usize)?;
+        let pn = backend.copy("photon nodes", &fr.pn, pa as usize, (pb - pa) as usize)?;
+        if from > 0 {
+            let mut w = [0u32; 8];
+            w[push::N] = to - from;
+            w[3] = qa;
+            w[4] = pa;
+            backend.run(
+                LevelKernel::Rebase,
+                groups_for(to - from, ELEMENT_WORKGROUP),
+                &w,
+                &[&nodes],
+            )?;
+            for (ids, len) in [(&qn, qb - qa), (&pn, pb - pa)] {
+                let mut w = [0u32; 8];
+                w[push::N] = len;
+                w[push::MODE] = 1;
+                w[3] = from;
+                backend.run(
+                    LevelKernel::Rebase,
+                    groups_for(len, ELEMENT_WORKGROUP),
+                    &w,
+                    &[ids],
+                )?;
+            }
+        }
+        Ok::<_, B::Error>(Frontier {
+            nodes,
+            qe,
+            qn,
+            pe,
+            pn,
+            n: to - from,
+            q: qb - qa,
+            p: pb - pa,
+            depth: fr.depth,
+            mode: fr.mode,
+        })
+    };
+    let a = part(backend, 0, half, 0, q0, 0, p0)?;
+    let b = part(backend, half, fr.n, q0, fr.q, p0, fr.p)?;
+    Ok((a, b))
+}
+
+/// The breadth-first schedule on the CPU: every kernel is its CPU twin, run
+/// sequentially over plain vectors. The reference for the Vulkan backend,
+/// buffer by buffer.
+#[derive(Debug, Default)]
+pub struct CpuBackend {
+    /// Default memory budget (bytes); `u64::MAX` when unset.
+    pub budget: Option<u64>,
+}
+
+impl Backend for CpuBackend {
+    type Buffer = RefCell<Vec<u32>>;
+    type Error = Never;
+
+    fn description(&self) -> String {
+        "CPU breadth-first (kernel twins)".to_string()
+    }
+
+    fn upload(&mut self, _name: &'static str, words: &[u32]) -> Result<Self::Buffer, Never> {
+        Ok(RefCell::new(words.to_vec()))
+    }
+
+    fn alloc(&mut self, _name: &'static str, words: usize) -> Result<Self::Buffer, Never> {
+        Ok(RefCell::new(vec![0; words.max(1)]))
+    }
+
+    fn read(&mut self, buffer: &Self::Buffer, offset: usize, words: usize) -> Result<Vec<u32>, Never> {
+        Ok(buffer.borrow()[offset..offset + words].to_vec())
+    }
+
+    fn copy(
+        &mut self,
+        _name: &'static str,
+        buffer: &Self::Buffer,
+        offset: usize,
+        words: usize,
+    ) -> Result<Self::Buffer, Never> {
+        let mut v = buffer.borrow()[offset..offset + words].to_vec();
+        if v.is_empty() {
+            v.push(0);
+        }
+        Ok(RefCell::new(v))
+    }
+
+    fn scan(&mut self, values: &Self::Buffer, n: u32) -> Result<Self::Buffer, Never> {
+        let v = values.borrow();
+        Ok(RefCell::new(pad(crate::twins::scan_sequential(
+            &v[..n as usize],
+            false,
+        ))))
+    }
+
+    fn segmented_scan(
+        &mut self,
+        values: &Self::Buffer,
+        heads: &Self::Buffer,
+        n: u32,
+    ) -> Result<Self::Buffer, Never> {
+        let (v, h) = (values.borrow(), heads.borrow());
+        let n = n as usize;
+        Ok(RefCell::new(pad(crate::twins::segscan_sequential(
+            &v[..n],
+            &h[..n],
+            false,
+        ))))
+    }
+
+    fn segment_boxes(
+        &mut self,
+        points: &Self::Buffer,
+        heads: &Self::Buffer,
+        n: u32,
+        segments: u32,
+    ) -> Result<Self::Buffer, Never> {
+        let (p, h) = (points.borrow(), heads.borrow());
+        let boxes = crate::twins::segbox_sequential(&p, &h, n as usize, 4);
+        let mut words: Vec<u32> = boxes.iter().flatten().map(|v| v.to_bits()).collect();
+        words.resize(6 * segments.max(1) as usize, 0);
+        Ok(RefCell::new(words))
+    }
+
+    fn run(
+        &mut self,
+        kernel: LevelKernel,
+        groups: u32,
+        push: &[u32; 8],
+        buffers: &[&Self::Buffer],
+    ) -> Result<(), Never> {
+        // Move the vectors out for the twin and back: no copies. A buffer
+        // bound twice would be seen empty the second time: never done.
+        let mut taken: Vec<Vec<u32>> = buffers
+            .iter()
+            .map(|b| std::mem::take(&mut *b.borrow_mut()))
+            .collect();
+        (kernel.twin())(kernel.workgroup(), groups, push, &mut taken);
+        for (b, v) in buffers.iter().zip(taken) {
+            *b.borrow_mut() = v;
+        }
+        Ok(())
+    }
+
+    fn default_budget(&self) -> u64 {
+        self.budget.unwrap_or(u64::MAX)
+    }
+
+    fn max_buffer_bytes(&self) -> u64 {
+        u64::MAX
+    }
+}
+
+fn pad(mut v: Vec<u32>) -> Vec<u32> {
+    if v.is_empty() {
+        v.push(0);
+    }
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn cloud(n: usize, seed: u64, clustered: bool) -> (Vec<Query>, Vec<Photon>) {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        let point = |rng: &mut rand_pcg::Pcg64| -> [f32; 3] {
+            if clustered {
+                let c = [0.2f32, 0.7, 0.4];
+                let s = if rng.random_bool(0.5) { 0.01 } else { 0.3 };
+                [
+                    c[0] + s * rng.random_range(-1.0..1.0f32),
+                    c[1] + s * rng.random_range(-1.0..1.0f32),
+                    c[2] + s * rng.random_range(-1.0..1.0f32),
+                ]
+            } else {
+                [rng.random(), rng.random(), rng.random()]
+            }
+        };
+        let queries = (0..n)
+            .map(|i| {
+                let p = point(&mut rng);
+                Query::new(p, [0.0, 0.0, 1.0], i as u32, [0.5, 0.25, 1.0])
+            })
+            .collect();
+        let photons = (0..4 * n)
+            .map(|_| {
+                let p = point(&mut rng);
+                let z = if rng.random_bool(0.8) { 1.0 } else { -1.0 };
+                Photon::new(p, [0.0, 0.0, z], [rng.random(), rng.random(), rng.random()])
+            })
+            .collect();
+        (queries, photons)
+    }
+
+    fn check(queries: &[Query], photons: &[Photon], params: &BfsParams) -> BfsOutput {
+        let out = search(&mut CpuBackend::default(), queries, photons, params, None).expect("cpu");
+        let (want, stats) = crate::radiance(queries, photons, &params.search);
+        // Same photons, same order, same arithmetic: bit-identical sums.
+        assert_eq!(out.radiance, want);
+        let pairs = crate::brute_force_pairs(queries, photons, params.search.radius);
+        let counts: Vec<u32> = pairs.iter().map(|p| p.len() as u32).collect();
+        assert_eq!(out.hits, counts);
+        assert_eq!(out.stats.pairs_in_range, stats.pairs_in_range);
+        out
+    }
+
+    #[test]
+    fn breadth_first_equals_recursive_and_brute_force() {
+        for (seed, clustered) in [(1, false), (2, true), (3, true)] {
+            let (q, p) = cloud(3000, seed, clustered);
+            for radius in [0.003, 0.02, 0.1] {
+                let out = check(&q, &p, &BfsParams::new(radius));
+                assert!(out.levels > 1);
+                assert_eq!(out.batches, 0);
+            }
+        }
+    }
+
+    #[test]
+    fn degenerate_inputs() {
+        let (q, p) = cloud(500, 4, false);
+        // Radius covering everything: every photon in every node.
+        check(&q, &p, &BfsParams::new(10.0));
+        // All queries at one point.
+        let same: Vec<Query> = q
+            .iter()
+            .map(|x| Query {
+                position: [0.5; 3],
+                ..*x
+            })
+            .collect();
+        check(&same, &p, &BfsParams::new(0.1));
+        // No photons, no queries, zero radius.
+        let none = search(&mut CpuBackend::default(), &q, &[], &BfsParams::new(0.1), None).expect("cpu");
+        assert!(none.hits.iter().all(|&h| h == 0));
+        let none = search(&mut CpuBackend::default(), &[], &p, &BfsParams::new(0.1), None).expect("cpu");
+        assert!(none.hits.is_empty());
+        check(&q, &p, &BfsParams::new(0.0));
+    }
+
+    #[test]
+    fn a_small_budget_forces_batches_with_the_same_answer() {
+        let (q, p) = cloud(3000, 5, true);
+        let free = check(&q, &p, &BfsParams::new(0.05));
+        for budget in [2_000_000u64, 600_000, 1] {
+            let params = BfsParams {
+                memory_budget: Some(budget),
+                ..BfsParams::new(0.05)
+            };
+            let out = check(&q, &p, &params);
+            assert!(out.batches > 0 || out.forced_leaves > 0, "budget {budget}");
+            assert!(free.peak_bytes > budget);
+        }
+    }
+
+    #[test]
+    fn the_schedule_is_deterministic() {
+        let (q, p) = cloud(2000, 6, true);
+        let mut a = Vec::new();
+        let mut b = Vec::new();
+        let params = BfsParams::new(0.04);
+        search(
+            &mut CpuBackend::default(),
+            &q,
+            &p,
+            &params,
+            Some(&mut |s: Snapshot<'_>| a.push((s.name, s.words.to_vec()))),
+        )
+        .expect("cpu");
+        search(
+            &mut CpuBackend::default(),
+            &q,
+            &p,
+            &params,
+            Some(&mut |s: Snapshot<'_>| b.push((s.name, s.words.to_vec()))),
+        )
+        .expect("cpu");
+        assert!(a.len() > 20);
+        assert!(a == b);
+    }
+}
