@@ -82,10 +82,15 @@ fn every_kernel_matches_its_cpu_twin_on_every_buffer() {
     let max = ctx.info().max_workgroup_count[0];
     let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
     for row in kernels::table() {
+        let Some(launch_of) = row.launch else {
+            // Level kernels: compared on real levels in tests/vulkan_search.rs.
+            assert!(row.name.starts_with("bfs_"), "{}: no launch to walk", row.name);
+            continue;
+        };
         let kernel = kernels::build(&ctx, row.name).expect("pipeline");
         for n in sizes() {
             for &flag in row.variants {
-                let launch = (row.launch)(n, flag);
+                let launch = launch_of(n, flag);
                 let groups = grid(launch.groups, max);
                 let mut push = launch.push.clone();
                 if push.len() > twins::scan::GROUPS_X {

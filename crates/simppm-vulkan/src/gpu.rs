@@ -203,6 +203,32 @@ pub fn copy(ctx: &Context, src: &Buffer, dst: &Buffer, bytes: u64) -> Result<()>
     })
 }
 
+/// Copies `bytes` from `src` at byte `src_offset` to the start of `dst` and
+/// waits.
+pub fn copy_region(ctx: &Context, src: &Buffer, src_offset: u64, dst: &Buffer, bytes: u64) -> Result<()> {
+    if src_offset + bytes > src.size() || bytes > dst.size() {
+        return Err(Error::TooLarge(format!(
+            "copying {bytes} bytes at {src_offset} from {} ({} bytes) to {} ({} bytes)",
+            src.name(),
+            src.size(),
+            dst.name(),
+            dst.size()
+        )));
+    }
+    if bytes == 0 {
+        return Ok(());
+    }
+    submit(ctx, "buffer copy", |cmd| {
+        let region = [vk::BufferCopy::default().src_offset(src_offset).size(bytes)];
+        // SAFETY: both buffers belong to this device and the region was checked against their sizes.
+        unsafe {
+            ctx.shared
+                .device
+                .cmd_copy_buffer(cmd, src.buffer, dst.buffer, &region)
+        };
+    })
+}
+
 /// The barrier between dependent dispatches: all shader writes before are
 /// visible to all shader reads and writes after.
 fn compute_barrier(ctx: &Context, cmd: vk::CommandBuffer) {

@@ -9,6 +9,8 @@ use crate::buffer::Buffer;
 use crate::context::Context;
 use crate::error::{Error, Result};
 use crate::gpu::{grid, run, Dispatch, Kernel};
+use simppm_scheduler::bfs::{ELEMENT_WORKGROUP, RADIANCE_WORKGROUP};
+use simppm_scheduler::level;
 use simppm_scheduler::twins::{self, Launch, Twin};
 
 /// Workgroup size of the scan-family kernels (specialization constant 0).
@@ -43,8 +45,12 @@ pub struct KernelInfo {
     /// The kernel's flavours (values of its mode push word); one entry, 0,
     /// when it has none.
     pub variants: &'static [u32],
-    /// The launch on `n` elements in a flavour, for tests that walk the table.
-    pub launch: fn(n: u32, variant: u32) -> Launch,
+    /// The launch on `n` elements in a flavour, for tests that walk the
+    /// table with random buffers; `None` for the breadth-first search's
+    /// level kernels, whose inputs must be a consistent level (node ids,
+    /// ranges, ranks): tests compare them with their twins buffer by buffer
+    /// on real levels instead (`tests/vulkan_search.rs`).
+    pub launch: Option<fn(n: u32, variant: u32) -> Launch>,
 }
 
 fn spirv(name: &str) -> &'static [u8] {
@@ -73,22 +79,42 @@ macro_rules! kernel_table {
 
 kernel_table! {
     "scan_reduce" => bindings 2, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SCAN_ITEMS], tile SCAN_TILE,
-        twin twins::scan_reduce, variants &[0], launch |n, _| twins::scan_reduce_launch(n, SCAN_TILE);
+        twin twins::scan_reduce, variants &[0], launch Some(|n, _| twins::scan_reduce_launch(n, SCAN_TILE));
     "scan_downsweep" => bindings 3, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SCAN_ITEMS], tile SCAN_TILE,
         twin twins::scan_downsweep, variants &[0, 1],
-        launch |n, inclusive| twins::scan_downsweep_launch(n, SCAN_TILE, inclusive != 0);
+        launch Some(|n, inclusive| twins::scan_downsweep_launch(n, SCAN_TILE, inclusive != 0));
     "segscan_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::segscan_reduce,
-        variants &[0], launch |n, _| twins::segscan_reduce_launch(n, SCAN_WORKGROUP);
+        variants &[0], launch Some(|n, _| twins::segscan_reduce_launch(n, SCAN_WORKGROUP));
     "segscan_downsweep" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP,
         twin twins::segscan_downsweep,
         variants &[twins::segscan::EXCLUSIVE, twins::segscan::INCLUSIVE, twins::segscan::CARRY],
-        launch |n, mode| twins::segscan_downsweep_launch(n, SCAN_WORKGROUP, mode);
+        launch Some(|n, mode| twins::segscan_downsweep_launch(n, SCAN_WORKGROUP, mode));
     "segbox_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::segbox_reduce,
-        variants &[0, 4, 12], launch |n, stride| twins::segbox_reduce_launch(n, SCAN_WORKGROUP, stride);
+        variants &[0, 4, 12], launch Some(|n, stride| twins::segbox_reduce_launch(n, SCAN_WORKGROUP, stride));
     "segbox_downsweep" => bindings 5, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::segbox_downsweep,
-        variants &[0, 1, 2, 3], launch |n, v| twins::segbox_downsweep_launch(n, SCAN_WORKGROUP, v & 1, [0, 12][v as usize >> 1]);
+        variants &[0, 1, 2, 3], launch Some(|n, v| twins::segbox_downsweep_launch(n, SCAN_WORKGROUP, v & 1, [0, 12][v as usize >> 1]));
+    "bfs_split" => bindings 5, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
+        twin level::split, variants &[0], launch None;
+    "bfs_query_scatter" => bindings 9, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
+        twin level::query_scatter, variants &[0], launch None;
+    "bfs_photon_flags" => bindings 9, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
+        twin level::photon_flags, variants &[0], launch None;
+    "bfs_children" => bindings 9, push level::push::WORDS, spec &[ELEMENT_WORKGROUP, RADIANCE_WORKGROUP],
+        tile ELEMENT_WORKGROUP, twin level::children, variants &[0], launch None;
+    "bfs_totals" => bindings 2, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
+        twin level::totals, variants &[0], launch None;
+    "bfs_photon_scatter" => bindings 11, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
+        twin level::photon_scatter, variants &[0], launch None;
+    "bfs_query_compact" => bindings 6, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
+        twin level::query_compact, variants &[0], launch None;
+    "bfs_node_compact" => bindings 4, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
+        twin level::node_compact, variants &[0], launch None;
+    "bfs_radiance" => bindings 11, push level::push::WORDS, spec &[RADIANCE_WORKGROUP], tile RADIANCE_WORKGROUP,
+        twin level::radiance, variants &[0], launch None;
+    "bfs_rebase" => bindings 1, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
+        twin level::rebase, variants &[0], launch None;
     "compact_scatter" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::compact_scatter,
-        variants &[0], launch |n, _| twins::compact_scatter_launch(n, SCAN_WORKGROUP);
+        variants &[0], launch Some(|n, _| twins::compact_scatter_launch(n, SCAN_WORKGROUP));
 }
 
 /// The row named `name`.

@@ -1,0 +1,43 @@
+// bfs_photon_flags: every photon element against the reach (box grown by r) of both children of its
+// node; a child without queries reaches nothing. Two flags and a segment head per element.
+// Twin: level::photon_flags.
+#version 450
+#extension GL_GOOGLE_include_directive : require
+#include "bfs.glsl"
+
+layout(local_size_x_id = 0) in;
+layout(std430, binding = 0) readonly buffer Nodes { uint nodes[]; };
+layout(std430, binding = 1) readonly buffer SplitCounts { uint split_counts[]; };
+layout(std430, binding = 2) readonly buffer PhotonElements { uint pe[]; };
+layout(std430, binding = 3) readonly buffer PhotonNodes { uint pn[]; };
+layout(std430, binding = 4) readonly buffer Positions { vec4 positions[]; };
+layout(std430, binding = 5) readonly buffer Boxes { float boxes[]; };
+layout(std430, binding = 6) writeonly buffer LeftFlags { uint fl[]; };
+layout(std430, binding = 7) writeonly buffer RightFlags { uint fr[]; };
+layout(std430, binding = 8) writeonly buffer Heads { uint heads[]; };
+
+uint reach(uint child, uint count, vec3 p, float r) {
+    if (count == 0u) {
+        return 0u;
+    }
+    uint c = child * 6u;
+    vec3 lo = vec3(boxes[c], boxes[c + 1u], boxes[c + 2u]);
+    vec3 hi = vec3(boxes[c + 3u], boxes[c + 4u], boxes[c + 5u]);
+    return in_reach(lo, hi, r, p) ? 1u : 0u;
+}
+
+void main() {
+    uint j = element_index();
+    if (j >= params.n) {
+        return;
+    }
+    uint id = pn[j];
+    uint base = id * NODE_WORDS;
+    uint q_cnt = nodes[base + N_Q_CNT];
+    uint left_count = split_counts[id];
+    vec3 p = positions[pe[j]].xyz;
+    float r = uintBitsToFloat(params.radius_bits);
+    fl[j] = reach(2u * id, left_count, p, r);
+    fr[j] = reach(2u * id + 1u, q_cnt - left_count, p, r);
+    heads[j] = j == nodes[base + N_P_OFF] ? 1u : 0u;
+}

@@ -1,0 +1,108 @@
+// bfs_radiance: AddRadiance over the leaves. One workgroup per work item (a chunk of WG queries of
+// one leaf, found by binary search over the leaves' first work items); the leaf's photons are
+// staged through shared memory in tiles of WG. Each query sums, in leaf order (ascending photon
+// index, the order of the CPU searches), the flux of the photons in range that arrive on its front,
+// and writes filter * sum * norm, its hit count and the pairs tested at its own index: one writer
+// per query, no atomics, deterministic. Twin: level::radiance.
+#version 450
+#extension GL_GOOGLE_include_directive : require
+#include "bfs.glsl"
+
+layout(local_size_x_id = 0) in;
+layout(std430, binding = 0) readonly buffer Leaves { uint leaves[]; };
+layout(std430, binding = 1) readonly buffer Partitioned { vec4 qp[]; };
+layout(std430, binding = 2) readonly buffer LeafElements { uint leaf_pe[]; };
+layout(std430, binding = 3) readonly buffer QueryNormals { vec4 q_normal[]; };
+layout(std430, binding = 4) readonly buffer QueryFilters { vec4 q_filter[]; };
+layout(std430, binding = 5) readonly buffer PhotonPositions { vec4 p_pos[]; };
+layout(std430, binding = 6) readonly buffer PhotonDirections { vec4 p_dir[]; };
+layout(std430, binding = 7) readonly buffer PhotonFlux { vec4 p_flux[]; };
+layout(std430, binding = 8) writeonly buffer Radiance { vec4 radiance[]; };
+layout(std430, binding = 9) writeonly buffer Hits { uint hits_out[]; };
+layout(std430, binding = 10) writeonly buffer Tested { uint tested[]; };
+
+shared vec4 s_pos[WG];
+shared vec4 s_dir[WG];
+shared vec4 s_flux[WG];
+
+void main() {
+    uint w = group_index();
+    if (w >= params.n) {
+        return; // uniform across the workgroup
+    }
+    uint lo = 0u;
+    uint hi = params.word7 - 1u;
+    while (lo < hi) {
+        uint mid = (lo + hi + 1u) / 2u;
+        if (leaves[mid * LEAF_WORDS + L_W_OFF] <= w) {
+            lo = mid;
+        } else {
+            hi = mid - 1u;
+        }
+    }
+    uint l = lo * LEAF_WORDS;
+    uint q_off = leaves[l + L_Q_OFF];
+    uint q_cnt = leaves[l + L_Q_CNT];
+    uint p_off = leaves[l + L_P_OFF];
+    uint p_cnt = leaves[l + L_P_CNT];
+    uint lane = gl_LocalInvocationID.x;
+    uint local = (w - leaves[l + L_W_OFF]) * WG + lane;
+    bool is_active = local < q_cnt;
+    vec3 q = vec3(0.0);
+    vec3 normal = vec3(0.0);
+    uint index = 0u;
+    if (is_active) {
+        vec4 e = qp[q_off + local];
+        q = e.xyz;
+        index = floatBitsToUint(e.w);
+        normal = q_normal[index].xyz;
+    }
+    float r = uintBitsToFloat(params.radius_bits);
+    precise float r2 = r * r;
+    precise float sx = 0.0;
+    precise float sy = 0.0;
+    precise float sz = 0.0;
+    uint hits = 0u;
+    for (uint tile = 0u; tile < p_cnt; tile += WG) {
+        uint k = tile + lane;
+        if (k < p_cnt) {
+            uint pi = leaf_pe[p_off + k];
+            s_pos[lane] = p_pos[pi];
+            s_dir[lane] = p_dir[pi];
+            s_flux[lane] = p_flux[pi];
+        }
+        barrier();
+        uint m = min(WG, p_cnt - tile);
+        if (is_active) {
+            for (uint j = 0u; j < m; j++) {
+                vec3 p = s_pos[j].xyz;
+                precise float dx = p.x - q.x;
+                precise float dy = p.y - q.y;
+                precise float dz = p.z - q.z;
+                precise float d2 = dx * dx + dy * dy + dz * dz;
+                if (d2 < r2) {
+                    hits++;
+                    vec3 dir = s_dir[j].xyz;
+                    precise float facing = normal.x * dir.x + normal.y * dir.y + normal.z * dir.z;
+                    if (facing > 0.0) {
+                        vec3 flux = s_flux[j].xyz;
+                        sx = sx + flux.x;
+                        sy = sy + flux.y;
+                        sz = sz + flux.z;
+                    }
+                }
+            }
+        }
+        barrier();
+    }
+    if (is_active) {
+        vec3 filt = q_filter[index].xyz;
+        float norm = uintBitsToFloat(params.word4);
+        precise float rx = filt.x * sx * norm;
+        precise float ry = filt.y * sy * norm;
+        precise float rz = filt.z * sz * norm;
+        radiance[index] = vec4(rx, ry, rz, 0.0);
+        hits_out[index] = hits;
+        tested[index] = p_cnt;
+    }
+}

@@ -1,0 +1,270 @@
+//! Conformance of the breadth-first search on Vulkan (lavapipe here)
+//! against brute force, the recursive CPU search and the CPU breadth-first
+//! backend (the level kernels' twins), level by level, with the validation
+//! layer and synchronization validation on: any message fails the test.
+//!
+//! These tests fail, never skip, when no Vulkan device can be opened.
+
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use simppm_scheduler::bfs::{self, BfsOutput, BfsParams, CpuBackend, Snapshot};
+use simppm_scheduler::level::leaf;
+use simppm_scheduler::{Photon, Query, SearchParams};
+use simppm_vulkan::{Context, ContextOptions, VulkanSearch};
+
+fn context() -> Context {
+    match Context::new(&ContextOptions { validation: true }) {
+        Ok(c) => c,
+        Err(e) => panic!(
+            "no Vulkan device for the conformance tests ({e}); install one (Debian: mesa-vulkan-drivers, \
+             see scripts/ensure-toolchain.sh) — these tests fail rather than skip"
+        ),
+    }
+}
+
+fn assert_no_validation_messages(ctx: &Context) {
+    let messages = ctx.take_validation_messages();
+    assert!(
+        messages.is_empty(),
+        "validation messages:\n{}",
+        messages.join("\n")
+    );
+}
+
+fn point(rng: &mut Pcg64, clustered: bool) -> [f32; 3] {
+    if clustered {
+        let centres = [[0.1f32, 0.2, 0.3], [0.8, 0.5, 0.5], [0.5, 0.9, 0.1]];
+        let c = centres[rng.random_range(0..centres.len())];
+        let s = if rng.random_bool(0.3) { 0.003 } else { 0.1 };
+        [0, 1, 2].map(|k| c[k] + s * rng.random_range(-1.0..1.0f32))
+    } else {
+        [rng.random(), rng.random(), rng.random()]
+    }
+}
+
+fn sets(seed: u64, nq: usize, np: usize, clustered: bool) -> (Vec<Query>, Vec<Photon>) {
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let queries = (0..nq)
+        .map(|i| {
+            let n = if rng.random_bool(0.5) {
+                [0.0, 1.0, 0.0]
+            } else {
+                [0.0, 0.0, 1.0]
+            };
+            Query::new(point(&mut rng, clustered), n, i as u32, [rng.random(), 0.5, 0.25])
+        })
+        .collect();
+    let photons = (0..np)
+        .map(|_| {
+            let d = [
+                rng.random_range(-1.0..1.0f32),
+                rng.random_range(-1.0..1.0f32),
+                0.5,
+            ];
+            Photon::new(point(&mut rng, clustered), d, [rng.random(), rng.random(), 1.0])
+        })
+        .collect();
+    (queries, photons)
+}
+
+type Levels = Vec<(u32, &'static str, Vec<u32>)>;
+
+fn run_both(
+    ctx: &Context,
+    queries: &[Query],
+    photons: &[Photon],
+    params: &BfsParams,
+) -> (BfsOutput, Levels, Levels) {
+    let mut cpu_levels = Vec::new();
+    let mut gpu_levels = Vec::new();
+    let cpu = bfs::search(
+        &mut CpuBackend::default(),
+        queries,
+        photons,
+        params,
+        Some(&mut |s: Snapshot<'_>| cpu_levels.push((s.step, s.name, s.words.to_vec()))),
+    )
+    .expect("cpu search");
+    let mut backend = VulkanSearch::new(ctx).expect("pipelines");
+    let gpu = bfs::search(
+        &mut backend,
+        queries,
+        photons,
+        params,
+        Some(&mut |s: Snapshot<'_>| gpu_levels.push((s.step, s.name, s.words.to_vec()))),
+    )
+    .expect("vulkan search");
+    assert_no_validation_messages(ctx);
+    assert_eq!(gpu.hits, cpu.hits);
+    assert_eq!(gpu.stats, cpu.stats);
+    assert_eq!((gpu.levels, gpu.batches), (cpu.levels, cpu.batches));
+    (gpu, cpu_levels, gpu_levels)
+}
+
+/// Every buffer of every level, bit for bit: integer buffers must match
+/// exactly, and so do the float ones (boxes, positions), because the kernels
+/// repeat the twins' operations in order with `precise`.
+fn assert_levels_equal(cpu: &Levels, gpu: &Levels) {
+    assert_eq!(cpu.len(), gpu.len(), "different number of level buffers");
+    for ((s, name, want), (t, got_name, got)) in cpu.iter().zip(gpu) {
+        assert_eq!((s, name), (t, got_name));
+        if want != got {
+            let first = want.iter().zip(got).position(|(a, b)| a != b);
+            panic!(
+                "step {s}: buffer {name} differs ({} vs {} words, first difference at {first:?})",
+                want.len(),
+                got.len()
+            );
+        }
+    }
+}
+
+/// The pairs the search found, rebuilt from the leaves the GPU produced
+/// (test mode): each query's leaf photons within the radius, ascending.
+fn pairs_from_leaves(levels: &Levels, queries: &[Query], photons: &[Photon], r: f32) -> Vec<Vec<u32>> {
+    let mut pairs = vec![Vec::new(); queries.len()];
+    let mut seen = vec![0u32; queries.len()];
+    let find = |step: u32, name: &str| -> &Vec<u32> {
+        &levels
+            .iter()
+            .find(|(s, n, _)| *s == step && *n == name)
+            .unwrap_or_else(|| panic!("no {name} at step {step}"))
+            .2
+    };
+    let steps = levels.iter().map(|l| l.0).max().unwrap_or(0);
+    for step in 1..=steps {
+        let leaves = find(step, "leaves");
+        let qp = find(step, "partitioned query elements");
+        let lpe = find(step, "leaf photon elements");
+        for l in leaves.chunks_exact(leaf::WORDS) {
+            let (q_off, q_cnt, p_off, p_cnt) = (
+                l[leaf::Q_OFF] as usize,
+                l[leaf::Q_CNT] as usize,
+                l[leaf::P_OFF] as usize,
+                l[leaf::P_CNT] as usize,
+            );
+            for e in q_off..q_off + q_cnt {
+                let qi = qp[4 * e + 3] as usize;
+                seen[qi] += 1;
+                let q = &queries[qi];
+                pairs[qi] = lpe[p_off..p_off + p_cnt]
+                    .iter()
+                    .copied()
+                    .filter(|&p| simppm_scheduler::in_range(q, &photons[p as usize], r * r))
+                    .collect();
+            }
+        }
+    }
+    assert!(seen.iter().all(|&s| s <= 1), "a query reached two leaves");
+    pairs
+}
+
+fn check(ctx: &Context, queries: &[Query], photons: &[Photon], params: &BfsParams) -> BfsOutput {
+    let r = params.search.radius;
+    let (gpu, cpu_levels, gpu_levels) = run_both(ctx, queries, photons, params);
+    assert_levels_equal(&cpu_levels, &gpu_levels);
+    let want = simppm_scheduler::brute_force_pairs(queries, photons, r);
+    let counts: Vec<u32> = want.iter().map(|p| p.len() as u32).collect();
+    assert_eq!(gpu.hits, counts, "per-query pair counts differ from brute force");
+    let from_leaves = pairs_from_leaves(&gpu_levels, queries, photons, r);
+    for (i, (a, b)) in from_leaves.iter().zip(&want).enumerate() {
+        assert!(a == b, "query {i}: pairs differ from brute force");
+    }
+    // Radiance against the recursive search: the tolerance is a relative
+    // 1e-6 of the largest value (float sums in the same order should give
+    // bit-identical results, which the assertion below also reports).
+    let (recursive, _) = simppm_scheduler::radiance(queries, photons, &params.search);
+    let scale = recursive
+        .iter()
+        .flatten()
+        .fold(0.0f32, |m, v| m.max(v.abs()))
+        .max(f32::MIN_POSITIVE);
+    let worst = gpu
+        .radiance
+        .iter()
+        .flatten()
+        .zip(recursive.iter().flatten())
+        .map(|(a, b)| (a - b).abs() / scale)
+        .fold(0.0f32, f32::max);
+    assert!(
+        worst <= 1e-6,
+        "radiance differs from the recursive search by {worst} (relative)"
+    );
+    if worst > 0.0 {
+        eprintln!("note: radiance not bit-identical to the recursive search (max relative {worst})");
+    }
+    gpu
+}
+
+#[test]
+fn random_and_clustered_sets_match_brute_force_and_the_cpu_levels() {
+    let ctx = context();
+    for (seed, clustered, nq, np, r) in [
+        (1, false, 1000, 4000, 0.05),
+        (2, true, 5000, 20000, 0.01),
+        (3, true, 3000, 30000, 0.03),
+        (4, false, 17, 5, 0.3),
+    ] {
+        let (q, p) = sets(seed, nq, np, clustered);
+        let out = check(&ctx, &q, &p, &BfsParams::new(r));
+        assert!(out.stats.pairs_in_range > 0);
+    }
+}
+
+#[test]
+fn dumped_real_passes_of_the_default_scene() {
+    let ctx = context();
+    let mut scene = simppm::Scene::default_scene().expect("default scene");
+    let c = scene.camera.clone();
+    scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 48);
+    let settings = simppm::RenderSettings {
+        photons: 10_000,
+        ..simppm::RenderSettings::default()
+    };
+    let renderer = simppm::Renderer::new(&scene, settings).expect("settings");
+    for pass in [1, 9] {
+        let dump = renderer.pass_inputs(pass);
+        check(&ctx, &dump.queries, &dump.photons, &BfsParams::new(dump.radius));
+        check(
+            &ctx,
+            &dump.queries,
+            &dump.photons,
+            &BfsParams::new(dump.radius * 3.0),
+        );
+    }
+}
+
+#[test]
+fn stress_cases_give_right_answers_without_validation_messages() {
+    let ctx = context();
+    let (q, p) = sets(7, 2000, 6000, true);
+    // A radius covering the scene: every photon in every node.
+    check(&ctx, &q, &p, &BfsParams::new(5.0));
+    // All queries at one point.
+    let same: Vec<Query> = q
+        .iter()
+        .map(|x| Query {
+            position: [0.5, 0.5, 0.5],
+            ..*x
+        })
+        .collect();
+    check(&ctx, &same, &p, &BfsParams::new(0.05));
+    // No photons.
+    let mut backend = VulkanSearch::new(&ctx).expect("pipelines");
+    let none = bfs::search(&mut backend, &q, &[], &BfsParams::new(0.05), None).expect("search");
+    assert!(none.hits.iter().all(|&h| h == 0) && none.radiance.iter().all(|r| *r == [0.0; 3]));
+    assert_no_validation_messages(&ctx);
+    // A memory budget that forces batching (and, at the root, leaves).
+    let free = check(&ctx, &q, &p, &BfsParams::new(0.02));
+    for budget in [free.peak_bytes * 2 / 3, free.peak_bytes / 3, 1] {
+        let params = BfsParams {
+            search: SearchParams::new(0.02),
+            memory_budget: Some(budget),
+        };
+        let out = check(&ctx, &q, &p, &params);
+        assert!(
+            out.batches + out.forced_leaves > 0,
+            "budget {budget} did not batch"
+        );
+    }
+}
