@@ -182,7 +182,7 @@ fn ppm_converges_to_the_path_tracer() {
     let mut errors = Vec::new();
     for passes in [4u32, 16, 64, 256] {
         while r.film().passes() < passes {
-            r.render_pass();
+            r.render_pass().expect("pass");
         }
         errors.push((passes, rmse(&r.film().image(), &reference)));
     }

@@ -12,8 +12,8 @@ use simppm_scheduler::level::leaf;
 use simppm_scheduler::{Photon, Query, SearchParams};
 use simppm_vulkan::{Context, ContextOptions, VulkanSearch};
 
-fn context() -> Context {
-    match Context::new(&ContextOptions { validation: true }) {
+fn context() -> VulkanSearch {
+    match Context::new(&ContextOptions { validation: true }).and_then(VulkanSearch::new) {
         Ok(c) => c,
         Err(e) => panic!(
             "no Vulkan device for the conformance tests ({e}); install one (Debian: mesa-vulkan-drivers, \
@@ -22,8 +22,8 @@ fn context() -> Context {
     }
 }
 
-fn assert_no_validation_messages(ctx: &Context) {
-    let messages = ctx.take_validation_messages();
+fn assert_no_validation_messages(backend: &VulkanSearch) {
+    let messages = backend.context().take_validation_messages();
     assert!(
         messages.is_empty(),
         "validation messages:\n{}",
@@ -70,7 +70,7 @@ fn sets(seed: u64, nq: usize, np: usize, clustered: bool) -> (Vec<Query>, Vec<Ph
 type Levels = Vec<(u32, &'static str, Vec<u32>)>;
 
 fn run_both(
-    ctx: &Context,
+    backend: &mut VulkanSearch,
     queries: &[Query],
     photons: &[Photon],
     params: &BfsParams,
@@ -85,16 +85,15 @@ fn run_both(
         Some(&mut |s: Snapshot<'_>| cpu_levels.push((s.step, s.name, s.words.to_vec()))),
     )
     .expect("cpu search");
-    let mut backend = VulkanSearch::new(ctx).expect("pipelines");
     let gpu = bfs::search(
-        &mut backend,
+        &mut *backend,
         queries,
         photons,
         params,
         Some(&mut |s: Snapshot<'_>| gpu_levels.push((s.step, s.name, s.words.to_vec()))),
     )
     .expect("vulkan search");
-    assert_no_validation_messages(ctx);
+    assert_no_validation_messages(backend);
     assert_eq!(gpu.hits, cpu.hits);
     assert_eq!(gpu.stats, cpu.stats);
     assert_eq!((gpu.levels, gpu.batches), (cpu.levels, cpu.batches));
@@ -159,7 +158,7 @@ fn pairs_from_leaves(levels: &Levels, queries: &[Query], photons: &[Photon], r: 
     pairs
 }
 
-fn check(ctx: &Context, queries: &[Query], photons: &[Photon], params: &BfsParams) -> BfsOutput {
+fn check(ctx: &mut VulkanSearch, queries: &[Query], photons: &[Photon], params: &BfsParams) -> BfsOutput {
     let r = params.search.radius;
     let (gpu, cpu_levels, gpu_levels) = run_both(ctx, queries, photons, params);
     assert_levels_equal(&cpu_levels, &gpu_levels);
@@ -198,7 +197,7 @@ fn check(ctx: &Context, queries: &[Query], photons: &[Photon], params: &BfsParam
 
 #[test]
 fn random_and_clustered_sets_match_brute_force_and_the_cpu_levels() {
-    let ctx = context();
+    let mut ctx = context();
     for (seed, clustered, nq, np, r) in [
         (1, false, 1000, 4000, 0.05),
         (2, true, 5000, 20000, 0.01),
@@ -206,14 +205,14 @@ fn random_and_clustered_sets_match_brute_force_and_the_cpu_levels() {
         (4, false, 17, 5, 0.3),
     ] {
         let (q, p) = sets(seed, nq, np, clustered);
-        let out = check(&ctx, &q, &p, &BfsParams::new(r));
+        let out = check(&mut ctx, &q, &p, &BfsParams::new(r));
         assert!(out.stats.pairs_in_range > 0);
     }
 }
 
 #[test]
 fn dumped_real_passes_of_the_default_scene() {
-    let ctx = context();
+    let mut ctx = context();
     let mut scene = simppm::Scene::default_scene().expect("default scene");
     let c = scene.camera.clone();
     scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 48);
@@ -224,9 +223,14 @@ fn dumped_real_passes_of_the_default_scene() {
     let renderer = simppm::Renderer::new(&scene, settings).expect("settings");
     for pass in [1, 9] {
         let dump = renderer.pass_inputs(pass);
-        check(&ctx, &dump.queries, &dump.photons, &BfsParams::new(dump.radius));
         check(
-            &ctx,
+            &mut ctx,
+            &dump.queries,
+            &dump.photons,
+            &BfsParams::new(dump.radius),
+        );
+        check(
+            &mut ctx,
             &dump.queries,
             &dump.photons,
             &BfsParams::new(dump.radius * 3.0),
@@ -236,10 +240,10 @@ fn dumped_real_passes_of_the_default_scene() {
 
 #[test]
 fn stress_cases_give_right_answers_without_validation_messages() {
-    let ctx = context();
+    let mut ctx = context();
     let (q, p) = sets(7, 2000, 6000, true);
     // A radius covering the scene: every photon in every node.
-    check(&ctx, &q, &p, &BfsParams::new(5.0));
+    check(&mut ctx, &q, &p, &BfsParams::new(5.0));
     // All queries at one point.
     let same: Vec<Query> = q
         .iter()
@@ -248,23 +252,68 @@ fn stress_cases_give_right_answers_without_validation_messages() {
             ..*x
         })
         .collect();
-    check(&ctx, &same, &p, &BfsParams::new(0.05));
+    check(&mut ctx, &same, &p, &BfsParams::new(0.05));
     // No photons.
-    let mut backend = VulkanSearch::new(&ctx).expect("pipelines");
-    let none = bfs::search(&mut backend, &q, &[], &BfsParams::new(0.05), None).expect("search");
+    let none = bfs::search(&mut ctx, &q, &[], &BfsParams::new(0.05), None).expect("search");
     assert!(none.hits.iter().all(|&h| h == 0) && none.radiance.iter().all(|r| *r == [0.0; 3]));
     assert_no_validation_messages(&ctx);
     // A memory budget that forces batching (and, at the root, leaves).
-    let free = check(&ctx, &q, &p, &BfsParams::new(0.02));
+    let free = check(&mut ctx, &q, &p, &BfsParams::new(0.02));
     for budget in [free.peak_bytes * 2 / 3, free.peak_bytes / 3, 1] {
         let params = BfsParams {
             search: SearchParams::new(0.02),
             memory_budget: Some(budget),
         };
-        let out = check(&ctx, &q, &p, &params);
+        let out = check(&mut ctx, &q, &p, &params);
         assert!(
             out.batches + out.forced_leaves > 0,
             "budget {budget} did not batch"
         );
+    }
+}
+
+#[test]
+fn the_default_scene_renders_the_same_with_both_backends() {
+    let mut scene = simppm::Scene::default_scene().expect("default scene");
+    let c = scene.camera.clone();
+    scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 64, 64);
+    let render = |backend| {
+        let settings = simppm::RenderSettings {
+            photons: 20_000,
+            backend,
+            ..simppm::RenderSettings::default()
+        };
+        let mut r = simppm::Renderer::new(&scene, settings).expect("settings");
+        let name = r.search_backend();
+        for _ in 0..3 {
+            r.render_pass().expect("pass");
+        }
+        (name, r.film().image())
+    };
+    let (cpu_name, cpu) = render(simppm::BackendChoice::Cpu);
+    let (gpu_name, gpu) = render(simppm::BackendChoice::Vulkan);
+    assert!(cpu_name.starts_with("cpu"), "{cpu_name}");
+    assert!(
+        gpu_name.starts_with("vulkan"),
+        "the Vulkan backend fell back: {gpu_name}"
+    );
+    // Tolerance: 1e-5 relative per pixel and channel (the searches sum the
+    // same photons in the same order, so in practice they agree exactly).
+    let mut exact = true;
+    for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
+        for k in 0..3 {
+            let tol = 1e-5 * a[k].abs().max(1e-3);
+            assert!(
+                (a[k] - b[k]).abs() <= tol,
+                "pixel {i} channel {k}: cpu {} vulkan {}",
+                a[k],
+                b[k]
+            );
+            exact &= a[k].to_bits() == b[k].to_bits();
+        }
+    }
+    assert!(simppm::render::Integrator::Ppm == simppm::RenderSettings::default().integrator);
+    if !exact {
+        eprintln!("note: the images agree within tolerance but not bit for bit");
     }
 }

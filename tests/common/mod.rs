@@ -57,7 +57,7 @@ pub fn closed_cube(material: &str) -> String {
 pub fn render(scene: &Scene, settings: RenderSettings, passes: u32) -> Vec<[f32; 3]> {
     let mut r = Renderer::new(scene, settings).expect("settings");
     for _ in 0..passes {
-        r.render_pass();
+        r.render_pass().expect("pass");
     }
     r.film().image()
 }

@@ -14,33 +14,34 @@ use simppm_scheduler::level::push;
 
 /// The Vulkan backend of the breadth-first search.
 #[derive(Debug)]
-pub struct VulkanSearch<'a> {
-    ctx: &'a Context,
+pub struct VulkanSearch {
     kernels: Vec<(LevelKernel, Kernel)>,
     scan: Scan,
     segscan: SegmentedScan,
     boxes: SegmentedBoxes,
+    // Last: pipelines go before the device (each also holds it alive).
+    ctx: Context,
 }
 
-impl<'a> VulkanSearch<'a> {
-    /// Builds every pipeline of the search on `ctx`.
-    pub fn new(ctx: &'a Context) -> Result<Self> {
+impl VulkanSearch {
+    /// Builds every pipeline of the search on `ctx`, which it keeps.
+    pub fn new(ctx: Context) -> Result<Self> {
         let kernels = LevelKernel::ALL
             .iter()
-            .map(|&k| Ok((k, build(ctx, k.name())?)))
+            .map(|&k| Ok((k, build(&ctx, k.name())?)))
             .collect::<Result<Vec<_>>>()?;
         Ok(Self {
-            ctx,
             kernels,
-            scan: Scan::new(ctx)?,
-            segscan: SegmentedScan::new(ctx)?,
-            boxes: SegmentedBoxes::new(ctx)?,
+            scan: Scan::new(&ctx)?,
+            segscan: SegmentedScan::new(&ctx)?,
+            boxes: SegmentedBoxes::new(&ctx)?,
+            ctx,
         })
     }
 
     /// The device context.
     pub fn context(&self) -> &Context {
-        self.ctx
+        &self.ctx
     }
 
     fn kernel(&self, k: LevelKernel) -> Result<&Kernel> {
@@ -52,7 +53,7 @@ impl<'a> VulkanSearch<'a> {
     }
 }
 
-impl Backend for VulkanSearch<'_> {
+impl Backend for VulkanSearch {
     type Buffer = Buffer;
     type Error = Error;
 
@@ -63,41 +64,41 @@ impl Backend for VulkanSearch<'_> {
 
     fn upload(&mut self, name: &'static str, words: &[u32]) -> Result<Buffer> {
         if words.is_empty() {
-            return Buffer::from_slice(self.ctx, name, &[0u32]);
+            return Buffer::from_slice(&self.ctx, name, &[0u32]);
         }
-        Buffer::from_slice(self.ctx, name, words)
+        Buffer::from_slice(&self.ctx, name, words)
     }
 
     fn alloc(&mut self, name: &'static str, words: usize) -> Result<Buffer> {
-        Buffer::new(self.ctx, name, words.max(1) as u64 * 4)
+        Buffer::new(&self.ctx, name, words.max(1) as u64 * 4)
     }
 
     fn read(&mut self, buffer: &Buffer, offset: usize, words: usize) -> Result<Vec<u32>> {
         if offset == 0 {
-            return buffer.download(self.ctx, words);
+            return buffer.download(&self.ctx, words);
         }
         let part = self.copy("read-back range", buffer, offset, words)?;
-        part.download(self.ctx, words)
+        part.download(&self.ctx, words)
     }
 
     fn copy(&mut self, name: &'static str, buffer: &Buffer, offset: usize, words: usize) -> Result<Buffer> {
         let out = self.alloc(name, words)?;
-        copy_region(self.ctx, buffer, offset as u64 * 4, &out, words as u64 * 4)?;
+        copy_region(&self.ctx, buffer, offset as u64 * 4, &out, words as u64 * 4)?;
         Ok(out)
     }
 
     fn scan(&mut self, values: &Buffer, n: u32) -> Result<Buffer> {
-        let mut b = self.scan.run(self.ctx, values, n, false)?;
+        let mut b = self.scan.run(&self.ctx, values, n, false)?;
         Ok(b.scanned.swap_remove(0))
     }
 
     fn segmented_scan(&mut self, values: &Buffer, heads: &Buffer, n: u32) -> Result<Buffer> {
-        let mut b = self.segscan.run(self.ctx, values, heads, n, false)?;
+        let mut b = self.segscan.run(&self.ctx, values, heads, n, false)?;
         Ok(b.carries.swap_remove(0))
     }
 
     fn segment_boxes(&mut self, points: &Buffer, heads: &Buffer, n: u32, segments: u32) -> Result<Buffer> {
-        self.boxes.run(self.ctx, points, heads, n, 4, segments)
+        self.boxes.run(&self.ctx, points, heads, n, 4, segments)
     }
 
     fn run(&mut self, kernel: LevelKernel, groups: u32, push: &[u32; 8], buffers: &[&Buffer]) -> Result<()> {
@@ -107,7 +108,7 @@ impl Backend for VulkanSearch<'_> {
         words[push::GROUPS_X] = g[0];
         let k = self.kernel(kernel)?;
         run(
-            self.ctx,
+            &self.ctx,
             &[Dispatch {
                 kernel: k,
                 buffers: buffers.to_vec(),

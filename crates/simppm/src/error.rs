@@ -81,6 +81,9 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// The Vulkan search failed and the CPU fallback is not allowed.
+    #[error("Vulkan search: {0}")]
+    Vulkan(String),
 }
 
 /// Result with this crate's [`Error`].

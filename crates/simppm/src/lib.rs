@@ -17,8 +17,10 @@ pub mod ppm;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod search;
 pub mod state;
 
 pub use error::{Error, Result};
 pub use render::{Integrator, PassReport, RenderSettings, Renderer};
 pub use scene::Scene;
+pub use search::{BackendChoice, SearchEngine};

@@ -5,7 +5,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use simppm::film::{preview_path, Film};
 use simppm::state::{state_path, Fingerprint, RenderState};
-use simppm::{Integrator, PassReport, RenderSettings, Renderer, Scene};
+use simppm::{BackendChoice, Integrator, PassReport, RenderSettings, Renderer, Scene};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -101,6 +101,12 @@ struct RenderArgs {
     /// Estimator.
     #[arg(long, value_enum, default_value_t = IntegratorArg::Ppm)]
     integrator: IntegratorArg,
+    /// Range-search backend: auto takes Vulkan on a real GPU and the CPU otherwise.
+    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
+    backend: BackendArg,
+    /// Device memory the Vulkan search may hold, e.g. 512M or 4G (default: half the device heap).
+    #[arg(long, value_parser = parse_size)]
+    gpu_memory: Option<u64>,
     /// Print per-pass statistics (range search counters, phase times).
     #[arg(long)]
     stats: bool,
@@ -186,7 +192,41 @@ fn settings(args: &SceneArgs, integrator: Integrator) -> RenderSettings {
         alpha: args.alpha,
         seed: args.seed,
         max_depth: args.max_depth,
+        ..RenderSettings::default()
     }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum BackendArg {
+    /// Vulkan on a real GPU, else the CPU.
+    Auto,
+    /// The recursive CPU search.
+    Cpu,
+    /// The breadth-first Vulkan search on any Vulkan device (lavapipe included).
+    Vulkan,
+}
+
+/// A byte count: a number with an optional K, M, G or T suffix (powers of
+/// 1024; a trailing `B` or `iB` is accepted).
+fn parse_size(text: &str) -> std::result::Result<u64, String> {
+    let t = text.trim();
+    let t = t.strip_suffix("iB").or_else(|| t.strip_suffix('B')).unwrap_or(t);
+    let (number, shift) = match t.chars().last().map(|c| c.to_ascii_uppercase()) {
+        Some('K') => (&t[..t.len() - 1], 10),
+        Some('M') => (&t[..t.len() - 1], 20),
+        Some('G') => (&t[..t.len() - 1], 30),
+        Some('T') => (&t[..t.len() - 1], 40),
+        _ => (t, 0),
+    };
+    let value: f64 = number
+        .trim()
+        .parse()
+        .map_err(|_| format!("{text:?} is not a size (e.g. 512M, 4G, 1500000)"))?;
+    let bytes = value * (1u64 << shift) as f64;
+    if !(1.0..1.8e19).contains(&bytes) {
+        return Err(format!("{text:?} is not a positive size"));
+    }
+    Ok(bytes as u64)
 }
 
 fn check_output(out: &Path) -> Result<()> {
@@ -236,7 +276,20 @@ fn render(args: RenderArgs) -> Result<()> {
         IntegratorArg::Path => Integrator::Path,
     };
     let scene = load_scene(&args.scene)?;
-    let mut renderer = Renderer::new(&scene, settings(&args.scene, integrator))?;
+    let mut render_settings = settings(&args.scene, integrator);
+    render_settings.backend = match args.backend {
+        BackendArg::Auto => BackendChoice::Auto,
+        BackendArg::Cpu => BackendChoice::Cpu,
+        BackendArg::Vulkan => BackendChoice::Vulkan,
+    };
+    render_settings.gpu_memory = args.gpu_memory;
+    let mut renderer = Renderer::new(&scene, render_settings)?;
+    for notice in renderer.take_notices() {
+        eprintln!("notice: {notice}");
+    }
+    if integrator == Integrator::Ppm {
+        eprintln!("search: {}", renderer.search_backend());
+    }
     let fingerprint = Fingerprint::of(&renderer);
     let cam = &scene.camera;
 
@@ -350,7 +403,10 @@ fn render(args: RenderArgs) -> Result<()> {
                 break;
             }
         }
-        let report = renderer.render_pass();
+        let report = renderer.render_pass()?;
+        for notice in &report.notices {
+            progress.println(&format!("notice: {notice}"));
+        }
         done_here += 1;
         photon_paths += report.photon_paths;
         if args.stats {

@@ -5,8 +5,9 @@ use crate::film::Film;
 use crate::path::path_pass;
 use crate::ppm::{camera_pass, default_radius, photon_pass, photon_pass_into, radius_squared, PhotonBuffers};
 use crate::scene::Scene;
+use crate::search::{BackendChoice, SearchEngine};
 use simppm_scheduler::dump::PassDump;
-use simppm_scheduler::{SearchParams, SearchStats};
+use simppm_scheduler::SearchStats;
 use std::time::{Duration, Instant};
 
 /// Which estimator fills the film.
@@ -33,6 +34,12 @@ pub struct RenderSettings {
     pub seed: u32,
     /// Longest path (bounces) of camera and photon paths.
     pub max_depth: u32,
+    /// The range search's backend (the library default is the CPU; the
+    /// command line's is `auto`).
+    pub backend: BackendChoice,
+    /// Device memory the Vulkan search may hold (bytes); `None`: half the
+    /// device heap.
+    pub gpu_memory: Option<u64>,
 }
 
 impl Default for RenderSettings {
@@ -44,6 +51,8 @@ impl Default for RenderSettings {
             alpha: 0.5,
             seed: 0,
             max_depth: 16,
+            backend: BackendChoice::Cpu,
+            gpu_memory: None,
         }
     }
 }
@@ -69,6 +78,8 @@ pub struct PassReport {
     pub search: Duration,
     /// Range-search statistics.
     pub search_stats: Option<SearchStats>,
+    /// Notices of the pass (a backend that fell back to the CPU).
+    pub notices: Vec<String>,
 }
 
 /// A render in progress.
@@ -79,6 +90,7 @@ pub struct Renderer<'a> {
     r0: f32,
     film: Film,
     photon_buffers: PhotonBuffers,
+    search: SearchEngine,
 }
 
 impl<'a> Renderer<'a> {
@@ -109,12 +121,19 @@ impl<'a> Renderer<'a> {
             None => default_radius(scene, settings.photons),
         };
         let cam = &scene.camera;
+        let backend = if settings.integrator == Integrator::Ppm {
+            settings.backend
+        } else {
+            BackendChoice::Cpu
+        };
+        let search = SearchEngine::open(backend, settings.gpu_memory)?;
         Ok(Self {
             scene,
             settings,
             r0,
             film: Film::new(cam.width, cam.height, 1),
             photon_buffers: PhotonBuffers::default(),
+            search,
         })
     }
 
@@ -126,6 +145,16 @@ impl<'a> Renderer<'a> {
     /// The radius of pass `k`.
     pub fn radius(&self, k: u32) -> f32 {
         radius_squared(self.r0, self.settings.alpha, k).sqrt()
+    }
+
+    /// The range search in use (backend and device).
+    pub fn search_backend(&self) -> String {
+        self.search.description()
+    }
+
+    /// Notices from opening the search backend (fallbacks), once.
+    pub fn take_notices(&mut self) -> Vec<String> {
+        self.search.take_notices()
     }
 
     /// The settings.
@@ -172,8 +201,9 @@ impl<'a> Renderer<'a> {
         }
     }
 
-    /// Renders the next pass into the film.
-    pub fn render_pass(&mut self) -> PassReport {
+    /// Renders the next pass into the film. Fails only when the Vulkan
+    /// search fails and `SIMPPM_REQUIRE_VULKAN=1` forbids the CPU fallback.
+    pub fn render_pass(&mut self) -> Result<PassReport> {
         let k = self.film.next_pass();
         let s = &self.settings;
         let mut report = PassReport {
@@ -207,8 +237,8 @@ impl<'a> Renderer<'a> {
                 // Phase 3: the simultaneous range search.
                 let t = Instant::now();
                 let radius = self.radius(k);
-                let (radiance, stats) =
-                    simppm_scheduler::radiance(&cam.queries, photons, &SearchParams::new(radius));
+                let (radiance, stats) = self.search.radiance(&cam.queries, photons, radius)?;
+                report.notices = self.search.take_notices();
                 report.search = t.elapsed();
                 // Phase 4: accumulate; photons and queries are dropped here.
                 let mut values = cam.emission;
@@ -226,6 +256,6 @@ impl<'a> Renderer<'a> {
                 report.search_stats = Some(stats);
             }
         }
-        report
+        Ok(report)
     }
 }

@@ -52,9 +52,9 @@ impl Case {
             !out.status.success(),
             "expected failure for {args:?}; stderr: {stderr}"
         );
-        assert_eq!(
-            out.status.code(),
-            Some(1),
+        // 1 for bad input, 2 for a malformed command line (clap's usage error).
+        assert!(
+            matches!(out.status.code(), Some(1 | 2)),
             "exit code for {args:?}; stderr: {stderr}"
         );
         assert!(!stderr.contains("panicked"), "panic for {args:?}: {stderr}");
@@ -219,6 +219,53 @@ fn bad_mtl_values_and_settings() {
         &["missing-dir"],
     );
     c.fails(&["render", "s.toml", "--out", "out.png"], &["out.png", ".exr"]);
+    c.fails(
+        &["render", "s.toml", "--backend", "cuda", "--out", "out.exr"],
+        &["--backend", "cuda", "vulkan"],
+    );
+    c.fails(
+        &["render", "s.toml", "--gpu-memory", "lots", "--out", "out.exr"],
+        &["--gpu-memory", "lots", "512M"],
+    );
+}
+
+/// `--backend vulkan` renders the same image as `--backend cpu` and says so
+/// at the start; `--gpu-memory` small enough to force batching changes
+/// nothing.
+#[test]
+fn both_backends_render_the_same_image() {
+    let c = Case::new();
+    c.scene(GOOD_OBJ, GOOD_MTL, CAMERA);
+    let mut images = Vec::new();
+    for extra in [
+        &["--backend", "cpu"][..],
+        &["--backend", "vulkan"],
+        &["--backend", "vulkan", "--gpu-memory", "64K"],
+    ] {
+        let mut args = vec![
+            "render",
+            "s.toml",
+            "--passes",
+            "2",
+            "--photons",
+            "3000",
+            "--out",
+            "out.exr",
+        ];
+        args.extend_from_slice(extra);
+        let out = simppm(&args, c.path());
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{stderr}");
+        let want = format!("search: {}", extra[1]);
+        assert!(stderr.contains(&want), "{want:?} not in {stderr}");
+        images.push(
+            simppm::film::read_exr(&c.path().join("out.exr"))
+                .expect("read exr")
+                .2,
+        );
+    }
+    assert!(images[0] == images[1], "cpu and vulkan images differ");
+    assert!(images[0] == images[2], "batching changed the image");
 }
 
 #[test]

@@ -1,0 +1,125 @@
+//! The range search a render runs: the recursive CPU search, or the
+//! breadth-first search on a Vulkan device.
+
+use crate::error::{Error, Result};
+use simppm_scheduler::bfs::{self, BfsParams};
+use simppm_scheduler::{Photon, Query, SearchParams, SearchStats};
+use simppm_vulkan::{Context, ContextOptions, VulkanSearch};
+
+/// Which search backend a render asks for.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BackendChoice {
+    /// Vulkan on a real GPU, the CPU otherwise (a CPU Vulkan driver such as
+    /// lavapipe is far slower than the CPU search).
+    Auto,
+    /// The recursive CPU search.
+    #[default]
+    Cpu,
+    /// The Vulkan search on whatever device Vulkan offers (`SIMPPM_VK_DEVICE`
+    /// picks one), lavapipe included.
+    Vulkan,
+}
+
+/// The search engine of a render.
+#[derive(Debug)]
+pub struct SearchEngine {
+    vulkan: Option<Box<VulkanSearch>>,
+    budget: Option<u64>,
+    notices: Vec<String>,
+}
+
+impl SearchEngine {
+    /// Opens the backend `choice` asks for. Without a usable Vulkan device,
+    /// `Vulkan` and `Auto` fall back to the CPU with a notice, unless
+    /// `SIMPPM_REQUIRE_VULKAN=1` makes that an error. `budget` bounds the
+    /// Vulkan search's device memory (bytes; default half the device heap).
+    pub fn open(choice: BackendChoice, budget: Option<u64>) -> Result<Self> {
+        let mut engine = Self {
+            vulkan: None,
+            budget,
+            notices: Vec::new(),
+        };
+        if choice == BackendChoice::Cpu {
+            return Ok(engine);
+        }
+        let opened = Context::new(&ContextOptions { validation: false });
+        match opened {
+            Ok(ctx) if choice == BackendChoice::Auto && !ctx.info().is_gpu => {
+                engine.notices.push(format!(
+                    "backend auto: the only Vulkan device, {} ({}), runs on the CPU and is slower than the \
+                     CPU search; using the CPU (--backend vulkan forces it)",
+                    ctx.info().name,
+                    ctx.info().device_type
+                ));
+            }
+            Ok(ctx) => match VulkanSearch::new(ctx) {
+                Ok(v) => engine.vulkan = Some(Box::new(v)),
+                Err(e) => engine.fall_back(e)?,
+            },
+            Err(e) => engine.fall_back(e)?,
+        }
+        Ok(engine)
+    }
+
+    fn fall_back(&mut self, e: simppm_vulkan::Error) -> Result<()> {
+        if simppm_vulkan::vulkan_required() {
+            return Err(Error::Vulkan(format!(
+                "{e} (SIMPPM_REQUIRE_VULKAN=1 forbids falling back to the CPU)"
+            )));
+        }
+        self.vulkan = None;
+        self.notices
+            .push(format!("Vulkan unavailable ({e}); using the CPU search"));
+        Ok(())
+    }
+
+    /// One line naming the backend and its device.
+    pub fn description(&self) -> String {
+        match &self.vulkan {
+            Some(v) => {
+                let i = v.context().info();
+                format!(
+                    "vulkan (breadth-first) on {} ({}, {}, subgroup {})",
+                    i.name, i.device_type, i.driver, i.subgroup_size
+                )
+            }
+            None => format!("cpu (recursive, {} threads)", rayon::current_num_threads()),
+        }
+    }
+
+    /// Whether the Vulkan search is in use.
+    pub fn is_vulkan(&self) -> bool {
+        self.vulkan.is_some()
+    }
+
+    /// Notices (fallbacks) since the last call.
+    pub fn take_notices(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.notices)
+    }
+
+    /// Per-query radiance of one pass. A Vulkan failure mid-render (device
+    /// lost, out of memory) falls back to the CPU for this and later passes
+    /// with a notice, or is an error under `SIMPPM_REQUIRE_VULKAN=1`.
+    pub fn radiance(
+        &mut self,
+        queries: &[Query],
+        photons: &[Photon],
+        radius: f32,
+    ) -> Result<(Vec<[f32; 3]>, SearchStats)> {
+        if let Some(v) = self.vulkan.as_deref_mut() {
+            let params = BfsParams {
+                search: SearchParams::new(radius),
+                memory_budget: self.budget,
+            };
+            match bfs::search(v, queries, photons, &params, None) {
+                Ok(out) => return Ok((out.radiance, out.stats)),
+                Err(e) => self.fall_back(e)?,
+            }
+        }
+        Ok(simppm_scheduler::radiance(
+            queries,
+            photons,
+            &SearchParams::new(radius),
+        ))
+    }
+}
