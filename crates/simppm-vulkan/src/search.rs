@@ -11,6 +11,7 @@ use crate::gpu::{copy_region, grid, run, Dispatch, Kernel};
 use crate::kernels::{build, Scan, SegmentedBoxes, SegmentedScan};
 use simppm_scheduler::bfs::{Backend, LevelKernel};
 use simppm_scheduler::level::push;
+use std::time::{Duration, Instant};
 
 /// The Vulkan backend of the breadth-first search.
 #[derive(Debug)]
@@ -19,6 +20,7 @@ pub struct VulkanSearch {
     scan: Scan,
     segscan: SegmentedScan,
     boxes: SegmentedBoxes,
+    profile: Vec<(&'static str, Duration, u32)>,
     // Last: pipelines go before the device (each also holds it alive).
     ctx: Context,
 }
@@ -35,6 +37,7 @@ impl VulkanSearch {
             scan: Scan::new(&ctx)?,
             segscan: SegmentedScan::new(&ctx)?,
             boxes: SegmentedBoxes::new(&ctx)?,
+            profile: Vec::new(),
             ctx,
         })
     }
@@ -42,6 +45,28 @@ impl VulkanSearch {
     /// The device context.
     pub fn context(&self) -> &Context {
         &self.ctx
+    }
+
+    /// Host wall time per operation (kernel or driver name, total, calls)
+    /// since the last call, slowest first.
+    pub fn take_profile(&mut self) -> Vec<(&'static str, Duration, u32)> {
+        let mut p = std::mem::take(&mut self.profile);
+        p.sort_by(|a, b| b.1.cmp(&a.1));
+        p
+    }
+
+    fn timed<T>(&mut self, name: &'static str, f: impl FnOnce(&mut Self) -> Result<T>) -> Result<T> {
+        let t = Instant::now();
+        let r = f(self);
+        let dt = t.elapsed();
+        match self.profile.iter_mut().find(|e| e.0 == name) {
+            Some(e) => {
+                e.1 += dt;
+                e.2 += 1;
+            }
+            None => self.profile.push((name, dt, 1)),
+        }
+        r
     }
 
     fn kernel(&self, k: LevelKernel) -> Result<&Kernel> {
@@ -63,22 +88,24 @@ impl Backend for VulkanSearch {
     }
 
     fn upload(&mut self, name: &'static str, words: &[u32]) -> Result<Buffer> {
-        if words.is_empty() {
-            return Buffer::from_slice(&self.ctx, name, &[0u32]);
-        }
-        Buffer::from_slice(&self.ctx, name, words)
+        self.timed("upload", |s| {
+            if words.is_empty() {
+                return Buffer::from_slice(&s.ctx, name, &[0u32]);
+            }
+            Buffer::from_slice(&s.ctx, name, words)
+        })
     }
 
     fn alloc(&mut self, name: &'static str, words: usize) -> Result<Buffer> {
-        Buffer::new(&self.ctx, name, words.max(1) as u64 * 4)
+        self.timed("alloc", |s| Buffer::new(&s.ctx, name, words.max(1) as u64 * 4))
     }
 
     fn read(&mut self, buffer: &Buffer, offset: usize, words: usize) -> Result<Vec<u32>> {
         if offset == 0 {
-            return buffer.download(&self.ctx, words);
+            return self.timed("read", |s| buffer.download(&s.ctx, words));
         }
         let part = self.copy("read-back range", buffer, offset, words)?;
-        part.download(&self.ctx, words)
+        self.timed("read", |s| part.download(&s.ctx, words))
     }
 
     fn copy(&mut self, name: &'static str, buffer: &Buffer, offset: usize, words: usize) -> Result<Buffer> {
@@ -88,17 +115,23 @@ impl Backend for VulkanSearch {
     }
 
     fn scan(&mut self, values: &Buffer, n: u32) -> Result<Buffer> {
-        let mut b = self.scan.run(&self.ctx, values, n, false)?;
-        Ok(b.scanned.swap_remove(0))
+        self.timed("scan", |s| {
+            let mut b = s.scan.run(&s.ctx, values, n, false)?;
+            Ok(b.scanned.swap_remove(0))
+        })
     }
 
     fn segmented_scan(&mut self, values: &Buffer, heads: &Buffer, n: u32) -> Result<Buffer> {
-        let mut b = self.segscan.run(&self.ctx, values, heads, n, false)?;
-        Ok(b.carries.swap_remove(0))
+        self.timed("segmented scan", |s| {
+            let mut b = s.segscan.run(&s.ctx, values, heads, n, false)?;
+            Ok(b.carries.swap_remove(0))
+        })
     }
 
     fn segment_boxes(&mut self, points: &Buffer, heads: &Buffer, n: u32, segments: u32) -> Result<Buffer> {
-        self.boxes.run(&self.ctx, points, heads, n, 4, segments)
+        self.timed("segment boxes", |s| {
+            s.boxes.run(&s.ctx, points, heads, n, 4, segments)
+        })
     }
 
     fn run(&mut self, kernel: LevelKernel, groups: u32, push: &[u32; 8], buffers: &[&Buffer]) -> Result<()> {
@@ -106,16 +139,18 @@ impl Backend for VulkanSearch {
         let g = grid(groups, max);
         let mut words = push.to_vec();
         words[push::GROUPS_X] = g[0];
-        let k = self.kernel(kernel)?;
-        run(
-            &self.ctx,
-            &[Dispatch {
-                kernel: k,
-                buffers: buffers.to_vec(),
-                push: words,
-                groups: g,
-            }],
-        )
+        self.timed(kernel.name(), |s| {
+            let k = s.kernel(kernel)?;
+            run(
+                &s.ctx,
+                &[Dispatch {
+                    kernel: k,
+                    buffers: buffers.to_vec(),
+                    push: words,
+                    groups: g,
+                }],
+            )
+        })
     }
 
     fn default_budget(&self) -> u64 {

@@ -7,6 +7,7 @@
 //! ([`ppm::photon_pass`]), the range search, accumulation into the
 //! [`film::Film`]. A reference path tracer ([`path`]) shares the scene code.
 
+pub mod bench_search;
 pub mod bvh;
 pub mod camera;
 pub mod error;

@@ -38,6 +38,42 @@ enum Command {
     Devices,
     /// Measure the Vulkan kernels (scan, segmented scan, boxes, compaction) against a buffer copy.
     BenchKernels(BenchKernelsArgs),
+    /// Time the range-search methods on the same passes (dumped or generated from scenes).
+    BenchSearch(BenchSearchArgs),
+}
+
+#[derive(Args, Debug)]
+struct BenchSearchArgs {
+    /// Scenes whose passes are searched: built-in names (cornell-box, cornell-glass) or scene files.
+    #[arg(long, value_delimiter = ',', default_values_t = ["cornell-box".to_string(), "cornell-glass".to_string()])]
+    scenes: Vec<String>,
+    /// Pass dumps (from dump-pass) to search as well.
+    #[arg(long, value_delimiter = ',')]
+    dumps: Vec<PathBuf>,
+    /// Photon paths per pass, as multiples of --photons.
+    #[arg(long, value_delimiter = ',', default_values_t = [1.0, 4.0, 16.0])]
+    photon_scale: Vec<f64>,
+    /// Photon paths per pass at scale 1.
+    #[arg(long, default_value_t = 200_000)]
+    photons: usize,
+    /// Which pass of each scene (its radius shrinks with the pass).
+    #[arg(long, default_value_t = 1)]
+    pass: u32,
+    /// Methods: recursive, bfs-cpu, vulkan.
+    #[arg(long, value_delimiter = ',', default_values_t = ["recursive".to_string(), "bfs-cpu".to_string(), "vulkan".to_string()])]
+    methods: Vec<String>,
+    /// Worker-thread counts (default: all cores).
+    #[arg(long, value_delimiter = ',')]
+    threads: Vec<usize>,
+    /// Timed runs per measurement (the median is reported), after one warm-up run.
+    #[arg(long, default_value_t = 3)]
+    reps: usize,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Print where the Vulkan search spends its host time, per operation.
+    #[arg(long)]
+    profile: bool,
 }
 
 #[derive(Args, Debug)]
@@ -157,6 +193,7 @@ fn main() {
         Command::Merge(args) => merge(args),
         Command::Devices => list_devices(),
         Command::BenchKernels(args) => bench_kernels(args),
+        Command::BenchSearch(args) => bench_search(args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -678,6 +715,127 @@ fn bench_kernels(args: BenchKernelsArgs) -> Result<()> {
     }
     if args.json {
         println!("{}", serde_json::json!({ "device": device, "results": results }));
+    }
+    Ok(())
+}
+
+fn bench_search(args: BenchSearchArgs) -> Result<()> {
+    use simppm::bench_search::{measure, Case, Method};
+    let methods = args
+        .methods
+        .iter()
+        .map(|m| {
+            Method::parse(m)
+                .with_context(|| format!("--methods: unknown method {m:?} (recursive, bfs-cpu, vulkan)"))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    if args.reps == 0 {
+        bail!("--reps must be at least 1");
+    }
+    if let Some(bad) = args.photon_scale.iter().find(|s| !(**s > 0.0 && s.is_finite())) {
+        bail!("--photon-scale {bad}: scales must be positive");
+    }
+    let threads = if args.threads.is_empty() {
+        vec![rayon::current_num_threads()]
+    } else {
+        args.threads.clone()
+    };
+    if threads.contains(&0) {
+        bail!("--threads must be at least 1");
+    }
+    let mut vulkan = if methods.contains(&Method::Vulkan) {
+        let ctx = simppm_vulkan::Context::new(&simppm_vulkan::ContextOptions::default())
+            .context("--methods vulkan needs a Vulkan device")?;
+        Some(simppm_vulkan::VulkanSearch::new(ctx)?)
+    } else {
+        None
+    };
+    let mut cases = Vec::new();
+    for name in &args.scenes {
+        let scene = if simppm::scene::BUILTIN_SCENES.contains(&name.as_str()) {
+            Scene::builtin(name)?
+        } else {
+            Scene::load(Path::new(name))?
+        };
+        for &scale in &args.photon_scale {
+            let photons = ((args.photons as f64) * scale).round().max(1.0) as usize;
+            let settings = RenderSettings {
+                photons,
+                ..RenderSettings::default()
+            };
+            let renderer = Renderer::new(&scene, settings)?;
+            let dump = renderer.pass_inputs(args.pass);
+            cases.push(Case {
+                scene: name.clone(),
+                queries: dump.queries,
+                photons: dump.photons,
+                radius: dump.radius,
+            });
+        }
+    }
+    for path in &args.dumps {
+        let dump = simppm_scheduler::dump::PassDump::read(path)
+            .with_context(|| format!("{}: cannot read the pass dump", path.display()))?;
+        cases.push(Case {
+            scene: path.display().to_string(),
+            queries: dump.queries,
+            photons: dump.photons,
+            radius: dump.radius,
+        });
+    }
+    if !args.json {
+        if let Some(v) = &vulkan {
+            eprintln!("vulkan device: {}", v.context().info().name);
+        }
+        println!("| scene | photons | queries | threads | method | median | tests/hit | peak memory |");
+        println!("|---|---|---|---|---|---|---|---|");
+    }
+    let mut rows = Vec::new();
+    for case in &cases {
+        let mut reference: Option<u64> = None;
+        for &t in &threads {
+            for &m in &methods {
+                // The Vulkan search runs on the device: measure it once, at the most threads.
+                if m == Method::Vulkan && Some(&t) != threads.iter().max() {
+                    continue;
+                }
+                let row = measure(case, m, t, args.reps, vulkan.as_mut())?;
+                match reference {
+                    None => reference = Some(row.pairs_in_range),
+                    Some(p) if p != row.pairs_in_range => bail!(
+                        "{} on {}: {} pairs in range, but the first method found {p}",
+                        row.method,
+                        case.scene,
+                        row.pairs_in_range
+                    ),
+                    Some(_) => {}
+                }
+                if !args.json {
+                    println!(
+                        "| {} | {} | {} | {} | {} | {:.1} ms | {:.2} | {:.1} MiB |",
+                        row.scene,
+                        row.photons,
+                        row.queries,
+                        row.threads,
+                        row.method,
+                        row.median_s * 1e3,
+                        row.tests_per_hit(),
+                        row.peak_bytes as f64 / (1 << 20) as f64
+                    );
+                }
+                if args.profile && m == Method::Vulkan {
+                    if let Some(v) = vulkan.as_mut() {
+                        for (name, time, calls) in v.take_profile() {
+                            eprintln!("  {name:24} {:9.1} ms {calls:7} calls", time.as_secs_f64() * 1e3);
+                        }
+                    }
+                }
+                rows.push(row);
+            }
+        }
+    }
+    if args.json {
+        println!("{}", serde_json::json!({ "cases": rows }));
     }
     Ok(())
 }

@@ -16,10 +16,24 @@ use std::path::{Path, PathBuf};
 pub const MAX_RESOLUTION: u32 = 16384;
 
 /// The embedded default scene.
-const DEFAULT_OBJ: &str = include_str!("../../../scenes/cornell-box/cornell-box.obj");
-const DEFAULT_MTL: &str = include_str!("../../../scenes/cornell-box/cornell-box.mtl");
-const DEFAULT_TOML: &str = include_str!("../../../scenes/cornell-box/cornell-box.toml");
-const DEFAULT_NAME: &str = "(embedded cornell-box)";
+/// The scenes built into the binary: (name, TOML, OBJ, MTL).
+const BUILTIN: [(&str, &str, &str, &str); 2] = [
+    (
+        "cornell-box",
+        include_str!("../../../scenes/cornell-box/cornell-box.toml"),
+        include_str!("../../../scenes/cornell-box/cornell-box.obj"),
+        include_str!("../../../scenes/cornell-box/cornell-box.mtl"),
+    ),
+    (
+        "cornell-glass",
+        include_str!("../../../scenes/cornell-glass/cornell-glass.toml"),
+        include_str!("../../../scenes/cornell-glass/cornell-glass.obj"),
+        include_str!("../../../scenes/cornell-glass/cornell-glass.mtl"),
+    ),
+];
+
+/// Names of the built-in scenes (the first is the default).
+pub const BUILTIN_SCENES: [&str; 2] = [BUILTIN[0].0, BUILTIN[1].0];
 
 /// The `[camera]` table of a scene file; every key optional.
 #[derive(Debug, Default, Deserialize)]
@@ -126,13 +140,26 @@ impl Scene {
 
     /// The embedded Cornell box with two blocks and a ceiling light.
     pub fn default_scene() -> Result<Self> {
-        let name = PathBuf::from(DEFAULT_NAME);
-        let desc: SceneDescription = toml::from_str(DEFAULT_TOML).map_err(|e| Error::SceneDescription {
+        Self::builtin(BUILTIN_SCENES[0])
+    }
+
+    /// A scene built into the binary, by name ([`BUILTIN_SCENES`]):
+    /// `cornell-box` (the default) or `cornell-glass` (a glass sphere's
+    /// caustic and a mirror block).
+    pub fn builtin(which: &str) -> Result<Self> {
+        let Some(&(_, toml_text, obj_text, mtl_text)) = BUILTIN.iter().find(|b| b.0 == which) else {
+            return Err(Error::Settings(format!(
+                "no built-in scene named {which:?} (there are: {})",
+                BUILTIN_SCENES.join(", ")
+            )));
+        };
+        let name = PathBuf::from(format!("(embedded {which})"));
+        let desc: SceneDescription = toml::from_str(toml_text).map_err(|e| Error::SceneDescription {
             path: name.clone(),
             message: e.to_string(),
         })?;
-        let (models, materials) = tobj::load_obj_buf(&mut DEFAULT_OBJ.as_bytes(), &load_options(), |_| {
-            tobj::load_mtl_buf(&mut DEFAULT_MTL.as_bytes())
+        let (models, materials) = tobj::load_obj_buf(&mut obj_text.as_bytes(), &load_options(), |_| {
+            tobj::load_mtl_buf(&mut mtl_text.as_bytes())
         })
         .map_err(|e| Error::Obj {
             path: name.clone(),
@@ -142,7 +169,7 @@ impl Scene {
             path: name.clone(),
             message: e.to_string(),
         })?;
-        let hash = [DEFAULT_OBJ, DEFAULT_MTL]
+        let hash = [obj_text, mtl_text]
             .iter()
             .fold(FNV_OFFSET, |h, t| fnv1a(h, t.as_bytes()));
         Self::assemble(
@@ -154,7 +181,7 @@ impl Scene {
             },
             &desc.camera,
             &name,
-            fnv1a(FNV_OFFSET, DEFAULT_TOML.as_bytes()),
+            fnv1a(FNV_OFFSET, toml_text.as_bytes()),
         )
     }
 
