@@ -51,7 +51,7 @@ impl VulkanSearch {
     /// since the last call, slowest first.
     pub fn take_profile(&mut self) -> Vec<(&'static str, Duration, u32)> {
         let mut p = std::mem::take(&mut self.profile);
-        p.sort_by(|a, b| b.1.cmp(&a.1));
+        p.sort_by_key(|e| std::cmp::Reverse(e.1));
         p
     }
 
