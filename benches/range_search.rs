@@ -1,6 +1,9 @@
-//! The recursive simultaneous range search on a real pass of the default
-//! scene (generated in-process, as `simppm dump-pass` would write it) and on
-//! a synthetic uniform set, beside brute force on a small case.
+//! The range-search methods on a real pass of the default scene (generated
+//! in-process, as `simppm dump-pass` would write it): the recursive
+//! simultaneous search, the CPU breadth-first one, the hashed grid and the
+//! kd-tree peers; the recursive search on synthetic uniform sets, beside
+//! brute force on a small case. `simppm bench-search` measures the same
+//! methods over many sizes.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use rand::{Rng, SeedableRng};
@@ -32,6 +35,23 @@ fn bench(c: &mut Criterion) {
         ),
         |b| b.iter(|| radiance(&pass.queries, &pass.photons, &SearchParams::new(pass.radius))),
     );
+    g.bench_function("bfs_cpu_default_scene_pass1", |b| {
+        b.iter(|| {
+            simppm_scheduler::bfs::search(
+                &mut simppm_scheduler::bfs::CpuBackend::default(),
+                &pass.queries,
+                &pass.photons,
+                &simppm_scheduler::bfs::BfsParams::new(pass.radius),
+                None,
+            )
+        })
+    });
+    g.bench_function("grid_default_scene_pass1", |b| {
+        b.iter(|| simppm_scheduler::peers::grid_radiance(&pass.queries, &pass.photons, pass.radius))
+    });
+    g.bench_function("kdtree_default_scene_pass1", |b| {
+        b.iter(|| simppm_scheduler::peers::kdtree_radiance(&pass.queries, &pass.photons, pass.radius))
+    });
     let (q, p) = uniform(1 << 16, 1 << 18);
     g.throughput(Throughput::Elements(q.len() as u64));
     g.bench_function("recursive_uniform_64Kq_256Kp_r0.01", |b| {

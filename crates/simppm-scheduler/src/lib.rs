@@ -16,6 +16,7 @@ pub mod dump;
 mod geometry;
 mod layout;
 pub mod level;
+pub mod peers;
 mod recursive;
 pub mod twins;
 

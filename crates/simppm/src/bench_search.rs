@@ -24,11 +24,24 @@ pub enum Method {
     BfsCpu,
     /// The breadth-first simultaneous search on Vulkan.
     Vulkan,
+    /// A hashed uniform grid of query locations (pbrt's SPPM).
+    Grid,
+    /// A kd-tree of photons with a radius search per query (kiddo).
+    KdTree,
+    /// Every pair (small cases only).
+    BruteForce,
 }
 
 impl Method {
     /// Every method, in table order.
-    pub const ALL: [Method; 3] = [Method::Recursive, Method::BfsCpu, Method::Vulkan];
+    pub const ALL: [Method; 6] = [
+        Method::Recursive,
+        Method::BfsCpu,
+        Method::Vulkan,
+        Method::Grid,
+        Method::KdTree,
+        Method::BruteForce,
+    ];
 
     /// Its name on the command line and in the JSON.
     pub fn name(self) -> &'static str {
@@ -36,6 +49,9 @@ impl Method {
             Method::Recursive => "recursive",
             Method::BfsCpu => "bfs-cpu",
             Method::Vulkan => "vulkan",
+            Method::Grid => "grid",
+            Method::KdTree => "kdtree",
+            Method::BruteForce => "brute-force",
         }
     }
 
@@ -59,7 +75,7 @@ pub struct Case {
 }
 
 /// One row of the results.
-#[derive(Clone, Debug, serde::Serialize)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Measurement {
     /// Scene name.
     pub scene: String,
@@ -70,21 +86,28 @@ pub struct Measurement {
     /// Worker threads.
     pub threads: usize,
     /// Method name.
-    pub method: &'static str,
+    pub method: String,
     /// Median wall time of one search (seconds).
     pub median_s: f64,
+    /// Median time building the structure (zero for the simultaneous
+    /// searches, which build none: partitioning is the search).
+    pub build_s: f64,
+    /// Median time searching it.
+    pub query_s: f64,
     /// Pairs closer than the radius.
     pub pairs_in_range: u64,
-    /// Pairs whose distance was computed.
-    pub pairs_tested: u64,
+    /// Pairs whose distance was computed (`None` for the kd-tree, whose
+    /// crate does not count them).
+    pub pairs_tested: Option<u64>,
     /// Peak memory growth during the timed runs (bytes).
     pub peak_bytes: u64,
 }
 
 impl Measurement {
     /// Pairs tested per pair in range.
-    pub fn tests_per_hit(&self) -> f64 {
-        self.pairs_tested as f64 / (self.pairs_in_range.max(1)) as f64
+    pub fn tests_per_hit(&self) -> Option<f64> {
+        self.pairs_tested
+            .map(|t| t as f64 / (self.pairs_in_range.max(1)) as f64)
     }
 }
 
@@ -109,13 +132,80 @@ fn status_kib(key: &str) -> u64 {
 /// The open Vulkan backend, when the Vulkan method is measured.
 pub type Vulkan = simppm_vulkan::VulkanSearch;
 
+/// One search.
+struct Run {
+    stats: SearchStats,
+    /// The breadth-first methods: the most bytes of search buffers held.
+    schedule_bytes: u64,
+    /// Build phase (peers).
+    build_s: f64,
+}
+
 /// One search: its statistics and, for the breadth-first methods, the most
 /// bytes of search buffers the schedule held.
-fn run_once(method: Method, case: &Case, vulkan: Option<&mut Vulkan>) -> Result<(SearchStats, u64)> {
+fn run_once(method: Method, case: &Case, vulkan: Option<&mut Vulkan>) -> Result<Run> {
+    let run = |(stats, schedule_bytes)| Run {
+        stats,
+        schedule_bytes,
+        build_s: 0.0,
+    };
+    run_method(method, case, vulkan).map(|r| match r {
+        Ok(x) => run(x),
+        Err(peer) => peer,
+    })
+}
+
+fn run_method(
+    method: Method,
+    case: &Case,
+    vulkan: Option<&mut Vulkan>,
+) -> Result<Result<(SearchStats, u64), Run>> {
     let params = SearchParams::new(case.radius);
+    let peer = |out: simppm_scheduler::peers::PeerOutput, tested: bool| {
+        let mut stats = out.stats;
+        if !tested {
+            stats.pairs_tested = 0;
+        }
+        Err(Run {
+            stats,
+            schedule_bytes: 0,
+            build_s: out.build.as_secs_f64(),
+        })
+    };
+    Ok(match method {
+        Method::Grid => peer(
+            simppm_scheduler::peers::grid_radiance(&case.queries, &case.photons, case.radius),
+            true,
+        ),
+        Method::KdTree => peer(
+            simppm_scheduler::peers::kdtree_radiance(&case.queries, &case.photons, case.radius),
+            false,
+        ),
+        Method::BruteForce => {
+            let pairs = simppm_scheduler::brute_force_pairs(&case.queries, &case.photons, case.radius);
+            let _ = simppm_scheduler::brute_force_radiance(&case.queries, &case.photons, case.radius);
+            let stats = SearchStats {
+                queries: case.queries.len() as u64,
+                photons: case.photons.len() as u64,
+                pairs_in_range: pairs.iter().map(|p| p.len() as u64).sum(),
+                pairs_tested: case.queries.len() as u64 * case.photons.len() as u64,
+                ..SearchStats::default()
+            };
+            Ok((stats, 0))
+        }
+        _ => Ok(run_simultaneous(method, case, vulkan, &params)?),
+    })
+}
+
+fn run_simultaneous(
+    method: Method,
+    case: &Case,
+    vulkan: Option<&mut Vulkan>,
+    params: &SearchParams,
+) -> Result<(SearchStats, u64)> {
     match method {
         Method::Recursive => {
-            let (_, stats) = simppm_scheduler::radiance(&case.queries, &case.photons, &params);
+            let (_, stats) = simppm_scheduler::radiance(&case.queries, &case.photons, params);
             Ok((stats, 0))
         }
         Method::BfsCpu => {
@@ -141,6 +231,10 @@ fn run_once(method: Method, case: &Case, vulkan: Option<&mut Vulkan>) -> Result<
             .map_err(|e| Error::Vulkan(e.to_string()))?;
             Ok((out.stats, out.peak_bytes))
         }
+        _ => Err(Error::Settings(format!(
+            "{} is not a simultaneous search",
+            method.name()
+        ))),
     }
 }
 
@@ -161,13 +255,18 @@ pub fn measure(
         // The peak covers the warm-up too: memory that the allocator keeps
         // after it would otherwise hide the method's footprint.
         let base = reset_peak();
-        let (stats, mut schedule_peak) = run_once(method, case, vulkan.as_deref_mut())?;
+        let first = run_once(method, case, vulkan.as_deref_mut())?;
+        let stats = first.stats;
+        let mut schedule_peak = first.schedule_bytes;
         let mut times = Vec::with_capacity(reps);
+        let mut builds = Vec::with_capacity(reps);
         for _ in 0..reps.max(1) {
             let t = Instant::now();
-            let (s, p) = run_once(method, case, vulkan.as_deref_mut())?;
-            schedule_peak = schedule_peak.max(p);
+            let run = run_once(method, case, vulkan.as_deref_mut())?;
+            schedule_peak = schedule_peak.max(run.schedule_bytes);
             times.push(t.elapsed().as_secs_f64());
+            builds.push(run.build_s);
+            let s = run.stats;
             if s.pairs_in_range != stats.pairs_in_range {
                 return Err(Error::Settings(format!(
                     "{}: runs disagree on the pairs in range",
@@ -176,17 +275,176 @@ pub fn measure(
             }
         }
         let peak = status_kib("VmHWM:").saturating_sub(base).max(schedule_peak);
-        times.sort_by(f64::total_cmp);
+        // The run of median time gives the phases.
+        let mut order: Vec<usize> = (0..times.len()).collect();
+        order.sort_by(|&a, &b| times[a].total_cmp(&times[b]));
+        let m = order[order.len() / 2];
         Ok(Measurement {
             scene: case.scene.clone(),
             photons: case.photons.len(),
             queries: case.queries.len(),
             threads,
-            method: method.name(),
-            median_s: times[times.len() / 2],
+            method: method.name().to_string(),
+            median_s: times[m],
+            build_s: builds[m],
+            query_s: times[m] - builds[m],
             pairs_in_range: stats.pairs_in_range,
-            pairs_tested: stats.pairs_tested,
+            pairs_tested: (method != Method::KdTree).then_some(stats.pairs_tested),
             peak_bytes: peak,
         })
     })
+}
+
+/// A synthetic case: `photons` photons and `queries` query locations
+/// uniform on the six faces of the unit cube (surfaces, as in a closed
+/// room), with the radius that holds 64 photons per query on average.
+pub fn synthetic(photons: usize, queries: usize, seed: u64) -> Case {
+    // A small PCG-style generator: the case must not depend on a crate's
+    // stream across versions.
+    let mut state = seed
+        .wrapping_mul(6_364_136_223_846_793_005)
+        .wrapping_add(1_442_695_040_888_963_407);
+    let mut next = move || {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        ((state >> 40) as f32) / (1u64 << 24) as f32
+    };
+    let mut on_face = move || {
+        let face = ((next() * 6.0) as usize).min(5);
+        let (u, v) = (next(), next());
+        let (axis, side) = (face / 2, (face % 2) as f32);
+        let mut p = [0.0f32; 3];
+        p[axis] = side;
+        p[(axis + 1) % 3] = u;
+        p[(axis + 2) % 3] = v;
+        let mut n = [0.0f32; 3];
+        n[axis] = 1.0 - 2.0 * side;
+        (p, n)
+    };
+    let qs = (0..queries)
+        .map(|i| {
+            let (p, n) = on_face();
+            Query::new(p, n, i as u32, [0.5, 0.5, 0.5])
+        })
+        .collect();
+    let ps = (0..photons)
+        .map(|_| {
+            let (p, n) = on_face();
+            Photon::new(p, n, [1e-3, 1e-3, 1e-3])
+        })
+        .collect();
+    let radius = (64.0 * 6.0 / (std::f64::consts::PI * photons.max(1) as f64)).sqrt() as f32;
+    Case {
+        scene: "synthetic-box".to_string(),
+        queries: qs,
+        photons: ps,
+        radius,
+    }
+}
+
+/// The results as a Markdown table.
+pub fn markdown(rows: &[Measurement]) -> String {
+    let mut s = String::from(
+        "| scene | photons | queries | threads | method | median | build | query | tests/hit | peak memory |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let tph = r.tests_per_hit().map_or("—".to_string(), |t| format!("{t:.2}"));
+        s += &format!(
+            "| {} | {} | {} | {} | {} | {:.1} ms | {:.1} ms | {:.1} ms | {} | {:.1} MiB |\n",
+            r.scene,
+            r.photons,
+            r.queries,
+            r.threads,
+            r.method,
+            r.median_s * 1e3,
+            r.build_s * 1e3,
+            r.query_s * 1e3,
+            tph,
+            r.peak_bytes as f64 / (1 << 20) as f64
+        );
+    }
+    s
+}
+
+/// A plot of time against photon count, one line per method (and thread
+/// count), for the rows of `scene` and `queries` query locations, as SVG.
+pub fn svg_plot(rows: &[Measurement], scene: &str, queries: usize) -> Result<String> {
+    use plotters::prelude::*;
+    let rows: Vec<&Measurement> = rows
+        .iter()
+        .filter(|r| r.scene == scene && r.queries == queries)
+        .collect();
+    let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for r in &rows {
+        let name = format!(
+            "{} ({} thread{})",
+            r.method,
+            r.threads,
+            if r.threads == 1 { "" } else { "s" }
+        );
+        let point = (r.photons as f64, r.median_s);
+        match series.iter_mut().find(|s| s.0 == name) {
+            Some(s) => s.1.push(point),
+            None => series.push((name, vec![point])),
+        }
+    }
+    if series.is_empty() {
+        return Err(Error::Settings(format!(
+            "no results for {scene} with {queries} queries to plot"
+        )));
+    }
+    let (x0, x1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| {
+        (a.min(r.photons as f64), b.max(r.photons as f64))
+    });
+    let (y0, y1) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| {
+        (a.min(r.median_s), b.max(r.median_s))
+    });
+    let mut svg = String::new();
+    {
+        let plot_error = |e: &dyn std::fmt::Display| Error::Settings(format!("plot: {e}"));
+        let root = SVGBackend::with_string(&mut svg, (800, 520)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| plot_error(&e))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("range search, {scene}, {queries} queries"),
+                ("sans-serif", 20),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(
+                (x0 * 0.8..x1 * 1.25).log_scale(),
+                (y0 * 0.7..y1 * 1.4).log_scale(),
+            )
+            .map_err(|e| plot_error(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc("photons")
+            .y_desc("seconds per search")
+            .draw()
+            .map_err(|e| plot_error(&e))?;
+        for (i, (name, mut points)) in series.into_iter().enumerate() {
+            points.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let colour = Palette99::pick(i).to_rgba();
+            chart
+                .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
+                .map_err(|e| plot_error(&e))?
+                .label(name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+            chart
+                .draw_series(points.into_iter().map(|p| Circle::new(p, 3, colour.filled())))
+                .map_err(|e| plot_error(&e))?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()
+            .map_err(|e| plot_error(&e))?;
+        root.present().map_err(|e| plot_error(&e))?;
+    }
+    Ok(svg)
 }

@@ -40,6 +40,25 @@ enum Command {
     BenchKernels(BenchKernelsArgs),
     /// Time the range-search methods on the same passes (dumped or generated from scenes).
     BenchSearch(BenchSearchArgs),
+    /// One measurement of bench-search, in a process of its own (prints one JSON object).
+    #[command(hide = true)]
+    BenchSearchOne(BenchSearchOneArgs),
+}
+
+#[derive(Args, Debug)]
+struct BenchSearchOneArgs {
+    #[arg(long)]
+    dump: PathBuf,
+    #[arg(long)]
+    scene_name: String,
+    #[arg(long)]
+    method: String,
+    #[arg(long)]
+    threads: usize,
+    #[arg(long)]
+    reps: usize,
+    #[arg(long)]
+    profile: bool,
 }
 
 #[derive(Args, Debug)]
@@ -59,9 +78,24 @@ struct BenchSearchArgs {
     /// Which pass of each scene (its radius shrinks with the pass).
     #[arg(long, default_value_t = 1)]
     pass: u32,
-    /// Methods: recursive, bfs-cpu, vulkan.
-    #[arg(long, value_delimiter = ',', default_values_t = ["recursive".to_string(), "bfs-cpu".to_string(), "vulkan".to_string()])]
+    /// Synthetic cases: photon counts (e.g. 1e5,1e6,1e7), each with every --synthetic-queries count.
+    #[arg(long, value_delimiter = ',')]
+    synthetic_photons: Vec<f64>,
+    /// Query counts of the synthetic cases.
+    #[arg(long, value_delimiter = ',', default_values_t = [65536usize])]
+    synthetic_queries: Vec<usize>,
+    /// Methods: recursive, bfs-cpu, vulkan, grid, kdtree, brute-force (the last only where
+    /// queries x photons is at most 2e10).
+    #[arg(long, value_delimiter = ',', default_values_t = ["recursive".to_string(), "bfs-cpu".to_string(),
+        "vulkan".to_string(), "grid".to_string(), "kdtree".to_string()])]
     methods: Vec<String>,
+    /// Also write the results as a Markdown table to this file.
+    #[arg(long)]
+    table: Option<PathBuf>,
+    /// Also write an SVG plot of time against photon count (the synthetic cases with the
+    /// first --synthetic-queries count) to this file.
+    #[arg(long)]
+    plot: Option<PathBuf>,
     /// Worker-thread counts (default: all cores).
     #[arg(long, value_delimiter = ',')]
     threads: Vec<usize>,
@@ -194,6 +228,7 @@ fn main() {
         Command::Devices => list_devices(),
         Command::BenchKernels(args) => bench_kernels(args),
         Command::BenchSearch(args) => bench_search(args),
+        Command::BenchSearchOne(args) => bench_search_one(args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -720,7 +755,7 @@ fn bench_kernels(args: BenchKernelsArgs) -> Result<()> {
 }
 
 fn bench_search(args: BenchSearchArgs) -> Result<()> {
-    use simppm::bench_search::{measure, Case, Method};
+    use simppm::bench_search::{Case, Method};
     let methods = args
         .methods
         .iter()
@@ -743,14 +778,25 @@ fn bench_search(args: BenchSearchArgs) -> Result<()> {
     if threads.contains(&0) {
         bail!("--threads must be at least 1");
     }
-    let mut vulkan = if methods.contains(&Method::Vulkan) {
+    let device = if methods.contains(&Method::Vulkan) {
         let ctx = simppm_vulkan::Context::new(&simppm_vulkan::ContextOptions::default())
             .context("--methods vulkan needs a Vulkan device")?;
-        Some(simppm_vulkan::VulkanSearch::new(ctx)?)
+        Some(ctx.info().name.clone())
     } else {
         None
     };
     let mut cases = Vec::new();
+    for &photons in &args.synthetic_photons {
+        if !(1.0..=1e9).contains(&photons) {
+            bail!("--synthetic-photons {photons}: between 1 and 1e9");
+        }
+        for &queries in &args.synthetic_queries {
+            if queries == 0 || queries > 1 << 26 {
+                bail!("--synthetic-queries {queries}: between 1 and 2^26");
+            }
+            cases.push(simppm::bench_search::synthetic(photons as usize, queries, 1));
+        }
+    }
     for name in &args.scenes {
         let scene = if simppm::scene::BUILTIN_SCENES.contains(&name.as_str()) {
             Scene::builtin(name)?
@@ -783,15 +829,23 @@ fn bench_search(args: BenchSearchArgs) -> Result<()> {
             radius: dump.radius,
         });
     }
+    let scratch = tempfile::tempdir().context("cannot create a scratch directory for the cases")?;
     if !args.json {
-        if let Some(v) = &vulkan {
-            eprintln!("vulkan device: {}", v.context().info().name);
+        if let Some(d) = &device {
+            eprintln!("vulkan device: {d}");
         }
-        println!("| scene | photons | queries | threads | method | median | tests/hit | peak memory |");
-        println!("|---|---|---|---|---|---|---|---|");
+        print!("{}", simppm::bench_search::markdown(&[]));
     }
     let mut rows = Vec::new();
-    for case in &cases {
+    for (ci, case) in cases.iter().enumerate() {
+        let dump_path = scratch.path().join(format!("case{ci}.dump"));
+        simppm_scheduler::dump::PassDump {
+            pass: 1,
+            radius: case.radius,
+            queries: case.queries.clone(),
+            photons: case.photons.clone(),
+        }
+        .write(&dump_path)?;
         let mut reference: Option<u64> = None;
         for &t in &threads {
             for &m in &methods {
@@ -799,7 +853,41 @@ fn bench_search(args: BenchSearchArgs) -> Result<()> {
                 if m == Method::Vulkan && Some(&t) != threads.iter().max() {
                     continue;
                 }
-                let row = measure(case, m, t, args.reps, vulkan.as_mut())?;
+                if m == Method::BruteForce && case.queries.len() as f64 * case.photons.len() as f64 > 2e10 {
+                    eprintln!(
+                        "brute-force skipped on {} ({} x {} pairs)",
+                        case.scene,
+                        case.queries.len(),
+                        case.photons.len()
+                    );
+                    continue;
+                }
+                let exe = std::env::current_exe().context("cannot find the simppm executable")?;
+                let mut child = std::process::Command::new(exe);
+                child
+                    .arg("bench-search-one")
+                    .arg("--dump")
+                    .arg(&dump_path)
+                    .args(["--scene-name", &case.scene, "--method", m.name()])
+                    .args(["--threads", &t.to_string(), "--reps", &args.reps.to_string()])
+                    .stderr(std::process::Stdio::inherit());
+                if args.profile {
+                    child.arg("--profile");
+                }
+                let output = child.output().context("cannot run a measurement process")?;
+                if !output.status.success() {
+                    let code = output.status.code();
+                    if m == Method::Vulkan && code == Some(3) {
+                        continue; // too large for the device: said on stderr
+                    }
+                    bail!(
+                        "{} on {}: the measurement failed ({code:?})",
+                        m.name(),
+                        case.scene
+                    );
+                }
+                let row: simppm::bench_search::Measurement = serde_json::from_slice(&output.stdout)
+                    .with_context(|| format!("{} on {}: unreadable measurement", m.name(), case.scene))?;
                 match reference {
                     None => reference = Some(row.pairs_in_range),
                     Some(p) if p != row.pairs_in_range => bail!(
@@ -811,24 +899,11 @@ fn bench_search(args: BenchSearchArgs) -> Result<()> {
                     Some(_) => {}
                 }
                 if !args.json {
-                    println!(
-                        "| {} | {} | {} | {} | {} | {:.1} ms | {:.2} | {:.1} MiB |",
-                        row.scene,
-                        row.photons,
-                        row.queries,
-                        row.threads,
-                        row.method,
-                        row.median_s * 1e3,
-                        row.tests_per_hit(),
-                        row.peak_bytes as f64 / (1 << 20) as f64
+                    let line = simppm::bench_search::markdown(std::slice::from_ref(&row));
+                    print!(
+                        "{}",
+                        line.lines().skip(2).map(|l| format!("{l}\n")).collect::<String>()
                     );
-                }
-                if args.profile && m == Method::Vulkan {
-                    if let Some(v) = vulkan.as_mut() {
-                        for (name, time, calls) in v.take_profile() {
-                            eprintln!("  {name:24} {:9.1} ms {calls:7} calls", time.as_secs_f64() * 1e3);
-                        }
-                    }
                 }
                 rows.push(row);
             }
@@ -837,5 +912,62 @@ fn bench_search(args: BenchSearchArgs) -> Result<()> {
     if args.json {
         println!("{}", serde_json::json!({ "cases": rows }));
     }
+    if let Some(path) = &args.table {
+        write_atomically(path, simppm::bench_search::markdown(&rows).as_bytes())?;
+        eprintln!("wrote {}", path.display());
+    }
+    if let Some(path) = &args.plot {
+        let queries = args.synthetic_queries.first().copied().unwrap_or(65536);
+        let svg = simppm::bench_search::svg_plot(&rows, "synthetic-box", queries)?;
+        write_atomically(path, svg.as_bytes())?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to a temporary file beside `path`, then renames it.
+fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).with_context(|| format!("{}: cannot write", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(())
+}
+
+fn bench_search_one(args: BenchSearchOneArgs) -> Result<()> {
+    use simppm::bench_search::{measure, Case, Method};
+    let method = Method::parse(&args.method).with_context(|| format!("unknown method {:?}", args.method))?;
+    let dump = simppm_scheduler::dump::PassDump::read(&args.dump)?;
+    let case = Case {
+        scene: args.scene_name,
+        queries: dump.queries,
+        photons: dump.photons,
+        radius: dump.radius,
+    };
+    let mut vulkan = if method == Method::Vulkan {
+        let ctx = simppm_vulkan::Context::new(&simppm_vulkan::ContextOptions::default())?;
+        Some(simppm_vulkan::VulkanSearch::new(ctx)?)
+    } else {
+        None
+    };
+    let row = match measure(&case, method, args.threads, args.reps, vulkan.as_mut()) {
+        Ok(row) => row,
+        Err(simppm::Error::Vulkan(why)) if why.contains("exceeds the device") => {
+            eprintln!(
+                "vulkan skipped on {} with {} photons: {why}",
+                case.scene,
+                case.photons.len()
+            );
+            std::process::exit(3);
+        }
+        Err(e) => return Err(e.into()),
+    };
+    if args.profile {
+        if let Some(v) = vulkan.as_mut() {
+            for (name, time, calls) in v.take_profile() {
+                eprintln!("  {name:24} {:9.1} ms {calls:7} calls", time.as_secs_f64() * 1e3);
+            }
+        }
+    }
+    println!("{}", serde_json::to_string(&row)?);
     Ok(())
 }
