@@ -171,33 +171,91 @@ struct RadianceLeaf<'a> {
 /// Lanes of the leaf's distance loop (a multiple of every SIMD width in use).
 const LANES: usize = 8;
 
-/// A leaf's photon positions, structure of arrays, padded to [`LANES`] with
-/// points at infinity (never in range), so the distance loop vectorises.
+/// A node's photons: positions as a structure of arrays beside the photon
+/// indices (ascending), padded to [`LANES`] with points at infinity (never
+/// in range, never inside a box). Carrying the positions along makes every
+/// level's clipping loop stream through its parent's list instead of
+/// gathering positions by index (a cache miss per photon), and makes a
+/// leaf's photons ready for the vectorised distance loop.
 #[derive(Default)]
-struct LeafPhotons {
+pub(crate) struct LeafPhotons {
     x: Vec<f32>,
     y: Vec<f32>,
     z: Vec<f32>,
+    idx: Vec<u32>,
+    len: usize,
 }
 
 impl LeafPhotons {
-    fn gather(photons: &[Photon], indices: &[u32]) -> Self {
-        let n = indices.len().div_ceil(LANES) * LANES;
-        let mut s = Self {
-            x: Vec::with_capacity(n),
-            y: Vec::with_capacity(n),
-            z: Vec::with_capacity(n),
-        };
-        for &i in indices {
-            let p = photons[i as usize].position;
-            s.x.push(p[0]);
-            s.y.push(p[1]);
-            s.z.push(p[2]);
+    fn with_capacity(n: usize) -> Self {
+        let cap = n.div_ceil(LANES) * LANES + LANES;
+        Self {
+            x: Vec::with_capacity(cap),
+            y: Vec::with_capacity(cap),
+            z: Vec::with_capacity(cap),
+            idx: Vec::with_capacity(cap),
+            len: 0,
         }
-        for v in [&mut s.x, &mut s.y, &mut s.z] {
-            v.resize(n, f32::INFINITY);
+    }
+
+    /// Pads to a multiple of [`LANES`].
+    fn pad(&mut self) {
+        let n = self.len.div_ceil(LANES) * LANES;
+        self.x.resize(n, f32::INFINITY);
+        self.y.resize(n, f32::INFINITY);
+        self.z.resize(n, f32::INFINITY);
+        self.idx.resize(n, u32::MAX);
+    }
+
+    /// Every photon, in index order.
+    pub(crate) fn all(photons: &[Photon]) -> Self {
+        let mut s = Self::with_capacity(photons.len());
+        for (i, p) in photons.iter().enumerate() {
+            s.x.push(p.position[0]);
+            s.y.push(p.position[1]);
+            s.z.push(p.position[2]);
+            s.idx.push(i as u32);
         }
+        s.len = photons.len();
+        s.pad();
         s
+    }
+
+    /// The photons of `self` inside the closed box `reach`, in order.
+    pub(crate) fn clipped(&self, reach: &Aabb) -> Self {
+        let n = self.len;
+        let mut out = Self::with_capacity(n);
+        out.x.resize(n + 1, 0.0);
+        out.y.resize(n + 1, 0.0);
+        out.z.resize(n + 1, 0.0);
+        out.idx.resize(n + 1, 0);
+        let mut k = 0usize;
+        for i in 0..n {
+            // Branch-free append: write always, advance only when inside.
+            let p = [self.x[i], self.y[i], self.z[i]];
+            out.x[k] = p[0];
+            out.y[k] = p[1];
+            out.z[k] = p[2];
+            out.idx[k] = self.idx[i];
+            k += usize::from(reach.contains(p));
+        }
+        out.len = k;
+        out.x.truncate(k);
+        out.y.truncate(k);
+        out.z.truncate(k);
+        out.idx.truncate(k);
+        out.pad();
+        out
+    }
+
+    /// Photons held.
+    pub(crate) fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Their indices, ascending.
+    pub(crate) fn indices(&self) -> &[u32] {
+        &self.idx[..self.len]
     }
 
     /// Calls `hit(k)` for every leaf photon `k` strictly within `r2` of `q`,
@@ -228,8 +286,8 @@ impl LeafPhotons {
 
 impl Leaf for RadianceLeaf<'_> {
     type Out = [f32; 3];
-    fn run(&self, queries: &[u32], out: &mut [[f32; 3]], photons: &[u32], stats: &mut LeafStats) {
-        let leaf = LeafPhotons::gather(self.photons, photons);
+    fn run(&self, queries: &[u32], out: &mut [[f32; 3]], leaf: &LeafPhotons, stats: &mut LeafStats) {
+        let photons = leaf.indices();
         for (qi, o) in queries.iter().zip(out.iter_mut()) {
             let q = &self.queries[*qi as usize];
             let mut flux = [0.0f32; 3];
@@ -253,14 +311,13 @@ impl Leaf for RadianceLeaf<'_> {
 
 struct PairsLeaf<'a> {
     queries: &'a [Query],
-    photons: &'a [Photon],
     r2: f32,
 }
 
 impl Leaf for PairsLeaf<'_> {
     type Out = Vec<u32>;
-    fn run(&self, queries: &[u32], out: &mut [Vec<u32>], photons: &[u32], stats: &mut LeafStats) {
-        let leaf = LeafPhotons::gather(self.photons, photons);
+    fn run(&self, queries: &[u32], out: &mut [Vec<u32>], leaf: &LeafPhotons, stats: &mut LeafStats) {
+        let photons = leaf.indices();
         for (qi, o) in queries.iter().zip(out.iter_mut()) {
             let q = &self.queries[*qi as usize];
             leaf.for_each_in_range(q.position, self.r2, |k| o.push(photons[k]));
@@ -291,11 +348,7 @@ pub fn radiance(
 /// canonical form that tests compare with [`brute_force_pairs`].
 pub fn pairs(queries: &[Query], photons: &[Photon], params: &SearchParams) -> (Vec<Vec<u32>>, SearchStats) {
     let r = params.radius;
-    let leaf = PairsLeaf {
-        queries,
-        photons,
-        r2: r * r,
-    };
+    let leaf = PairsLeaf { queries, r2: r * r };
     recursive::search(queries, photons, params, leaf)
 }
 

@@ -18,7 +18,7 @@
 //! the number of threads.
 
 use crate::geometry::Aabb;
-use crate::{LeafStats, SearchParams, SearchStats};
+use crate::{LeafPhotons, LeafStats, SearchParams, SearchStats};
 use crate::{Photon, Query};
 
 /// What a leaf does with its queries and photons: the per-query output type
@@ -26,15 +26,14 @@ use crate::{Photon, Query};
 pub(crate) trait Leaf: Sync {
     type Out: Send + Default + Clone;
     /// Handles one leaf. `queries` are the leaf's query indices, `out` the
-    /// outputs at the same positions, `photons` the leaf's photon indices in
-    /// ascending order.
-    fn run(&self, queries: &[u32], out: &mut [Self::Out], photons: &[u32], stats: &mut LeafStats);
+    /// outputs at the same positions, `photons` the leaf's photons (indices
+    /// ascending, with their positions).
+    fn run(&self, queries: &[u32], out: &mut [Self::Out], photons: &LeafPhotons, stats: &mut LeafStats);
 }
 
 /// Shared, read-only state of one search.
 pub(crate) struct Context<'a, L> {
     pub query_positions: Vec<[f32; 3]>,
-    pub photon_positions: Vec<[f32; 3]>,
     pub params: &'a SearchParams,
     pub leaf: L,
 }
@@ -58,13 +57,12 @@ pub(crate) fn search<L: Leaf>(
     }
     let ctx = Context {
         query_positions: queries.iter().map(|q| q.position).collect(),
-        photon_positions: photons.iter().map(|p| p.position).collect(),
         params,
         leaf,
     };
     let mut query_order: Vec<u32> = (0..queries.len() as u32).collect();
     let mut out = vec![L::Out::default(); queries.len()];
-    let all_photons: Vec<u32> = (0..photons.len() as u32).collect();
+    let all_photons = LeafPhotons::all(photons);
     let node = integrate(&ctx, &mut query_order, &mut out, &all_photons, 0, 0);
     for (q, o) in query_order.iter().zip(out) {
         result[*q as usize] = o;
@@ -78,27 +76,20 @@ fn integrate<L: Leaf>(
     ctx: &Context<'_, L>,
     queries: &mut [u32],
     out: &mut [L::Out],
-    parent_photons: &[u32],
+    parent_photons: &LeafPhotons,
     depth: u32,
     stalled: u32,
 ) -> LeafStats {
     let mut stats = LeafStats::default();
-    if queries.is_empty() || parent_photons.is_empty() {
+    if queries.is_empty() || parent_photons.len() == 0 {
         return stats;
     }
     stats.nodes = 1;
     stats.max_depth = depth;
     let bounds = Aabb::of_points(queries.iter().map(|&q| ctx.query_positions[q as usize]));
     let reach = bounds.grown_conservatively(ctx.params.radius);
-    let mut photons: Vec<u32> = Vec::with_capacity(parent_photons.len());
-    for &p in parent_photons {
-        // Branch-free append: write always, advance only when inside.
-        photons.push(p);
-        let inside = reach.contains(ctx.photon_positions[p as usize]);
-        let len = photons.len() - usize::from(!inside);
-        photons.truncate(len);
-    }
-    if photons.is_empty() {
+    let photons = parent_photons.clipped(&reach);
+    if photons.len() == 0 {
         return stats;
     }
     // Splitting pays off only while the children shed photons: count the
