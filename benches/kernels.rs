@@ -41,7 +41,14 @@ fn bench(c: &mut Criterion) {
             b.iter(|| seg.run(&ctx, &vb, &fb, n, false).expect("segscan"))
         });
         g.bench_function(id("twin_segmented_scan"), |b| {
-            b.iter(|| twins::segscan_device(&values, &flags, SCAN_WORKGROUP, twins::segscan::EXCLUSIVE))
+            b.iter(|| {
+                twins::segscan_device(
+                    &values,
+                    &flags,
+                    simppm_vulkan::kernels::SEGSCAN_TILE,
+                    twins::segscan::EXCLUSIVE,
+                )
+            })
         });
         g.bench_function(id("sequential_segmented_scan"), |b| {
             b.iter(|| twins::segscan_sequential(&values, &flags, false))

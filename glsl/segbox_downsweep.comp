@@ -1,6 +1,7 @@
-// segbox_downsweep: the segmented box scan of each tile continuing the segment open at the tile's
-// start with carries[g]. Mode BOX_SEGMENTS (level 0): the box of every segment, written to
-// out[segment] at its last element. Mode BOX_CARRY (above): out[i] = box of the product of elements 0..i-1.
+// segbox_downsweep: the segmented box scan of each tile of WG*ITEMS points, continuing the segment
+// open at the tile's start with carries[g]. Mode BOX_SEGMENTS (level 0): the box of every segment,
+// written to out[segment] at its last element. Mode BOX_CARRY (above): out[i] = box of the product
+// of elements 0..i-1.
 #version 450
 #extension GL_GOOGLE_include_directive : require
 #include "segbox.glsl"
@@ -17,6 +18,19 @@ vec3 load3(uint s) {
     return vec3(uintBitsToFloat(points[s]), uintBitsToFloat(points[s + 1u]), uintBitsToFloat(points[s + 2u]));
 }
 
+FlagBox element(uint i) {
+    FlagBox e;
+    e.flag = (flags[i] != 0u || i == 0u) ? 1u : 0u;
+    if (params.stride != 0u) {
+        e.lo = load3(i * params.stride);
+        e.hi = e.lo;
+    } else {
+        e.lo = load3(i * 6u);
+        e.hi = load3(i * 6u + 3u);
+    }
+    return e;
+}
+
 void store_box(uint o, vec3 l, vec3 h) {
     result[o] = floatBitsToUint(l.x);
     result[o + 1u] = floatBitsToUint(l.y);
@@ -28,52 +42,40 @@ void store_box(uint o, vec3 l, vec3 h) {
 
 void main() {
     uint g = group_index();
-    if (g * WG >= max(params.n, 1u)) {
+    uint tile = WG * ITEMS;
+    if (g * tile >= max(params.n, 1u)) {
         return; // padding of the 2-D grid: the whole workgroup leaves
     }
-    uint t = gl_LocalInvocationID.x;
-    uint i = g * WG + t;
-    bool live = i < params.n;
-    uint flag = 0u;
-    vec3 lo = vec3(BOX_INF);
-    vec3 hi = vec3(-BOX_INF);
-    if (live) {
-        flag = (flags[i] != 0u || i == 0u) ? 1u : 0u;
-        if (params.stride != 0u) {
-            lo = load3(i * params.stride);
-            hi = lo;
-        } else {
-            lo = load3(i * 6u);
-            hi = load3(i * 6u + 3u);
+    uint first = g * tile + gl_LocalInvocationID.x * ITEMS;
+    FlagBox mine = box_identity();
+    for (uint k = 0u; k < ITEMS; ++k) {
+        if (first + k < params.n) {
+            mine = box_combine(mine, element(first + k));
         }
     }
-    segmented_box_tile_scan(flag, lo, hi);
+    FlagBox total;
+    FlagBox before = segmented_box_tile_scan(mine, total);
+    // The product before this invocation's first element, the tile's carry folded in:
+    // (carry) . before, whose box is before's own when it holds a head.
     uint c = g * 6u;
     vec3 carry_lo = vec3(uintBitsToFloat(carries[c]), uintBitsToFloat(carries[c + 1u]), uintBitsToFloat(carries[c + 2u]));
     vec3 carry_hi = vec3(uintBitsToFloat(carries[c + 3u]), uintBitsToFloat(carries[c + 4u]), uintBitsToFloat(carries[c + 5u]));
-    if (params.mode == BOX_SEGMENTS) {
-        vec3 l = box_lo[t];
-        vec3 h = box_hi[t];
-        if (box_flag[t] == 0u) {
-            l = min3(carry_lo, l);
-            h = max3(carry_hi, h);
+    vec3 lo = before.flag != 0u ? before.lo : min3(carry_lo, before.lo);
+    vec3 hi = before.flag != 0u ? before.hi : max3(carry_hi, before.hi);
+    for (uint k = 0u; k < ITEMS; ++k) {
+        uint i = first + k;
+        if (i >= params.n) {
+            break;
         }
-        bool last = live && (i + 1u == params.n || flags[i + 1u] != 0u);
-        if (last) {
+        if (params.mode == BOX_CARRY) {
+            store_box(i * 6u, lo, hi);
+        }
+        FlagBox e = element(i);
+        lo = e.flag != 0u ? e.lo : min3(lo, e.lo);
+        hi = e.flag != 0u ? e.hi : max3(hi, e.hi);
+        if (params.mode == BOX_SEGMENTS && (i + 1u == params.n || flags[i + 1u] != 0u)) {
             uint segment = ids[i] - (flags[0] != 0u ? 1u : 0u);
-            store_box(segment * 6u, l, h);
+            store_box(segment * 6u, lo, hi);
         }
-    } else if (live) {
-        vec3 l = carry_lo;
-        vec3 h = carry_hi;
-        if (t > 0u) {
-            l = box_lo[t - 1u];
-            h = box_hi[t - 1u];
-            if (box_flag[t - 1u] == 0u) {
-                l = min3(carry_lo, l);
-                h = max3(carry_hi, h);
-            }
-        }
-        store_box(i * 6u, l, h);
     }
 }

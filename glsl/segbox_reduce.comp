@@ -1,4 +1,4 @@
-// segbox_reduce: the (flag, box) monoid product of each workgroup's tile of points
+// segbox_reduce: the (flag, box) monoid product of each workgroup's tile of WG*ITEMS points
 // (level 0: xyz at words [i*stride, i*stride+3) of the input; above: 6-word boxes and flags).
 #version 450
 #extension GL_GOOGLE_include_directive : require
@@ -11,38 +11,46 @@ layout(std430, binding = 1) readonly buffer Flags { uint flags[]; };
 layout(std430, binding = 2) writeonly buffer OutBoxes { uint out_boxes[]; };
 layout(std430, binding = 3) writeonly buffer OutFlags { uint out_flags[]; };
 
+vec3 load3(uint s) {
+    return vec3(uintBitsToFloat(points[s]), uintBitsToFloat(points[s + 1u]), uintBitsToFloat(points[s + 2u]));
+}
+
+FlagBox element(uint i) {
+    FlagBox e;
+    e.flag = (flags[i] != 0u || i == 0u) ? 1u : 0u;
+    if (params.stride != 0u) {
+        e.lo = load3(i * params.stride);
+        e.hi = e.lo;
+    } else {
+        e.lo = load3(i * 6u);
+        e.hi = load3(i * 6u + 3u);
+    }
+    return e;
+}
+
 void main() {
     uint g = group_index();
-    if (g * WG >= params.n) {
+    uint tile = WG * ITEMS;
+    if (g * tile >= params.n) {
         return; // padding of the 2-D grid: the whole workgroup leaves
     }
-    uint i = g * WG + gl_LocalInvocationID.x;
-    uint flag = 0u;
-    vec3 lo = vec3(BOX_INF);
-    vec3 hi = vec3(-BOX_INF);
-    if (i < params.n) {
-        flag = (flags[i] != 0u || i == 0u) ? 1u : 0u;
-        if (params.stride != 0u) {
-            uint s = i * params.stride;
-            lo = vec3(uintBitsToFloat(points[s]), uintBitsToFloat(points[s + 1u]), uintBitsToFloat(points[s + 2u]));
-            hi = lo;
-        } else {
-            uint s = i * 6u;
-            lo = vec3(uintBitsToFloat(points[s]), uintBitsToFloat(points[s + 1u]), uintBitsToFloat(points[s + 2u]));
-            hi = vec3(uintBitsToFloat(points[s + 3u]), uintBitsToFloat(points[s + 4u]), uintBitsToFloat(points[s + 5u]));
+    uint first = g * tile + gl_LocalInvocationID.x * ITEMS;
+    FlagBox mine = box_identity();
+    for (uint k = 0u; k < ITEMS; ++k) {
+        if (first + k < params.n) {
+            mine = box_combine(mine, element(first + k));
         }
     }
-    segmented_box_tile_scan(flag, lo, hi);
-    if (gl_LocalInvocationID.x == WG - 1u) {
+    FlagBox total;
+    segmented_box_tile_scan(mine, total);
+    if (gl_LocalInvocationID.x == 0u) {
         uint o = g * 6u;
-        vec3 l = box_lo[WG - 1u];
-        vec3 h = box_hi[WG - 1u];
-        out_boxes[o] = floatBitsToUint(l.x);
-        out_boxes[o + 1u] = floatBitsToUint(l.y);
-        out_boxes[o + 2u] = floatBitsToUint(l.z);
-        out_boxes[o + 3u] = floatBitsToUint(h.x);
-        out_boxes[o + 4u] = floatBitsToUint(h.y);
-        out_boxes[o + 5u] = floatBitsToUint(h.z);
-        out_flags[g] = box_flag[WG - 1u];
+        out_boxes[o] = floatBitsToUint(total.lo.x);
+        out_boxes[o + 1u] = floatBitsToUint(total.lo.y);
+        out_boxes[o + 2u] = floatBitsToUint(total.lo.z);
+        out_boxes[o + 3u] = floatBitsToUint(total.hi.x);
+        out_boxes[o + 4u] = floatBitsToUint(total.hi.y);
+        out_boxes[o + 5u] = floatBitsToUint(total.hi.z);
+        out_flags[g] = total.flag;
     }
 }

@@ -1,10 +1,11 @@
-// segscan_reduce: the (flag, value) monoid product of each workgroup's tile:
+// segscan_reduce: the (flag, value) monoid product of each workgroup's tile of WG*ITEMS elements:
 // out_flags[g] = any head in the tile, out_values[g] = sum of the tile's values after its last head.
 #version 450
 #extension GL_GOOGLE_include_directive : require
 #include "segscan.glsl"
 
 layout(local_size_x_id = 0) in;
+layout(constant_id = 1) const uint ITEMS = 16;
 layout(std430, binding = 0) readonly buffer Values { uint values[]; };
 layout(std430, binding = 1) readonly buffer Flags { uint flags[]; };
 layout(std430, binding = 2) writeonly buffer OutValues { uint out_values[]; };
@@ -12,12 +13,24 @@ layout(std430, binding = 3) writeonly buffer OutFlags { uint out_flags[]; };
 
 void main() {
     uint g = group_index();
-    if (g * WG >= params.n) {
+    uint tile = WG * ITEMS;
+    if (g * tile >= params.n) {
         return; // padding of the 2-D grid: the whole workgroup leaves
     }
-    uint i = g * WG + gl_LocalInvocationID.x;
-    bool live = i < params.n;
-    SegPrefix p = segmented_tile_scan(live ? (flags[i] != 0u ? 1u : 0u) : 0u, live ? values[i] : 0u);
+    // The monoid is not commutative: each invocation combines its own
+    // consecutive elements in order.
+    uint first = g * tile + gl_LocalInvocationID.x * ITEMS;
+    uint f = 0u;
+    uint v = 0u;
+    for (uint k = 0u; k < ITEMS; ++k) {
+        uint i = first + k;
+        if (i < params.n) {
+            bool head = flags[i] != 0u;
+            v = head ? values[i] : v + values[i];
+            f |= head ? 1u : 0u;
+        }
+    }
+    SegPrefix p = segmented_tile_scan(f, v);
     if (gl_LocalInvocationID.x == WG - 1u) {
         out_values[g] = p.value;
         out_flags[g] = p.flag;

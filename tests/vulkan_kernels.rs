@@ -30,13 +30,18 @@ fn assert_no_validation_messages(ctx: &Context) {
 }
 
 /// Sizes that find bugs: empty, one, around one tile and one tile of tiles
-/// of both tile sizes (a workgroup of one element per invocation, and the
-/// plain scan's 16 per invocation), and sizes that need three levels of the
-/// former (the latter's third level is in `scans_beyond_65535_workgroups`).
+/// of every tile size (a workgroup of one element per invocation, the box
+/// kernels' 8 and the scans' 16 per invocation), and sizes that need three
+/// levels of the first (the scans' third level is in
+/// `scans_beyond_65535_workgroups`).
 fn sizes() -> Vec<u32> {
     let wg = SCAN_WORKGROUP;
     let tile = kernels::SCAN_TILE;
+    let boxes = kernels::SEGBOX_TILE;
     let mut v = vec![
+        boxes - 1,
+        boxes,
+        boxes + 1,
         0,
         1,
         wg - 1,
@@ -197,7 +202,7 @@ fn device_segmented_scan_matches_the_twin_and_the_sequential_loop() {
     let ctx = context();
     let seg = SegmentedScan::new(&ctx).expect("segmented scan pipelines");
     let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
-    let wg = SCAN_WORKGROUP;
+    let wg = kernels::SEGSCAN_TILE;
     for n in sizes() {
         let values: Vec<u32> = (0..n).map(|_| rng.random::<u32>()).collect();
         let mut layouts: Vec<(&str, Vec<u32>)> = vec![
@@ -251,11 +256,12 @@ fn device_segmented_scan_matches_the_twin_and_the_sequential_loop() {
 }
 
 /// More than 65 535 workgroups in a level: the grid goes 2-D and the kernels
-/// rebuild the linear workgroup index (2^24 + 1 elements: 65 537 tiles).
+/// rebuild the linear workgroup index (2^24 + 1 elements: 65 537 workgroups
+/// for the compaction's scatter, one element per invocation); the scans,
+/// with tiles of 4096, need three levels at this size.
 #[test]
 fn scans_beyond_65535_workgroups() {
     let ctx = context();
-    // Beyond 65 535 tiles for the segmented scan (one element per invocation).
     let n = 65_536 * SCAN_WORKGROUP + 1;
     assert!(n.div_ceil(SCAN_WORKGROUP) > ctx.info().max_workgroup_count[0].min(65_535));
     let values: Vec<u32> = (0..n).map(|i| i.wrapping_mul(2_654_435_761) >> 20).collect();
@@ -277,6 +283,13 @@ fn scans_beyond_65535_workgroups() {
         got == twins::segscan_sequential(&values, &flags, false),
         "large segmented scan differs"
     );
+    let compact = Compact::new(&ctx).expect("compaction");
+    let out = compact.run(&ctx, &fb, n).expect("compaction");
+    let oracle = twins::compact_sequential(&flags);
+    let count: Vec<u32> = out.count.download(&ctx, 1).expect("download");
+    assert_eq!(count[0] as usize, oracle.len(), "large compaction count");
+    let got: Vec<u32> = out.indices.download(&ctx, oracle.len()).expect("download");
+    assert!(got == oracle, "large compaction differs");
     assert_no_validation_messages(&ctx);
 }
 
@@ -312,7 +325,7 @@ fn segmented_boxes_of_query_records_match_the_sequential_loop() {
     let ctx = context();
     let boxes = SegmentedBoxes::new(&ctx).expect("box pipelines");
     let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
-    let wg = SCAN_WORKGROUP;
+    let wg = kernels::SEGBOX_TILE;
     for n in sizes().into_iter().filter(|&n| n > 0) {
         let queries: Vec<simppm_scheduler::Query> = (0..n)
             .map(|i| {

@@ -1,58 +1,112 @@
 // Shared code of the segmented box reduction: the (head flag, box) monoid,
 //   (fa, A) . (fb, B) = (fa | fb, fb != 0 ? B : A u B),
-// with the empty box (+inf, -inf) as identity, and a workgroup-wide
-// inclusive scan of it in shared memory. min/max are written as explicit
-// comparisons so that the CPU twin reproduces them bit for bit.
+// with the empty box (+inf, -inf) as identity. min/max are written as explicit comparisons so
+// that the CPU twin reproduces them bit for bit.
+//
+// Each invocation owns ITEMS consecutive points (specialization constant 1) and forms their
+// product sequentially; the workgroup then scans the invocations' products: within a subgroup by
+// a segmented Hillis-Steele scan over lane shuffles (log2 of the subgroup size steps, no
+// barriers, any subgroup size), across subgroups through shared memory (two barriers a tile).
 #ifndef SIMPPM_SEGBOX_GLSL
 #define SIMPPM_SEGBOX_GLSL
 
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_shuffle : require
 #include "scan.glsl"
+
+layout(constant_id = 1) const uint ITEMS = 8;
 
 // Output modes of segbox_downsweep.
 const uint BOX_SEGMENTS = 0u; // level 0: one box per segment, written at the segment's last element
 const uint BOX_CARRY = 1u;    // levels above: the box part of the product of elements 0..i-1
 
-shared uint box_flag[WG];
-shared vec3 box_lo[WG];
-shared vec3 box_hi[WG];
+#define BOX_INF uintBitsToFloat(0x7f800000u)
 
 float min_of(float a, float b) { return b < a ? b : a; }
 float max_of(float a, float b) { return b > a ? b : a; }
 vec3 min3(vec3 a, vec3 b) { return vec3(min_of(a.x, b.x), min_of(a.y, b.y), min_of(a.z, b.z)); }
 vec3 max3(vec3 a, vec3 b) { return vec3(max_of(a.x, b.x), max_of(a.y, b.y), max_of(a.z, b.z)); }
 
-#define BOX_INF uintBitsToFloat(0x7f800000u)
+struct FlagBox {
+    uint flag;
+    vec3 lo;
+    vec3 hi;
+};
 
-void segmented_box_tile_scan(uint flag, vec3 lo, vec3 hi) {
-    uint t = gl_LocalInvocationID.x;
-    box_flag[t] = flag;
-    box_lo[t] = lo;
-    box_hi[t] = hi;
-    barrier();
-    for (uint offset = 1u; offset < WG; offset <<= 1u) {
-        uint f = box_flag[t];
-        vec3 l = box_lo[t];
-        vec3 h = box_hi[t];
-        uint pf = 0u;
-        vec3 pl = vec3(BOX_INF);
-        vec3 ph = vec3(-BOX_INF);
-        bool has = t >= offset;
-        if (has) {
-            pf = box_flag[t - offset];
-            pl = box_lo[t - offset];
-            ph = box_hi[t - offset];
+FlagBox box_identity() {
+    FlagBox b;
+    b.flag = 0u;
+    b.lo = vec3(BOX_INF);
+    b.hi = vec3(-BOX_INF);
+    return b;
+}
+
+// a . b
+FlagBox box_combine(FlagBox a, FlagBox b) {
+    FlagBox r;
+    r.flag = a.flag | b.flag;
+    r.lo = b.flag != 0u ? b.lo : min3(a.lo, b.lo);
+    r.hi = b.flag != 0u ? b.hi : max3(a.hi, b.hi);
+    return r;
+}
+
+FlagBox box_shuffle(FlagBox b, uint lane) {
+    FlagBox r;
+    r.flag = subgroupShuffle(b.flag, lane);
+    r.lo = subgroupShuffle(b.lo, lane);
+    r.hi = subgroupShuffle(b.hi, lane);
+    return r;
+}
+
+shared uint sg_box_flag[WG + 1];
+shared vec3 sg_box_lo[WG + 1];
+shared vec3 sg_box_hi[WG + 1];
+
+// The workgroup's scan of the invocations' products `mine`: returns the product of the
+// invocations before this one (the identity for invocation 0); `last` receives the product of the
+// whole tile. Call from uniform control flow.
+FlagBox segmented_box_tile_scan(FlagBox mine, out FlagBox last) {
+    uint lane = gl_SubgroupInvocationID;
+    FlagBox inclusive = mine;
+    for (uint d = 1u; d < gl_SubgroupSize; d <<= 1u) {
+        FlagBox other = box_shuffle(inclusive, lane >= d ? lane - d : lane);
+        if (lane >= d) {
+            inclusive = box_combine(other, inclusive);
         }
-        barrier();
-        if (has && f == 0u) {
-            // (pf, P) . (0, B) = (pf, P u B); with f != 0 the element keeps its own box.
-            box_lo[t] = min3(pl, l);
-            box_hi[t] = max3(ph, h);
-        }
-        if (has) {
-            box_flag[t] = f | pf;
-        }
-        barrier();
     }
+    if (lane == gl_SubgroupSize - 1u) {
+        sg_box_flag[gl_SubgroupID] = inclusive.flag;
+        sg_box_lo[gl_SubgroupID] = inclusive.lo;
+        sg_box_hi[gl_SubgroupID] = inclusive.hi;
+    }
+    barrier();
+    if (gl_LocalInvocationID.x == 0u) {
+        // Exclusive scan of the subgroup products in place; the total after the last slot.
+        FlagBox run = box_identity();
+        for (uint k = 0u; k < gl_NumSubgroups; ++k) {
+            FlagBox s;
+            s.flag = sg_box_flag[k];
+            s.lo = sg_box_lo[k];
+            s.hi = sg_box_hi[k];
+            sg_box_flag[k] = run.flag;
+            sg_box_lo[k] = run.lo;
+            sg_box_hi[k] = run.hi;
+            run = box_combine(run, s);
+        }
+        sg_box_flag[gl_NumSubgroups] = run.flag;
+        sg_box_lo[gl_NumSubgroups] = run.lo;
+        sg_box_hi[gl_NumSubgroups] = run.hi;
+    }
+    barrier();
+    FlagBox prefix;
+    prefix.flag = sg_box_flag[gl_SubgroupID];
+    prefix.lo = sg_box_lo[gl_SubgroupID];
+    prefix.hi = sg_box_hi[gl_SubgroupID];
+    last.flag = sg_box_flag[gl_NumSubgroups];
+    last.lo = sg_box_lo[gl_NumSubgroups];
+    last.hi = sg_box_hi[gl_NumSubgroups];
+    FlagBox below = box_shuffle(inclusive, lane == 0u ? 0u : lane - 1u);
+    return lane == 0u ? prefix : box_combine(prefix, below);
 }
 
 #endif

@@ -1,5 +1,8 @@
 // Shared code of the segmented scan: the (head flag, value) monoid and a
-// workgroup-wide inclusive scan of it.
+// workgroup-wide inclusive scan of it. Each invocation owns ITEMS
+// consecutive elements (specialization constant 1): their product is formed
+// sequentially in registers, the workgroup scans the invocations' products,
+// and a second sequential pass writes the outputs; a tile is WG * ITEMS.
 //
 // Segments are described by head flags (1 where a segment starts), one u32
 // per element: the breadth-first search produces its node ranges as flags
@@ -67,6 +70,23 @@ SegPrefix segmented_tile_scan(uint flag, uint value) {
     }
     local.flag |= sg_flag[gl_SubgroupID];
     return local;
+}
+
+// The value part of the product of everything before this invocation's
+// element(s) in the tile, including the tile's carry: from the lane below,
+// or for a subgroup's first lane from the products of the subgroups before
+// it (shared memory, still valid after segmented_tile_scan). Call from
+// uniform control flow (it shuffles).
+uint segmented_before(SegPrefix p, uint carry) {
+    uint inclusive = p.flag != 0u ? p.value : carry + p.value;
+    uint lane = gl_SubgroupInvocationID;
+    uint below = subgroupShuffle(inclusive, lane == 0u ? 0u : lane - 1u);
+    uint sid = gl_SubgroupID;
+    uint first_lane_prev = sg_flag[sid] != 0u ? sg_value[sid] : carry + sg_value[sid];
+    if (gl_LocalInvocationID.x == 0u) {
+        return carry;
+    }
+    return lane == 0u ? first_lane_prev : below;
 }
 
 #endif

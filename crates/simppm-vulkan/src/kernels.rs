@@ -21,6 +21,16 @@ pub const SCAN_WORKGROUP: u32 = 256;
 pub const SCAN_ITEMS: u32 = 16;
 /// Elements per workgroup tile of the plain scan kernels.
 pub const SCAN_TILE: u32 = SCAN_WORKGROUP * SCAN_ITEMS;
+/// Elements per invocation of the segmented scan kernels (specialization
+/// constant 1).
+pub const SEGSCAN_ITEMS: u32 = 16;
+/// Elements per workgroup tile of the segmented scan kernels.
+pub const SEGSCAN_TILE: u32 = SCAN_WORKGROUP * SEGSCAN_ITEMS;
+/// Points per invocation of the segmented box kernels (specialization
+/// constant 1).
+pub const SEGBOX_ITEMS: u32 = 8;
+/// Points per workgroup tile of the segmented box kernels.
+pub const SEGBOX_TILE: u32 = SCAN_WORKGROUP * SEGBOX_ITEMS;
 
 /// Every compiled kernel: (file stem, SPIR-V bytes).
 pub const SPIRV: &[(&str, &[u8])] = include!(concat!(env!("OUT_DIR"), "/spirv_list.rs"));
@@ -83,16 +93,18 @@ kernel_table! {
     "scan_downsweep" => bindings 3, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SCAN_ITEMS], tile SCAN_TILE,
         twin twins::scan_downsweep, variants &[0, 1],
         launch Some(|n, inclusive| twins::scan_downsweep_launch(n, SCAN_TILE, inclusive != 0));
-    "segscan_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::segscan_reduce,
-        variants &[0], launch Some(|n, _| twins::segscan_reduce_launch(n, SCAN_WORKGROUP));
-    "segscan_downsweep" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP,
+    "segscan_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SEGSCAN_ITEMS], tile SEGSCAN_TILE,
+        twin twins::segscan_reduce, variants &[0], launch Some(|n, _| twins::segscan_reduce_launch(n, SEGSCAN_TILE));
+    "segscan_downsweep" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SEGSCAN_ITEMS], tile SEGSCAN_TILE,
         twin twins::segscan_downsweep,
         variants &[twins::segscan::EXCLUSIVE, twins::segscan::INCLUSIVE, twins::segscan::CARRY],
-        launch Some(|n, mode| twins::segscan_downsweep_launch(n, SCAN_WORKGROUP, mode));
-    "segbox_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::segbox_reduce,
-        variants &[0, 4, 12], launch Some(|n, stride| twins::segbox_reduce_launch(n, SCAN_WORKGROUP, stride));
-    "segbox_downsweep" => bindings 5, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::segbox_downsweep,
-        variants &[0, 1, 2, 3], launch Some(|n, v| twins::segbox_downsweep_launch(n, SCAN_WORKGROUP, v & 1, [0, 12][v as usize >> 1]));
+        launch Some(|n, mode| twins::segscan_downsweep_launch(n, SEGSCAN_TILE, mode));
+    "segbox_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SEGBOX_ITEMS], tile SEGBOX_TILE,
+        twin twins::segbox_reduce, variants &[0, 4, 12],
+        launch Some(|n, stride| twins::segbox_reduce_launch(n, SEGBOX_TILE, stride));
+    "segbox_downsweep" => bindings 5, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SEGBOX_ITEMS], tile SEGBOX_TILE,
+        twin twins::segbox_downsweep, variants &[0, 1, 2, 3],
+        launch Some(|n, v| twins::segbox_downsweep_launch(n, SEGBOX_TILE, v & 1, [0, 12][v as usize >> 1]));
     "bfs_split" => bindings 5, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
         twin level::split, variants &[0], launch None;
     "bfs_query_scatter" => bindings 9, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
@@ -258,7 +270,7 @@ impl SegmentedScan {
         n: u32,
         inclusive: bool,
     ) -> Result<SegmentedScanBuffers> {
-        let wg = SCAN_WORKGROUP;
+        let wg = SEGSCAN_TILE;
         let levels = twins::scan_levels(n, wg);
         let max = ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1]);
         let mut sums = Vec::with_capacity(levels.len());
@@ -407,7 +419,7 @@ impl SegmentedBoxes {
         if stride < 3 {
             return Err(Error::TooLarge(format!("point stride {stride} is below 3 words")));
         }
-        let wg = SCAN_WORKGROUP;
+        let wg = SEGBOX_TILE;
         let levels = twins::scan_levels(n, wg);
         let max = ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1]);
         let ids = self.scan.run(ctx, flags, n, true)?;
