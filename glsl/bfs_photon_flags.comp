@@ -8,13 +8,13 @@
 layout(local_size_x_id = 0) in;
 layout(std430, binding = 0) readonly buffer Nodes { uint nodes[]; };
 layout(std430, binding = 1) readonly buffer SplitCounts { uint split_counts[]; };
-layout(std430, binding = 2) readonly buffer PhotonElements { uint pe[]; };
+// Photon elements: position xyz and the photon's index (w, as bits).
+layout(std430, binding = 2) readonly buffer PhotonElements { vec4 pe[]; };
 layout(std430, binding = 3) readonly buffer PhotonNodes { uint pn[]; };
-layout(std430, binding = 4) readonly buffer Positions { vec4 positions[]; };
-layout(std430, binding = 5) readonly buffer Boxes { float boxes[]; };
-layout(std430, binding = 6) writeonly buffer LeftFlags { uint fl[]; };
-layout(std430, binding = 7) writeonly buffer RightFlags { uint fr[]; };
-layout(std430, binding = 8) writeonly buffer Heads { uint heads[]; };
+layout(std430, binding = 4) readonly buffer Boxes { float boxes[]; };
+layout(std430, binding = 5) writeonly buffer LeftFlags { uint fl[]; };
+layout(std430, binding = 6) writeonly buffer RightFlags { uint fr[]; };
+layout(std430, binding = 7) writeonly buffer Heads { uint heads[]; };
 
 uint reach(uint child, uint count, vec3 p, float r) {
     if (count == 0u) {
@@ -35,7 +35,7 @@ void main() {
     uint base = id * NODE_WORDS;
     uint q_cnt = nodes[base + N_Q_CNT];
     uint left_count = split_counts[id];
-    vec3 p = positions[pe[j]].xyz;
+    vec3 p = pe[j].xyz;
     float r = uintBitsToFloat(params.radius_bits);
     fl[j] = reach(2u * id, left_count, p, r);
     fr[j] = reach(2u * id + 1u, q_cnt - left_count, p, r);

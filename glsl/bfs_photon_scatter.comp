@@ -7,7 +7,7 @@
 #include "bfs.glsl"
 
 layout(local_size_x_id = 0) in;
-layout(std430, binding = 0) readonly buffer PhotonElements { uint pe[]; };
+layout(std430, binding = 0) readonly buffer PhotonElements { uvec4 pe[]; };
 layout(std430, binding = 1) readonly buffer PhotonNodes { uint pn[]; };
 layout(std430, binding = 2) readonly buffer LeftFlags { uint fl[]; };
 layout(std430, binding = 3) readonly buffer LeftRanks { uint rl[]; };
@@ -15,9 +15,9 @@ layout(std430, binding = 4) readonly buffer RightFlags { uint fr[]; };
 layout(std430, binding = 5) readonly buffer RightRanks { uint rr[]; };
 layout(std430, binding = 6) readonly buffer Children { uint children[]; };
 layout(std430, binding = 7) readonly buffer Scan { uint s[]; };
-layout(std430, binding = 8) writeonly buffer NextElements { uint next_pe[]; };
+layout(std430, binding = 8) writeonly buffer NextElements { uvec4 next_pe[]; };
 layout(std430, binding = 9) writeonly buffer NextNodes { uint next_pn[]; };
-layout(std430, binding = 10) writeonly buffer LeafElements { uint leaf_pe[]; };
+layout(std430, binding = 10) writeonly buffer LeafElements { uvec4 leaf_pe[]; };
 
 uint column_offset(uint k, uint c) {
     uint n = params.children;

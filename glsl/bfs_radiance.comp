@@ -11,15 +11,15 @@
 layout(local_size_x_id = 0) in;
 layout(std430, binding = 0) readonly buffer Leaves { uint leaves[]; };
 layout(std430, binding = 1) readonly buffer Partitioned { vec4 qp[]; };
-layout(std430, binding = 2) readonly buffer LeafElements { uint leaf_pe[]; };
+// Leaf photon elements: position xyz and the photon's index (w, as bits).
+layout(std430, binding = 2) readonly buffer LeafElements { vec4 leaf_pe[]; };
 layout(std430, binding = 3) readonly buffer QueryNormals { vec4 q_normal[]; };
 layout(std430, binding = 4) readonly buffer QueryFilters { vec4 q_filter[]; };
-layout(std430, binding = 5) readonly buffer PhotonPositions { vec4 p_pos[]; };
-layout(std430, binding = 6) readonly buffer PhotonDirections { vec4 p_dir[]; };
-layout(std430, binding = 7) readonly buffer PhotonFlux { vec4 p_flux[]; };
-layout(std430, binding = 8) writeonly buffer Radiance { vec4 radiance[]; };
-layout(std430, binding = 9) writeonly buffer Hits { uint hits_out[]; };
-layout(std430, binding = 10) writeonly buffer Tested { uint tested[]; };
+layout(std430, binding = 5) readonly buffer PhotonDirections { vec4 p_dir[]; };
+layout(std430, binding = 6) readonly buffer PhotonFlux { vec4 p_flux[]; };
+layout(std430, binding = 7) writeonly buffer Radiance { vec4 radiance[]; };
+layout(std430, binding = 8) writeonly buffer Hits { uint hits_out[]; };
+layout(std430, binding = 9) writeonly buffer Tested { uint tested[]; };
 
 shared vec4 s_pos[WG];
 shared vec4 s_dir[WG];
@@ -66,8 +66,9 @@ void main() {
     for (uint tile = 0u; tile < p_cnt; tile += WG) {
         uint k = tile + lane;
         if (k < p_cnt) {
-            uint pi = leaf_pe[p_off + k];
-            s_pos[lane] = p_pos[pi];
+            vec4 e = leaf_pe[p_off + k];
+            uint pi = floatBitsToUint(e.w);
+            s_pos[lane] = e;
             s_dir[lane] = p_dir[pi];
             s_flux[lane] = p_flux[pi];
         }

@@ -146,9 +146,8 @@ fn pairs_from_leaves(levels: &Levels, queries: &[Query], photons: &[Photon], r: 
                 let qi = qp[4 * e + 3] as usize;
                 seen[qi] += 1;
                 let q = &queries[qi];
-                pairs[qi] = lpe[p_off..p_off + p_cnt]
-                    .iter()
-                    .copied()
+                pairs[qi] = (p_off..p_off + p_cnt)
+                    .map(|e| lpe[4 * e + 3])
                     .filter(|&p| simppm_scheduler::in_range(q, &photons[p as usize], r * r))
                     .collect();
             }

@@ -19,7 +19,7 @@
 //! The same schedule runs on every [`Backend`]: [`CpuBackend`] (the kernels'
 //! CPU twins) here, and the Vulkan backend in `simppm-vulkan`.
 
-use crate::level::{self, column, mode, node, push, QUERY_ELEMENT_WORDS};
+use crate::level::{self, column, mode, node, push, PHOTON_ELEMENT_WORDS, QUERY_ELEMENT_WORDS};
 use crate::{kernel_normalization, Photon, Query, SearchParams, SearchStats};
 use std::cell::RefCell;
 use std::convert::Infallible as Never;
@@ -91,13 +91,13 @@ impl LevelKernel {
         match self {
             Self::Split => 5,
             Self::QueryScatter => 9,
-            Self::PhotonFlags => 9,
+            Self::PhotonFlags => 8,
             Self::Children => 9,
             Self::Totals => 2,
             Self::PhotonScatter => 11,
             Self::QueryCompact => 6,
             Self::NodeCompact => 4,
-            Self::Radiance => 11,
+            Self::Radiance => 10,
             Self::Rebase => 1,
         }
     }
@@ -259,7 +259,7 @@ impl<B: Backend> Frontier<B> {
 }
 
 fn frontier_bytes(n: u32, q: u32, p: u32) -> u64 {
-    u64::from(n) * (node::WORDS as u64 * 4) + u64::from(q) * 20 + u64::from(p) * 8
+    u64::from(n) * (node::WORDS as u64 * 4) + u64::from(q) * 20 + u64::from(p) * 20
 }
 
 /// Scratch bytes of one level's first phase.
@@ -314,10 +314,6 @@ pub fn search<B: Backend>(
         "query filters",
         &flat(&|i| to_words(queries[i].filter, 0), queries.len()),
     )?;
-    let p_pos = backend.upload(
-        "photon positions",
-        &flat(&|i| to_words(photons[i].position, 0), photons.len()),
-    )?;
     let p_dir = backend.upload(
         "photon directions",
         &flat(&|i| to_words(photons[i].direction, 0), photons.len()),
@@ -329,7 +325,7 @@ pub fn search<B: Backend>(
     let radiance = backend.upload("radiance", &vec![0u32; 4 * queries.len()])?;
     let hits = backend.upload("hits", &vec![0u32; queries.len()])?;
     let tested = backend.upload("pairs tested", &vec![0u32; queries.len()])?;
-    let fixed_bytes = 16 * 3 * u64::from(np) + 16 * 3 * u64::from(nq) + 8 * u64::from(nq);
+    let fixed_bytes = 16 * 2 * u64::from(np) + 16 * 3 * u64::from(nq) + 8 * u64::from(nq);
 
     let mut root = vec![0u32; node::WORDS];
     root[node::Q_CNT] = nq;
@@ -341,7 +337,10 @@ pub fn search<B: Backend>(
             &flat(&|i| to_words(queries[i].position, i as u32), queries.len()),
         )?,
         qn: backend.upload("query nodes", &vec![0u32; queries.len()])?,
-        pe: backend.upload("photon elements", &(0..np).collect::<Vec<u32>>())?,
+        pe: backend.upload(
+            "photon elements",
+            &flat(&|i| to_words(photons[i].position, i as u32), photons.len()),
+        )?,
         pn: backend.upload("photon nodes", &vec![0u32; photons.len()])?,
         n: 1,
         q: nq,
@@ -368,7 +367,8 @@ pub fn search<B: Backend>(
         let (n, q, p) = (fr.n, fr.q, fr.p);
         let children_n = 2 * n;
         let a_bytes = phase_a_bytes(n, q, p);
-        if n > 1 && (held + fr.bytes() + a_bytes > budget || u64::from(p) * 2 > max_words) {
+        let element_words = PHOTON_ELEMENT_WORDS as u64;
+        if n > 1 && (held + fr.bytes() + a_bytes > budget || u64::from(p) * 2 * element_words > max_words) {
             let (a, b) = split_frontier(backend, fr)?;
             out.batches += 1;
             held += a.bytes() + b.bytes();
@@ -416,9 +416,7 @@ pub fn search<B: Backend>(
             LevelKernel::PhotonFlags,
             groups_for(p, ELEMENT_WORKGROUP),
             &base_push(p, fr.mode),
-            &[
-                &fr.nodes, &split, &fr.pe, &fr.pn, &p_pos, &boxes, &fl, &frr, &pheads,
-            ],
+            &[&fr.nodes, &split, &fr.pe, &fr.pn, &boxes, &fl, &frr, &pheads],
         )?;
         let rl = backend.segmented_scan(&fl, &pheads, p)?;
         let rr = backend.segmented_scan(&frr, &pheads, p)?;
@@ -446,10 +444,11 @@ pub fn search<B: Backend>(
                 totals[column::ACTIVE_QUERIES],
                 totals[column::ACTIVE_PHOTONS],
             );
-            let leaves = u64::from(totals[column::LEAVES]) * 32 + u64::from(totals[column::LEAF_PHOTONS]) * 4;
+            let leaves =
+                u64::from(totals[column::LEAVES]) * 32 + u64::from(totals[column::LEAF_PHOTONS]) * 16;
             let over = held + fr.bytes() + a_bytes + next + leaves > budget
-                || u64::from(totals[column::ACTIVE_PHOTONS]) > max_words
-                || u64::from(totals[column::LEAF_PHOTONS]) > max_words;
+                || u64::from(totals[column::ACTIVE_PHOTONS]) * element_words > max_words
+                || u64::from(totals[column::LEAF_PHOTONS]) * element_words > max_words;
             out.peak_bytes = out.peak_bytes.max(held + fr.bytes() + a_bytes + next + leaves);
             if over && fr.mode & mode::FORCE_LEAVES == 0 && totals[column::ACTIVE] > 0 {
                 if n > 1 {
@@ -522,9 +521,9 @@ pub fn search<B: Backend>(
         let leaves_n = totals[column::LEAVES];
         let leaf_p = totals[column::LEAF_PHOTONS];
         let work = totals[column::LEAF_WORK];
-        let next_pe = backend.alloc("photon elements", next_p as usize)?;
+        let next_pe = backend.alloc("photon elements", PHOTON_ELEMENT_WORDS * next_p as usize)?;
         let next_pn = backend.alloc("photon nodes", next_p as usize)?;
-        let leaf_pe = backend.alloc("leaf photon elements", leaf_p as usize)?;
+        let leaf_pe = backend.alloc("leaf photon elements", PHOTON_ELEMENT_WORDS * leaf_p as usize)?;
         let mut ps = base_push(p, fr.mode);
         ps[push::CHILDREN] = children_n;
         backend.run(
@@ -563,16 +562,23 @@ pub fn search<B: Backend>(
                 work,
                 &pr,
                 &[
-                    &leaves, &qp, &leaf_pe, &q_normal, &q_filter, &p_pos, &p_dir, &p_flux, &radiance, &hits,
-                    &tested,
+                    &leaves, &qp, &leaf_pe, &q_normal, &q_filter, &p_dir, &p_flux, &radiance, &hits, &tested,
                 ],
             )?;
         }
         if let Some(obs) = observer.as_deref_mut() {
             let named: [(&'static str, &B::Buffer, usize); 7] = [
-                ("next photon elements", &next_pe, next_p as usize),
+                (
+                    "next photon elements",
+                    &next_pe,
+                    PHOTON_ELEMENT_WORDS * next_p as usize,
+                ),
                 ("next photon nodes", &next_pn, next_p as usize),
-                ("leaf photon elements", &leaf_pe, leaf_p as usize),
+                (
+                    "leaf photon elements",
+                    &leaf_pe,
+                    PHOTON_ELEMENT_WORDS * leaf_p as usize,
+                ),
                 ("next query elements", &next_qe, 4 * next_q as usize),
                 ("next query nodes", &next_qn, next_q as usize),
                 ("next nodes", &next_nodes, node::WORDS * next_n as usize),
@@ -650,7 +656,12 @@ fn split_frontier<B: Backend>(
             (qb - qa) as usize * QUERY_ELEMENT_WORDS,
         )?;
         let qn = backend.copy("query nodes", &fr.qn, qa as usize, (qb - qa) as usize)?;
-        let pe = backend.copy("photon elements", &fr.pe, pa as usize, (pb - pa) as usize)?;
+        let pe = backend.copy(
+            "photon elements",
+            &fr.pe,
+            pa as usize * PHOTON_ELEMENT_WORDS,
+            (pb - pa) as usize * PHOTON_ELEMENT_WORDS,
+        )?;
         let pn = backend.copy("photon nodes", &fr.pn, pa as usize, (pb - pa) as usize)?;
         if from > 0 {
             let mut w = [0u32; 8];

@@ -10,8 +10,10 @@
 //!   level's element buffers, the exact box of its queries, the count of
 //!   levels in a row that shed no photon, and (for children) a status;
 //! - **query element** (4 words): position xyz and the query's index;
-//! - **photon element** (1 word): the photon's index; photon indices of a
-//!   node stay ascending, because every scatter is stable;
+//! - **photon element** (4 words): position xyz and the photon's index,
+//!   so that clipping and the leaves read positions in order instead of
+//!   gathering them by index; photon indices of a node stay ascending,
+//!   because every scatter is stable;
 //! - **leaf** ([`leaf`], 8 words): query range in the partitioned query
 //!   buffer, photon range in the leaf photon buffer, first work item.
 //!
@@ -139,6 +141,8 @@ pub mod column {
 
 /// Words per query element.
 pub const QUERY_ELEMENT_WORDS: usize = 4;
+/// Words per photon element.
+pub const PHOTON_ELEMENT_WORDS: usize = 4;
 
 #[inline]
 fn f(bits: u32) -> f32 {
@@ -247,17 +251,15 @@ pub fn query_scatter(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
     }
 }
 
-/// `bfs_photon_flags.comp`: buffers `[nodes, split, pe, pn, positions,
-/// boxes, fl, fr, heads]`: each photon element against the reach of both
-/// children (child boxes from the segmented box reduction, 6 floats each,
-/// grown by r); a child without queries reaches nothing.
+/// `bfs_photon_flags.comp`: buffers `[nodes, split, pe, pn, boxes, fl, fr,
+/// heads]`: each photon element against the reach of both children (child
+/// boxes from the segmented box reduction, 6 floats each, grown by r); a
+/// child without queries reaches nothing.
 pub fn photon_flags(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
     let n = push[push::N] as usize;
     let r = f(push[push::RADIUS]);
-    let (inputs, out) = b.split_at_mut(6);
-    let (nodes, split, pe, pn, positions, boxes) = (
-        &inputs[0], &inputs[1], &inputs[2], &inputs[3], &inputs[4], &inputs[5],
-    );
+    let (inputs, out) = b.split_at_mut(5);
+    let (nodes, split, pe, pn, boxes) = (&inputs[0], &inputs[1], &inputs[2], &inputs[3], &inputs[4]);
     let (fl, rest) = out.split_at_mut(1);
     let (fr, heads) = rest.split_at_mut(1);
     for j in 0..n {
@@ -265,8 +267,8 @@ pub fn photon_flags(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
         let base = id * node::WORDS;
         let q_cnt = nodes[base + node::Q_CNT];
         let left_count = split[id];
-        let p = pe[j] as usize * 4;
-        let p = [f(positions[p]), f(positions[p + 1]), f(positions[p + 2])];
+        let e = j * PHOTON_ELEMENT_WORDS;
+        let p = [f(pe[e]), f(pe[e + 1]), f(pe[e + 2])];
         let reach = |side: usize, count: u32| -> u32 {
             if count == 0 {
                 return 0;
@@ -417,13 +419,14 @@ pub fn photon_scatter(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) 
             }
             let c = 2 * pn[j] as usize + side;
             let st = children[c * node::WORDS + node::STATUS];
+            let src = &pe[j * PHOTON_ELEMENT_WORDS..(j + 1) * PHOTON_ELEMENT_WORDS];
             if st == status::ACTIVE {
                 let dst = (column_offset(s, column::ACTIVE_PHOTONS, cn, c) + ranks[j]) as usize;
-                next_pe[0][dst] = pe[j];
+                next_pe[0][dst * PHOTON_ELEMENT_WORDS..(dst + 1) * PHOTON_ELEMENT_WORDS].copy_from_slice(src);
                 next_pn[0][dst] = column_offset(s, column::ACTIVE, cn, c);
             } else if st == status::LEAF {
                 let dst = (column_offset(s, column::LEAF_PHOTONS, cn, c) + ranks[j]) as usize;
-                leaf_pe[0][dst] = pe[j];
+                leaf_pe[0][dst * PHOTON_ELEMENT_WORDS..(dst + 1) * PHOTON_ELEMENT_WORDS].copy_from_slice(src);
             }
         }
     }
@@ -488,7 +491,7 @@ pub fn node_compact(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
 }
 
 /// `bfs_radiance.comp`: buffers `[leaves, qp, leaf_pe, q_normal, q_filter,
-/// p_position, p_direction, p_flux, radiance, hits, tested]`, one workgroup
+/// p_direction, p_flux, radiance, hits, tested]`, one workgroup
 /// per work item (a chunk of WG queries of one leaf, found by binary search
 /// over the leaves' first work items). Each query sums the flux of its
 /// leaf's photons in range and front-facing, in leaf order (ascending photon
@@ -501,9 +504,9 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
     let r2 = r * r;
     let norm = f(push[push::NORM]);
     let leaves_n = push[push::LEAVES] as usize;
-    let (inputs, out) = b.split_at_mut(8);
-    let (leaves, qp, leaf_pe, q_normal, q_filter, p_pos, p_dir, p_flux) = (
-        &inputs[0], &inputs[1], &inputs[2], &inputs[3], &inputs[4], &inputs[5], &inputs[6], &inputs[7],
+    let (inputs, out) = b.split_at_mut(7);
+    let (leaves, qp, leaf_pe, q_normal, q_filter, p_dir, p_flux) = (
+        &inputs[0], &inputs[1], &inputs[2], &inputs[3], &inputs[4], &inputs[5], &inputs[6],
     );
     let (radiance, rest) = out.split_at_mut(1);
     let (hits_out, tested) = rest.split_at_mut(1);
@@ -537,9 +540,9 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
             let normal = v3(q_normal, index);
             let mut sum = [0.0f32; 3];
             let mut hits = 0u32;
-            for &pi in &leaf_pe[p_off..p_off + p_cnt] {
-                let pi = pi as usize;
-                let p = v3(p_pos, pi);
+            for e in p_off..p_off + p_cnt {
+                let p = v3(leaf_pe, e);
+                let pi = leaf_pe[e * PHOTON_ELEMENT_WORDS + 3] as usize;
                 let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
                 if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2 {
                     hits += 1;
