@@ -5,6 +5,7 @@ use crate::context::{Context, Shared};
 use crate::error::{vk_error, Error, Result};
 use crate::kernels::KernelInfo;
 use ash::vk;
+use std::rc::Rc;
 use std::sync::Arc;
 
 /// A compute pipeline for one kernel of the table: storage buffers at
@@ -131,6 +132,132 @@ pub struct Dispatch<'a> {
     pub push: Vec<u32>,
     /// Workgroups in x and y.
     pub groups: [u32; 2],
+}
+
+/// A buffer bound by a recorded dispatch: borrowed for the recording's
+/// lifetime, or shared, so that the recording keeps it alive until it has
+/// been submitted however soon its owner lets go of it.
+#[derive(Debug, Clone)]
+pub enum Bound<'a> {
+    /// Borrowed from the caller.
+    Borrowed(&'a Buffer),
+    /// Shared ownership.
+    Shared(Rc<Buffer>),
+}
+
+impl std::ops::Deref for Bound<'_> {
+    type Target = Buffer;
+    fn deref(&self) -> &Buffer {
+        match self {
+            Bound::Borrowed(b) => b,
+            Bound::Shared(b) => b,
+        }
+    }
+}
+
+impl From<Rc<Buffer>> for Bound<'_> {
+    fn from(b: Rc<Buffer>) -> Self {
+        Bound::Shared(b)
+    }
+}
+
+impl<'a> From<&'a Buffer> for Bound<'a> {
+    fn from(b: &'a Buffer) -> Self {
+        Bound::Borrowed(b)
+    }
+}
+
+/// One recorded dispatch.
+#[derive(Debug)]
+struct Step<'a> {
+    kernel: Arc<Kernel>,
+    buffers: Vec<Bound<'a>>,
+    push: Vec<u32>,
+    groups: [u32; 2],
+}
+
+/// Dispatches recorded in order and submitted together: one command buffer,
+/// a barrier between consecutive dispatches, one wait. Drivers record into
+/// it, so that a whole level of the search is one submission.
+#[derive(Debug, Default)]
+pub struct Recording<'a> {
+    steps: Vec<Step<'a>>,
+}
+
+impl<'a> Recording<'a> {
+    /// An empty recording.
+    pub fn new() -> Self {
+        Self { steps: Vec::new() }
+    }
+
+    /// Records a dispatch of `kernel` on `groups` workgroups (a 2-D grid
+    /// within `max` per dimension; the push word at `groups_x_word`, if any,
+    /// receives the grid's width).
+    pub fn dispatch(
+        &mut self,
+        kernel: &Arc<Kernel>,
+        buffers: Vec<Bound<'a>>,
+        mut push: Vec<u32>,
+        groups_x_word: Option<usize>,
+        groups: u32,
+        max: u32,
+    ) {
+        let g = grid(groups, max);
+        if let Some(w) = groups_x_word.filter(|&w| w < push.len()) {
+            push[w] = g[0];
+        }
+        self.steps.push(Step {
+            kernel: kernel.clone(),
+            buffers,
+            push,
+            groups: g,
+        });
+    }
+
+    /// Dispatches recorded and not yet submitted.
+    pub fn len(&self) -> usize {
+        self.steps.len()
+    }
+
+    /// Whether nothing waits for submission.
+    pub fn is_empty(&self) -> bool {
+        self.steps.is_empty()
+    }
+
+    /// Kernel names of the recorded dispatches, in order.
+    pub fn names(&self) -> Vec<&'static str> {
+        self.steps.iter().map(|s| s.kernel.info.name).collect()
+    }
+
+    /// Submits everything recorded and waits; the recording is empty after
+    /// (and its buffers released) whether or not the submission succeeded.
+    pub fn submit(&mut self, ctx: &Context) -> Result<()> {
+        self.submit_inner(ctx, false).map(drop)
+    }
+
+    /// As [`Recording::submit`], and returns each dispatch's GPU time from
+    /// timestamps (`None` when the device has none).
+    pub fn submit_timed(&mut self, ctx: &Context) -> Result<Option<Vec<std::time::Duration>>> {
+        self.submit_inner(ctx, true)
+    }
+
+    fn submit_inner(&mut self, ctx: &Context, timed: bool) -> Result<Option<Vec<std::time::Duration>>> {
+        let steps = std::mem::take(&mut self.steps);
+        let dispatches: Vec<Dispatch<'_>> = steps
+            .iter()
+            .map(|s| Dispatch {
+                kernel: &s.kernel,
+                buffers: s.buffers.iter().map(|b| &**b).collect(),
+                push: s.push.clone(),
+                groups: s.groups,
+            })
+            .collect();
+        if timed {
+            run_timed(ctx, &dispatches)
+        } else {
+            run(ctx, &dispatches).map(|_| None)
+        }
+    }
 }
 
 /// Splits `groups` workgroups into a 2-D grid within `max` per dimension:

@@ -8,10 +8,12 @@
 use crate::buffer::Buffer;
 use crate::context::Context;
 use crate::error::{Error, Result};
-use crate::gpu::{grid, run, Dispatch, Kernel};
+use crate::gpu::{Bound, Kernel, Recording};
 use simppm_scheduler::bfs::{ELEMENT_WORKGROUP, RADIANCE_WORKGROUP};
 use simppm_scheduler::level;
 use simppm_scheduler::twins::{self, Launch, Twin};
+use std::rc::Rc;
+use std::sync::Arc;
 
 /// Workgroup size of the scan-family kernels (specialization constant 0).
 pub const SCAN_WORKGROUP: u32 = 256;
@@ -143,12 +145,68 @@ pub fn build(ctx: &Context, name: &str) -> Result<Kernel> {
     Kernel::new(ctx, info, info.specialization)
 }
 
+fn shared(ctx: &Context, name: &str) -> Result<Arc<Kernel>> {
+    build(ctx, name).map(Arc::new)
+}
+
+fn max_groups(ctx: &Context) -> u32 {
+    ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1])
+}
+
+fn scratch(ctx: &Context, name: String, words: u64) -> Result<Rc<Buffer>> {
+    Buffer::new(ctx, &name, words.max(1) * 4).map(Rc::new)
+}
+
+/// The reduce-then-scan schedule that the scan, segmented scan and box
+/// drivers share: level j holds `counts[j]` elements (level 0 the input,
+/// level j + 1 the tile products of level j); the reduce kernel runs up the
+/// levels, the downsweep down them, each level's downsweep continuing from
+/// the carries of the level above. No workgroup ever waits on another.
+struct Schedule {
+    counts: Vec<u32>,
+    tile: u32,
+    max: u32,
+}
+
+impl Schedule {
+    fn new(ctx: &Context, n: u32, tile: u32) -> Self {
+        Self {
+            counts: twins::scan_levels(n, tile),
+            tile,
+            max: max_groups(ctx),
+        }
+    }
+
+    fn levels(&self) -> usize {
+        self.counts.len()
+    }
+
+    /// Records the reduce of every level j − 1 into level j (j = 1, 2, …),
+    /// then the downsweep of every level from the top down.
+    fn record<'a>(
+        &self,
+        rec: &mut Recording<'a>,
+        mut reduce: impl FnMut(usize) -> (Arc<Kernel>, Vec<Bound<'a>>, Vec<u32>),
+        mut downsweep: impl FnMut(usize) -> (Arc<Kernel>, Vec<Bound<'a>>, Vec<u32>),
+    ) {
+        for j in 1..self.levels() {
+            let (k, b, p) = reduce(j);
+            rec.dispatch(&k, b, p, Some(twins::scan::GROUPS_X), self.counts[j], self.max);
+        }
+        for j in (0..self.levels()).rev() {
+            let (k, b, p) = downsweep(j);
+            let groups = self.counts[j].div_ceil(self.tile).max(1);
+            rec.dispatch(&k, b, p, Some(twins::scan::GROUPS_X), groups, self.max);
+        }
+    }
+}
+
 /// Device-wide scan of u32 (reduce-then-scan, any number of levels; no
 /// workgroup ever waits on another, so it needs no forward-progress guarantee).
 #[derive(Debug)]
 pub struct Scan {
-    reduce: Kernel,
-    downsweep: Kernel,
+    reduce: Arc<Kernel>,
+    downsweep: Arc<Kernel>,
 }
 
 /// Buffers of one scan: the scanned partials of every level, for tests that
@@ -156,9 +214,9 @@ pub struct Scan {
 #[derive(Debug)]
 pub struct ScanBuffers {
     /// Level j ≥ 1: the tile sums of level j − 1.
-    pub sums: Vec<Buffer>,
+    pub sums: Vec<Rc<Buffer>>,
     /// Level j: the exclusive scan of level j's values (level 0: the output).
-    pub scanned: Vec<Buffer>,
+    pub scanned: Vec<Rc<Buffer>>,
     /// Element counts per level.
     pub levels: Vec<u32>,
 }
@@ -167,62 +225,68 @@ impl Scan {
     /// Builds the pipelines.
     pub fn new(ctx: &Context) -> Result<Self> {
         Ok(Self {
-            reduce: build(ctx, "scan_reduce")?,
-            downsweep: build(ctx, "scan_downsweep")?,
+            reduce: shared(ctx, "scan_reduce")?,
+            downsweep: shared(ctx, "scan_downsweep")?,
         })
     }
 
-    /// Scans the first `n` words of `input`; returns the buffers, the output
-    /// being `scanned[0]`.
+    /// Scans the first `n` words of `input` and waits; the output is
+    /// `scanned[0]`.
     pub fn run(&self, ctx: &Context, input: &Buffer, n: u32, inclusive: bool) -> Result<ScanBuffers> {
-        let wg = SCAN_TILE;
-        let levels = twins::scan_levels(n, wg);
-        let max = ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1]);
-        let mut sums = Vec::with_capacity(levels.len());
-        for (j, &len) in levels.iter().enumerate().skip(1) {
-            sums.push(Buffer::new(
-                ctx,
-                &format!("scan level {j} sums"),
-                u64::from(len) * 4,
-            )?);
-        }
-        let mut scanned = Vec::with_capacity(levels.len());
-        for (j, &len) in levels.iter().enumerate() {
-            scanned.push(Buffer::new(
-                ctx,
-                &format!("scan level {j} scanned"),
-                u64::from(len) * 4,
-            )?);
-        }
-        let zero = Buffer::from_slice(ctx, "scan zero offset", &[0u32])?;
-        let mut dispatches = Vec::new();
-        for j in 1..levels.len() {
-            let groups = grid(levels[j], max);
-            let src = if j == 1 { input } else { &sums[j - 2] };
-            dispatches.push(Dispatch {
-                kernel: &self.reduce,
-                buffers: vec![src, &sums[j - 1]],
-                push: vec![levels[j - 1], 0, groups[0], 0],
-                groups,
-            });
-        }
-        for j in (0..levels.len()).rev() {
-            let groups = grid(levels[j].div_ceil(wg).max(1), max);
-            let src = if j == 0 { input } else { &sums[j - 1] };
-            let offsets = if j + 1 == levels.len() {
-                &zero
+        let mut rec = Recording::new();
+        let out = self.record(ctx, &mut rec, input.into(), n, inclusive)?;
+        rec.submit(ctx)?;
+        Ok(out)
+    }
+
+    /// Records the scan of the first `n` words of `input` into `rec`.
+    pub fn record<'a>(
+        &self,
+        ctx: &Context,
+        rec: &mut Recording<'a>,
+        input: Bound<'a>,
+        n: u32,
+        inclusive: bool,
+    ) -> Result<ScanBuffers> {
+        let sched = Schedule::new(ctx, n, SCAN_TILE);
+        let levels = sched.counts.clone();
+        let sums = (1..levels.len())
+            .map(|j| scratch(ctx, format!("scan level {j} sums"), u64::from(levels[j])))
+            .collect::<Result<Vec<_>>>()?;
+        let scanned = (0..levels.len())
+            .map(|j| scratch(ctx, format!("scan level {j} scanned"), u64::from(levels[j])))
+            .collect::<Result<Vec<_>>>()?;
+        let zero = Rc::new(Buffer::from_slice(ctx, "scan zero offset", &[0u32])?);
+        let src = |j: usize| -> Bound<'a> {
+            if j == 0 {
+                input.clone()
             } else {
-                &scanned[j + 1]
-            };
-            dispatches.push(Dispatch {
-                kernel: &self.downsweep,
-                buffers: vec![src, offsets, &scanned[j]],
-                push: vec![levels[j], u32::from(j == 0 && inclusive), groups[0], 0],
-                groups,
-            });
-        }
-        run(ctx, &dispatches)?;
-        drop(dispatches);
+                sums[j - 1].clone().into()
+            }
+        };
+        let top = levels.len() - 1;
+        sched.record(
+            rec,
+            |j| {
+                (
+                    self.reduce.clone(),
+                    vec![src(j - 1), sums[j - 1].clone().into()],
+                    vec![levels[j - 1], 0, 0, 0],
+                )
+            },
+            |j| {
+                let offsets = if j == top {
+                    zero.clone()
+                } else {
+                    scanned[j + 1].clone()
+                };
+                (
+                    self.downsweep.clone(),
+                    vec![src(j), offsets.into(), scanned[j].clone().into()],
+                    vec![levels[j], u32::from(j == 0 && inclusive), 0, 0],
+                )
+            },
+        );
         Ok(ScanBuffers {
             sums,
             scanned,
@@ -232,20 +296,20 @@ impl Scan {
 }
 
 /// Device-wide segmented scan of u32 with head flags (reduce-then-scan of the
-/// (flag, value) monoid over the same levels as [`Scan`]).
+/// (flag, value) monoid over the levels of [`Schedule`]).
 #[derive(Debug)]
 pub struct SegmentedScan {
-    reduce: Kernel,
-    downsweep: Kernel,
+    reduce: Arc<Kernel>,
+    downsweep: Arc<Kernel>,
 }
 
 /// Buffers of one segmented scan.
 #[derive(Debug)]
 pub struct SegmentedScanBuffers {
     /// Level j ≥ 1: the tile products of level j − 1 (values, flags).
-    pub sums: Vec<(Buffer, Buffer)>,
+    pub sums: Vec<(Rc<Buffer>, Rc<Buffer>)>,
     /// Level j: its carries (level 0: the output).
-    pub carries: Vec<Buffer>,
+    pub carries: Vec<Rc<Buffer>>,
     /// Element counts per level.
     pub levels: Vec<u32>,
 }
@@ -254,14 +318,14 @@ impl SegmentedScan {
     /// Builds the pipelines.
     pub fn new(ctx: &Context) -> Result<Self> {
         Ok(Self {
-            reduce: build(ctx, "segscan_reduce")?,
-            downsweep: build(ctx, "segscan_downsweep")?,
+            reduce: shared(ctx, "segscan_reduce")?,
+            downsweep: shared(ctx, "segscan_downsweep")?,
         })
     }
 
     /// Segmented scan of the first `n` words of `values` with head flags
-    /// `flags` (non-zero: a segment starts); `inclusive` picks the flavour.
-    /// The output is `carries[0]`.
+    /// `flags` (non-zero: a segment starts), and waits; `inclusive` picks the
+    /// flavour. The output is `carries[0]`.
     pub fn run(
         &self,
         ctx: &Context,
@@ -270,65 +334,73 @@ impl SegmentedScan {
         n: u32,
         inclusive: bool,
     ) -> Result<SegmentedScanBuffers> {
-        let wg = SEGSCAN_TILE;
-        let levels = twins::scan_levels(n, wg);
-        let max = ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1]);
-        let mut sums = Vec::with_capacity(levels.len());
-        for (j, &len) in levels.iter().enumerate().skip(1) {
-            sums.push((
-                Buffer::new(ctx, &format!("segscan level {j} values"), u64::from(len) * 4)?,
-                Buffer::new(ctx, &format!("segscan level {j} flags"), u64::from(len) * 4)?,
-            ));
-        }
-        let mut carries = Vec::with_capacity(levels.len());
-        for (j, &len) in levels.iter().enumerate() {
-            carries.push(Buffer::new(
-                ctx,
-                &format!("segscan level {j} carries"),
-                u64::from(len) * 4,
-            )?);
-        }
-        let zero = Buffer::from_slice(ctx, "segscan zero carry", &[0u32])?;
-        let level_inputs = |j: usize| -> (&Buffer, &Buffer) {
+        let mut rec = Recording::new();
+        let out = self.record(ctx, &mut rec, values.into(), flags.into(), n, inclusive)?;
+        rec.submit(ctx)?;
+        Ok(out)
+    }
+
+    /// Records the segmented scan into `rec`.
+    pub fn record<'a>(
+        &self,
+        ctx: &Context,
+        rec: &mut Recording<'a>,
+        values: Bound<'a>,
+        flags: Bound<'a>,
+        n: u32,
+        inclusive: bool,
+    ) -> Result<SegmentedScanBuffers> {
+        let sched = Schedule::new(ctx, n, SEGSCAN_TILE);
+        let levels = sched.counts.clone();
+        let sums = (1..levels.len())
+            .map(|j| {
+                Ok((
+                    scratch(ctx, format!("segscan level {j} values"), u64::from(levels[j]))?,
+                    scratch(ctx, format!("segscan level {j} flags"), u64::from(levels[j]))?,
+                ))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let carries = (0..levels.len())
+            .map(|j| scratch(ctx, format!("segscan level {j} carries"), u64::from(levels[j])))
+            .collect::<Result<Vec<_>>>()?;
+        let zero = Rc::new(Buffer::from_slice(ctx, "segscan zero carry", &[0u32])?);
+        let inputs = |j: usize| -> (Bound<'a>, Bound<'a>) {
             if j == 0 {
-                (values, flags)
+                (values.clone(), flags.clone())
             } else {
-                (&sums[j - 1].0, &sums[j - 1].1)
+                (sums[j - 1].0.clone().into(), sums[j - 1].1.clone().into())
             }
         };
-        let mut dispatches = Vec::new();
-        for j in 1..levels.len() {
-            let groups = grid(levels[j], max);
-            let (v, f) = level_inputs(j - 1);
-            dispatches.push(Dispatch {
-                kernel: &self.reduce,
-                buffers: vec![v, f, &sums[j - 1].0, &sums[j - 1].1],
-                push: vec![levels[j - 1], 0, groups[0], 0],
-                groups,
-            });
-        }
-        for j in (0..levels.len()).rev() {
-            let groups = grid(levels[j].div_ceil(wg).max(1), max);
-            let (v, f) = level_inputs(j);
-            let offsets = if j + 1 == levels.len() {
-                &zero
-            } else {
-                &carries[j + 1]
-            };
-            let mode = match (j, inclusive) {
-                (0, true) => twins::segscan::INCLUSIVE,
-                (0, false) => twins::segscan::EXCLUSIVE,
-                _ => twins::segscan::CARRY,
-            };
-            dispatches.push(Dispatch {
-                kernel: &self.downsweep,
-                buffers: vec![v, f, offsets, &carries[j]],
-                push: vec![levels[j], mode, groups[0], 0],
-                groups,
-            });
-        }
-        run(ctx, &dispatches)?;
-        drop(dispatches);
+        let top = levels.len() - 1;
+        sched.record(
+            rec,
+            |j| {
+                let (v, f) = inputs(j - 1);
+                (
+                    self.reduce.clone(),
+                    vec![v, f, sums[j - 1].0.clone().into(), sums[j - 1].1.clone().into()],
+                    vec![levels[j - 1], 0, 0, 0],
+                )
+            },
+            |j| {
+                let (v, f) = inputs(j);
+                let offsets = if j == top {
+                    zero.clone()
+                } else {
+                    carries[j + 1].clone()
+                };
+                let mode = match (j, inclusive) {
+                    (0, true) => twins::segscan::INCLUSIVE,
+                    (0, false) => twins::segscan::EXCLUSIVE,
+                    _ => twins::segscan::CARRY,
+                };
+                (
+                    self.downsweep.clone(),
+                    vec![v, f, offsets.into(), carries[j].clone().into()],
+                    vec![levels[j], mode, 0, 0],
+                )
+            },
+        );
         Ok(SegmentedScanBuffers {
             sums,
             carries,
@@ -342,16 +414,16 @@ impl SegmentedScan {
 #[derive(Debug)]
 pub struct Compact {
     scan: Scan,
-    scatter: Kernel,
+    scatter: Arc<Kernel>,
 }
 
 /// Result buffers of a compaction.
 #[derive(Debug)]
 pub struct Compacted {
     /// Kept indices (the first `count` words are valid).
-    pub indices: Buffer,
+    pub indices: Rc<Buffer>,
     /// One word: the count.
-    pub count: Buffer,
+    pub count: Rc<Buffer>,
 }
 
 impl Compact {
@@ -359,27 +431,31 @@ impl Compact {
     pub fn new(ctx: &Context) -> Result<Self> {
         Ok(Self {
             scan: Scan::new(ctx)?,
-            scatter: build(ctx, "compact_scatter")?,
+            scatter: shared(ctx, "compact_scatter")?,
         })
     }
 
     /// Compacts the first `n` flags (non-zero: keep; flags must be 0 or 1
-    /// for the scan of offsets to count them).
+    /// for the scan of offsets to count them) and waits.
     pub fn run(&self, ctx: &Context, flags: &Buffer, n: u32) -> Result<Compacted> {
-        let offsets = self.scan.run(ctx, flags, n, false)?;
-        let indices = Buffer::new(ctx, "compacted indices", u64::from(n.max(1)) * 4)?;
-        let count = Buffer::new(ctx, "compacted count", 4)?;
-        let max = ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1]);
-        let groups = grid(n.div_ceil(SCAN_WORKGROUP).max(1), max);
-        run(
-            ctx,
-            &[Dispatch {
-                kernel: &self.scatter,
-                buffers: vec![flags, &offsets.scanned[0], &indices, &count],
-                push: vec![n, 0, groups[0], 0],
-                groups,
-            }],
-        )?;
+        let mut rec = Recording::new();
+        let offsets = self.scan.record(ctx, &mut rec, flags.into(), n, false)?;
+        let indices = scratch(ctx, "compacted indices".into(), u64::from(n))?;
+        let count = scratch(ctx, "compacted count".into(), 1)?;
+        rec.dispatch(
+            &self.scatter,
+            vec![
+                flags.into(),
+                offsets.scanned[0].clone().into(),
+                indices.clone().into(),
+                count.clone().into(),
+            ],
+            vec![n, 0, 0, 0],
+            Some(twins::scan::GROUPS_X),
+            n.div_ceil(SCAN_WORKGROUP).max(1),
+            max_groups(ctx),
+        );
+        rec.submit(ctx)?;
         Ok(Compacted { indices, count })
     }
 }
@@ -389,8 +465,8 @@ impl Compact {
 #[derive(Debug)]
 pub struct SegmentedBoxes {
     scan: Scan,
-    reduce: Kernel,
-    downsweep: Kernel,
+    reduce: Arc<Kernel>,
+    downsweep: Arc<Kernel>,
 }
 
 impl SegmentedBoxes {
@@ -398,15 +474,16 @@ impl SegmentedBoxes {
     pub fn new(ctx: &Context) -> Result<Self> {
         Ok(Self {
             scan: Scan::new(ctx)?,
-            reduce: build(ctx, "segbox_reduce")?,
-            downsweep: build(ctx, "segbox_downsweep")?,
+            reduce: shared(ctx, "segbox_reduce")?,
+            downsweep: shared(ctx, "segbox_downsweep")?,
         })
     }
 
     /// Boxes of the segments of the first `n` points of `points` (`stride`
-    /// u32 words each, xyz first as f32) with head flags `flags` (0 or 1);
-    /// `segments` is their number (one more than the heads after element 0).
-    /// Returns a buffer of `segments` boxes, 6 floats each (min xyz, max xyz).
+    /// u32 words each, xyz first as f32) with head flags `flags` (0 or 1),
+    /// and waits; `segments` is their number (one more than the heads after
+    /// element 0). Returns a buffer of `segments` boxes, 6 floats each (min
+    /// xyz, max xyz).
     pub fn run(
         &self,
         ctx: &Context,
@@ -415,72 +492,83 @@ impl SegmentedBoxes {
         n: u32,
         stride: u32,
         segments: u32,
-    ) -> Result<Buffer> {
+    ) -> Result<Rc<Buffer>> {
+        let mut rec = Recording::new();
+        let out = self.record(ctx, &mut rec, points.into(), flags.into(), n, stride, segments)?;
+        rec.submit(ctx)?;
+        Ok(out)
+    }
+
+    /// Records the box reduction into `rec`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn record<'a>(
+        &self,
+        ctx: &Context,
+        rec: &mut Recording<'a>,
+        points: Bound<'a>,
+        flags: Bound<'a>,
+        n: u32,
+        stride: u32,
+        segments: u32,
+    ) -> Result<Rc<Buffer>> {
         if stride < 3 {
             return Err(Error::TooLarge(format!("point stride {stride} is below 3 words")));
         }
-        let wg = SEGBOX_TILE;
-        let levels = twins::scan_levels(n, wg);
-        let max = ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1]);
-        let ids = self.scan.run(ctx, flags, n, true)?;
-        let mut sums = Vec::with_capacity(levels.len());
-        for (j, &len) in levels.iter().enumerate().skip(1) {
-            sums.push((
-                Buffer::new(ctx, &format!("segbox level {j} boxes"), u64::from(len) * 24)?,
-                Buffer::new(ctx, &format!("segbox level {j} flags"), u64::from(len) * 4)?,
-            ));
-        }
-        let mut carries = Vec::with_capacity(levels.len());
-        for (j, &len) in levels.iter().enumerate().skip(1) {
-            carries.push(Buffer::new(
-                ctx,
-                &format!("segbox level {j} carries"),
-                u64::from(len) * 24,
-            )?);
-        }
-        let out = Buffer::new(ctx, "segment boxes", u64::from(segments.max(1)) * 24)?;
+        let ids = self.scan.record(ctx, rec, flags.clone(), n, true)?;
+        let sched = Schedule::new(ctx, n, SEGBOX_TILE);
+        let levels = sched.counts.clone();
+        let sums = (1..levels.len())
+            .map(|j| {
+                Ok((
+                    scratch(ctx, format!("segbox level {j} boxes"), u64::from(levels[j]) * 6)?,
+                    scratch(ctx, format!("segbox level {j} flags"), u64::from(levels[j]))?,
+                ))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let carries = (1..levels.len())
+            .map(|j| scratch(ctx, format!("segbox level {j} carries"), u64::from(levels[j]) * 6))
+            .collect::<Result<Vec<_>>>()?;
+        let out = scratch(ctx, "segment boxes".into(), u64::from(segments.max(1)) * 6)?;
         let empty: Vec<u32> = twins::EMPTY_BOX.iter().map(|v| v.to_bits()).collect();
-        let empty = Buffer::from_slice(ctx, "segbox empty carry", &empty)?;
-        let inputs = |j: usize| -> (&Buffer, &Buffer) {
+        let empty = Rc::new(Buffer::from_slice(ctx, "segbox empty carry", &empty)?);
+        let inputs = |j: usize| -> (Bound<'a>, Bound<'a>) {
             if j == 0 {
-                (points, flags)
+                (points.clone(), flags.clone())
             } else {
-                (&sums[j - 1].0, &sums[j - 1].1)
+                (sums[j - 1].0.clone().into(), sums[j - 1].1.clone().into())
             }
         };
-        let mut dispatches = Vec::new();
-        for j in 1..levels.len() {
-            let groups = grid(levels[j], max);
-            let (p, f) = inputs(j - 1);
-            dispatches.push(Dispatch {
-                kernel: &self.reduce,
-                buffers: vec![p, f, &sums[j - 1].0, &sums[j - 1].1],
-                push: vec![levels[j - 1], 0, groups[0], if j == 1 { stride } else { 0 }],
-                groups,
-            });
-        }
-        for j in (0..levels.len()).rev() {
-            let groups = grid(levels[j].div_ceil(wg).max(1), max);
-            let (p, f) = inputs(j);
-            let carry = if j + 1 == levels.len() {
-                &empty
-            } else {
-                &carries[j]
-            };
-            let (mode, s, target) = if j == 0 {
-                (twins::segbox::SEGMENTS, stride, &out)
-            } else {
-                (twins::segbox::CARRY, 0, &carries[j - 1])
-            };
-            dispatches.push(Dispatch {
-                kernel: &self.downsweep,
-                buffers: vec![p, f, carry, &ids.scanned[0], target],
-                push: vec![levels[j], mode, groups[0], s],
-                groups,
-            });
-        }
-        run(ctx, &dispatches)?;
-        drop(dispatches);
+        let top = levels.len() - 1;
+        let seg_ids = ids.scanned[0].clone();
+        sched.record(
+            rec,
+            |j| {
+                let (p, f) = inputs(j - 1);
+                (
+                    self.reduce.clone(),
+                    vec![p, f, sums[j - 1].0.clone().into(), sums[j - 1].1.clone().into()],
+                    vec![levels[j - 1], 0, 0, if j == 1 { stride } else { 0 }],
+                )
+            },
+            |j| {
+                let (p, f) = inputs(j);
+                let carry = if j == top {
+                    empty.clone()
+                } else {
+                    carries[j].clone()
+                };
+                let (mode, s, target) = if j == 0 {
+                    (twins::segbox::SEGMENTS, stride, out.clone())
+                } else {
+                    (twins::segbox::CARRY, 0, carries[j - 1].clone())
+                };
+                (
+                    self.downsweep.clone(),
+                    vec![p, f, carry.into(), seg_ids.clone().into(), target.into()],
+                    vec![levels[j], mode, 0, s],
+                )
+            },
+        );
         Ok(out)
     }
 }

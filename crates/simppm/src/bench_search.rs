@@ -239,59 +239,71 @@ fn run_simultaneous(
 }
 
 /// Measures `method` on `case` with `threads` worker threads: one warm-up
-/// run, then `reps` timed runs.
+/// run, then `reps` timed runs. (The Vulkan search runs on the device: its
+/// host side is single-threaded and takes no worker pool.)
 pub fn measure(
+    case: &Case,
+    method: Method,
+    threads: usize,
+    reps: usize,
+    vulkan: Option<&mut Vulkan>,
+) -> Result<Measurement> {
+    if method == Method::Vulkan {
+        return measure_here(case, method, threads, reps, vulkan);
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Error::Settings(format!("cannot start {threads} worker threads: {e}")))?;
+    pool.install(|| measure_here(case, method, threads, reps, None))
+}
+
+fn measure_here(
     case: &Case,
     method: Method,
     threads: usize,
     reps: usize,
     mut vulkan: Option<&mut Vulkan>,
 ) -> Result<Measurement> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| Error::Settings(format!("cannot start {threads} worker threads: {e}")))?;
-    pool.install(|| {
-        // The peak covers the warm-up too: memory that the allocator keeps
-        // after it would otherwise hide the method's footprint.
-        let base = reset_peak();
-        let first = run_once(method, case, vulkan.as_deref_mut())?;
-        let stats = first.stats;
-        let mut schedule_peak = first.schedule_bytes;
-        let mut times = Vec::with_capacity(reps);
-        let mut builds = Vec::with_capacity(reps);
-        for _ in 0..reps.max(1) {
-            let t = Instant::now();
-            let run = run_once(method, case, vulkan.as_deref_mut())?;
-            schedule_peak = schedule_peak.max(run.schedule_bytes);
-            times.push(t.elapsed().as_secs_f64());
-            builds.push(run.build_s);
-            let s = run.stats;
-            if s.pairs_in_range != stats.pairs_in_range {
-                return Err(Error::Settings(format!(
-                    "{}: runs disagree on the pairs in range",
-                    method.name()
-                )));
-            }
+    // The peak covers the warm-up too: memory that the allocator keeps
+    // after it would otherwise hide the method's footprint.
+    let base = reset_peak();
+    let first = run_once(method, case, vulkan.as_deref_mut())?;
+    let stats = first.stats;
+    let mut schedule_peak = first.schedule_bytes;
+    let mut times = Vec::with_capacity(reps);
+    let mut builds = Vec::with_capacity(reps);
+    for _ in 0..reps.max(1) {
+        let t = Instant::now();
+        let run = run_once(method, case, vulkan.as_deref_mut())?;
+        schedule_peak = schedule_peak.max(run.schedule_bytes);
+        times.push(t.elapsed().as_secs_f64());
+        builds.push(run.build_s);
+        let s = run.stats;
+        if s.pairs_in_range != stats.pairs_in_range {
+            return Err(Error::Settings(format!(
+                "{}: runs disagree on the pairs in range",
+                method.name()
+            )));
         }
-        let peak = status_kib("VmHWM:").saturating_sub(base).max(schedule_peak);
-        // The run of median time gives the phases.
-        let mut order: Vec<usize> = (0..times.len()).collect();
-        order.sort_by(|&a, &b| times[a].total_cmp(&times[b]));
-        let m = order[order.len() / 2];
-        Ok(Measurement {
-            scene: case.scene.clone(),
-            photons: case.photons.len(),
-            queries: case.queries.len(),
-            threads,
-            method: method.name().to_string(),
-            median_s: times[m],
-            build_s: builds[m],
-            query_s: times[m] - builds[m],
-            pairs_in_range: stats.pairs_in_range,
-            pairs_tested: (method != Method::KdTree).then_some(stats.pairs_tested),
-            peak_bytes: peak,
-        })
+    }
+    let peak = status_kib("VmHWM:").saturating_sub(base).max(schedule_peak);
+    // The run of median time gives the phases.
+    let mut order: Vec<usize> = (0..times.len()).collect();
+    order.sort_by(|&a, &b| times[a].total_cmp(&times[b]));
+    let m = order[order.len() / 2];
+    Ok(Measurement {
+        scene: case.scene.clone(),
+        photons: case.photons.len(),
+        queries: case.queries.len(),
+        threads,
+        method: method.name().to_string(),
+        median_s: times[m],
+        build_s: builds[m],
+        query_s: times[m] - builds[m],
+        pairs_in_range: stats.pairs_in_range,
+        pairs_tested: (method != Method::KdTree).then_some(stats.pairs_tested),
+        peak_bytes: peak,
     })
 }
 

@@ -945,7 +945,9 @@ fn bench_search_one(args: BenchSearchOneArgs) -> Result<()> {
     };
     let mut vulkan = if method == Method::Vulkan {
         let ctx = simppm_vulkan::Context::new(&simppm_vulkan::ContextOptions::default())?;
-        Some(simppm_vulkan::VulkanSearch::new(ctx)?)
+        let mut v = simppm_vulkan::VulkanSearch::new(ctx)?;
+        v.set_profiling(args.profile);
+        Some(v)
     } else {
         None
     };
@@ -963,6 +965,11 @@ fn bench_search_one(args: BenchSearchOneArgs) -> Result<()> {
     };
     if args.profile {
         if let Some(v) = vulkan.as_mut() {
+            eprintln!(
+                "vulkan profile ({} submissions over {} searches; kernels: GPU timestamps):",
+                v.submissions(),
+                args.reps + 1
+            );
             for (name, time, calls) in v.take_profile() {
                 eprintln!("  {name:24} {:9.1} ms {calls:7} calls", time.as_secs_f64() * 1e3);
             }
