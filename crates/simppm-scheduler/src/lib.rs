@@ -288,18 +288,32 @@ impl Leaf for RadianceLeaf<'_> {
     type Out = [f32; 3];
     fn run(&self, queries: &[u32], out: &mut [[f32; 3]], leaf: &LeafPhotons, stats: &mut LeafStats) {
         let photons = leaf.indices();
+        // Each leaf photon's direction and flux, gathered once: a photon is
+        // typically in range of several of the leaf's queries, and the
+        // gather by index is a cache miss. (Measured alternatives: a spatial
+        // order of this data costs more per search than it saves late in a
+        // render; a branch-free lane loop is slower than visiting the hits.)
+        let shading: Vec<([f32; 3], [f32; 3])> = photons
+            .iter()
+            .map(|&i| {
+                let p = &self.photons[i as usize];
+                (p.direction, p.flux)
+            })
+            .collect();
         for (qi, o) in queries.iter().zip(out.iter_mut()) {
             let q = &self.queries[*qi as usize];
+            let n = q.normal;
             let mut flux = [0.0f32; 3];
             let mut hits = 0u64;
-            // Same order and arithmetic as `gather`: bit-identical sums.
+            // Same order and arithmetic as `gather` (and `front_facing`):
+            // bit-identical sums.
             leaf.for_each_in_range(q.position, self.r2, |k| {
-                let p = &self.photons[photons[k] as usize];
+                let (d, f) = &shading[k];
                 hits += 1;
-                if front_facing(q, p) {
-                    flux[0] += p.flux[0];
-                    flux[1] += p.flux[1];
-                    flux[2] += p.flux[2];
+                if n[0] * d[0] + n[1] * d[1] + n[2] * d[2] > 0.0 {
+                    flux[0] += f[0];
+                    flux[1] += f[1];
+                    flux[2] += f[2];
                 }
             });
             stats.pairs_in_range += hits;

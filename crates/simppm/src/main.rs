@@ -63,8 +63,10 @@ struct BenchSearchOneArgs {
 
 #[derive(Args, Debug)]
 struct BenchSearchArgs {
-    /// Scenes whose passes are searched: built-in names (cornell-box, cornell-glass) or scene files.
-    #[arg(long, value_delimiter = ',', default_values_t = ["cornell-box".to_string(), "cornell-glass".to_string()])]
+    /// Scenes whose passes are searched: built-in names (cornell-box, cornell-glass, spot-room) or
+    /// scene files.
+    #[arg(long, value_delimiter = ',', default_values_t = ["cornell-box".to_string(), "cornell-glass".to_string(),
+        "spot-room".to_string()])]
     scenes: Vec<String>,
     /// Pass dumps (from dump-pass) to search as well.
     #[arg(long, value_delimiter = ',')]

@@ -17,7 +17,7 @@ pub const MAX_RESOLUTION: u32 = 16384;
 
 /// The embedded default scene.
 /// The scenes built into the binary: (name, TOML, OBJ, MTL).
-const BUILTIN: [(&str, &str, &str, &str); 2] = [
+const BUILTIN: [(&str, &str, &str, &str); 3] = [
     (
         "cornell-box",
         include_str!("../../../scenes/cornell-box/cornell-box.toml"),
@@ -30,10 +30,16 @@ const BUILTIN: [(&str, &str, &str, &str); 2] = [
         include_str!("../../../scenes/cornell-glass/cornell-glass.obj"),
         include_str!("../../../scenes/cornell-glass/cornell-glass.mtl"),
     ),
+    (
+        "spot-room",
+        include_str!("../../../scenes/spot-room/spot-room.toml"),
+        include_str!("../../../scenes/spot-room/spot-room.obj"),
+        include_str!("../../../scenes/spot-room/spot-room.mtl"),
+    ),
 ];
 
 /// Names of the built-in scenes (the first is the default).
-pub const BUILTIN_SCENES: [&str; 2] = [BUILTIN[0].0, BUILTIN[1].0];
+pub const BUILTIN_SCENES: [&str; 3] = [BUILTIN[0].0, BUILTIN[1].0, BUILTIN[2].0];
 
 /// The `[camera]` table of a scene file; every key optional.
 #[derive(Debug, Default, Deserialize)]
@@ -144,8 +150,9 @@ impl Scene {
     }
 
     /// A scene built into the binary, by name ([`BUILTIN_SCENES`]):
-    /// `cornell-box` (the default) or `cornell-glass` (a glass sphere's
-    /// caustic and a mirror block).
+    /// `cornell-box` (the default), `cornell-glass` (a glass sphere's
+    /// caustic and a mirror block) or `spot-room` (a tiny lamp over the
+    /// floor of a large dim room: strongly varying photon density).
     pub fn builtin(which: &str) -> Result<Self> {
         let Some(&(_, toml_text, obj_text, mtl_text)) = BUILTIN.iter().find(|b| b.0 == which) else {
             return Err(Error::Settings(format!(
