@@ -55,7 +55,8 @@ void main() {
     uint st = ST_ACTIVE;
     if (cq_cnt == 0u || cp_cnt == 0u) {
         st = ST_DROP;
-    } else if (cq_cnt <= params.word4 || extent <= 0.0 || stalled >= params.stall_levels
+    } else if ((cq_cnt <= params.word4 && extent <= uintBitsToFloat(params.word7)) || extent <= 0.0
+               || stalled >= params.stall_levels
                || (params.mode & MODE_FORCE_LEAVES) != 0u) {
         st = ST_LEAF;
     }

@@ -127,13 +127,16 @@ fn tuning_does_not_change_the_answer() {
     let p = random_photons(&mut rng, 8000, |r| random_point(r, 0.0, 1.0));
     for leaf in [1, 2, 5, 64, 10_000] {
         for stall in [0, 1, 8] {
-            let params = SearchParams {
-                leaf_queries: leaf,
-                stall_levels: stall,
-                parallel_min_queries: 16,
-                ..SearchParams::new(0.06)
-            };
-            check(&q, &p, &params);
+            for extent in [0.0, 2.0, f32::INFINITY] {
+                let params = SearchParams {
+                    leaf_queries: leaf,
+                    stall_levels: stall,
+                    leaf_extent: extent,
+                    parallel_min_queries: 16,
+                    ..SearchParams::new(0.06)
+                };
+                check(&q, &p, &params);
+            }
         }
     }
 }

@@ -133,6 +133,7 @@ fn every_kernel_matches_its_cpu_twin_on_every_buffer() {
                         buffers: gpu_buffers.iter().collect(),
                         push: push.clone(),
                         groups,
+                        ranges: None,
                     }],
                 )
                 .expect("dispatch");
@@ -397,6 +398,7 @@ fn timestamps_time_every_dispatch() {
         buffers: vec![&input, &partials],
         push: vec![n, 0, groups[0], 0],
         groups,
+        ranges: None,
     };
     let start = std::time::Instant::now();
     let times = simppm_vulkan::run_timed(&ctx, &[d(), d(), d()]).expect("timed run");
@@ -408,5 +410,45 @@ fn timestamps_time_every_dispatch() {
         times.iter().sum::<std::time::Duration>() <= wall,
         "{times:?} vs wall {wall:?}"
     );
+    assert_no_validation_messages(&ctx);
+}
+
+/// Scans longer than one binding run in chunks over binding ranges with a
+/// device carry between them: small chunks (forced) at sizes around chunk
+/// boundaries, then the real thing at 2^28 elements (1 GiB, eight of
+/// lavapipe's 128 MiB bindings).
+#[test]
+fn scans_beyond_one_binding() {
+    let ctx = context();
+    let tile = kernels::SCAN_TILE;
+    let chunked = Scan::with_chunk(&ctx, 2 * tile).expect("scan");
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+    for n in [2 * tile + 1, 4 * tile, 5 * tile + 17, 2 * tile * tile + 3] {
+        let values: Vec<u32> = (0..n).map(|_| rng.random::<u32>()).collect();
+        let input = Buffer::from_slice(&ctx, "chunked input", &values).expect("upload");
+        for inclusive in [false, true] {
+            let got: Vec<u32> = chunked.run(&ctx, &input, n, inclusive).expect("scan").scanned[0]
+                .download(&ctx, n as usize)
+                .expect("download");
+            assert!(
+                got == twins::scan_sequential(&values, inclusive),
+                "chunked scan of {n} (inclusive={inclusive}) differs"
+            );
+        }
+    }
+    assert_no_validation_messages(&ctx);
+
+    let n = 1u32 << 28;
+    assert!(u64::from(n) * 4 > u64::from(ctx.info().max_storage_buffer_range) || ctx.info().is_gpu);
+    let values: Vec<u32> = (0..n)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 28) & 3)
+        .collect();
+    let input = Buffer::from_slice(&ctx, "2^28 input", &values).expect("upload");
+    let scan = Scan::new(&ctx).expect("scan");
+    let got: Vec<u32> = scan.run(&ctx, &input, n, false).expect("scan").scanned[0]
+        .download(&ctx, n as usize)
+        .expect("download");
+    drop(input);
+    assert!(got == twins::scan_sequential(&values, false), "2^28 scan differs");
     assert_no_validation_messages(&ctx);
 }

@@ -15,7 +15,7 @@ layout(push_constant) uniform LevelParams {
     uint word4;        // bfs_children: leaf threshold; bfs_radiance: 1/(pi r^2) bits; rebase: base
     uint stall_levels; // levels without shedding a photon before a node becomes a leaf
     uint children;     // 2N: length of one count column
-    uint word7;        // bfs_radiance: number of leaves
+    uint word7;        // bfs_radiance: number of leaves; bfs_children: widest leaf query box (f32 bits)
 } params;
 
 uint group_index() {

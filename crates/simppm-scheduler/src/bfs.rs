@@ -427,6 +427,7 @@ pub fn search<B: Backend>(
             let counts = backend.alloc("child counts", counts_len)?;
             let mut pc = base_push(children_n, fr.mode);
             pc[push::CHILDREN] = children_n;
+            pc[push::LEAF_EXTENT] = lp.leaf_extent_limit().to_bits();
             backend.run(
                 LevelKernel::Children,
                 groups_for(children_n, ELEMENT_WORKGROUP),

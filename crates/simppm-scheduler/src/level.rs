@@ -59,6 +59,9 @@ pub mod push {
     pub const CHILDREN: usize = 6;
     /// `bfs_radiance`: the number of leaves.
     pub const LEAVES: usize = 7;
+    /// `bfs_children`: the widest query box of a leaf of at most
+    /// `LEAF_QUERIES` queries (f32 bits, [`crate::SearchParams::leaf_extent_limit`]).
+    pub const LEAF_EXTENT: usize = 7;
     /// Push-constant words.
     pub const WORDS: u32 = 8;
 }
@@ -296,6 +299,7 @@ pub fn children(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
     let n = push[push::N] as usize;
     let m = push[push::MODE];
     let leaf_queries = push[push::LEAF_QUERIES];
+    let leaf_extent = f(push[push::LEAF_EXTENT]);
     let stall_levels = push[push::STALL_LEVELS];
     let (inputs, out) = b.split_at_mut(7);
     let (nodes, split, boxes, fl, rl, fr, rr) = (
@@ -343,7 +347,7 @@ pub fn children(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
         let (_, extent) = longest_axis(min, max);
         let st = if cq_cnt == 0 || cp_cnt == 0 {
             status::DROP
-        } else if cq_cnt <= leaf_queries
+        } else if (cq_cnt <= leaf_queries && extent <= leaf_extent)
             || extent <= 0.0
             || stalled >= stall_levels
             || m & mode::FORCE_LEAVES != 0

@@ -31,8 +31,15 @@ use std::f32::consts::PI;
 pub struct SearchParams {
     /// Search radius in scene units: photons strictly closer than this count.
     pub radius: f32,
-    /// Terminate: a node with at most this many queries is a leaf.
+    /// Terminate: a node with at most this many queries is a leaf when its
+    /// query box is no wider than [`Self::leaf_extent`] radii...
     pub leaf_queries: usize,
+    /// ...so that when the radius is small against the spacing of the
+    /// queries (late passes, many photons), splitting goes on: a leaf of
+    /// `leaf_queries` queries spread over many radii would test far more
+    /// pairs than it finds in range. A node of one query has no extent and
+    /// is always a leaf.
+    pub leaf_extent: f32,
     /// Terminate: a node becomes a leaf once this many levels in a row have
     /// shed no photon (splitting has stopped paying off).
     pub stall_levels: u32,
@@ -41,11 +48,18 @@ pub struct SearchParams {
 }
 
 impl SearchParams {
+    /// The widest query box of a leaf, in scene units: `leaf_extent · radius`
+    /// in f32, as every search form computes it.
+    pub fn leaf_extent_limit(&self) -> f32 {
+        self.leaf_extent * self.radius
+    }
+
     /// Default tuning for radius `radius`.
     pub fn new(radius: f32) -> Self {
         Self {
             radius,
             leaf_queries: 16,
+            leaf_extent: 2.0,
             stall_levels: 3,
             parallel_min_queries: 1024,
         }
@@ -179,72 +193,120 @@ const LANES: usize = 8;
 /// leaf's photons ready for the vectorised distance loop.
 #[derive(Default)]
 pub(crate) struct LeafPhotons {
+    // Physical arrays, at least `padded + 1` long (reused from the pool:
+    // their tails hold stale values).
     x: Vec<f32>,
     y: Vec<f32>,
     z: Vec<f32>,
     idx: Vec<u32>,
     len: usize,
+    padded: usize,
+}
+
+/// The arrays of one node's photon list.
+type Arrays = (Vec<f32>, Vec<f32>, Vec<f32>, Vec<u32>);
+
+/// Most arrays kept per thread for reuse.
+const POOL_BLOCKS: usize = 48;
+
+thread_local! {
+    /// Node arrays of finished nodes, reused by the next nodes of this
+    /// thread: fresh allocations cost page faults and zeroing, which at 10^7
+    /// photons took more time than the clipping itself.
+    static POOL: std::cell::RefCell<Vec<Arrays>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+impl Drop for LeafPhotons {
+    fn drop(&mut self) {
+        let arrays = (
+            std::mem::take(&mut self.x),
+            std::mem::take(&mut self.y),
+            std::mem::take(&mut self.z),
+            std::mem::take(&mut self.idx),
+        );
+        // Ignored when the thread is shutting down (no pool any more).
+        let _ = POOL.try_with(|p| {
+            let mut p = p.borrow_mut();
+            if p.len() < POOL_BLOCKS {
+                p.push(arrays);
+            }
+        });
+    }
 }
 
 impl LeafPhotons {
-    fn with_capacity(n: usize) -> Self {
-        let cap = n.div_ceil(LANES) * LANES + LANES;
+    /// A list with room for `n` photons (padded, plus one spare slot),
+    /// from the pool when it has arrays large enough.
+    fn with_room(n: usize) -> Self {
+        let need = n.div_ceil(LANES) * LANES + 1;
+        let (mut x, mut y, mut z, mut idx) = POOL
+            .with(|p| {
+                let mut p = p.borrow_mut();
+                let fit = p.iter().position(|a| a.0.len() >= need);
+                fit.map(|i| p.swap_remove(i)).or_else(|| p.pop())
+            })
+            .unwrap_or_default();
+        if x.len() < need {
+            x.resize(need, 0.0);
+            y.resize(need, 0.0);
+            z.resize(need, 0.0);
+            idx.resize(need, 0);
+        }
         Self {
-            x: Vec::with_capacity(cap),
-            y: Vec::with_capacity(cap),
-            z: Vec::with_capacity(cap),
-            idx: Vec::with_capacity(cap),
+            x,
+            y,
+            z,
+            idx,
             len: 0,
+            padded: 0,
         }
     }
 
-    /// Pads to a multiple of [`LANES`].
-    fn pad(&mut self) {
-        let n = self.len.div_ceil(LANES) * LANES;
-        self.x.resize(n, f32::INFINITY);
-        self.y.resize(n, f32::INFINITY);
-        self.z.resize(n, f32::INFINITY);
-        self.idx.resize(n, u32::MAX);
+    /// Sets the count and pads to a multiple of [`LANES`] with points at
+    /// infinity.
+    fn finish(&mut self, len: usize) {
+        self.len = len;
+        self.padded = len.div_ceil(LANES) * LANES;
+        self.x[len..self.padded].fill(f32::INFINITY);
+        self.y[len..self.padded].fill(f32::INFINITY);
+        self.z[len..self.padded].fill(f32::INFINITY);
+        self.idx[len..self.padded].fill(u32::MAX);
     }
 
     /// Every photon, in index order.
     pub(crate) fn all(photons: &[Photon]) -> Self {
-        let mut s = Self::with_capacity(photons.len());
+        let mut s = Self::with_room(photons.len());
         for (i, p) in photons.iter().enumerate() {
-            s.x.push(p.position[0]);
-            s.y.push(p.position[1]);
-            s.z.push(p.position[2]);
-            s.idx.push(i as u32);
+            s.x[i] = p.position[0];
+            s.y[i] = p.position[1];
+            s.z[i] = p.position[2];
+            s.idx[i] = i as u32;
         }
-        s.len = photons.len();
-        s.pad();
+        s.finish(photons.len());
         s
     }
 
     /// The photons of `self` inside the closed box `reach`, in order.
     pub(crate) fn clipped(&self, reach: &Aabb) -> Self {
         let n = self.len;
-        let mut out = Self::with_capacity(n);
-        out.x.resize(n + 1, 0.0);
-        out.y.resize(n + 1, 0.0);
-        out.z.resize(n + 1, 0.0);
-        out.idx.resize(n + 1, 0);
-        let mut k = 0usize;
+        // Count first (a vectorised pass), so the child takes arrays of the
+        // size it keeps rather than its parent's.
+        let inside = |i: usize| reach.contains([self.x[i], self.y[i], self.z[i]]);
+        let k = (0..n).map(|i| usize::from(inside(i))).sum::<usize>();
+        let mut out = Self::with_room(k);
+        let spare = out.x.len() - 1;
+        let mut w = 0usize;
         for i in 0..n {
-            // Branch-free append: write always, advance only when inside.
-            let p = [self.x[i], self.y[i], self.z[i]];
-            out.x[k] = p[0];
-            out.y[k] = p[1];
-            out.z[k] = p[2];
-            out.idx[k] = self.idx[i];
-            k += usize::from(reach.contains(p));
+            // Branch-free append: write always (photons after the last one
+            // kept land in the spare slot), advance only when inside.
+            let slot = w.min(spare);
+            out.x[slot] = self.x[i];
+            out.y[slot] = self.y[i];
+            out.z[slot] = self.z[i];
+            out.idx[slot] = self.idx[i];
+            w += usize::from(inside(i));
         }
-        out.len = k;
-        out.x.truncate(k);
-        out.y.truncate(k);
-        out.z.truncate(k);
-        out.idx.truncate(k);
-        out.pad();
+        out.finish(k);
         out
     }
 
@@ -262,11 +324,11 @@ impl LeafPhotons {
     /// in ascending `k`.
     #[inline]
     fn for_each_in_range(&self, q: [f32; 3], r2: f32, mut hit: impl FnMut(usize)) {
-        let chunks = self
-            .x
+        let p = self.padded;
+        let chunks = self.x[..p]
             .chunks_exact(LANES)
-            .zip(self.y.chunks_exact(LANES))
-            .zip(self.z.chunks_exact(LANES));
+            .zip(self.y[..p].chunks_exact(LANES))
+            .zip(self.z[..p].chunks_exact(LANES));
         for (c, ((xs, ys), zs)) in chunks.enumerate() {
             let mut mask = 0u32;
             for j in 0..LANES {

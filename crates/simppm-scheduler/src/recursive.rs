@@ -100,8 +100,9 @@ fn integrate<L: Leaf>(
         0
     };
     let (axis, extent) = bounds.longest_axis();
-    let terminate =
-        queries.len() <= ctx.params.leaf_queries || extent <= 0.0 || stalled >= ctx.params.stall_levels;
+    let terminate = (queries.len() <= ctx.params.leaf_queries && extent <= ctx.params.leaf_extent_limit())
+        || extent <= 0.0
+        || stalled >= ctx.params.stall_levels;
     if terminate {
         stats.leaves = 1;
         stats.leaf_photons = photons.len() as u64;

@@ -104,6 +104,29 @@ pub fn scan_downsweep(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32
     }
 }
 
+/// `scan_carry.comp`: buffers `[values, output, carry]`: the carry into the
+/// next chunk of a scan longer than one binding, `output[n-1]` plus (for an
+/// exclusive scan) `values[n-1]`.
+pub fn scan_carry(_wg: u32, _groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
+    let n = push[scan::N] as usize;
+    if n == 0 {
+        return;
+    }
+    let inclusive = push[scan::INCLUSIVE] != 0;
+    let add = if inclusive { 0 } else { buffers[0][n - 1] };
+    buffers[2][0] = buffers[1][n - 1].wrapping_add(add);
+}
+
+/// Launch of [`scan_carry`] on a chunk of `n` elements.
+pub fn scan_carry_launch(n: u32, inclusive: bool) -> Launch {
+    Launch {
+        buffer_words: vec![n.max(1) as usize, n.max(1) as usize, 1],
+        push: vec![n, u32::from(inclusive), 0, 0],
+        groups: 1,
+        prepare: any_input,
+    }
+}
+
 /// The levels of a device-wide reduce-then-scan of `n` elements with tiles
 /// of `wg`: `[n, ⌈n/wg⌉, ⌈n/wg²⌉, …]` down to the first level that fits one
 /// tile. Shared by the Vulkan driver and [`scan_device`], so both run the

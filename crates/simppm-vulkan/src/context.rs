@@ -35,6 +35,8 @@ pub struct DeviceInfo {
     pub max_workgroup_count: [u32; 3],
     /// Largest storage buffer range per descriptor, bytes.
     pub max_storage_buffer_range: u32,
+    /// Alignment of a storage-buffer binding's offset (bytes).
+    pub min_storage_buffer_offset_alignment: u64,
     /// Nanoseconds per timestamp tick (0: no compute timestamps).
     pub timestamp_period_ns: f32,
     /// Whether it is a real GPU (discrete or integrated).
@@ -207,6 +209,7 @@ fn describe(instance: &ash::Instance, index: usize, physical: vk::PhysicalDevice
         device_local_bytes,
         max_workgroup_count: props.limits.max_compute_work_group_count,
         max_storage_buffer_range: props.limits.max_storage_buffer_range,
+        min_storage_buffer_offset_alignment: props.limits.min_storage_buffer_offset_alignment.max(1),
         timestamp_period_ns: if props.limits.timestamp_compute_and_graphics == vk::TRUE {
             props.limits.timestamp_period
         } else {
@@ -463,6 +466,7 @@ mod tests {
             device_local_bytes: 0,
             max_workgroup_count: [65535; 3],
             max_storage_buffer_range: 1 << 27,
+            min_storage_buffer_offset_alignment: 16,
             timestamp_period_ns: 1.0,
             is_gpu: kind.contains("GPU"),
         }

@@ -132,38 +132,81 @@ pub struct Dispatch<'a> {
     pub push: Vec<u32>,
     /// Workgroups in x and y.
     pub groups: [u32; 2],
+    /// Per buffer, the bound (offset, size) in bytes; `None`: whole buffers.
+    /// Each range must fit the device's storage-buffer range, which is how
+    /// buffers larger than one binding are processed in pieces.
+    pub ranges: Option<Vec<(u64, u64)>>,
+}
+
+impl Dispatch<'_> {
+    /// The (offset, size) in bytes bound for buffer `b`.
+    fn range(&self, b: usize) -> (u64, u64) {
+        match &self.ranges {
+            Some(r) => r[b],
+            None => (0, self.buffers[b].size()),
+        }
+    }
 }
 
 /// A buffer bound by a recorded dispatch: borrowed for the recording's
 /// lifetime, or shared, so that the recording keeps it alive until it has
-/// been submitted however soon its owner lets go of it.
+/// been submitted however soon its owner lets go of it; the whole buffer or
+/// a range of it.
 #[derive(Debug, Clone)]
-pub enum Bound<'a> {
-    /// Borrowed from the caller.
+pub struct Bound<'a> {
+    buffer: Held<'a>,
+    /// (offset, size) in bytes; `None`: the whole buffer.
+    range: Option<(u64, u64)>,
+}
+
+#[derive(Debug, Clone)]
+enum Held<'a> {
     Borrowed(&'a Buffer),
-    /// Shared ownership.
     Shared(Rc<Buffer>),
+}
+
+impl Bound<'_> {
+    /// Words `offset .. offset + words` of the same buffer (relative to this
+    /// binding's own range).
+    pub fn words(&self, offset: u64, words: u64) -> Self {
+        let base = self.range.map_or(0, |r| r.0);
+        Self {
+            buffer: self.buffer.clone(),
+            range: Some((base + offset * 4, (words * 4).max(4))),
+        }
+    }
+
+    /// The bound (offset, size) in bytes.
+    pub fn range(&self) -> (u64, u64) {
+        self.range.unwrap_or((0, self.size()))
+    }
 }
 
 impl std::ops::Deref for Bound<'_> {
     type Target = Buffer;
     fn deref(&self) -> &Buffer {
-        match self {
-            Bound::Borrowed(b) => b,
-            Bound::Shared(b) => b,
+        match &self.buffer {
+            Held::Borrowed(b) => b,
+            Held::Shared(b) => b,
         }
     }
 }
 
 impl From<Rc<Buffer>> for Bound<'_> {
     fn from(b: Rc<Buffer>) -> Self {
-        Bound::Shared(b)
+        Self {
+            buffer: Held::Shared(b),
+            range: None,
+        }
     }
 }
 
 impl<'a> From<&'a Buffer> for Bound<'a> {
     fn from(b: &'a Buffer) -> Self {
-        Bound::Borrowed(b)
+        Self {
+            buffer: Held::Borrowed(b),
+            range: None,
+        }
     }
 }
 
@@ -250,6 +293,7 @@ impl<'a> Recording<'a> {
                 buffers: s.buffers.iter().map(|b| &**b).collect(),
                 push: s.push.clone(),
                 groups: s.groups,
+                ranges: Some(s.buffers.iter().map(Bound::range).collect()),
             })
             .collect();
         if timed {
@@ -447,18 +491,36 @@ fn run_inner(ctx: &Context, dispatches: &[Dispatch<'_>], timestamps: Option<vk::
                 d.kernel.info.name, d.groups[0], d.groups[1], max[0], max[1]
             )));
         }
-        if let Some(b) = d
-            .buffers
-            .iter()
-            .find(|b| b.size() > u64::from(s.info.max_storage_buffer_range))
-        {
+        if d.ranges.as_ref().is_some_and(|r| r.len() != d.buffers.len()) {
             return Err(Error::TooLarge(format!(
-                "{}: buffer {} of {} bytes exceeds the device's storage-buffer range of {} bytes",
+                "dispatch of {}: {} ranges for {} buffers",
                 d.kernel.info.name,
-                b.name(),
-                b.size(),
-                s.info.max_storage_buffer_range
+                d.ranges.as_ref().map_or(0, Vec::len),
+                d.buffers.len()
             )));
+        }
+        for (i, b) in d.buffers.iter().enumerate() {
+            let (offset, size) = d.range(i);
+            if size > u64::from(s.info.max_storage_buffer_range) {
+                return Err(Error::TooLarge(format!(
+                    "{}: buffer {} of {} bytes exceeds the device's storage-buffer range of {} bytes",
+                    d.kernel.info.name,
+                    b.name(),
+                    size,
+                    s.info.max_storage_buffer_range
+                )));
+            }
+            if size == 0
+                || offset + size > b.size()
+                || !offset.is_multiple_of(s.info.min_storage_buffer_offset_alignment)
+            {
+                return Err(Error::TooLarge(format!(
+                    "{}: range {offset}+{size} of buffer {} ({} bytes) is empty, out of bounds or misaligned",
+                    d.kernel.info.name,
+                    b.name(),
+                    b.size()
+                )));
+            }
         }
     }
     let descriptors: u32 = dispatches.iter().map(|d| d.kernel.info.bindings).sum();
@@ -484,10 +546,13 @@ fn run_inner(ctx: &Context, dispatches: &[Dispatch<'_>], timestamps: Option<vk::
             .map(|d| {
                 d.buffers
                     .iter()
-                    .map(|b| {
+                    .enumerate()
+                    .map(|(i, b)| {
+                        let (offset, size) = d.range(i);
                         vk::DescriptorBufferInfo::default()
                             .buffer(b.buffer)
-                            .range(vk::WHOLE_SIZE)
+                            .offset(offset)
+                            .range(size)
                     })
                     .collect()
             })

@@ -127,6 +127,8 @@ kernel_table! {
         twin level::radiance, variants &[0], launch None;
     "bfs_rebase" => bindings 1, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
         twin level::rebase, variants &[0], launch None;
+    "scan_carry" => bindings 3, push twins::scan::WORDS, spec &[1], tile 1, twin twins::scan_carry,
+        variants &[0, 1], launch Some(|n, inclusive| twins::scan_carry_launch(n, inclusive != 0));
     "compact_scatter" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::compact_scatter,
         variants &[0], launch Some(|n, _| twins::compact_scatter_launch(n, SCAN_WORKGROUP));
 }
@@ -203,10 +205,18 @@ impl Schedule {
 
 /// Device-wide scan of u32 (reduce-then-scan, any number of levels; no
 /// workgroup ever waits on another, so it needs no forward-progress guarantee).
+///
+/// Longer than one storage-buffer binding holds (128 MiB on lavapipe; the
+/// issue asks for 2^28 elements, 1 GiB), the scan runs chunk by chunk over
+/// binding ranges of the same buffers, each chunk's top level continuing
+/// from a one-word device carry that `scan_carry` advances: still one
+/// recording, still no workgroup waiting on another.
 #[derive(Debug)]
 pub struct Scan {
     reduce: Arc<Kernel>,
     downsweep: Arc<Kernel>,
+    carry: Arc<Kernel>,
+    chunk: u32,
 }
 
 /// Buffers of one scan: the scanned partials of every level, for tests that
@@ -224,9 +234,24 @@ pub struct ScanBuffers {
 impl Scan {
     /// Builds the pipelines.
     pub fn new(ctx: &Context) -> Result<Self> {
+        let per_binding = u64::from(ctx.info().max_storage_buffer_range) / 4;
+        let tiles = (per_binding / u64::from(SCAN_TILE)).max(1);
+        Self::with_chunk(ctx, (tiles * u64::from(SCAN_TILE)).min(1 << 31) as u32)
+    }
+
+    /// As [`Scan::new`] with chunks of at most `chunk` elements (a multiple
+    /// of [`SCAN_TILE`]): tests use small chunks to cover the chunked path.
+    pub fn with_chunk(ctx: &Context, chunk: u32) -> Result<Self> {
+        if chunk == 0 || !chunk.is_multiple_of(SCAN_TILE) {
+            return Err(Error::TooLarge(format!(
+                "scan chunk of {chunk} elements is not a positive multiple of {SCAN_TILE}"
+            )));
+        }
         Ok(Self {
             reduce: shared(ctx, "scan_reduce")?,
             downsweep: shared(ctx, "scan_downsweep")?,
+            carry: shared(ctx, "scan_carry")?,
+            chunk,
         })
     }
 
@@ -239,12 +264,66 @@ impl Scan {
         Ok(out)
     }
 
-    /// Records the scan of the first `n` words of `input` into `rec`.
+    /// Records the scan of the first `n` words of `input` into `rec`. Past
+    /// one chunk, `scanned` holds the output alone.
     pub fn record<'a>(
         &self,
         ctx: &Context,
         rec: &mut Recording<'a>,
         input: Bound<'a>,
+        n: u32,
+        inclusive: bool,
+    ) -> Result<ScanBuffers> {
+        if n <= self.chunk {
+            let zero: Bound<'a> = Rc::new(Buffer::from_slice(ctx, "scan zero offset", &[0u32])?).into();
+            return self.record_chunk(ctx, rec, input, None, zero, n, inclusive);
+        }
+        let output_buffer = scratch(ctx, "scan output".into(), u64::from(n))?;
+        let output: Bound<'a> = output_buffer.clone().into();
+        let carry: Bound<'a> = Rc::new(Buffer::from_slice(ctx, "scan chunk carry", &[0u32])?).into();
+        let mut start = 0u32;
+        while start < n {
+            let len = self.chunk.min(n - start);
+            let (i, o) = (
+                input.words(u64::from(start), u64::from(len)),
+                output.words(u64::from(start), u64::from(len)),
+            );
+            self.record_chunk(
+                ctx,
+                rec,
+                i.clone(),
+                Some(o.clone()),
+                carry.clone(),
+                len,
+                inclusive,
+            )?;
+            rec.dispatch(
+                &self.carry,
+                vec![i, o, carry.clone()],
+                vec![len, u32::from(inclusive), 0, 0],
+                Some(twins::scan::GROUPS_X),
+                1,
+                max_groups(ctx),
+            );
+            start += len;
+        }
+        Ok(ScanBuffers {
+            sums: Vec::new(),
+            scanned: vec![output_buffer],
+            levels: vec![n],
+        })
+    }
+
+    /// One chunk: the scan of `n` elements of `input` into `output` (a new
+    /// buffer when `None`), the top level starting from `offset[0]`.
+    #[allow(clippy::too_many_arguments)]
+    fn record_chunk<'a>(
+        &self,
+        ctx: &Context,
+        rec: &mut Recording<'a>,
+        input: Bound<'a>,
+        output: Option<Bound<'a>>,
+        offset: Bound<'a>,
         n: u32,
         inclusive: bool,
     ) -> Result<ScanBuffers> {
@@ -254,9 +333,21 @@ impl Scan {
             .map(|j| scratch(ctx, format!("scan level {j} sums"), u64::from(levels[j])))
             .collect::<Result<Vec<_>>>()?;
         let scanned = (0..levels.len())
-            .map(|j| scratch(ctx, format!("scan level {j} scanned"), u64::from(levels[j])))
+            .map(|j| {
+                if j == 0 && output.is_some() {
+                    // Level 0 writes into the caller's range; not kept here.
+                    scratch(ctx, "scan level 0 placeholder".into(), 1)
+                } else {
+                    scratch(ctx, format!("scan level {j} scanned"), u64::from(levels[j]))
+                }
+            })
             .collect::<Result<Vec<_>>>()?;
-        let zero = Rc::new(Buffer::from_slice(ctx, "scan zero offset", &[0u32])?);
+        let target = |j: usize| -> Bound<'a> {
+            match (&output, j) {
+                (Some(o), 0) => o.clone(),
+                _ => scanned[j].clone().into(),
+            }
+        };
         let src = |j: usize| -> Bound<'a> {
             if j == 0 {
                 input.clone()
@@ -275,14 +366,14 @@ impl Scan {
                 )
             },
             |j| {
-                let offsets = if j == top {
-                    zero.clone()
+                let offsets: Bound<'a> = if j == top {
+                    offset.clone()
                 } else {
-                    scanned[j + 1].clone()
+                    scanned[j + 1].clone().into()
                 };
                 (
                     self.downsweep.clone(),
-                    vec![src(j), offsets.into(), scanned[j].clone().into()],
+                    vec![src(j), offsets, target(j)],
                     vec![levels[j], u32::from(j == 0 && inclusive), 0, 0],
                 )
             },

@@ -64,7 +64,7 @@ struct BenchSearchOneArgs {
 #[derive(Args, Debug)]
 struct BenchSearchArgs {
     /// Scenes whose passes are searched: built-in names (cornell-box, cornell-glass, spot-room) or
-    /// scene files.
+    /// scene files; `--scenes=` for none.
     #[arg(long, value_delimiter = ',', default_values_t = ["cornell-box".to_string(), "cornell-glass".to_string(),
         "spot-room".to_string()])]
     scenes: Vec<String>,
@@ -799,7 +799,7 @@ fn bench_search(args: BenchSearchArgs) -> Result<()> {
             cases.push(simppm::bench_search::synthetic(photons as usize, queries, 1));
         }
     }
-    for name in &args.scenes {
+    for name in args.scenes.iter().filter(|n| !n.is_empty()) {
         let scene = if simppm::scene::BUILTIN_SCENES.contains(&name.as_str()) {
             Scene::builtin(name)?
         } else {
@@ -851,8 +851,10 @@ fn bench_search(args: BenchSearchArgs) -> Result<()> {
         let mut reference: Option<u64> = None;
         for &t in &threads {
             for &m in &methods {
-                // The Vulkan search runs on the device: measure it once, at the most threads.
-                if m == Method::Vulkan && Some(&t) != threads.iter().max() {
+                // The Vulkan search runs on the device and the CPU breadth-first
+                // search on one thread (it is the kernels' reference, not a fast
+                // path): measure them once, at the most threads.
+                if matches!(m, Method::Vulkan | Method::BfsCpu) && Some(&t) != threads.iter().max() {
                     continue;
                 }
                 if m == Method::BruteForce && case.queries.len() as f64 * case.photons.len() as f64 > 2e10 {
