@@ -17,12 +17,14 @@ mod geometry;
 mod layout;
 pub mod level;
 pub mod peers;
+mod photons;
 mod recursive;
 pub mod twins;
 
 pub use geometry::Aabb;
 pub use layout::{distance_squared, front_facing, in_range, Photon, Query};
 
+use photons::LeafPhotons;
 use recursive::Leaf;
 use std::f32::consts::PI;
 
@@ -180,170 +182,6 @@ struct RadianceLeaf<'a> {
     photons: &'a [Photon],
     r2: f32,
     norm: f32,
-}
-
-/// Lanes of the leaf's distance loop (a multiple of every SIMD width in use).
-const LANES: usize = 8;
-
-/// A node's photons: positions as a structure of arrays beside the photon
-/// indices (ascending), padded to [`LANES`] with points at infinity (never
-/// in range, never inside a box). Carrying the positions along makes every
-/// level's clipping loop stream through its parent's list instead of
-/// gathering positions by index (a cache miss per photon), and makes a
-/// leaf's photons ready for the vectorised distance loop.
-#[derive(Default)]
-pub(crate) struct LeafPhotons {
-    // Physical arrays, at least `padded + 1` long (reused from the pool:
-    // their tails hold stale values).
-    x: Vec<f32>,
-    y: Vec<f32>,
-    z: Vec<f32>,
-    idx: Vec<u32>,
-    len: usize,
-    padded: usize,
-}
-
-/// The arrays of one node's photon list.
-type Arrays = (Vec<f32>, Vec<f32>, Vec<f32>, Vec<u32>);
-
-/// Most arrays kept per thread for reuse.
-const POOL_BLOCKS: usize = 48;
-
-thread_local! {
-    /// Node arrays of finished nodes, reused by the next nodes of this
-    /// thread: fresh allocations cost page faults and zeroing, which at 10^7
-    /// photons took more time than the clipping itself.
-    static POOL: std::cell::RefCell<Vec<Arrays>> = const { std::cell::RefCell::new(Vec::new()) };
-}
-
-impl Drop for LeafPhotons {
-    fn drop(&mut self) {
-        let arrays = (
-            std::mem::take(&mut self.x),
-            std::mem::take(&mut self.y),
-            std::mem::take(&mut self.z),
-            std::mem::take(&mut self.idx),
-        );
-        // Ignored when the thread is shutting down (no pool any more).
-        let _ = POOL.try_with(|p| {
-            let mut p = p.borrow_mut();
-            if p.len() < POOL_BLOCKS {
-                p.push(arrays);
-            }
-        });
-    }
-}
-
-impl LeafPhotons {
-    /// A list with room for `n` photons (padded, plus one spare slot),
-    /// from the pool when it has arrays large enough.
-    fn with_room(n: usize) -> Self {
-        let need = n.div_ceil(LANES) * LANES + 1;
-        let (mut x, mut y, mut z, mut idx) = POOL
-            .with(|p| {
-                let mut p = p.borrow_mut();
-                let fit = p.iter().position(|a| a.0.len() >= need);
-                fit.map(|i| p.swap_remove(i)).or_else(|| p.pop())
-            })
-            .unwrap_or_default();
-        if x.len() < need {
-            x.resize(need, 0.0);
-            y.resize(need, 0.0);
-            z.resize(need, 0.0);
-            idx.resize(need, 0);
-        }
-        Self {
-            x,
-            y,
-            z,
-            idx,
-            len: 0,
-            padded: 0,
-        }
-    }
-
-    /// Sets the count and pads to a multiple of [`LANES`] with points at
-    /// infinity.
-    fn finish(&mut self, len: usize) {
-        self.len = len;
-        self.padded = len.div_ceil(LANES) * LANES;
-        self.x[len..self.padded].fill(f32::INFINITY);
-        self.y[len..self.padded].fill(f32::INFINITY);
-        self.z[len..self.padded].fill(f32::INFINITY);
-        self.idx[len..self.padded].fill(u32::MAX);
-    }
-
-    /// Every photon, in index order.
-    pub(crate) fn all(photons: &[Photon]) -> Self {
-        let mut s = Self::with_room(photons.len());
-        for (i, p) in photons.iter().enumerate() {
-            s.x[i] = p.position[0];
-            s.y[i] = p.position[1];
-            s.z[i] = p.position[2];
-            s.idx[i] = i as u32;
-        }
-        s.finish(photons.len());
-        s
-    }
-
-    /// The photons of `self` inside the closed box `reach`, in order.
-    pub(crate) fn clipped(&self, reach: &Aabb) -> Self {
-        let n = self.len;
-        // Count first (a vectorised pass), so the child takes arrays of the
-        // size it keeps rather than its parent's.
-        let inside = |i: usize| reach.contains([self.x[i], self.y[i], self.z[i]]);
-        let k = (0..n).map(|i| usize::from(inside(i))).sum::<usize>();
-        let mut out = Self::with_room(k);
-        let spare = out.x.len() - 1;
-        let mut w = 0usize;
-        for i in 0..n {
-            // Branch-free append: write always (photons after the last one
-            // kept land in the spare slot), advance only when inside.
-            let slot = w.min(spare);
-            out.x[slot] = self.x[i];
-            out.y[slot] = self.y[i];
-            out.z[slot] = self.z[i];
-            out.idx[slot] = self.idx[i];
-            w += usize::from(inside(i));
-        }
-        out.finish(k);
-        out
-    }
-
-    /// Photons held.
-    pub(crate) fn len(&self) -> usize {
-        self.len
-    }
-
-    /// Their indices, ascending.
-    pub(crate) fn indices(&self) -> &[u32] {
-        &self.idx[..self.len]
-    }
-
-    /// Calls `hit(k)` for every leaf photon `k` strictly within `r2` of `q`,
-    /// in ascending `k`.
-    #[inline]
-    fn for_each_in_range(&self, q: [f32; 3], r2: f32, mut hit: impl FnMut(usize)) {
-        let p = self.padded;
-        let chunks = self.x[..p]
-            .chunks_exact(LANES)
-            .zip(self.y[..p].chunks_exact(LANES))
-            .zip(self.z[..p].chunks_exact(LANES));
-        for (c, ((xs, ys), zs)) in chunks.enumerate() {
-            let mut mask = 0u32;
-            for j in 0..LANES {
-                let dx = xs[j] - q[0];
-                let dy = ys[j] - q[1];
-                let dz = zs[j] - q[2];
-                mask |= u32::from(dx * dx + dy * dy + dz * dz < r2) << j;
-            }
-            while mask != 0 {
-                let j = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                hit(c * LANES + j);
-            }
-        }
-    }
 }
 
 impl Leaf for RadianceLeaf<'_> {

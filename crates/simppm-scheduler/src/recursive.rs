@@ -18,7 +18,8 @@
 //! the number of threads.
 
 use crate::geometry::Aabb;
-use crate::{LeafPhotons, LeafStats, SearchParams, SearchStats};
+use crate::photons::{LeafPhotons, NodePhotons};
+use crate::{LeafStats, SearchParams, SearchStats};
 use crate::{Photon, Query};
 
 /// What a leaf does with its queries and photons: the per-query output type
@@ -62,39 +63,54 @@ pub(crate) fn search<L: Leaf>(
     };
     let mut query_order: Vec<u32> = (0..queries.len() as u32).collect();
     let mut out = vec![L::Out::default(); queries.len()];
-    let all_photons = LeafPhotons::all(photons);
-    let node = integrate(&ctx, &mut query_order, &mut out, &all_photons, 0, 0);
+    let bounds = Aabb::of_points(ctx.query_positions.iter().copied());
+    let reach = bounds.grown_conservatively(params.radius);
+    let root_photons = NodePhotons::clipped_from(photons, &reach);
+    let node = integrate(
+        &ctx,
+        &mut query_order,
+        &mut out,
+        Node {
+            bounds,
+            photons: root_photons,
+            parent_photons: photons.len(),
+            depth: 0,
+            stalled: 0,
+        },
+    );
     for (q, o) in query_order.iter().zip(out) {
         result[*q as usize] = o;
     }
     stats.absorb(&node);
     (result, stats)
 }
-
-/// One call of Integrate. `parent_photons` are the parent's photon indices.
+struct Node {
+    bounds: Aabb,
+    photons: NodePhotons,
+    parent_photons: usize,
+    depth: u32,
+    stalled: u32,
+}
 fn integrate<L: Leaf>(
     ctx: &Context<'_, L>,
     queries: &mut [u32],
     out: &mut [L::Out],
-    parent_photons: &LeafPhotons,
-    depth: u32,
-    stalled: u32,
+    node: Node,
 ) -> LeafStats {
     let mut stats = LeafStats::default();
-    if queries.is_empty() || parent_photons.len() == 0 {
+    let Node {
+        bounds,
+        photons,
+        parent_photons,
+        depth,
+        stalled,
+    } = node;
+    if queries.is_empty() || photons.len() == 0 {
         return stats;
     }
     stats.nodes = 1;
     stats.max_depth = depth;
-    let bounds = Aabb::of_points(queries.iter().map(|&q| ctx.query_positions[q as usize]));
-    let reach = bounds.grown_conservatively(ctx.params.radius);
-    let photons = parent_photons.clipped(&reach);
-    if photons.len() == 0 {
-        return stats;
-    }
-    // Splitting pays off only while the children shed photons: count the
-    // levels in a row that clipping removed none.
-    let stalled = if photons.len() == parent_photons.len() && depth > 0 {
+    let stalled = if photons.len() == parent_photons && depth > 0 {
         stalled + 1
     } else {
         0
@@ -106,21 +122,35 @@ fn integrate<L: Leaf>(
     if terminate {
         stats.leaves = 1;
         stats.leaf_photons = photons.len() as u64;
-        ctx.leaf.run(queries, out, &photons, &mut stats);
+        photons.as_leaf(|leaf| ctx.leaf.run(queries, out, leaf, &mut stats));
         return stats;
     }
     let split = partition(ctx, queries, axis, bounds.midpoint(axis));
     let (q_left, q_right) = queries.split_at_mut(split);
     let (o_left, o_right) = out.split_at_mut(split);
+    let bounds_of = |qs: &[u32]| Aabb::of_points(qs.iter().map(|&q| ctx.query_positions[q as usize]));
+    let (b_left, b_right) = (bounds_of(q_left), bounds_of(q_right));
+    let r = ctx.params.radius;
+    let (p_left, p_right) = photons.split(&b_left.grown_conservatively(r), &b_right.grown_conservatively(r));
+    let n = photons.len();
+    drop(photons);
+    let child = |bounds, photons| Node {
+        bounds,
+        photons,
+        parent_photons: n,
+        depth: depth + 1,
+        stalled,
+    };
+    let (left, right) = (child(b_left, p_left), child(b_right, p_right));
     let (a, b) = if q_left.len() + q_right.len() >= ctx.params.parallel_min_queries {
         rayon::join(
-            || integrate(ctx, q_left, o_left, &photons, depth + 1, stalled),
-            || integrate(ctx, q_right, o_right, &photons, depth + 1, stalled),
+            || integrate(ctx, q_left, o_left, left),
+            || integrate(ctx, q_right, o_right, right),
         )
     } else {
         (
-            integrate(ctx, q_left, o_left, &photons, depth + 1, stalled),
-            integrate(ctx, q_right, o_right, &photons, depth + 1, stalled),
+            integrate(ctx, q_left, o_left, left),
+            integrate(ctx, q_right, o_right, right),
         )
     };
     stats.merge(&a);
