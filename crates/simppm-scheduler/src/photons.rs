@@ -8,53 +8,100 @@ use glam::Vec4;
 use std::cell::RefCell;
 use std::sync::Mutex;
 
+/// Records per chunk of a node's list (64 KiB).
+const CHUNK: usize = 4096;
+
+/// One chunk of a node's list.
+type Chunk = Box<[[f32; 4]; CHUNK]>;
+
 /// A node's photons in ascending index order: one 16-byte record per
-/// photon, `[x, y, z, index as f32 bits]`. Carrying the position along
-/// makes every level's clipping stream through its parent's list instead of
-/// gathering positions by index (a cache miss per photon); one record per
-/// photon makes a copy one load and one store, and a box test four SIMD
-/// comparisons.
+/// photon, `[x, y, z, index as f32 bits]`, in fixed-size chunks. Carrying
+/// the position along makes every level's clipping stream through its
+/// parent's list instead of gathering positions by index (a cache miss per
+/// photon); one record per photon makes a copy one load and one store, and
+/// a box test four SIMD comparisons. Chunks let a child grow as its parent
+/// is read, with no count pass first and no more memory than it keeps
+/// (within one chunk).
 #[derive(Default)]
 pub(crate) struct NodePhotons {
-    /// At least `len + 1` records (reused from the pool: the tail holds
-    /// stale values; the spare one takes the branch-free appends' misses).
-    records: Vec<[f32; 4]>,
+    /// Full chunks, then the last (partly filled) one.
+    chunks: Vec<Chunk>,
     len: usize,
 }
 
-/// Most record arrays kept for reuse.
-const POOL_BLOCKS: usize = 64;
+/// Most chunks kept for reuse (256 MiB).
+const POOL_CHUNKS: usize = 4096;
 
-/// Record arrays of finished nodes, reused by the next nodes (of any
-/// thread: with work stealing, a list is often dropped by another thread
-/// than the one that allocated it). Fresh allocations cost page faults and
-/// zeroing, which at 10^7 photons took more time than the clipping itself.
-/// The arrays stay allocated for the next search (the renderer searches
-/// every pass with similar sizes).
-static POOL: Mutex<Vec<Vec<[f32; 4]>>> = Mutex::new(Vec::new());
+/// Chunks of finished nodes, reused by the next nodes (of any thread: with
+/// work stealing, a list is often dropped by another thread than the one
+/// that took it). Fresh allocations cost page faults and zeroing, which at
+/// 10^7 photons took more time than the clipping itself. The chunks stay
+/// allocated for the next search (the renderer searches every pass with
+/// similar sizes).
+static POOL: Mutex<Vec<Chunk>> = Mutex::new(Vec::new());
 
 thread_local! {
     /// The current leaf's photons (a leaf does not recurse: one per thread).
     static LEAF: RefCell<LeafPhotons> = RefCell::new(LeafPhotons::default());
 }
 
-/// The pool, also after a panic elsewhere (its arrays are plain data).
-fn pool() -> std::sync::MutexGuard<'static, Vec<Vec<[f32; 4]>>> {
+/// The pool, also after a panic elsewhere (its chunks are plain data).
+fn pool() -> std::sync::MutexGuard<'static, Vec<Chunk>> {
     POOL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn take_chunk() -> Chunk {
+    pool().pop().unwrap_or_else(|| Box::new([[0.0; 4]; CHUNK]))
 }
 
 impl Drop for NodePhotons {
     fn drop(&mut self) {
-        let records = std::mem::take(&mut self.records);
         let mut p = pool();
-        if p.len() < POOL_BLOCKS {
-            p.push(records);
-        } else if let Some(smallest) = p.iter_mut().min_by_key(|a| a.len()) {
-            // Keep the larger arrays: they are the expensive ones.
-            if smallest.len() < records.len() {
-                *smallest = records;
-            }
+        let room = POOL_CHUNKS.saturating_sub(p.len());
+        p.extend(self.chunks.drain(..).take(room));
+    }
+}
+
+/// Appends records to a list under construction, branch-free: every
+/// record offered is written at the end, and the end advances only past
+/// those kept.
+struct Appender {
+    list: NodePhotons,
+    current: Chunk,
+    /// Records in `current`, always below `CHUNK`.
+    w: usize,
+}
+
+impl Appender {
+    fn new() -> Self {
+        Self {
+            list: NodePhotons::default(),
+            current: take_chunk(),
+            w: 0,
         }
+    }
+
+    #[inline(always)]
+    fn offer(&mut self, r: [f32; 4], keep: bool) {
+        self.current[self.w % CHUNK] = r;
+        self.w += usize::from(keep);
+        if self.w == CHUNK {
+            let full = std::mem::replace(&mut self.current, take_chunk());
+            self.list.chunks.push(full);
+            self.list.len += CHUNK;
+            self.w = 0;
+        }
+    }
+
+    fn finish(self) -> NodePhotons {
+        let Self { mut list, current, w } = self;
+        if w > 0 {
+            list.chunks.push(current);
+            list.len += w;
+        } else {
+            pool().push(current);
+        }
+        list
     }
 }
 
@@ -82,81 +129,40 @@ impl Bounds {
 }
 
 impl NodePhotons {
-    /// A list with room for `n` photons (plus the spare record), from the
-    /// pool when it has an array large enough.
-    fn with_room(n: usize) -> Self {
-        let need = n + 1;
-        let mut records = {
-            let mut p = pool();
-            // The smallest array that fits, else the largest (grown).
-            let fit = p
-                .iter()
-                .enumerate()
-                .filter(|(_, a)| a.len() >= need)
-                .min_by_key(|(_, a)| a.len())
-                .or_else(|| p.iter().enumerate().max_by_key(|(_, a)| a.len()))
-                .map(|(i, _)| i);
-            fit.map(|i| p.swap_remove(i)).unwrap_or_default()
-        };
-        if records.len() < need {
-            records.resize(need, [0.0; 4]);
-        }
-        Self { records, len: 0 }
+    /// The records, in order, chunk by chunk.
+    fn records(&self) -> impl Iterator<Item = &[[f32; 4]]> {
+        let len = self.len;
+        self.chunks
+            .iter()
+            .enumerate()
+            .map(move |(i, c)| &c[..CHUNK.min(len - i * CHUNK)])
     }
 
     /// The photons of `photons` inside the closed box `reach`, in index
     /// order.
     pub(crate) fn clipped_from(photons: &[Photon], reach: &Aabb) -> Self {
-        let inside = |p: &Photon| reach.contains(p.position);
-        let k = photons.iter().filter(|p| inside(p)).count();
-        let mut out = Self::with_room(k);
-        let mut w = 0;
+        let mut out = Appender::new();
         for (i, p) in photons.iter().enumerate() {
-            if inside(p) {
-                let [x, y, z] = p.position;
-                out.records[w] = [x, y, z, f32::from_bits(i as u32)];
-                w += 1;
-            }
+            let [x, y, z] = p.position;
+            out.offer([x, y, z, f32::from_bits(i as u32)], reach.contains(p.position));
         }
-        out.len = k;
-        out
+        out.finish()
     }
 
     /// The photons of `self` inside each of the closed boxes `a` and `b`, in
-    /// order (a photon inside both is replicated): one pass that counts, so
-    /// that each child takes arrays of the size it keeps, and one that
-    /// writes both children. Splitting for both children at once reads the
-    /// parent's list twice instead of four times.
+    /// order (a photon inside both is replicated), in one pass that appends
+    /// every record to both children branch-free.
     pub(crate) fn split(&self, a: &Aabb, b: &Aabb) -> (Self, Self) {
         let (ba, bb) = (Bounds::of(a), Bounds::of(b));
-        let records = &self.records[..self.len];
-        let (mut ka, mut kb) = (0usize, 0usize);
-        for r in records {
-            let v = Vec4::from_array(*r);
-            ka += usize::from(ba.contains(v));
-            kb += usize::from(bb.contains(v));
-        }
-        let mut oa = Self::with_room(ka);
-        let mut ob = Self::with_room(kb);
-        {
-            // The spare record is the last one of each slice: the
-            // branch-free appends below write every photon and advance
-            // only past those inside, so the misses after the last photon
-            // kept land there.
-            let out_a = &mut oa.records[..=ka];
-            let out_b = &mut ob.records[..=kb];
-            let (mut wa, mut wb) = (0usize, 0usize);
-            for r in records {
+        let (mut oa, mut ob) = (Appender::new(), Appender::new());
+        for chunk in self.records() {
+            for r in chunk {
                 let v = Vec4::from_array(*r);
-                out_a[wa.min(ka)] = *r;
-                wa += usize::from(ba.contains(v));
-                out_b[wb.min(kb)] = *r;
-                wb += usize::from(bb.contains(v));
+                oa.offer(*r, ba.contains(v));
+                ob.offer(*r, bb.contains(v));
             }
         }
-        oa.len = ka;
-        ob.len = kb;
-        (oa, ob)
+        (oa.finish(), ob.finish())
     }
 
     /// Photons held.
@@ -168,7 +174,7 @@ impl NodePhotons {
     pub(crate) fn as_leaf<T>(&self, f: impl FnOnce(&LeafPhotons) -> T) -> T {
         LEAF.with(|leaf| {
             let mut leaf = leaf.borrow_mut();
-            leaf.fill(&self.records[..self.len]);
+            leaf.fill(self.records(), self.len);
             f(&leaf)
         })
     }
@@ -190,8 +196,8 @@ pub(crate) struct LeafPhotons {
 }
 
 impl LeafPhotons {
-    fn fill(&mut self, records: &[[f32; 4]]) {
-        self.len = records.len();
+    fn fill<'a>(&mut self, chunks: impl Iterator<Item = &'a [[f32; 4]]>, len: usize) {
+        self.len = len;
         let padded = self.len.div_ceil(LANES) * LANES;
         for v in [&mut self.x, &mut self.y, &mut self.z] {
             v.clear();
@@ -199,7 +205,7 @@ impl LeafPhotons {
         }
         self.idx.clear();
         self.idx.resize(padded, u32::MAX);
-        for (i, r) in records.iter().enumerate() {
+        for (i, r) in chunks.flatten().enumerate() {
             self.x[i] = r[0];
             self.y[i] = r[1];
             self.z[i] = r[2];
@@ -212,28 +218,95 @@ impl LeafPhotons {
         &self.idx[..self.len]
     }
 
+    /// Groups of [`LANES`] photons (the padded length over `LANES`).
+    #[inline(always)]
+    fn groups(&self) -> usize {
+        self.x.len() / LANES
+    }
+
+    /// The bit mask of the photons of group `c` strictly within `r2` of
+    /// `q` (bit `j`: photon `c · LANES + j`).
+    #[inline(always)]
+    fn in_range_mask(&self, c: usize, q: [f32; 3], r2: f32) -> u32 {
+        let lanes = c * LANES..(c + 1) * LANES;
+        let (xs, ys, zs) = (&self.x[lanes.clone()], &self.y[lanes.clone()], &self.z[lanes]);
+        let mut mask = 0u32;
+        for j in 0..LANES {
+            let dx = xs[j] - q[0];
+            let dy = ys[j] - q[1];
+            let dz = zs[j] - q[2];
+            mask |= u32::from(dx * dx + dy * dy + dz * dz < r2) << j;
+        }
+        mask
+    }
+
     /// Calls `hit(k)` for every leaf photon `k` strictly within `r2` of `q`,
     /// in ascending `k`.
     #[inline]
     pub(crate) fn for_each_in_range(&self, q: [f32; 3], r2: f32, mut hit: impl FnMut(usize)) {
-        let chunks = self
-            .x
-            .chunks_exact(LANES)
-            .zip(self.y.chunks_exact(LANES))
-            .zip(self.z.chunks_exact(LANES));
-        for (c, ((xs, ys), zs)) in chunks.enumerate() {
-            let mut mask = 0u32;
-            for j in 0..LANES {
-                let dx = xs[j] - q[0];
-                let dy = ys[j] - q[1];
-                let dz = zs[j] - q[2];
-                mask |= u32::from(dx * dx + dy * dy + dz * dz < r2) << j;
-            }
+        for c in 0..self.groups() {
+            let mut mask = self.in_range_mask(c, q, r2);
             while mask != 0 {
                 let j = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
                 hit(c * LANES + j);
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn photon(p: [f32; 3]) -> Photon {
+        Photon {
+            position: p,
+            ..bytemuck::Zeroable::zeroed()
+        }
+    }
+
+    fn kept(list: &NodePhotons) -> Vec<u32> {
+        list.records().flatten().map(|r| r[3].to_bits()).collect()
+    }
+
+    /// Clipping and splitting keep exactly the photons inside each box, in
+    /// order, for sizes around the chunk length.
+    #[test]
+    fn split_keeps_the_photons_inside_each_box_across_chunks() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        for n in [0, 1, CHUNK - 1, CHUNK, CHUNK + 1, 3 * CHUNK + 17] {
+            let photons: Vec<Photon> = (0..n)
+                .map(|_| photon([rng.random(), rng.random(), rng.random()]))
+                .collect();
+            let reach = Aabb {
+                min: [0.05; 3],
+                max: [0.97; 3],
+            };
+            let a = Aabb {
+                min: [0.0, 0.0, 0.0],
+                max: [0.6, 1.0, 1.0],
+            };
+            let b = Aabb {
+                min: [0.4, 0.0, 0.0],
+                max: [1.0, 1.0, 1.0],
+            };
+            let inside = |bx: &Aabb, keep: &dyn Fn(u32) -> bool| -> Vec<u32> {
+                (0..n as u32)
+                    .filter(|&i| keep(i) && bx.contains(photons[i as usize].position))
+                    .collect()
+            };
+            let root = NodePhotons::clipped_from(&photons, &reach);
+            let expect_root = inside(&reach, &|_| true);
+            assert_eq!(kept(&root), expect_root, "n = {n}");
+            assert_eq!(root.len(), expect_root.len());
+            let (left, right) = root.split(&a, &b);
+            let in_root = |i: u32| expect_root.binary_search(&i).is_ok();
+            assert_eq!(kept(&left), inside(&a, &in_root), "n = {n}");
+            assert_eq!(kept(&right), inside(&b, &in_root), "n = {n}");
+            assert_eq!(left.len(), kept(&left).len());
+            left.as_leaf(|leaf| assert_eq!(leaf.indices(), &kept(&left)[..]));
         }
     }
 }
