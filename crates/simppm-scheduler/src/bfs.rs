@@ -867,6 +867,13 @@ mod tests {
         let counts: Vec<u32> = pairs.iter().map(|p| p.len() as u32).collect();
         assert_eq!(out.hits, counts);
         assert_eq!(out.stats.pairs_in_range, stats.pairs_in_range);
+        // The same tree as the recursive search (which splits two levels
+        // at a time where it can): the same nodes and leaves with the same
+        // photons, unless the memory budget forced leaves.
+        let tree = |s: &SearchStats| (s.pairs_tested, s.leaves, s.leaf_photons, s.nodes, s.max_depth);
+        if out.forced_leaves == 0 {
+            assert_eq!(tree(&out.stats), tree(&stats));
+        }
         out
     }
 

@@ -165,6 +165,35 @@ impl NodePhotons {
         (oa.finish(), ob.finish())
     }
 
+    /// Splits the photons of `self` two levels down in one pass: for each
+    /// child `c`, counts those inside `children[c]` and writes, for each box
+    /// `grand[c][k]`, the list of those inside both `children[c]` and it,
+    /// in order. Returns per child the count and the two lists.
+    pub(crate) fn split_two_levels(
+        &self,
+        children: &[Aabb; 2],
+        grand: [[Aabb; 2]; 2],
+    ) -> [(usize, [Self; 2]); 2] {
+        let [c0, c1] = children.map(|b| Bounds::of(&b));
+        let [[g00, g01], [g10, g11]] = grand.map(|g| g.map(|b| Bounds::of(&b)));
+        let mut o = [[(); 2]; 2].map(|g| g.map(|_| Appender::new()));
+        let (mut n0, mut n1) = (0usize, 0usize);
+        for chunk in self.records() {
+            for r in chunk {
+                let v = Vec4::from_array(*r);
+                let (i0, i1) = (c0.contains(v), c1.contains(v));
+                n0 += usize::from(i0);
+                n1 += usize::from(i1);
+                o[0][0].offer(*r, i0 & g00.contains(v));
+                o[0][1].offer(*r, i0 & g01.contains(v));
+                o[1][0].offer(*r, i1 & g10.contains(v));
+                o[1][1].offer(*r, i1 & g11.contains(v));
+            }
+        }
+        let [[a, b], [c, d]] = o;
+        [(n0, [a.finish(), b.finish()]), (n1, [c.finish(), d.finish()])]
+    }
+
     /// Photons held.
     pub(crate) fn len(&self) -> usize {
         self.len
