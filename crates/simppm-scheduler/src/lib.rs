@@ -61,7 +61,7 @@ impl SearchParams {
         Self {
             radius,
             leaf_queries: 16,
-            leaf_extent: 1.5,
+            leaf_extent: 1.25,
             stall_levels: 3,
             parallel_min_queries: 1024,
         }
