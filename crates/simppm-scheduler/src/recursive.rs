@@ -9,13 +9,15 @@
 //!     else: (Q1, Q2) = Partition(Q); Integrate(Q1, P'); Integrate(Q2, P')
 //! ```
 //!
-//! Nothing is stored between levels but the current sets: each node owns the
-//! indices of its photons (a photon within reach of both halves is kept by
-//! both: replication), and the query indices of a node are a contiguous slice
-//! of one array that the partition reorders in place. Photon index lists stay
-//! in ascending order, so a query's sum runs over its photons in index order,
-//! exactly as the brute-force oracle does, and the result does not depend on
-//! the number of threads.
+//! Nothing is stored between levels but the current sets: each node owns its
+//! photons (position and index records, in chunks; a photon within reach of
+//! both halves is kept by both: replication), and the query indices of a node
+//! are a contiguous slice of one array that the partition reorders in place.
+//! A parent clips its photons for both children in one pass (for its
+//! grandchildren where it can, see [`integrate`]). Photon lists stay in
+//! ascending index order, so a query's sum runs over its photons in index
+//! order, exactly as the brute-force oracle does, and the result does not
+//! depend on the number of threads.
 
 use crate::geometry::Aabb;
 use crate::photons::{LeafPhotons, NodePhotons};
