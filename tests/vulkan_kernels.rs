@@ -452,3 +452,72 @@ fn scans_beyond_one_binding() {
     assert!(got == twins::scan_sequential(&values, false), "2^28 scan differs");
     assert_no_validation_messages(&ctx);
 }
+
+/// The segmented scan past one chunk: small chunks (every segment layout,
+/// segments crossing chunk boundaries or starting exactly at one), then a
+/// scan longer than one storage-buffer binding holds on lavapipe.
+#[test]
+fn segmented_scans_beyond_one_binding() {
+    let ctx = context();
+    let tile = kernels::SEGSCAN_TILE;
+    let chunked = SegmentedScan::with_chunk(&ctx, 2 * tile).expect("segmented scan");
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+    for n in [2 * tile + 1, 4 * tile, 5 * tile + 17, 3 * tile * 8 + 5] {
+        let values: Vec<u32> = (0..n).map(|_| rng.random::<u32>()).collect();
+        let layouts: Vec<(&str, Vec<u32>)> = vec![
+            ("one segment", (0..n).map(|i| u32::from(i == 0)).collect()),
+            ("no head at all", vec![0; n as usize]),
+            ("singletons", vec![1; n as usize]),
+            (
+                "heads at chunk starts",
+                (0..n).map(|i| u32::from(i % (2 * tile) == 0)).collect(),
+            ),
+            (
+                "sparse",
+                (0..n).map(|_| u32::from(rng.random_ratio(1, 5000))).collect(),
+            ),
+            (
+                "dense",
+                (0..n).map(|_| u32::from(rng.random_ratio(1, 3))).collect(),
+            ),
+        ];
+        let input = Buffer::from_slice(&ctx, "chunked values", &values).expect("upload");
+        for (name, flags) in &layouts {
+            let heads = Buffer::from_slice(&ctx, "chunked flags", flags).expect("upload");
+            for inclusive in [false, true] {
+                let got: Vec<u32> = chunked
+                    .run(&ctx, &input, &heads, n, inclusive)
+                    .expect("segscan")
+                    .carries[0]
+                    .download(&ctx, n as usize)
+                    .expect("download");
+                assert!(
+                    got == twins::segscan_sequential(&values, flags, inclusive),
+                    "chunked segmented scan of {n}, {name} (inclusive={inclusive}) differs"
+                );
+            }
+        }
+    }
+    assert_no_validation_messages(&ctx);
+
+    let n = 1u32 << 26;
+    assert!(u64::from(n) * 4 > u64::from(ctx.info().max_storage_buffer_range) || ctx.info().is_gpu);
+    let values: Vec<u32> = (0..n)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 28) & 3)
+        .collect();
+    let flags: Vec<u32> = (0..n)
+        .map(|i| u32::from(i.wrapping_mul(2_246_822_519) >> 20 == 0))
+        .collect();
+    let input = Buffer::from_slice(&ctx, "2^26 values", &values).expect("upload");
+    let heads = Buffer::from_slice(&ctx, "2^26 flags", &flags).expect("upload");
+    let seg = SegmentedScan::new(&ctx).expect("segmented scan");
+    let got: Vec<u32> = seg.run(&ctx, &input, &heads, n, true).expect("segscan").carries[0]
+        .download(&ctx, n as usize)
+        .expect("download");
+    drop((input, heads));
+    assert!(
+        got == twins::segscan_sequential(&values, &flags, true),
+        "2^26 segmented scan differs"
+    );
+    assert_no_validation_messages(&ctx);
+}

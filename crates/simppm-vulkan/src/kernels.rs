@@ -388,10 +388,19 @@ impl Scan {
 
 /// Device-wide segmented scan of u32 with head flags (reduce-then-scan of the
 /// (flag, value) monoid over the levels of [`Schedule`]).
+///
+/// Longer than one storage-buffer binding holds, it runs chunk by chunk over
+/// binding ranges like [`Scan`]: each chunk's top level opens with a
+/// one-word device carry, which applies up to the chunk's first head flag,
+/// and `scan_carry` advances it to the segmented prefix at the chunk's end
+/// (the same formula as the plain scan's: the last output, plus the last
+/// value when exclusive).
 #[derive(Debug)]
 pub struct SegmentedScan {
     reduce: Arc<Kernel>,
     downsweep: Arc<Kernel>,
+    carry: Arc<Kernel>,
+    chunk: u32,
 }
 
 /// Buffers of one segmented scan.
@@ -408,9 +417,25 @@ pub struct SegmentedScanBuffers {
 impl SegmentedScan {
     /// Builds the pipelines.
     pub fn new(ctx: &Context) -> Result<Self> {
+        let per_binding = u64::from(ctx.info().max_storage_buffer_range) / 4;
+        let tiles = (per_binding / u64::from(SEGSCAN_TILE)).max(1);
+        Self::with_chunk(ctx, (tiles * u64::from(SEGSCAN_TILE)).min(1 << 31) as u32)
+    }
+
+    /// As [`SegmentedScan::new`] with chunks of at most `chunk` elements (a
+    /// multiple of [`SEGSCAN_TILE`]): tests use small chunks to cover the
+    /// chunked path.
+    pub fn with_chunk(ctx: &Context, chunk: u32) -> Result<Self> {
+        if chunk == 0 || !chunk.is_multiple_of(SEGSCAN_TILE) {
+            return Err(Error::TooLarge(format!(
+                "segmented scan chunk of {chunk} elements is not a positive multiple of {SEGSCAN_TILE}"
+            )));
+        }
         Ok(Self {
             reduce: shared(ctx, "segscan_reduce")?,
             downsweep: shared(ctx, "segscan_downsweep")?,
+            carry: shared(ctx, "scan_carry")?,
+            chunk,
         })
     }
 
@@ -431,13 +456,67 @@ impl SegmentedScan {
         Ok(out)
     }
 
-    /// Records the segmented scan into `rec`.
+    /// Records the segmented scan into `rec`. Past one chunk, `carries`
+    /// holds the output alone.
     pub fn record<'a>(
         &self,
         ctx: &Context,
         rec: &mut Recording<'a>,
         values: Bound<'a>,
         flags: Bound<'a>,
+        n: u32,
+        inclusive: bool,
+    ) -> Result<SegmentedScanBuffers> {
+        if n <= self.chunk {
+            let zero: Bound<'a> = Rc::new(Buffer::from_slice(ctx, "segscan zero carry", &[0u32])?).into();
+            return self.record_chunk(ctx, rec, values, flags, None, zero, n, inclusive);
+        }
+        let output_buffer = scratch(ctx, "segscan output".into(), u64::from(n))?;
+        let output: Bound<'a> = output_buffer.clone().into();
+        let carry: Bound<'a> = Rc::new(Buffer::from_slice(ctx, "segscan chunk carry", &[0u32])?).into();
+        let mut start = 0u32;
+        while start < n {
+            let len = self.chunk.min(n - start);
+            let range = |b: &Bound<'a>| b.words(u64::from(start), u64::from(len));
+            let (v, f, o) = (range(&values), range(&flags), range(&output));
+            self.record_chunk(
+                ctx,
+                rec,
+                v.clone(),
+                f,
+                Some(o.clone()),
+                carry.clone(),
+                len,
+                inclusive,
+            )?;
+            rec.dispatch(
+                &self.carry,
+                vec![v, o, carry.clone()],
+                vec![len, u32::from(inclusive), 0, 0],
+                Some(twins::scan::GROUPS_X),
+                1,
+                max_groups(ctx),
+            );
+            start += len;
+        }
+        Ok(SegmentedScanBuffers {
+            sums: Vec::new(),
+            carries: vec![output_buffer],
+            levels: vec![n],
+        })
+    }
+
+    /// One chunk: the segmented scan of `n` elements into `output` (a new
+    /// buffer when `None`), the top level opening with `offset[0]`.
+    #[allow(clippy::too_many_arguments)]
+    fn record_chunk<'a>(
+        &self,
+        ctx: &Context,
+        rec: &mut Recording<'a>,
+        values: Bound<'a>,
+        flags: Bound<'a>,
+        output: Option<Bound<'a>>,
+        offset: Bound<'a>,
         n: u32,
         inclusive: bool,
     ) -> Result<SegmentedScanBuffers> {
@@ -452,9 +531,21 @@ impl SegmentedScan {
             })
             .collect::<Result<Vec<_>>>()?;
         let carries = (0..levels.len())
-            .map(|j| scratch(ctx, format!("segscan level {j} carries"), u64::from(levels[j])))
+            .map(|j| {
+                if j == 0 && output.is_some() {
+                    // Level 0 writes into the caller's range; not kept here.
+                    scratch(ctx, "segscan level 0 placeholder".into(), 1)
+                } else {
+                    scratch(ctx, format!("segscan level {j} carries"), u64::from(levels[j]))
+                }
+            })
             .collect::<Result<Vec<_>>>()?;
-        let zero = Rc::new(Buffer::from_slice(ctx, "segscan zero carry", &[0u32])?);
+        let target = |j: usize| -> Bound<'a> {
+            match (&output, j) {
+                (Some(o), 0) => o.clone(),
+                _ => carries[j].clone().into(),
+            }
+        };
         let inputs = |j: usize| -> (Bound<'a>, Bound<'a>) {
             if j == 0 {
                 (values.clone(), flags.clone())
@@ -475,10 +566,10 @@ impl SegmentedScan {
             },
             |j| {
                 let (v, f) = inputs(j);
-                let offsets = if j == top {
-                    zero.clone()
+                let offsets: Bound<'a> = if j == top {
+                    offset.clone()
                 } else {
-                    carries[j + 1].clone()
+                    carries[j + 1].clone().into()
                 };
                 let mode = match (j, inclusive) {
                     (0, true) => twins::segscan::INCLUSIVE,
@@ -487,7 +578,7 @@ impl SegmentedScan {
                 };
                 (
                     self.downsweep.clone(),
-                    vec![v, f, offsets.into(), carries[j].clone().into()],
+                    vec![v, f, offsets, target(j)],
                     vec![levels[j], mode, 0, 0],
                 )
             },
