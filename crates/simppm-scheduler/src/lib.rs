@@ -207,13 +207,17 @@ impl Leaf for RadianceLeaf<'_> {
             let mut hits = 0u64;
             // Same order and arithmetic as `gather` (and `front_facing`):
             // bit-identical sums.
-            leaf.for_each_in_range(q.position, self.r2, |k| {
-                let (d, f) = &shading[k];
-                hits += 1;
-                if n[0] * d[0] + n[1] * d[1] + n[2] * d[2] > 0.0 {
-                    flux[0] += f[0];
-                    flux[1] += f[1];
-                    flux[2] += f[2];
+            HITS.with(|list| {
+                let mut list = list.borrow_mut();
+                let count = leaf.hits_into(q.position, self.r2, &mut list);
+                hits = count as u64;
+                for &k in &list[..count] {
+                    let (d, f) = &shading[k as usize];
+                    if n[0] * d[0] + n[1] * d[1] + n[2] * d[2] > 0.0 {
+                        flux[0] += f[0];
+                        flux[1] += f[1];
+                        flux[2] += f[2];
+                    }
                 }
             });
             stats.pairs_in_range += hits;
@@ -221,6 +225,12 @@ impl Leaf for RadianceLeaf<'_> {
         }
         stats.pairs_tested += (queries.len() * photons.len()) as u64;
     }
+}
+
+thread_local! {
+    /// One query's leaf photons in range (a leaf does not recurse: one list
+    /// per thread, reused).
+    static HITS: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 struct PairsLeaf<'a> {

@@ -269,6 +269,34 @@ impl LeafPhotons {
         mask
     }
 
+    /// Writes to the front of `hits` the leaf photons strictly within `r2` of
+    /// `q`, ascending, and returns how many they are. Branch-free within a
+    /// group of lanes (every lane's index is written, the end advances past
+    /// those in range), so the caller's loop over the hits has a known trip
+    /// count instead of a mispredicted exit per group.
+    #[inline]
+    pub(crate) fn hits_into(&self, q: [f32; 3], r2: f32, hits: &mut Vec<u32>) -> usize {
+        hits.resize(self.x.len() + LANES, 0);
+        let mut w = 0usize;
+        for c in 0..self.groups() {
+            let mask = self.in_range_mask(c, q, r2);
+            if mask == 0 {
+                continue;
+            }
+            // Every lane's index is stored at the running end, which
+            // advances past those in range.
+            let slots = &mut hits[w..w + LANES];
+            let base = (c * LANES) as u32;
+            let mut local = 0usize;
+            for j in 0..LANES {
+                slots[local % LANES] = base + j as u32;
+                local += ((mask >> j) & 1) as usize;
+            }
+            w += local;
+        }
+        w
+    }
+
     /// Calls `hit(k)` for every leaf photon `k` strictly within `r2` of `q`,
     /// in ascending `k`.
     #[inline]
