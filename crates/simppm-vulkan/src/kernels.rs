@@ -203,6 +203,57 @@ impl Schedule {
     }
 }
 
+/// One chunk's element range of a scan past one binding.
+#[derive(Clone, Copy)]
+struct ChunkRange {
+    start: u32,
+    len: u32,
+}
+
+impl ChunkRange {
+    /// The chunk's words of `b`.
+    fn of<'a>(&self, b: &Bound<'a>) -> Bound<'a> {
+        b.words(u64::from(self.start), u64::from(self.len))
+    }
+}
+
+/// Records a scan of `n` elements longer than one binding, `chunk` at a
+/// time: `one` records a chunk (its top level opening with the device
+/// carry it is given), then `scan_carry` advances the carry from the
+/// chunk's last `input` and `output` words.
+#[allow(clippy::too_many_arguments)]
+fn record_in_chunks<'a>(
+    ctx: &Context,
+    rec: &mut Recording<'a>,
+    carry_kernel: &Arc<Kernel>,
+    n: u32,
+    chunk: u32,
+    input: &Bound<'a>,
+    output: &Bound<'a>,
+    inclusive: bool,
+    mut one: impl FnMut(&mut Recording<'a>, ChunkRange, Bound<'a>) -> Result<()>,
+) -> Result<()> {
+    let carry: Bound<'a> = Rc::new(Buffer::from_slice(ctx, "scan chunk carry", &[0u32])?).into();
+    let mut start = 0u32;
+    while start < n {
+        let range = ChunkRange {
+            start,
+            len: chunk.min(n - start),
+        };
+        one(rec, range, carry.clone())?;
+        rec.dispatch(
+            carry_kernel,
+            vec![range.of(input), range.of(output), carry.clone()],
+            vec![range.len, u32::from(inclusive), 0, 0],
+            Some(twins::scan::GROUPS_X),
+            1,
+            max_groups(ctx),
+        );
+        start += range.len;
+    }
+    Ok(())
+}
+
 /// Device-wide scan of u32 (reduce-then-scan, any number of levels; no
 /// workgroup ever waits on another, so it needs no forward-progress guarantee).
 ///
@@ -280,33 +331,21 @@ impl Scan {
         }
         let output_buffer = scratch(ctx, "scan output".into(), u64::from(n))?;
         let output: Bound<'a> = output_buffer.clone().into();
-        let carry: Bound<'a> = Rc::new(Buffer::from_slice(ctx, "scan chunk carry", &[0u32])?).into();
-        let mut start = 0u32;
-        while start < n {
-            let len = self.chunk.min(n - start);
-            let (i, o) = (
-                input.words(u64::from(start), u64::from(len)),
-                output.words(u64::from(start), u64::from(len)),
-            );
-            self.record_chunk(
-                ctx,
-                rec,
-                i.clone(),
-                Some(o.clone()),
-                carry.clone(),
-                len,
-                inclusive,
-            )?;
-            rec.dispatch(
-                &self.carry,
-                vec![i, o, carry.clone()],
-                vec![len, u32::from(inclusive), 0, 0],
-                Some(twins::scan::GROUPS_X),
-                1,
-                max_groups(ctx),
-            );
-            start += len;
-        }
+        record_in_chunks(
+            ctx,
+            rec,
+            &self.carry,
+            n,
+            self.chunk,
+            &input,
+            &output,
+            inclusive,
+            |rec, range, carry| {
+                let (i, o) = (range.of(&input), range.of(&output));
+                self.record_chunk(ctx, rec, i, Some(o), carry, range.len, inclusive)
+                    .map(drop)
+            },
+        )?;
         Ok(ScanBuffers {
             sums: Vec::new(),
             scanned: vec![output_buffer],
@@ -473,32 +512,21 @@ impl SegmentedScan {
         }
         let output_buffer = scratch(ctx, "segscan output".into(), u64::from(n))?;
         let output: Bound<'a> = output_buffer.clone().into();
-        let carry: Bound<'a> = Rc::new(Buffer::from_slice(ctx, "segscan chunk carry", &[0u32])?).into();
-        let mut start = 0u32;
-        while start < n {
-            let len = self.chunk.min(n - start);
-            let range = |b: &Bound<'a>| b.words(u64::from(start), u64::from(len));
-            let (v, f, o) = (range(&values), range(&flags), range(&output));
-            self.record_chunk(
-                ctx,
-                rec,
-                v.clone(),
-                f,
-                Some(o.clone()),
-                carry.clone(),
-                len,
-                inclusive,
-            )?;
-            rec.dispatch(
-                &self.carry,
-                vec![v, o, carry.clone()],
-                vec![len, u32::from(inclusive), 0, 0],
-                Some(twins::scan::GROUPS_X),
-                1,
-                max_groups(ctx),
-            );
-            start += len;
-        }
+        record_in_chunks(
+            ctx,
+            rec,
+            &self.carry,
+            n,
+            self.chunk,
+            &values,
+            &output,
+            inclusive,
+            |rec, range, carry| {
+                let (v, f, o) = (range.of(&values), range.of(&flags), range.of(&output));
+                self.record_chunk(ctx, rec, v, f, Some(o), carry, range.len, inclusive)
+                    .map(drop)
+            },
+        )?;
         Ok(SegmentedScanBuffers {
             sums: Vec::new(),
             carries: vec![output_buffer],
