@@ -1,7 +1,8 @@
 // segbox_downsweep: the segmented box scan of each tile of WG*ITEMS points, continuing the segment
 // open at the tile's start with carries[g]. Mode BOX_SEGMENTS (level 0): the box of every segment,
-// written to out[segment] at its last element. Mode BOX_CARRY (above): out[i] = box of the product
-// of elements 0..i-1.
+// written to out[segment] at its last element (and at the range's last element, where a later chunk
+// may go on with the segment and overwrite it). Mode BOX_CARRY (above): out[i] = box of the product
+// of elements 0..i-1. Either may carry the BOX_CONTINUED bit.
 #version 450
 #extension GL_GOOGLE_include_directive : require
 #include "segbox.glsl"
@@ -10,9 +11,12 @@ layout(local_size_x_id = 0) in;
 layout(std430, binding = 0) readonly buffer Points { uint points[]; };
 layout(std430, binding = 1) readonly buffer Flags { uint flags[]; };
 layout(std430, binding = 2) readonly buffer Carries { uint carries[]; };
-// Inclusive scan of the flags (level 0 only): the segment of i is ids[i] - (flags[0] != 0 ? 1 : 0).
+// Inclusive scan of the flags (level 0 only): the segment of i is ids[i] - (origin != 0 ? 1 : 0),
+// where origin is the flag of element 0 of the whole reduction (this range's own element 0 when
+// it is not a later chunk).
 layout(std430, binding = 3) readonly buffer SegmentIds { uint ids[]; };
-layout(std430, binding = 4) writeonly buffer Output { uint result[]; };
+layout(std430, binding = 4) readonly buffer Origin { uint origin; };
+layout(std430, binding = 5) writeonly buffer Output { uint result[]; };
 
 vec3 load3(uint s) {
     return vec3(uintBitsToFloat(points[s]), uintBitsToFloat(points[s + 1u]), uintBitsToFloat(points[s + 2u]));
@@ -20,7 +24,7 @@ vec3 load3(uint s) {
 
 FlagBox element(uint i) {
     FlagBox e;
-    e.flag = (flags[i] != 0u || i == 0u) ? 1u : 0u;
+    e.flag = box_head(flags[i], i) ? 1u : 0u;
     if (params.stride != 0u) {
         e.lo = load3(i * params.stride);
         e.hi = e.lo;
@@ -67,14 +71,14 @@ void main() {
         if (i >= params.n) {
             break;
         }
-        if (params.mode == BOX_CARRY) {
+        if ((params.mode & 1u) == BOX_CARRY) {
             store_box(i * 6u, lo, hi);
         }
         FlagBox e = element(i);
         lo = e.flag != 0u ? e.lo : min3(lo, e.lo);
         hi = e.flag != 0u ? e.hi : max3(hi, e.hi);
-        if (params.mode == BOX_SEGMENTS && (i + 1u == params.n || flags[i + 1u] != 0u)) {
-            uint segment = ids[i] - (flags[0] != 0u ? 1u : 0u);
+        if ((params.mode & 1u) == BOX_SEGMENTS && (i + 1u == params.n || flags[i + 1u] != 0u)) {
+            uint segment = ids[i] - (origin != 0u ? 1u : 0u);
             store_box(segment * 6u, lo, hi);
         }
     }

@@ -17,7 +17,7 @@ vec3 load3(uint s) {
 
 FlagBox element(uint i) {
     FlagBox e;
-    e.flag = (flags[i] != 0u || i == 0u) ? 1u : 0u;
+    e.flag = box_head(flags[i], i) ? 1u : 0u;
     if (params.stride != 0u) {
         e.lo = load3(i * params.stride);
         e.hi = e.lo;

@@ -363,7 +363,7 @@ fn segmented_boxes_of_query_records_match_the_sequential_loop() {
         let pb = Buffer::from_slice(&ctx, "query records", &words).expect("upload");
         for (name, flags) in &layouts {
             let oracle = twins::segbox_sequential(&words, flags, n as usize, stride as usize);
-            let twin = twins::segbox_device(&words, flags, n, stride, wg);
+            let twin = twins::segbox_device(&words, flags, n, stride, wg, u32::MAX);
             assert!(
                 twin == oracle,
                 "n={n} {name}: twin differs from the sequential loop"
@@ -520,4 +520,88 @@ fn segmented_scans_beyond_one_binding() {
         "2^26 segmented scan differs"
     );
     assert_no_validation_messages(&ctx);
+}
+
+/// The box reduction past one chunk: small chunks (segments crossing chunk
+/// boundaries, starting exactly at one, no head at all, singletons) at both
+/// strides, then 2^24 points of 16 bytes (256 MiB, two lavapipe bindings),
+/// and the clear error when the boxes themselves cannot fit one binding.
+#[test]
+fn segmented_boxes_beyond_one_binding() {
+    let ctx = context();
+    let tile = kernels::SEGBOX_TILE;
+    let chunked = SegmentedBoxes::with_chunk(&ctx, 2 * tile).expect("box pipelines");
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(12);
+    for (n, stride) in [
+        (2 * tile + 1, 4u32),
+        (4 * tile, 12),
+        (5 * tile + 17, 4),
+        (3 * tile * 8 + 5, 12),
+    ] {
+        let words: Vec<u32> = (0..n * stride)
+            .map(|_| rng.random_range(-50.0f32..50.0).to_bits())
+            .collect();
+        let layouts: Vec<(&str, Vec<u32>)> = vec![
+            ("one segment", (0..n).map(|i| u32::from(i == 0)).collect()),
+            ("no head at all", vec![0; n as usize]),
+            ("singletons", vec![1; n as usize]),
+            (
+                "heads at chunk starts",
+                (0..n).map(|i| u32::from(i % (2 * tile) == 0)).collect(),
+            ),
+            (
+                "sparse",
+                (0..n).map(|_| u32::from(rng.random_ratio(1, 5000))).collect(),
+            ),
+            (
+                "dense",
+                (0..n).map(|_| u32::from(rng.random_ratio(1, 3))).collect(),
+            ),
+        ];
+        let pb = Buffer::from_slice(&ctx, "chunked points", &words).expect("upload");
+        for (name, flags) in &layouts {
+            let oracle = twins::segbox_sequential(&words, flags, n as usize, stride as usize);
+            let twin = twins::segbox_device(&words, flags, n, stride, tile, 2 * tile);
+            assert!(twin == oracle, "n={n} {name}: chunked twin differs");
+            let fb = Buffer::from_slice(&ctx, "chunked heads", flags).expect("upload");
+            let got: Vec<[f32; 6]> = chunked
+                .run(&ctx, &pb, &fb, n, stride, oracle.len() as u32)
+                .expect("boxes")
+                .download(&ctx, oracle.len())
+                .expect("download");
+            assert!(
+                got == oracle,
+                "chunked boxes of {n} (stride {stride}), {name} differ"
+            );
+        }
+    }
+    assert_no_validation_messages(&ctx);
+
+    let n = 1u32 << 24;
+    assert!(u64::from(n) * 16 > u64::from(ctx.info().max_storage_buffer_range) || ctx.info().is_gpu);
+    let words: Vec<u32> = (0..n * 4)
+        .map(|i| ((i.wrapping_mul(2_654_435_761) >> 12) % 100_003) as f32 * 0.001)
+        .map(f32::to_bits)
+        .collect();
+    let flags: Vec<u32> = (0..n)
+        .map(|i| u32::from(i.wrapping_mul(2_246_822_519) >> 22 == 0))
+        .collect();
+    let oracle = twins::segbox_sequential(&words, &flags, n as usize, 4);
+    let pb = Buffer::from_slice(&ctx, "2^24 points", &words).expect("upload");
+    drop(words);
+    let fb = Buffer::from_slice(&ctx, "2^24 heads", &flags).expect("upload");
+    let boxes = SegmentedBoxes::new(&ctx).expect("box pipelines");
+    let got: Vec<[f32; 6]> = boxes
+        .run(&ctx, &pb, &fb, n, 4, oracle.len() as u32)
+        .expect("boxes")
+        .download(&ctx, oracle.len())
+        .expect("download");
+    assert!(got == oracle, "2^24 boxes differ");
+    assert_no_validation_messages(&ctx);
+
+    let too_many = ctx.info().max_storage_buffer_range / 24 + 1;
+    let err = boxes
+        .run(&ctx, &pb, &fb, 16, 4, too_many)
+        .expect_err("more boxes than one binding holds");
+    assert!(err.to_string().contains("per storage binding"), "{err}");
 }

@@ -19,6 +19,14 @@ layout(constant_id = 1) const uint ITEMS = 8;
 // Output modes of segbox_downsweep.
 const uint BOX_SEGMENTS = 0u; // level 0: one box per segment, written at the segment's last element
 const uint BOX_CARRY = 1u;    // levels above: the box part of the product of elements 0..i-1
+// Mode bit of both kernels: this range is a later chunk of a reduction longer than one binding, so
+// its element 0 continues the segment open at the previous chunk's end instead of starting one.
+const uint BOX_CONTINUED = 2u;
+
+// Element i's head flag: element 0 of the whole reduction always starts a segment.
+bool box_head(uint flag, uint i) {
+    return flag != 0u || (i == 0u && (params.mode & BOX_CONTINUED) == 0u);
+}
 
 #define BOX_INF uintBitsToFloat(0x7f800000u)
 

@@ -440,6 +440,15 @@ pub mod segbox {
     pub const SEGMENTS: u32 = 0;
     /// Levels above: the box of the product of all earlier elements.
     pub const CARRY: u32 = 1;
+    /// Mode bit of both box kernels: the range is a later chunk of a
+    /// reduction longer than one binding, so its element 0 continues the
+    /// segment open at the previous chunk's end.
+    pub const CONTINUED: u32 = 2;
+
+    /// Element `i`'s head flag in a range launched with `mode`.
+    pub fn head(flag: u32, i: usize, mode: u32) -> u32 {
+        u32::from(flag != 0 || (i == 0 && mode & CONTINUED == 0))
+    }
 }
 
 /// An axis-aligned box as the GPU stores it: min xyz, max xyz.
@@ -510,9 +519,10 @@ fn store_box(words: &mut [u32], at: usize, b: &Box6) {
 }
 
 /// `segbox_reduce.comp`: buffers `[points, flags, out_boxes, out_flags]`;
-/// element 0 always starts a segment.
+/// element 0 starts a segment unless the mode has [`segbox::CONTINUED`].
 pub fn segbox_reduce(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
     let n = push[scan::N] as usize;
+    let mode = push[scan::INCLUSIVE];
     let stride = push[scan::STRIDE] as usize;
     let wg = wg as usize;
     let (inputs, outputs) = buffers.split_at_mut(2);
@@ -524,7 +534,7 @@ pub fn segbox_reduce(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>
         }
         let mut acc = (0u32, EMPTY_BOX);
         for i in g * wg..(g * wg + wg).min(n) {
-            let head = u32::from(flags[i] != 0 || i == 0);
+            let head = segbox::head(flags[i], i, mode);
             acc = box_combine(acc, (head, box_at(points, i, stride)));
         }
         store_box(&mut boxes[0], g, &acc.1);
@@ -532,14 +542,16 @@ pub fn segbox_reduce(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>
     }
 }
 
-/// `segbox_downsweep.comp`: buffers `[points, flags, carries, segment_ids, output]`.
+/// `segbox_downsweep.comp`: buffers `[points, flags, carries, segment_ids,
+/// origin, output]`.
 pub fn segbox_downsweep(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
     let n = push[scan::N] as usize;
     let mode = push[scan::INCLUSIVE];
     let stride = push[scan::STRIDE] as usize;
     let wg = wg as usize;
-    let (inputs, output) = buffers.split_at_mut(4);
+    let (inputs, output) = buffers.split_at_mut(5);
     let (points, flags, carries, ids) = (&inputs[0], &inputs[1], &inputs[2], &inputs[3]);
+    let origin = u32::from(inputs[4][0] != 0);
     let output = &mut output[0];
     for g in 0..groups as usize {
         if g * wg >= n.max(1) {
@@ -550,11 +562,11 @@ pub fn segbox_downsweep(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u
         let mut local = (0u32, EMPTY_BOX);
         for i in g * wg..(g * wg + wg).min(n) {
             let before = with_carry(&local);
-            let head = u32::from(flags[i] != 0 || i == 0);
+            let head = segbox::head(flags[i], i, mode);
             local = box_combine(local, (head, box_at(points, i, stride)));
-            if mode == segbox::SEGMENTS {
+            if mode & 1 == segbox::SEGMENTS {
                 if i + 1 == n || flags[i + 1] != 0 {
-                    let segment = ids[i].wrapping_sub(u32::from(flags[0] != 0)) as usize;
+                    let segment = ids[i].wrapping_sub(origin) as usize;
                     store_box(output, segment, &with_carry(&local));
                 }
             } else {
@@ -564,8 +576,9 @@ pub fn segbox_downsweep(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u
     }
 }
 
-/// Launch of [`segbox_reduce`]: `n` points of `stride` words (0: boxes).
-pub fn segbox_reduce_launch(n: u32, wg: u32, stride: u32) -> Launch {
+/// Launch of [`segbox_reduce`]: `n` points of `stride` words (0: boxes),
+/// the mode word `mode` (0 or [`segbox::CONTINUED`]).
+pub fn segbox_reduce_launch(n: u32, wg: u32, stride: u32, mode: u32) -> Launch {
     let groups = n.div_ceil(wg);
     let width = if stride == 0 { 6 } else { stride as usize };
     Launch {
@@ -575,7 +588,7 @@ pub fn segbox_reduce_launch(n: u32, wg: u32, stride: u32) -> Launch {
             groups as usize * 6,
             groups as usize,
         ],
-        push: vec![n, 0, 0, stride],
+        push: vec![n, mode, 0, stride],
         groups,
         prepare: sanitize_box_inputs,
     }
@@ -591,6 +604,7 @@ pub fn segbox_downsweep_launch(n: u32, wg: u32, mode: u32, stride: u32) -> Launc
             n as usize,
             groups as usize * 6,
             n as usize,
+            1,
             n.max(1) as usize * 6,
         ],
         push: vec![n, mode, 0, stride],
@@ -616,56 +630,121 @@ fn sanitize_box_inputs(buffers: &mut [Vec<u32>]) {
     for w in buffers[2].iter_mut() {
         *w = to_float(*w);
     }
-    if buffers.len() == 5 {
+    if buffers.len() == 6 {
+        // Segment ids consistent with the flags and the origin: every
+        // segment index lands in the output.
         buffers[3] = scan_sequential(&buffers[1], true);
+        buffers[4][0] = buffers[1].first().copied().unwrap_or(0);
+    }
+}
+
+/// `segbox_carry.comp`: buffers `[segment_ids, origin, boxes, carry]`: the
+/// box of the segment open at the end of a chunk of `n` elements, the carry
+/// into the next chunk.
+pub fn segbox_carry(_wg: u32, _groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
+    let n = push[scan::N] as usize;
+    if n == 0 {
+        return;
+    }
+    let origin = u32::from(buffers[1][0] != 0);
+    let segment = buffers[0][n - 1].wrapping_sub(origin) as usize;
+    let b = box_at(&buffers[2], segment, 0);
+    store_box(&mut buffers[3], 0, &b);
+}
+
+/// Launch of [`segbox_carry`] on a chunk of `n` elements.
+pub fn segbox_carry_launch(n: u32) -> Launch {
+    Launch {
+        buffer_words: vec![n.max(1) as usize, 1, n.max(1) as usize * 6, 6],
+        push: vec![n, 0, 0, 0],
+        groups: 1,
+        prepare: sanitize_carry_inputs,
+    }
+}
+
+/// Random words made valid [`segbox_carry`] input: the last segment id
+/// names a box of the buffer.
+fn sanitize_carry_inputs(buffers: &mut [Vec<u32>]) {
+    let boxes = (buffers[2].len() / 6).max(1) as u32;
+    let origin = buffers[1][0] & 1;
+    buffers[1][0] = origin;
+    if let Some(last) = buffers[0].last_mut() {
+        *last = origin + *last % boxes;
     }
 }
 
 /// The device-wide segmented box reduction on the CPU by the GPU's schedule:
-/// the box of every segment of `n` points (`stride` words each, xyz first).
-pub fn segbox_device(points: &[u32], flags: &[u32], n: u32, stride: u32, wg: u32) -> Vec<Box6> {
-    let levels = scan_levels(n, wg);
-    let mut inputs: Vec<(Vec<u32>, Vec<u32>)> = vec![(points.to_vec(), flags.to_vec())];
-    for j in 1..levels.len() {
-        let len = levels[j] as usize;
-        let (p, f) = std::mem::take(&mut inputs[j - 1]);
-        let s = if j == 1 { stride } else { 0 };
-        let mut bufs = vec![p, f, vec![0u32; len * 6], vec![0u32; len]];
-        segbox_reduce(wg, levels[j], &[levels[j - 1], 0, 0, s], &mut bufs);
-        let of = bufs.pop().unwrap_or_default();
-        let ob = bufs.pop().unwrap_or_default();
-        let f = bufs.pop().unwrap_or_default();
-        let p = bufs.pop().unwrap_or_default();
-        inputs[j - 1] = (p, f);
-        inputs.push((ob, of));
-    }
+/// the box of every segment of `n` points (`stride` words each, xyz first),
+/// `chunk` points at a time as the Vulkan driver runs it past one binding
+/// (`u32::MAX`: one chunk): each chunk's levels, its top level opening with
+/// the carry that [`segbox_carry`] took from the chunk before.
+pub fn segbox_device(points: &[u32], flags: &[u32], n: u32, stride: u32, wg: u32, chunk: u32) -> Vec<Box6> {
+    let width = if stride == 0 { 6 } else { stride as usize };
+    let flags = &flags[..n as usize];
     let ids = scan_sequential(flags, true);
+    let origin = vec![flags.first().copied().unwrap_or(0)];
     let segments = compact_sequential(flags).len() + usize::from(n > 0 && flags.first() == Some(&0));
-    let mut carries: Vec<u32> = EMPTY_BOX.iter().map(|v| v.to_bits()).collect();
-    let mut result = Vec::new();
-    for j in (0..levels.len()).rev() {
-        let groups = levels[j].div_ceil(wg).max(1);
-        let (p, f) = std::mem::take(&mut inputs[j]);
-        let (mode, s, out_len) = if j == 0 {
-            (segbox::SEGMENTS, stride, segments.max(1) * 6)
-        } else {
-            (segbox::CARRY, 0, levels[j] as usize * 6)
-        };
-        let id_buf = if j == 0 {
-            ids.clone()
-        } else {
-            vec![0u32; levels[j] as usize]
-        };
-        let mut bufs = vec![p, f, std::mem::take(&mut carries), id_buf, vec![0u32; out_len]];
-        segbox_downsweep(wg, groups, &[levels[j], mode, 0, s], &mut bufs);
-        let out = bufs.pop().unwrap_or_default();
-        if j == 0 {
-            result = (0..segments).map(|k| box_at(&out, k, 0)).collect();
-        } else {
-            carries = out;
+    let mut out = vec![0u32; segments.max(1) * 6];
+    let mut carry: Vec<u32> = EMPTY_BOX.iter().map(|v| v.to_bits()).collect();
+    let mut start = 0u32;
+    loop {
+        let len = chunk.max(1).min(n - start);
+        let range = start as usize..(start + len) as usize;
+        let continued = if start > 0 { segbox::CONTINUED } else { 0 };
+        let levels = scan_levels(len, wg);
+        let chunk_points = points[range.start * width..range.end * width].to_vec();
+        let mut inputs: Vec<(Vec<u32>, Vec<u32>)> = vec![(chunk_points, flags[range.clone()].to_vec())];
+        for j in 1..levels.len() {
+            let count = levels[j] as usize;
+            let (p, f) = std::mem::take(&mut inputs[j - 1]);
+            let s = if j == 1 { stride } else { 0 };
+            let mut bufs = vec![p, f, vec![0u32; count * 6], vec![0u32; count]];
+            segbox_reduce(wg, levels[j], &[levels[j - 1], continued, 0, s], &mut bufs);
+            let of = bufs.pop().unwrap_or_default();
+            let ob = bufs.pop().unwrap_or_default();
+            let f = bufs.pop().unwrap_or_default();
+            let p = bufs.pop().unwrap_or_default();
+            inputs[j - 1] = (p, f);
+            inputs.push((ob, of));
         }
+        let mut carries = carry.clone();
+        for j in (0..levels.len()).rev() {
+            let groups = levels[j].div_ceil(wg).max(1);
+            let (p, f) = std::mem::take(&mut inputs[j]);
+            let (mode, s, target) = if j == 0 {
+                (segbox::SEGMENTS, stride, std::mem::take(&mut out))
+            } else {
+                (segbox::CARRY, 0, vec![0u32; levels[j] as usize * 6])
+            };
+            let id_buf = if j == 0 {
+                ids[range.clone()].to_vec()
+            } else {
+                vec![0u32; levels[j] as usize]
+            };
+            let mut bufs = vec![p, f, std::mem::take(&mut carries), id_buf, origin.clone(), target];
+            segbox_downsweep(wg, groups, &[levels[j], mode | continued, 0, s], &mut bufs);
+            let result = bufs.pop().unwrap_or_default();
+            if j == 0 {
+                out = result;
+            } else {
+                carries = result;
+            }
+        }
+        start += len;
+        if start >= n {
+            break;
+        }
+        let mut bufs = vec![
+            ids[range].to_vec(),
+            origin.clone(),
+            std::mem::take(&mut out),
+            carry,
+        ];
+        segbox_carry(1, 1, &[len, 0, 0, 0], &mut bufs);
+        carry = bufs.pop().unwrap_or_default();
+        out = bufs.pop().unwrap_or_default();
     }
-    result
+    (0..segments).map(|k| box_at(&out, k, 0)).collect()
 }
 
 /// The sequential oracle: the box of every segment (element 0 always starts one).
@@ -680,4 +759,39 @@ pub fn segbox_sequential(points: &[u32], flags: &[u32], n: usize, stride: usize)
         }
     }
     out
+}
+
+#[cfg(test)]
+mod box_tests {
+    use super::*;
+
+    /// The twin schedule, in one chunk and in chunks that cut segments
+    /// anywhere (mid-tile, at tile starts, one point), against the
+    /// sequential loop, for open and explicit first heads.
+    #[test]
+    fn chunked_box_schedule_matches_the_sequential_loop() {
+        let n = 5000u32;
+        let points: Vec<u32> = (0..n * 4)
+            .map(|i| ((i.wrapping_mul(2_654_435_761) >> 9) % 20_001) as f32 * 0.01 - 100.0)
+            .map(f32::to_bits)
+            .collect();
+        let layouts: Vec<Vec<u32>> = vec![
+            (0..n).map(|i| u32::from(i == 0)).collect(),
+            vec![0; n as usize],
+            vec![1; n as usize],
+            (0..n).map(|i| u32::from(i > 0 && i % 777 == 0)).collect(),
+            (0..n)
+                .map(|i| u32::from(i.wrapping_mul(40_503) % 7 == 0))
+                .collect(),
+        ];
+        for flags in &layouts {
+            let oracle = segbox_sequential(&points, flags, n as usize, 4);
+            for chunk in [u32::MAX, 4096, 1000, 64, 1] {
+                for wg in [16u32, 64] {
+                    let got = segbox_device(&points, flags, n, 4, wg, chunk);
+                    assert!(got == oracle, "chunk {chunk} wg {wg}: boxes differ");
+                }
+            }
+        }
+    }
 }

@@ -65,6 +65,15 @@ pub struct KernelInfo {
     pub launch: Option<fn(n: u32, variant: u32) -> Launch>,
 }
 
+/// The box kernels' mode bit for a later chunk.
+const fn box_continued(later_chunk: bool) -> u32 {
+    if later_chunk {
+        twins::segbox::CONTINUED
+    } else {
+        0
+    }
+}
+
 fn spirv(name: &str) -> &'static [u8] {
     SPIRV.iter().find(|(n, _)| *n == name).map_or(&[], |(_, s)| *s)
 }
@@ -102,11 +111,13 @@ kernel_table! {
         variants &[twins::segscan::EXCLUSIVE, twins::segscan::INCLUSIVE, twins::segscan::CARRY],
         launch Some(|n, mode| twins::segscan_downsweep_launch(n, SEGSCAN_TILE, mode));
     "segbox_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SEGBOX_ITEMS], tile SEGBOX_TILE,
-        twin twins::segbox_reduce, variants &[0, 4, 12],
-        launch Some(|n, stride| twins::segbox_reduce_launch(n, SEGBOX_TILE, stride));
-    "segbox_downsweep" => bindings 5, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SEGBOX_ITEMS], tile SEGBOX_TILE,
-        twin twins::segbox_downsweep, variants &[0, 1, 2, 3],
-        launch Some(|n, v| twins::segbox_downsweep_launch(n, SEGBOX_TILE, v & 1, [0, 12][v as usize >> 1]));
+        twin twins::segbox_reduce, variants &[0, 1, 2, 3, 4, 5],
+        launch Some(|n, v| twins::segbox_reduce_launch(n, SEGBOX_TILE, [0, 4, 12][v as usize % 3], box_continued(v >= 3)));
+    "segbox_downsweep" => bindings 6, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SEGBOX_ITEMS], tile SEGBOX_TILE,
+        twin twins::segbox_downsweep, variants &[0, 1, 2, 3, 4, 5, 6, 7],
+        launch Some(|n, v| twins::segbox_downsweep_launch(n, SEGBOX_TILE, (v & 1) | box_continued(v & 4 != 0), [0, 12][(v as usize >> 1) & 1]));
+    "segbox_carry" => bindings 4, push twins::scan::WORDS, spec &[1], tile 1, twin twins::segbox_carry,
+        variants &[0], launch Some(|n, _| twins::segbox_carry_launch(n));
     "bfs_split" => bindings 5, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
         twin level::split, variants &[0], launch None;
     "bfs_query_scatter" => bindings 9, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
@@ -672,20 +683,45 @@ impl Compact {
 
 /// Segmented box reduction: the box of every segment of points (head flags;
 /// element 0 always starts a segment), e.g. BBox(Q) of every node's queries.
+///
+/// Points longer than one storage-buffer binding holds (4M 32-byte records
+/// on lavapipe) are reduced chunk by chunk over binding ranges: each chunk's
+/// element 0 continues the segment open at the previous chunk's end
+/// ([`twins::segbox::CONTINUED`]), its top level opens with that segment's
+/// box so far, which `segbox_carry` copies from the output between chunks.
+/// The output, one box per segment, must fit one binding (5.5M segments on
+/// lavapipe): where a chunk's segments start in it depends on the flags, so
+/// it cannot be cut into ranges when recording.
 #[derive(Debug)]
 pub struct SegmentedBoxes {
     scan: Scan,
     reduce: Arc<Kernel>,
     downsweep: Arc<Kernel>,
+    carry: Arc<Kernel>,
+    chunk: u32,
 }
 
 impl SegmentedBoxes {
     /// Builds the pipelines.
     pub fn new(ctx: &Context) -> Result<Self> {
+        Self::with_chunk(ctx, u32::MAX / SEGBOX_TILE * SEGBOX_TILE)
+    }
+
+    /// As [`SegmentedBoxes::new`] with chunks of at most `chunk` points (a
+    /// multiple of [`SEGBOX_TILE`]; fewer where a binding holds fewer): tests
+    /// use small chunks to cover the chunked path.
+    pub fn with_chunk(ctx: &Context, chunk: u32) -> Result<Self> {
+        if chunk == 0 || !chunk.is_multiple_of(SEGBOX_TILE) {
+            return Err(Error::TooLarge(format!(
+                "box reduction chunk of {chunk} points is not a positive multiple of {SEGBOX_TILE}"
+            )));
+        }
         Ok(Self {
             scan: Scan::new(ctx)?,
             reduce: shared(ctx, "segbox_reduce")?,
             downsweep: shared(ctx, "segbox_downsweep")?,
+            carry: shared(ctx, "segbox_carry")?,
+            chunk,
         })
     }
 
@@ -724,7 +760,80 @@ impl SegmentedBoxes {
         if stride < 3 {
             return Err(Error::TooLarge(format!("point stride {stride} is below 3 words")));
         }
-        let ids = self.scan.record(ctx, rec, flags.clone(), n, true)?;
+        let range = u64::from(ctx.info().max_storage_buffer_range);
+        let out_bytes = u64::from(segments.max(1)) * 24;
+        if out_bytes > range {
+            return Err(Error::TooLarge(format!(
+                "{segments} segment boxes ({} MiB) exceed the device's {} MiB per storage binding",
+                out_bytes >> 20,
+                range >> 20
+            )));
+        }
+        let fitting =
+            (range / (u64::from(stride) * 4) / u64::from(SEGBOX_TILE)).max(1) * u64::from(SEGBOX_TILE);
+        let chunk = fitting.min(u64::from(self.chunk)) as u32;
+        let ids = self.scan.record(ctx, rec, flags.clone(), n, true)?.scanned[0].clone();
+        let ids: Bound<'a> = ids.into();
+        let origin = flags.words(0, 1);
+        let out = scratch(ctx, "segment boxes".into(), u64::from(segments.max(1)) * 6)?;
+        let empty: Vec<u32> = twins::EMPTY_BOX.iter().map(|v| v.to_bits()).collect();
+        let carry = Rc::new(Buffer::from_slice(ctx, "segbox chunk carry", &empty)?);
+        let mut start = 0u32;
+        loop {
+            let len = chunk.min(n - start);
+            let part = ChunkRange { start, len };
+            let chunk_points = points.words(
+                u64::from(start) * u64::from(stride),
+                u64::from(len) * u64::from(stride),
+            );
+            let continued = box_continued(start > 0);
+            self.record_chunk(
+                ctx,
+                rec,
+                [chunk_points, part.of(&flags), part.of(&ids), origin.clone()],
+                carry.clone(),
+                out.clone(),
+                len,
+                stride,
+                continued,
+            )?;
+            start += len;
+            if start >= n {
+                break;
+            }
+            rec.dispatch(
+                &self.carry,
+                vec![
+                    part.of(&ids),
+                    origin.clone(),
+                    out.clone().into(),
+                    carry.clone().into(),
+                ],
+                vec![len, 0, 0, 0],
+                Some(twins::scan::GROUPS_X),
+                1,
+                max_groups(ctx),
+            );
+        }
+        Ok(out)
+    }
+
+    /// One chunk of `n` points: `inputs` are its points, flags and segment
+    /// ids and the whole reduction's first flag; its top level opens with
+    /// `carry`, its level 0 writes segment boxes to `out`.
+    #[allow(clippy::too_many_arguments)]
+    fn record_chunk<'a>(
+        &self,
+        ctx: &Context,
+        rec: &mut Recording<'a>,
+        inputs: [Bound<'a>; 4],
+        carry: Rc<Buffer>,
+        out: Rc<Buffer>,
+        n: u32,
+        stride: u32,
+        continued: u32,
+    ) -> Result<()> {
+        let [points, flags, ids, origin] = inputs;
         let sched = Schedule::new(ctx, n, SEGBOX_TILE);
         let levels = sched.counts.clone();
         let sums = (1..levels.len())
@@ -738,10 +847,7 @@ impl SegmentedBoxes {
         let carries = (1..levels.len())
             .map(|j| scratch(ctx, format!("segbox level {j} carries"), u64::from(levels[j]) * 6))
             .collect::<Result<Vec<_>>>()?;
-        let out = scratch(ctx, "segment boxes".into(), u64::from(segments.max(1)) * 6)?;
-        let empty: Vec<u32> = twins::EMPTY_BOX.iter().map(|v| v.to_bits()).collect();
-        let empty = Rc::new(Buffer::from_slice(ctx, "segbox empty carry", &empty)?);
-        let inputs = |j: usize| -> (Bound<'a>, Bound<'a>) {
+        let level_inputs = |j: usize| -> (Bound<'a>, Bound<'a>) {
             if j == 0 {
                 (points.clone(), flags.clone())
             } else {
@@ -749,21 +855,20 @@ impl SegmentedBoxes {
             }
         };
         let top = levels.len() - 1;
-        let seg_ids = ids.scanned[0].clone();
         sched.record(
             rec,
             |j| {
-                let (p, f) = inputs(j - 1);
+                let (p, f) = level_inputs(j - 1);
                 (
                     self.reduce.clone(),
                     vec![p, f, sums[j - 1].0.clone().into(), sums[j - 1].1.clone().into()],
-                    vec![levels[j - 1], 0, 0, if j == 1 { stride } else { 0 }],
+                    vec![levels[j - 1], continued, 0, if j == 1 { stride } else { 0 }],
                 )
             },
             |j| {
-                let (p, f) = inputs(j);
-                let carry = if j == top {
-                    empty.clone()
+                let (p, f) = level_inputs(j);
+                let level_carry = if j == top {
+                    carry.clone()
                 } else {
                     carries[j].clone()
                 };
@@ -774,11 +879,18 @@ impl SegmentedBoxes {
                 };
                 (
                     self.downsweep.clone(),
-                    vec![p, f, carry.into(), seg_ids.clone().into(), target.into()],
-                    vec![levels[j], mode, 0, s],
+                    vec![
+                        p,
+                        f,
+                        level_carry.into(),
+                        ids.clone(),
+                        origin.clone(),
+                        target.into(),
+                    ],
+                    vec![levels[j], mode | continued, 0, s],
                 )
             },
         );
-        Ok(out)
+        Ok(())
     }
 }
