@@ -8,9 +8,9 @@
 
 layout(local_size_x_id = 0) in;
 layout(constant_id = 1) const uint ITEMS = 16;
-layout(std430, binding = 0) readonly buffer Input { uint values[]; };
+layout(std430, binding = 0) readonly buffer Input { uvec4 values[]; };
 layout(std430, binding = 1) readonly buffer Offsets { uint offsets[]; };
-layout(std430, binding = 2) writeonly buffer Output { uint result[]; };
+layout(std430, binding = 2) writeonly buffer Output { uvec4 result[]; };
 
 shared uint subgroup_sums[WG];
 
@@ -20,13 +20,13 @@ void main() {
     if (g * tile >= max(params.n, 1u)) {
         return; // padding of the 2-D grid: the whole workgroup leaves
     }
-    // Each invocation owns ITEMS consecutive elements: a sequential scan in
-    // registers, then a workgroup scan of the invocations' totals.
-    uint first = g * tile + gl_LocalInvocationID.x * ITEMS;
+    // Each invocation owns ITEMS consecutive elements (ITEMS / 4 groups): a
+    // sequential scan in registers, then a workgroup scan of the invocations' totals.
+    uint first = (g * tile + gl_LocalInvocationID.x * ITEMS) / 4u;
     uint total = 0u;
-    for (uint k = 0u; k < ITEMS; ++k) {
-        uint i = first + k;
-        total += i < params.n ? values[i] : 0u;
+    for (uint k = 0u; k < ITEMS / 4u; ++k) {
+        uvec4 x = values[group_clamped(first + k)] * group_live(first + k);
+        total += x.x + x.y + x.z + x.w;
     }
     uint inclusive = subgroupInclusiveAdd(total);
     if (gl_SubgroupInvocationID == gl_SubgroupSize - 1u) {
@@ -43,13 +43,16 @@ void main() {
     }
     barrier();
     uint running = offsets[g] + subgroup_sums[gl_SubgroupID] + inclusive - total;
-    for (uint k = 0u; k < ITEMS; ++k) {
-        uint i = first + k;
-        if (i < params.n) {
-            uint v = values[i];
-            uint before = running;
-            running += v;
-            result[i] = params.mode != 0u ? running : before;
+    for (uint k = 0u; k < ITEMS / 4u; ++k) {
+        uint q = first + k;
+        uvec4 x = values[group_clamped(q)] * group_live(q);
+        uvec4 before;
+        for (uint c = 0u; c < 4u; ++c) {
+            before[c] = running;
+            running += x[c];
+        }
+        if (q * 4u < params.n) {
+            result[q] = params.mode != 0u ? before + x : before;
         }
     }
 }

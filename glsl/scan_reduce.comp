@@ -7,7 +7,7 @@
 
 layout(local_size_x_id = 0) in;
 layout(constant_id = 1) const uint ITEMS = 16;
-layout(std430, binding = 0) readonly buffer Input { uint values[]; };
+layout(std430, binding = 0) readonly buffer Input { uvec4 values[]; };
 layout(std430, binding = 1) writeonly buffer Partials { uint partials[]; };
 
 shared uint subgroup_sums[WG];
@@ -18,14 +18,15 @@ void main() {
     if (g * tile >= params.n) {
         return; // padding of the 2-D grid: the whole workgroup leaves
     }
-    // Strided loads (consecutive invocations read consecutive words); the
+    // Strided groups (consecutive invocations read consecutive 16 bytes); the
     // sum does not depend on the order.
-    uint base = g * tile + gl_LocalInvocationID.x;
-    uint v = 0u;
-    for (uint k = 0u; k < ITEMS; ++k) {
-        uint i = base + k * WG;
-        v += i < params.n ? values[i] : 0u;
+    uint base = g * (tile / 4u) + gl_LocalInvocationID.x;
+    uvec4 acc = uvec4(0u);
+    for (uint k = 0u; k < ITEMS / 4u; ++k) {
+        uint q = base + k * WG;
+        acc += values[group_clamped(q)] * group_live(q);
     }
+    uint v = acc.x + acc.y + acc.z + acc.w;
     uint s = subgroupAdd(v);
     if (subgroupElect()) {
         subgroup_sums[gl_SubgroupID] = s;

@@ -7,10 +7,10 @@
 
 layout(local_size_x_id = 0) in;
 layout(constant_id = 1) const uint ITEMS = 16;
-layout(std430, binding = 0) readonly buffer Values { uint values[]; };
-layout(std430, binding = 1) readonly buffer Flags { uint flags[]; };
+layout(std430, binding = 0) readonly buffer Values { uvec4 values[]; };
+layout(std430, binding = 1) readonly buffer Flags { uvec4 flags[]; };
 layout(std430, binding = 2) readonly buffer Offsets { uint offsets[]; };
-layout(std430, binding = 3) writeonly buffer Output { uint result[]; };
+layout(std430, binding = 3) writeonly buffer Output { uvec4 result[]; };
 
 void main() {
     uint g = group_index();
@@ -18,32 +18,32 @@ void main() {
     if (g * tile >= max(params.n, 1u)) {
         return; // padding of the 2-D grid: the whole workgroup leaves
     }
-    uint first = g * tile + gl_LocalInvocationID.x * ITEMS;
+    uint first = (g * tile + gl_LocalInvocationID.x * ITEMS) / 4u;
     uint f = 0u;
     uint v = 0u;
-    for (uint k = 0u; k < ITEMS; ++k) {
-        uint i = first + k;
-        if (i < params.n) {
-            bool head = flags[i] != 0u;
-            v = head ? values[i] : v + values[i];
-            f |= head ? 1u : 0u;
+    for (uint k = 0u; k < ITEMS / 4u; ++k) {
+        uint at = group_clamped(first + k);
+        SegGroup e = segmented_group(values[at], flags[at], first + k);
+        for (uint c = 0u; c < 4u; ++c) {
+            v = e.head[c] ? e.value[c] : v + e.value[c];
+            f |= e.head[c] ? 1u : 0u;
         }
     }
     SegPrefix p = segmented_tile_scan(f, v);
     uint running = segmented_before(p, offsets[g]);
-    for (uint k = 0u; k < ITEMS; ++k) {
-        uint i = first + k;
-        if (i < params.n) {
-            uint x = values[i];
+    for (uint k = 0u; k < ITEMS / 4u; ++k) {
+        uint q = first + k;
+        uint at = group_clamped(q);
+        SegGroup e = segmented_group(values[at], flags[at], q);
+        uvec4 out_value;
+        for (uint c = 0u; c < 4u; ++c) {
             uint before = running;
-            running = flags[i] != 0u ? x : running + x;
-            uint out_value = before;
-            if (params.mode == SEG_INCLUSIVE) {
-                out_value = running;
-            } else if (params.mode == SEG_EXCLUSIVE) {
-                out_value = running - x;
-            }
-            result[i] = out_value;
+            running = e.head[c] ? e.value[c] : running + e.value[c];
+            out_value[c] = params.mode == SEG_INCLUSIVE ? running
+                : params.mode == SEG_EXCLUSIVE ? running - e.value[c] : before;
+        }
+        if (q * 4u < params.n) {
+            result[q] = out_value;
         }
     }
 }

@@ -17,4 +17,21 @@ uint group_index() {
     return gl_WorkGroupID.y * params.groups_x + gl_WorkGroupID.x;
 }
 
+// Element arrays of u32 are read and written as uvec4 groups: one memory instruction moves four
+// elements, which on lavapipe (a loop over the SIMD lanes per load or store instruction) is
+// most of the speed, and on GPUs means 16-byte accesses. The host rounds every buffer and
+// binding range up to whole 16-byte groups, so the group holding element n - 1 is always
+// readable and writable; groups past it are not, so reads clamp the group index and clear the
+// lanes at or past n, and writes skip groups that start at or past n.
+
+// Group q clamped to the last group holding an element (group 0 when n is 0).
+uint group_clamped(uint q) {
+    return min(q, (max(params.n, 1u) - 1u) >> 2);
+}
+
+// 1 for the lanes of group q below n, 0 for the rest.
+uvec4 group_live(uint q) {
+    return uvec4(lessThan(uvec4(q * 4u) + uvec4(0u, 1u, 2u, 3u), uvec4(params.n)));
+}
+
 #endif

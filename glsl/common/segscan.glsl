@@ -89,4 +89,19 @@ uint segmented_before(SegPrefix p, uint carry) {
     return lane == 0u ? first_lane_prev : below;
 }
 
+// Group q of the (flag, value) elements from its loaded words (read at group_clamped(q)), the
+// lanes at or past n the identity (0, 0).
+struct SegGroup {
+    bvec4 head;
+    uvec4 value;
+};
+
+SegGroup segmented_group(uvec4 values_q, uvec4 flags_q, uint q) {
+    uvec4 live = group_live(q);
+    SegGroup e;
+    e.value = values_q * live;
+    e.head = notEqual(flags_q * live, uvec4(0u));
+    return e;
+}
+
 #endif

@@ -38,14 +38,16 @@ fn allocation_error(name: &str, e: gpu_allocator::AllocationError) -> Error {
 }
 
 impl Buffer {
-    /// A device buffer of `size` bytes (at least 4) named `name`.
+    /// A device buffer of `size` bytes named `name`, rounded up to whole
+    /// 16-byte groups (at least one): element kernels read and write u32
+    /// arrays as uvec4 groups, the last one partly padding.
     pub fn new(ctx: &Context, name: &str, size: u64) -> Result<Self> {
         Self::with_location(ctx, name, size, MemoryLocation::GpuOnly)
     }
 
     fn with_location(ctx: &Context, name: &str, size: u64, location: MemoryLocation) -> Result<Self> {
         let shared = ctx.shared.clone();
-        let size = size.max(4).next_multiple_of(4);
+        let size = size.max(16).next_multiple_of(16);
         let info = vk::BufferCreateInfo::default()
             .size(size)
             .usage(

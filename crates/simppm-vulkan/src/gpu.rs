@@ -167,12 +167,17 @@ enum Held<'a> {
 
 impl Bound<'_> {
     /// Words `offset .. offset + words` of the same buffer (relative to this
-    /// binding's own range).
+    /// binding's own range), rounded up to whole 16-byte groups where the
+    /// buffer has them: the element kernels move u32 arrays as uvec4 groups
+    /// and may read and write the padding of the group holding the last
+    /// element (`glsl/common/scan.glsl`).
     pub fn words(&self, offset: u64, words: u64) -> Self {
-        let base = self.range.map_or(0, |r| r.0);
+        let start = self.range.map_or(0, |r| r.0) + offset * 4;
+        let size = (words * 4).max(4).next_multiple_of(16);
+        let size = size.min(self.size().saturating_sub(start)).max(4);
         Self {
             buffer: self.buffer.clone(),
-            range: Some((base + offset * 4, (words * 4).max(4))),
+            range: Some((start, size)),
         }
     }
 
