@@ -1,8 +1,9 @@
 // Shared code of the segmented scan: the (head flag, value) monoid and a
 // workgroup-wide inclusive scan of it. Each invocation owns ITEMS
-// consecutive elements (specialization constant 1): their product is formed
-// sequentially in registers, the workgroup scans the invocations' products,
-// and a second sequential pass writes the outputs; a tile is WG * ITEMS.
+// consecutive elements (specialization constant 1), loaded once as uvec4
+// groups and kept in registers: their product is formed sequentially, the
+// workgroup scans the invocations' products, and a second sequential pass
+// over the registers writes the outputs; a tile is WG * ITEMS.
 //
 // Segments are described by head flags (1 where a segment starts), one u32
 // per element: the breadth-first search produces its node ranges as flags
@@ -14,7 +15,10 @@
 // with P the inclusive subgroup sum and h the last head at or before a lane
 // (an inclusive subgroup max of head lanes), seg = P[lane] - (P[h] - v[h]),
 // exact in wrapping u32 arithmetic. Subgroup products then combine across
-// the workgroup through shared memory: two barriers a tile, at any subgroup size.
+// the workgroup through shared memory: two barriers a tile, at any subgroup
+// size. The same two barriers give the tile's first head (a subgroup min,
+// then a min over the subgroups), which tells the fix-up pass how far the
+// segment open at the tile's start reaches into it.
 #ifndef SIMPPM_SEGSCAN_GLSL
 #define SIMPPM_SEGSCAN_GLSL
 
@@ -22,14 +26,20 @@
 #extension GL_KHR_shader_subgroup_shuffle : require
 #include "scan.glsl"
 
-// Output modes of segscan_downsweep.
+// Output modes of segscan_local and segscan_fixup.
 const uint SEG_EXCLUSIVE = 0u; // sum of the segment's values before i
 const uint SEG_INCLUSIVE = 1u; // sum of the segment's values up to and including i
 const uint SEG_CARRY = 2u;     // value part of the monoid product of elements 0..i-1 (levels above 0)
 
-// Per subgroup: its product, then (after the scan) the product of all subgroups before it.
+// No head: the first-head index of a run of elements without one.
+const uint SEG_NO_HEAD = 0xffffffffu;
+
+// Per subgroup: its product, then (after the scan) the product of all subgroups before it; its
+// first head (tile-local index).
 shared uint sg_flag[WG];
 shared uint sg_value[WG];
+shared uint sg_first[WG];
+shared uint tile_first_head;
 
 // The tile's inclusive products, as seen by one invocation.
 struct SegPrefix {
@@ -37,8 +47,11 @@ struct SegPrefix {
     uint value;  // value part of the product from the tile start (or last head) to here
 };
 
-SegPrefix segmented_tile_scan(uint flag, uint value) {
+// `first`: the tile-local index of this invocation's first head (SEG_NO_HEAD: none); `tile_first`
+// receives the tile's first head.
+SegPrefix segmented_tile_scan(uint flag, uint value, uint first, out uint tile_first) {
     uint lane = gl_SubgroupInvocationID;
+    uint first_in_subgroup = subgroupMin(first);
     uint prefix = subgroupInclusiveAdd(value);
     // Last head lane at or before this lane, +1 (0: none in the subgroup so far).
     uint head = subgroupInclusiveMax(flag != 0u ? lane + 1u : 0u);
@@ -49,13 +62,16 @@ SegPrefix segmented_tile_scan(uint flag, uint value) {
     if (lane == gl_SubgroupSize - 1u) {
         sg_flag[gl_SubgroupID] = local.flag;
         sg_value[gl_SubgroupID] = local.value;
+        sg_first[gl_SubgroupID] = first_in_subgroup;
     }
     barrier();
     if (gl_LocalInvocationID.x == 0u) {
-        // Exclusive monoid scan of the subgroup products, in place.
+        // Exclusive monoid scan of the subgroup products, in place; the first head.
         uint f = 0u;
         uint v = 0u;
+        uint first_head = SEG_NO_HEAD;
         for (uint k = 0u; k < gl_NumSubgroups; ++k) {
+            first_head = min(first_head, sg_first[k]);
             uint kf = sg_flag[k];
             uint kv = sg_value[k];
             sg_flag[k] = f;
@@ -63,8 +79,10 @@ SegPrefix segmented_tile_scan(uint flag, uint value) {
             v = kf != 0u ? kv : v + kv;
             f |= kf;
         }
+        tile_first_head = first_head;
     }
     barrier();
+    tile_first = tile_first_head;
     if (local.flag == 0u) {
         local.value += sg_value[gl_SubgroupID];
     }

@@ -6,9 +6,10 @@
 
 use crate::buffer::Buffer;
 use crate::context::Context;
-use crate::error::Result;
-use crate::gpu::copy;
-use crate::kernels::{Compact, Scan, SegmentedBoxes, SegmentedScan};
+use crate::error::{Error, Result};
+use crate::gpu::{copy, Recording};
+use crate::kernels::{self, Compact, Scan, SegmentedBoxes, SegmentedScan};
+use simppm_scheduler::twins;
 use std::time::Instant;
 
 /// One measurement.
@@ -24,6 +25,10 @@ pub struct KernelTiming {
     pub bytes: u64,
     /// Median seconds of `vkCmdCopyBuffer` of `bytes / 2` (read + write = `bytes`).
     pub copy_median_s: f64,
+    /// Median seconds of the same copy by a compute shader (`copy_groups`,
+    /// uvec4 groups as the scan kernels move them): what any kernel's
+    /// memory traffic can reach on the device.
+    pub shader_copy_median_s: f64,
 }
 
 impl KernelTiming {
@@ -35,6 +40,11 @@ impl KernelTiming {
     /// Gigabytes per second of the copy of the same traffic.
     pub fn copy_gbps(&self) -> f64 {
         self.bytes as f64 / self.copy_median_s / 1e9
+    }
+
+    /// Gigabytes per second of the shader copy of the same traffic.
+    pub fn shader_copy_gbps(&self) -> f64 {
+        self.bytes as f64 / self.shader_copy_median_s / 1e9
     }
 }
 
@@ -89,17 +99,35 @@ pub fn measure(ctx: &Context, kernel: &'static str, n: u32, reps: usize) -> Resu
             let kept = flags.iter().filter(|&&f| f != 0).count() as u64;
             (median(|| s.run(ctx, &f, n).map(drop), reps)?, 4 * nb + 4 * kept)
         }
-        other => return Err(crate::error::Error::UnknownKernel(other.to_string())),
+        other => return Err(Error::UnknownKernel(other.to_string())),
     };
     let half = (bytes / 2).max(4);
     let src = Buffer::new(ctx, "bench copy source", half)?;
     let dst = Buffer::new(ctx, "bench copy target", half)?;
     let copy_median_s = median(|| copy(ctx, &src, &dst, half), reps)?;
+    let probe = std::sync::Arc::new(kernels::build(ctx, "copy_groups")?);
+    let words = u32::try_from(half / 4).map_err(|_| Error::TooLarge(format!("{half} bytes to copy")))?;
+    let shader_copy_median_s = median(
+        || {
+            let mut rec = Recording::new();
+            rec.dispatch(
+                &probe,
+                vec![(&src).into(), (&dst).into()],
+                vec![words, 0, 0, 0],
+                Some(twins::scan::GROUPS_X),
+                words.div_ceil(kernels::SCAN_TILE).max(1),
+                ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1]),
+            );
+            rec.submit(ctx)
+        },
+        reps,
+    )?;
     Ok(KernelTiming {
         kernel,
         elements: nb,
         median_s,
         bytes,
         copy_median_s,
+        shader_copy_median_s,
     })
 }

@@ -25,7 +25,7 @@ pub const SCAN_ITEMS: u32 = 16;
 pub const SCAN_TILE: u32 = SCAN_WORKGROUP * SCAN_ITEMS;
 /// Elements per invocation of the segmented scan kernels (specialization
 /// constant 1).
-pub const SEGSCAN_ITEMS: u32 = 16;
+pub const SEGSCAN_ITEMS: u32 = 32;
 /// Elements per workgroup tile of the segmented scan kernels.
 pub const SEGSCAN_TILE: u32 = SCAN_WORKGROUP * SEGSCAN_ITEMS;
 /// Points per invocation of the segmented box kernels (specialization
@@ -104,12 +104,12 @@ kernel_table! {
     "scan_downsweep" => bindings 3, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SCAN_ITEMS], tile SCAN_TILE,
         twin twins::scan_downsweep, variants &[0, 1],
         launch Some(|n, inclusive| twins::scan_downsweep_launch(n, SCAN_TILE, inclusive != 0));
-    "segscan_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SEGSCAN_ITEMS], tile SEGSCAN_TILE,
-        twin twins::segscan_reduce, variants &[0], launch Some(|n, _| twins::segscan_reduce_launch(n, SEGSCAN_TILE));
-    "segscan_downsweep" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SEGSCAN_ITEMS], tile SEGSCAN_TILE,
-        twin twins::segscan_downsweep,
+    "segscan_local" => bindings 6, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SEGSCAN_ITEMS], tile SEGSCAN_TILE,
+        twin twins::segscan_local,
         variants &[twins::segscan::EXCLUSIVE, twins::segscan::INCLUSIVE, twins::segscan::CARRY],
-        launch Some(|n, mode| twins::segscan_downsweep_launch(n, SEGSCAN_TILE, mode));
+        launch Some(|n, mode| twins::segscan_local_launch(n, SEGSCAN_TILE, mode));
+    "segscan_fixup" => bindings 3, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SEGSCAN_ITEMS], tile SEGSCAN_TILE,
+        twin twins::segscan_fixup, variants &[0], launch Some(|n, _| twins::segscan_fixup_launch(n, SEGSCAN_TILE));
     "segbox_reduce" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SEGBOX_ITEMS], tile SEGBOX_TILE,
         twin twins::segbox_reduce, variants &[0, 1, 2, 3, 4, 5],
         launch Some(|n, v| twins::segbox_reduce_launch(n, SEGBOX_TILE, [0, 4, 12][v as usize % 3], box_continued(v >= 3)));
@@ -140,6 +140,8 @@ kernel_table! {
         twin level::rebase, variants &[0], launch None;
     "scan_carry" => bindings 3, push twins::scan::WORDS, spec &[1], tile 1, twin twins::scan_carry,
         variants &[0, 1], launch Some(|n, inclusive| twins::scan_carry_launch(n, inclusive != 0));
+    "copy_groups" => bindings 2, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SCAN_ITEMS], tile SCAN_TILE,
+        twin twins::copy_groups, variants &[0], launch Some(|n, _| twins::copy_groups_launch(n, SCAN_TILE));
     "compact_scatter" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::compact_scatter,
         variants &[0], launch Some(|n, _| twins::compact_scatter_launch(n, SCAN_WORKGROUP));
 }
@@ -436,19 +438,27 @@ impl Scan {
     }
 }
 
-/// Device-wide segmented scan of u32 with head flags (reduce-then-scan of the
-/// (flag, value) monoid over the levels of [`Schedule`]).
+/// Device-wide segmented scan of u32 with head flags: scan, then fix up.
+/// Each level is scanned tile by tile as if every tile started a segment
+/// (`segscan_local`, which also writes the tiles' products, the next level's
+/// input, and how far each tile's open segment reaches into it); from the
+/// top down, `segscan_fixup` then adds the carry into each tile, the level
+/// above's carry-mode output, to the outputs of that open prefix only.
+/// Every element is read once and written once, plus a read and a write
+/// per element in open prefixes: 12 bytes an element on typical layouts
+/// against 20 for reduce-then-scan, never more. No workgroup waits on
+/// another.
 ///
 /// Longer than one storage-buffer binding holds, it runs chunk by chunk over
-/// binding ranges like [`Scan`]: each chunk's top level opens with a
-/// one-word device carry, which applies up to the chunk's first head flag,
-/// and `scan_carry` advances it to the segmented prefix at the chunk's end
+/// binding ranges like [`Scan`]: each chunk's top level is fixed up with a
+/// one-word device carry, which applies up to the chunk's first head, and
+/// `scan_carry` advances it to the segmented prefix at the chunk's end
 /// (the same formula as the plain scan's: the last output, plus the last
 /// value when exclusive).
 #[derive(Debug)]
 pub struct SegmentedScan {
-    reduce: Arc<Kernel>,
-    downsweep: Arc<Kernel>,
+    local: Arc<Kernel>,
+    fixup: Arc<Kernel>,
     carry: Arc<Kernel>,
     chunk: u32,
 }
@@ -458,7 +468,8 @@ pub struct SegmentedScan {
 pub struct SegmentedScanBuffers {
     /// Level j ≥ 1: the tile products of level j − 1 (values, flags).
     pub sums: Vec<(Rc<Buffer>, Rc<Buffer>)>,
-    /// Level j: its carries (level 0: the output).
+    /// Level j: its output (level 0: the scan; above: carry mode, the carry
+    /// into each tile of the level below).
     pub carries: Vec<Rc<Buffer>>,
     /// Element counts per level.
     pub levels: Vec<u32>,
@@ -482,8 +493,8 @@ impl SegmentedScan {
             )));
         }
         Ok(Self {
-            reduce: shared(ctx, "segscan_reduce")?,
-            downsweep: shared(ctx, "segscan_downsweep")?,
+            local: shared(ctx, "segscan_local")?,
+            fixup: shared(ctx, "segscan_fixup")?,
             carry: shared(ctx, "scan_carry")?,
             chunk,
         })
@@ -518,8 +529,7 @@ impl SegmentedScan {
         inclusive: bool,
     ) -> Result<SegmentedScanBuffers> {
         if n <= self.chunk {
-            let zero: Bound<'a> = Rc::new(Buffer::from_slice(ctx, "segscan zero carry", &[0u32])?).into();
-            return self.record_chunk(ctx, rec, values, flags, None, zero, n, inclusive);
+            return self.record_chunk(ctx, rec, values, flags, None, None, n, inclusive);
         }
         let output_buffer = scratch(ctx, "segscan output".into(), u64::from(n))?;
         let output: Bound<'a> = output_buffer.clone().into();
@@ -534,7 +544,7 @@ impl SegmentedScan {
             inclusive,
             |rec, range, carry| {
                 let (v, f, o) = (range.of(&values), range.of(&flags), range.of(&output));
-                self.record_chunk(ctx, rec, v, f, Some(o), carry, range.len, inclusive)
+                self.record_chunk(ctx, rec, v, f, Some(o), Some(carry), range.len, inclusive)
                     .map(drop)
             },
         )?;
@@ -546,7 +556,8 @@ impl SegmentedScan {
     }
 
     /// One chunk: the segmented scan of `n` elements into `output` (a new
-    /// buffer when `None`), the top level opening with `offset[0]`.
+    /// buffer when `None`), the segment open at its start continued with
+    /// `carry[0]` when given.
     #[allow(clippy::too_many_arguments)]
     fn record_chunk<'a>(
         &self,
@@ -555,18 +566,28 @@ impl SegmentedScan {
         values: Bound<'a>,
         flags: Bound<'a>,
         output: Option<Bound<'a>>,
-        offset: Bound<'a>,
+        carry: Option<Bound<'a>>,
         n: u32,
         inclusive: bool,
     ) -> Result<SegmentedScanBuffers> {
-        let sched = Schedule::new(ctx, n, SEGSCAN_TILE);
-        let levels = sched.counts.clone();
-        let sums = (1..levels.len())
+        let levels = twins::scan_levels(n, SEGSCAN_TILE);
+        let tiles = |j: usize| levels[j].div_ceil(SEGSCAN_TILE);
+        let products = (0..levels.len())
             .map(|j| {
+                let t = u64::from(tiles(j));
                 Ok((
-                    scratch(ctx, format!("segscan level {j} values"), u64::from(levels[j]))?,
-                    scratch(ctx, format!("segscan level {j} flags"), u64::from(levels[j]))?,
+                    scratch(ctx, format!("segscan level {} values", j + 1), t)?,
+                    scratch(ctx, format!("segscan level {} flags", j + 1), t)?,
                 ))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let open = (0..levels.len())
+            .map(|j| {
+                scratch(
+                    ctx,
+                    format!("segscan level {j} open prefixes"),
+                    u64::from(tiles(j)),
+                )
             })
             .collect::<Result<Vec<_>>>()?;
         let carries = (0..levels.len())
@@ -585,45 +606,57 @@ impl SegmentedScan {
                 _ => carries[j].clone().into(),
             }
         };
-        let inputs = |j: usize| -> (Bound<'a>, Bound<'a>) {
-            if j == 0 {
+        let max = max_groups(ctx);
+        for j in 0..levels.len() {
+            let (v, f): (Bound<'a>, Bound<'a>) = if j == 0 {
                 (values.clone(), flags.clone())
             } else {
-                (sums[j - 1].0.clone().into(), sums[j - 1].1.clone().into())
-            }
-        };
+                (products[j - 1].0.clone().into(), products[j - 1].1.clone().into())
+            };
+            let mode = match (j, inclusive) {
+                (0, true) => twins::segscan::INCLUSIVE,
+                (0, false) => twins::segscan::EXCLUSIVE,
+                _ => twins::segscan::CARRY,
+            };
+            let buffers = vec![
+                v,
+                f,
+                target(j),
+                products[j].0.clone().into(),
+                products[j].1.clone().into(),
+                open[j].clone().into(),
+            ];
+            rec.dispatch(
+                &self.local,
+                buffers,
+                vec![levels[j], mode, 0, 0],
+                Some(twins::scan::GROUPS_X),
+                tiles(j).max(1),
+                max,
+            );
+        }
         let top = levels.len() - 1;
-        sched.record(
-            rec,
-            |j| {
-                let (v, f) = inputs(j - 1);
-                (
-                    self.reduce.clone(),
-                    vec![v, f, sums[j - 1].0.clone().into(), sums[j - 1].1.clone().into()],
-                    vec![levels[j - 1], 0, 0, 0],
-                )
-            },
-            |j| {
-                let (v, f) = inputs(j);
-                let offsets: Bound<'a> = if j == top {
-                    offset.clone()
-                } else {
-                    carries[j + 1].clone().into()
-                };
-                let mode = match (j, inclusive) {
-                    (0, true) => twins::segscan::INCLUSIVE,
-                    (0, false) => twins::segscan::EXCLUSIVE,
-                    _ => twins::segscan::CARRY,
-                };
-                (
-                    self.downsweep.clone(),
-                    vec![v, f, offsets, target(j)],
-                    vec![levels[j], mode, 0, 0],
-                )
-            },
-        );
+        for j in (0..levels.len()).rev() {
+            let tile_carries: Bound<'a> = match (j == top, &carry) {
+                (false, _) => carries[j + 1].clone().into(),
+                (true, Some(c)) => c.clone(),
+                (true, None) => continue, // the whole scan starts a segment: nothing to add
+            };
+            if tiles(j) == 0 {
+                continue;
+            }
+            let buffers = vec![tile_carries, open[j].clone().into(), target(j)];
+            rec.dispatch(
+                &self.fixup,
+                buffers,
+                vec![levels[j], 0, 0, 0],
+                Some(twins::scan::GROUPS_X),
+                tiles(j),
+                max,
+            );
+        }
         Ok(SegmentedScanBuffers {
-            sums,
+            sums: products[..top].to_vec(),
             carries,
             levels,
         })

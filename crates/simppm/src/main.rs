@@ -707,17 +707,17 @@ fn list_devices() -> Result<()> {
 }
 
 fn bench_kernels(args: BenchKernelsArgs) -> Result<()> {
-    if let Some(&bad) = args.log2_sizes.iter().find(|&&s| s > 24) {
-        bail!(
-            "--log2-sizes {bad}: at most 24 (2^24 elements) until buffers beyond one binding are supported"
-        );
+    if let Some(&bad) = args.log2_sizes.iter().find(|&&s| s > 26) {
+        bail!("--log2-sizes {bad}: at most 26 (2^26 elements: the box reduction's points are then 1 GiB)");
     }
     let ctx = simppm_vulkan::Context::new(&simppm_vulkan::ContextOptions::default())?;
     let device = ctx.info().name.clone();
     if !args.json {
         eprintln!("device: {device}");
-        println!("| kernel | elements | median | GB/s | copy GB/s | of copy |");
-        println!("|---|---|---|---|---|---|");
+        println!(
+            "| kernel | elements | median | GB/s | copy GB/s | of copy | shader copy GB/s | of shader copy |"
+        );
+        println!("|---|---|---|---|---|---|---|---|");
     }
     let mut results = Vec::new();
     for kernel in simppm_vulkan::bench::KERNELS {
@@ -737,15 +737,18 @@ fn bench_kernels(args: BenchKernelsArgs) -> Result<()> {
                     "median_s": t.median_s,
                     "gbps": t.gbps(),
                     "copy_gbps": t.copy_gbps(),
+                    "shader_copy_gbps": t.shader_copy_gbps(),
                 }));
             } else {
                 println!(
-                    "| {} | 2^{log2} | {:.3} ms | {:.2} | {:.2} | {:.0}% |",
+                    "| {} | 2^{log2} | {:.3} ms | {:.2} | {:.2} | {:.0}% | {:.2} | {:.0}% |",
                     t.kernel,
                     t.median_s * 1e3,
                     t.gbps(),
                     t.copy_gbps(),
-                    100.0 * t.gbps() / t.copy_gbps()
+                    100.0 * t.gbps() / t.copy_gbps(),
+                    t.shader_copy_gbps(),
+                    100.0 * t.gbps() / t.shader_copy_gbps()
                 );
             }
         }
