@@ -24,11 +24,14 @@ void main() {
     if (carry == 0u) {
         return; // nothing to add
     }
-    for (uint k = 0u; k < ITEMS / 4u; ++k) {
+    // Only the strided rounds that reach open groups (usually the first alone).
+    uint end = min(reach, params.n);
+    uint rounds = (end - g * tile + 4u * WG - 1u) / (4u * WG);
+    for (uint k = 0u; k < rounds; ++k) {
         uint q = g * (tile / 4u) + k * WG + gl_LocalInvocationID.x;
         uvec4 index = uvec4(q * 4u) + uvec4(0u, 1u, 2u, 3u);
-        uvec4 add = uvec4(lessThan(index, uvec4(min(reach, params.n)))) * carry;
-        if (q * 4u < min(reach, params.n)) {
+        uvec4 add = uvec4(lessThan(index, uvec4(end))) * carry;
+        if (q * 4u < end) {
             result[q] += add;
         }
     }

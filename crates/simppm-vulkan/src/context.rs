@@ -8,6 +8,7 @@
 use crate::error::{vk_error, Error, Result};
 use ash::vk;
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
+use gpu_allocator::AllocationSizes;
 use std::ffi::{c_void, CStr};
 use std::mem::ManuallyDrop;
 use std::sync::{Arc, Mutex};
@@ -363,7 +364,11 @@ impl Context {
             physical_device: physical,
             debug_settings: Default::default(),
             buffer_device_address: false,
-            allocation_sizes: Default::default(),
+            // Host-visible blocks of 256 MiB, not the default 64: on lavapipe every buffer is
+            // host memory, and a 64 MiB level buffer in a personal block is mapped afresh and
+            // page-faulted on every use (measured: it halves a 2^24 shader copy); in a shared
+            // block it reuses touched pages.
+            allocation_sizes: AllocationSizes::new(256 << 20, 256 << 20),
         });
         let allocator = match allocator {
             Ok(a) => a,
