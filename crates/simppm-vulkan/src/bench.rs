@@ -102,8 +102,8 @@ pub fn measure(ctx: &Context, kernel: &'static str, n: u32, reps: usize) -> Resu
         other => return Err(Error::UnknownKernel(other.to_string())),
     };
     let half = (bytes / 2).max(4);
-    let src = Buffer::new(ctx, "bench copy source", half)?;
-    let dst = Buffer::new(ctx, "bench copy target", half)?;
+    let src = Buffer::new_dedicated(ctx, "bench copy source", half)?;
+    let dst = Buffer::new_dedicated(ctx, "bench copy target", half)?;
     let copy_median_s = median(|| copy(ctx, &src, &dst, half), reps)?;
     let probe = std::sync::Arc::new(kernels::build(ctx, "copy_groups")?);
     let words = u32::try_from(half / 4).map_err(|_| Error::TooLarge(format!("{half} bytes to copy")))?;

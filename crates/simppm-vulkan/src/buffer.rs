@@ -42,10 +42,24 @@ impl Buffer {
     /// 16-byte groups (at least one): element kernels read and write u32
     /// arrays as uvec4 groups, the last one partly padding.
     pub fn new(ctx: &Context, name: &str, size: u64) -> Result<Self> {
-        Self::with_location(ctx, name, size, MemoryLocation::GpuOnly)
+        Self::with_location(ctx, name, size, MemoryLocation::GpuOnly, false)
     }
 
-    fn with_location(ctx: &Context, name: &str, size: u64, location: MemoryLocation) -> Result<Self> {
+    /// As [`Buffer::new`] in a device memory allocation of its own (the
+    /// bandwidth baseline of `simppm bench-kernels`: on lavapipe a copy
+    /// between such buffers runs about twice as fast as between buffers in
+    /// one shared block, so the baseline is the faster of the two).
+    pub fn new_dedicated(ctx: &Context, name: &str, size: u64) -> Result<Self> {
+        Self::with_location(ctx, name, size, MemoryLocation::GpuOnly, true)
+    }
+
+    fn with_location(
+        ctx: &Context,
+        name: &str,
+        size: u64,
+        location: MemoryLocation,
+        dedicated: bool,
+    ) -> Result<Self> {
         let shared = ctx.shared.clone();
         let size = size.max(16).next_multiple_of(16);
         let info = vk::BufferCreateInfo::default()
@@ -75,7 +89,11 @@ impl Buffer {
                 requirements,
                 location,
                 linear: true,
-                allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+                allocation_scheme: if dedicated {
+                    AllocationScheme::DedicatedBuffer(buffer)
+                } else {
+                    AllocationScheme::GpuAllocatorManaged
+                },
             });
         let allocation = match allocation {
             Ok(a) => a,
@@ -155,6 +173,7 @@ impl Buffer {
             "staging upload",
             bytes.len() as u64,
             MemoryLocation::CpuToGpu,
+            false,
         )?;
         if let Some(mapped) = staging.allocation.as_mut().and_then(Allocation::mapped_slice_mut) {
             mapped[..bytes.len()].copy_from_slice(bytes);
@@ -179,7 +198,7 @@ impl Buffer {
         if let Some(mapped) = self.allocation.as_ref().and_then(Allocation::mapped_slice) {
             return Ok(read(mapped));
         }
-        let staging = Self::with_location(ctx, "staging download", bytes, MemoryLocation::GpuToCpu)?;
+        let staging = Self::with_location(ctx, "staging download", bytes, MemoryLocation::GpuToCpu, false)?;
         crate::gpu::copy(ctx, self, &staging, bytes)?;
         let mapped = staging
             .allocation
