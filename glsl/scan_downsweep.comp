@@ -12,47 +12,31 @@ layout(std430, binding = 0) readonly buffer Input { uvec4 values[]; };
 layout(std430, binding = 1) readonly buffer Offsets { uint offsets[]; };
 layout(std430, binding = 2) writeonly buffer Output { uvec4 result[]; };
 
-shared uint subgroup_sums[WG];
-
 void main() {
     uint g = group_index();
     uint tile = WG * ITEMS;
     if (g * tile >= max(params.n, 1u)) {
         return; // padding of the 2-D grid: the whole workgroup leaves
     }
-    // Each invocation owns ITEMS consecutive elements (ITEMS / 4 groups): a
-    // sequential scan in registers, then a workgroup scan of the invocations' totals.
+    // Each invocation owns ITEMS consecutive elements (ITEMS / 4 groups, loaded once):
+    // a sequential scan in registers, then a workgroup scan of the invocations' totals.
     uint first = (g * tile + gl_LocalInvocationID.x * ITEMS) / 4u;
+    uvec4 x[ITEMS / 4u];
     uint total = 0u;
     for (uint k = 0u; k < ITEMS / 4u; ++k) {
-        uvec4 x = values[group_clamped(first + k)] * group_live(first + k);
-        total += x.x + x.y + x.z + x.w;
+        x[k] = values[group_clamped(first + k)] * group_live(first + k);
+        total += x[k].x + x[k].y + x[k].z + x[k].w;
     }
-    uint inclusive = subgroupInclusiveAdd(total);
-    if (gl_SubgroupInvocationID == gl_SubgroupSize - 1u) {
-        subgroup_sums[gl_SubgroupID] = inclusive;
-    }
-    barrier();
-    if (gl_LocalInvocationID.x == 0u) {
-        uint running = 0u;
-        for (uint k = 0u; k < gl_NumSubgroups; ++k) {
-            uint s = subgroup_sums[k];
-            subgroup_sums[k] = running;
-            running += s;
-        }
-    }
-    barrier();
-    uint running = offsets[g] + subgroup_sums[gl_SubgroupID] + inclusive - total;
+    uint running = offsets[g] + tile_exclusive_sum(total);
     for (uint k = 0u; k < ITEMS / 4u; ++k) {
         uint q = first + k;
-        uvec4 x = values[group_clamped(q)] * group_live(q);
         uvec4 before;
         for (uint c = 0u; c < 4u; ++c) {
             before[c] = running;
-            running += x[c];
+            running += x[k][c];
         }
         if (q * 4u < params.n) {
-            result[q] = params.mode != 0u ? before + x : before;
+            result[q] = params.mode != 0u ? before + x[k] : before;
         }
     }
 }

@@ -118,7 +118,7 @@ fn every_kernel_matches_its_cpu_twin_on_every_buffer() {
                             .collect()
                     })
                     .collect();
-                (launch.prepare)(&mut cpu);
+                (launch.prepare)(&mut cpu, row.tile);
                 let gpu_buffers: Vec<Buffer> = cpu
                     .iter()
                     .enumerate()

@@ -4,6 +4,8 @@
 #ifndef SIMPPM_SCAN_GLSL
 #define SIMPPM_SCAN_GLSL
 
+#extension GL_KHR_shader_subgroup_arithmetic : require
+
 layout(constant_id = 0) const uint WG = 256;
 
 layout(push_constant) uniform ScanParams {
@@ -32,6 +34,30 @@ uint group_clamped(uint q) {
 // 1 for the lanes of group q below n, 0 for the rest.
 uvec4 group_live(uint q) {
     return uvec4(lessThan(uvec4(q * 4u) + uvec4(0u, 1u, 2u, 3u), uvec4(params.n)));
+}
+
+// Per subgroup: its total, then the sum of the subgroups before it.
+shared uint tile_subgroup_sums[WG];
+
+// The sum of the invocations' totals before this one in the workgroup (an exclusive workgroup
+// scan: subgroup arithmetic, then one invocation over the subgroups). Call from uniform control
+// flow (two barriers).
+uint tile_exclusive_sum(uint total) {
+    uint inclusive = subgroupInclusiveAdd(total);
+    if (gl_SubgroupInvocationID == gl_SubgroupSize - 1u) {
+        tile_subgroup_sums[gl_SubgroupID] = inclusive;
+    }
+    barrier();
+    if (gl_LocalInvocationID.x == 0u) {
+        uint running = 0u;
+        for (uint k = 0u; k < gl_NumSubgroups; ++k) {
+            uint s = tile_subgroup_sums[k];
+            tile_subgroup_sums[k] = running;
+            running += s;
+        }
+    }
+    barrier();
+    return tile_subgroup_sums[gl_SubgroupID] + inclusive - total;
 }
 
 #endif

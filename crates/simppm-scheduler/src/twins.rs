@@ -21,12 +21,13 @@ pub struct Launch {
     /// Workgroups.
     pub groups: u32,
     /// Makes arbitrary buffer contents valid input (e.g. offsets that must
-    /// be the scan of flags); tests that fill buffers at random call it.
-    pub prepare: fn(&mut [Vec<u32>]),
+    /// be the scan of flags), given the kernel's tile; tests that fill
+    /// buffers at random call it.
+    pub prepare: fn(&mut [Vec<u32>], u32),
 }
 
 /// A [`Launch::prepare`] for kernels that accept any contents.
-pub fn any_input(_: &mut [Vec<u32>]) {}
+pub fn any_input(_: &mut [Vec<u32>], _tile: u32) {}
 
 /// The launch of one level of the scan kernels for `n` elements with tiles
 /// of `wg`; `inclusive` selects the downsweep's flavour.
@@ -479,6 +480,60 @@ pub fn compact_scatter(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u3
     }
 }
 
+/// `compact_downsweep.comp`: buffers `[flags, offsets, indices, count]`;
+/// the scan downsweep of the flags (0 or 1) from the tile offsets of the
+/// level above, each set flag writing its index at its offset, and the
+/// count (0 when `n` is 0).
+pub fn compact_downsweep(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
+    let n = push[scan::N] as usize;
+    let wg = wg as usize;
+    let (inputs, outputs) = buffers.split_at_mut(2);
+    let (flags, offsets) = (&inputs[0], &inputs[1]);
+    let (indices, count) = outputs.split_at_mut(1);
+    for g in 0..groups as usize {
+        if g * wg >= n.max(1) {
+            continue;
+        }
+        let mut running = offsets[g];
+        for (i, &f) in flags.iter().enumerate().take((g * wg + wg).min(n)).skip(g * wg) {
+            if f != 0 {
+                indices[0][running as usize] = i as u32;
+            }
+            running = running.wrapping_add(f);
+        }
+        if n == 0 || (g * wg + wg) >= n {
+            count[0][0] = running;
+        }
+    }
+}
+
+/// Launch of [`compact_downsweep`] on `n` flags: one level (offsets zero).
+pub fn compact_downsweep_launch(n: u32, wg: u32) -> Launch {
+    let groups = n.div_ceil(wg).max(1);
+    Launch {
+        buffer_words: vec![n as usize, groups as usize, n.max(1) as usize, 1],
+        push: vec![n, 0, 0, 0],
+        groups,
+        prepare: |buffers, tile| {
+            for f in buffers[0].iter_mut() {
+                *f = u32::from(*f % 3 == 0);
+            }
+            // Tile offsets consistent with the flags: the exclusive scan of the tile counts.
+            let sums: Vec<u32> = buffers[0]
+                .chunks(tile.max(1) as usize)
+                .map(|c| c.iter().sum())
+                .collect();
+            let scanned = scan_sequential(&sums, false);
+            for (o, s) in buffers[1]
+                .iter_mut()
+                .zip(scanned.iter().chain(std::iter::repeat(&0)))
+            {
+                *o = *s;
+            }
+        },
+    }
+}
+
 /// Launch of [`compact_scatter`] on `n` flags; `prepare` makes the offsets
 /// the exclusive scan of the flags, as the compaction driver does.
 pub fn compact_scatter_launch(n: u32, wg: u32) -> Launch {
@@ -486,7 +541,7 @@ pub fn compact_scatter_launch(n: u32, wg: u32) -> Launch {
         buffer_words: vec![n as usize, n as usize, n.max(1) as usize, 1],
         push: vec![n, 0, 0, 0],
         groups: n.div_ceil(wg).max(1),
-        prepare: |buffers| {
+        prepare: |buffers, _| {
             let flags: Vec<u32> = buffers[0].iter().map(|&f| u32::from(f != 0)).collect();
             buffers[1] = scan_sequential(&flags, false);
         },
@@ -682,7 +737,7 @@ pub fn segbox_downsweep_launch(n: u32, wg: u32, mode: u32, stride: u32) -> Launc
 /// Random words made valid box-kernel input: points and carries become
 /// finite normal floats (GPUs may flush denormals and order NaNs freely),
 /// flags 0/1, segment ids the inclusive scan of the flags.
-fn sanitize_box_inputs(buffers: &mut [Vec<u32>]) {
+fn sanitize_box_inputs(buffers: &mut [Vec<u32>], _tile: u32) {
     let to_float = |w: u32| {
         let v = (w % 2_000_001) as f32 / 1000.0 - 1000.0;
         v.to_bits()
@@ -730,7 +785,7 @@ pub fn segbox_carry_launch(n: u32) -> Launch {
 
 /// Random words made valid [`segbox_carry`] input: the last segment id
 /// names a box of the buffer.
-fn sanitize_carry_inputs(buffers: &mut [Vec<u32>]) {
+fn sanitize_carry_inputs(buffers: &mut [Vec<u32>], _tile: u32) {
     let boxes = (buffers[2].len() / 6).max(1) as u32;
     let origin = buffers[1][0] & 1;
     buffers[1][0] = origin;

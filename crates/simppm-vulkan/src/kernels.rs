@@ -142,6 +142,8 @@ kernel_table! {
         variants &[0, 1], launch Some(|n, inclusive| twins::scan_carry_launch(n, inclusive != 0));
     "copy_groups" => bindings 2, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SCAN_ITEMS], tile SCAN_TILE,
         twin twins::copy_groups, variants &[0], launch Some(|n, _| twins::copy_groups_launch(n, SCAN_TILE));
+    "compact_downsweep" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SCAN_ITEMS], tile SCAN_TILE,
+        twin twins::compact_downsweep, variants &[0], launch Some(|n, _| twins::compact_downsweep_launch(n, SCAN_TILE));
     "compact_scatter" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::compact_scatter,
         variants &[0], launch Some(|n, _| twins::compact_scatter_launch(n, SCAN_WORKGROUP));
 }
@@ -340,7 +342,7 @@ impl Scan {
     ) -> Result<ScanBuffers> {
         if n <= self.chunk {
             let zero: Bound<'a> = Rc::new(Buffer::from_slice(ctx, "scan zero offset", &[0u32])?).into();
-            return self.record_chunk(ctx, rec, input, None, zero, n, inclusive);
+            return self.record_chunk(ctx, rec, input, None, zero, n, inclusive, None);
         }
         let output_buffer = scratch(ctx, "scan output".into(), u64::from(n))?;
         let output: Bound<'a> = output_buffer.clone().into();
@@ -355,7 +357,7 @@ impl Scan {
             inclusive,
             |rec, range, carry| {
                 let (i, o) = (range.of(&input), range.of(&output));
-                self.record_chunk(ctx, rec, i, Some(o), carry, range.len, inclusive)
+                self.record_chunk(ctx, rec, i, Some(o), carry, range.len, inclusive, None)
                     .map(drop)
             },
         )?;
@@ -367,7 +369,9 @@ impl Scan {
     }
 
     /// One chunk: the scan of `n` elements of `input` into `output` (a new
-    /// buffer when `None`), the top level starting from `offset[0]`.
+    /// buffer when `None`), the top level starting from `offset[0]`. With
+    /// `compact` (the kernel and its indices and count buffers), level 0's
+    /// downsweep is that kernel instead, which consumes the offsets.
     #[allow(clippy::too_many_arguments)]
     fn record_chunk<'a>(
         &self,
@@ -378,6 +382,7 @@ impl Scan {
         offset: Bound<'a>,
         n: u32,
         inclusive: bool,
+        compact: Option<(Arc<Kernel>, Bound<'a>, Bound<'a>)>,
     ) -> Result<ScanBuffers> {
         let sched = Schedule::new(ctx, n, SCAN_TILE);
         let levels = sched.counts.clone();
@@ -386,8 +391,8 @@ impl Scan {
             .collect::<Result<Vec<_>>>()?;
         let scanned = (0..levels.len())
             .map(|j| {
-                if j == 0 && output.is_some() {
-                    // Level 0 writes into the caller's range; not kept here.
+                if j == 0 && (output.is_some() || compact.is_some()) {
+                    // Level 0 writes into the caller's range (or compacts): not kept here.
                     scratch(ctx, "scan level 0 placeholder".into(), 1)
                 } else {
                     scratch(ctx, format!("scan level {j} scanned"), u64::from(levels[j]))
@@ -423,11 +428,18 @@ impl Scan {
                 } else {
                     scanned[j + 1].clone().into()
                 };
-                (
-                    self.downsweep.clone(),
-                    vec![src(j), offsets, target(j)],
-                    vec![levels[j], u32::from(j == 0 && inclusive), 0, 0],
-                )
+                match (&compact, j) {
+                    (Some((kernel, indices, count)), 0) => (
+                        kernel.clone(),
+                        vec![src(j), offsets, indices.clone(), count.clone()],
+                        vec![levels[j], 0, 0, 0],
+                    ),
+                    _ => (
+                        self.downsweep.clone(),
+                        vec![src(j), offsets, target(j)],
+                        vec![levels[j], u32::from(j == 0 && inclusive), 0, 0],
+                    ),
+                }
             },
         );
         Ok(ScanBuffers {
@@ -664,11 +676,15 @@ impl SegmentedScan {
 }
 
 /// Stream compaction: the indices of the flagged elements, in order, and
-/// their count (an exclusive scan of the flags, then a scatter).
+/// their count. The scan of the flags with its last level fused with the
+/// scatter (`compact_downsweep`): each kept element writes its index at its
+/// offset as the scan finds it, so the offsets are never written out and
+/// read back (the separate `compact_scatter` stays in the table for callers
+/// that have offsets already).
 #[derive(Debug)]
 pub struct Compact {
     scan: Scan,
-    scatter: Arc<Kernel>,
+    downsweep: Arc<Kernel>,
 }
 
 /// Result buffers of a compaction.
@@ -685,30 +701,31 @@ impl Compact {
     pub fn new(ctx: &Context) -> Result<Self> {
         Ok(Self {
             scan: Scan::new(ctx)?,
-            scatter: shared(ctx, "compact_scatter")?,
+            downsweep: shared(ctx, "compact_downsweep")?,
         })
     }
 
     /// Compacts the first `n` flags (non-zero: keep; flags must be 0 or 1
-    /// for the scan of offsets to count them) and waits.
+    /// for the scan of offsets to count them) and waits. At most one
+    /// binding's worth of flags (2^25 on lavapipe).
     pub fn run(&self, ctx: &Context, flags: &Buffer, n: u32) -> Result<Compacted> {
+        if n > self.scan.chunk {
+            return Err(Error::TooLarge(format!(
+                "compaction of {n} flags: at most {} (one storage binding)",
+                self.scan.chunk
+            )));
+        }
         let mut rec = Recording::new();
-        let offsets = self.scan.record(ctx, &mut rec, flags.into(), n, false)?;
         let indices = scratch(ctx, "compacted indices".into(), u64::from(n))?;
         let count = scratch(ctx, "compacted count".into(), 1)?;
-        rec.dispatch(
-            &self.scatter,
-            vec![
-                flags.into(),
-                offsets.scanned[0].clone().into(),
-                indices.clone().into(),
-                count.clone().into(),
-            ],
-            vec![n, 0, 0, 0],
-            Some(twins::scan::GROUPS_X),
-            n.div_ceil(SCAN_WORKGROUP).max(1),
-            max_groups(ctx),
-        );
+        let zero: Bound<'_> = Rc::new(Buffer::from_slice(ctx, "compaction zero offset", &[0u32])?).into();
+        let fused = Some((
+            self.downsweep.clone(),
+            indices.clone().into(),
+            count.clone().into(),
+        ));
+        self.scan
+            .record_chunk(ctx, &mut rec, flags.into(), None, zero, n, false, fused)?;
         rec.submit(ctx)?;
         Ok(Compacted { indices, count })
     }
