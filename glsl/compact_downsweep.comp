@@ -4,6 +4,7 @@
 // and read back; the invocation holding element n - 1 writes the count.
 #version 450
 #extension GL_GOOGLE_include_directive : require
+#extension GL_EXT_control_flow_attributes : require
 #include "scan.glsl"
 
 layout(local_size_x_id = 0) in;
@@ -22,13 +23,13 @@ void main() {
     uint first = (g * tile + gl_LocalInvocationID.x * ITEMS) / 4u;
     uvec4 x[ITEMS / 4u];
     uint total = 0u;
-    for (uint k = 0u; k < ITEMS / 4u; ++k) {
+    [[unroll]] for (uint k = 0u; k < ITEMS / 4u; ++k) {
         x[k] = flags[group_clamped(first + k)] * group_live(first + k);
         total += x[k].x + x[k].y + x[k].z + x[k].w;
     }
     uint running = offsets[g] + tile_exclusive_sum(total);
-    for (uint k = 0u; k < ITEMS / 4u; ++k) {
-        for (uint c = 0u; c < 4u; ++c) {
+    [[unroll]] for (uint k = 0u; k < ITEMS / 4u; ++k) {
+        [[unroll]] for (uint c = 0u; c < 4u; ++c) {
             if (x[k][c] != 0u) {
                 indices[running] = (first + k) * 4u + c;
             }

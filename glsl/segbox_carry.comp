@@ -1,6 +1,6 @@
 // segbox_carry: between the chunks of a box reduction longer than one binding, the carry into the
 // next chunk: the box of the segment open at this chunk's end, which the chunk's level-0 downsweep
-// wrote (so far) at out[segment of its last element]. One invocation.
+// wrote (so far) at out[segment of its last element] (6 words), as an 8-word box. One invocation.
 #version 450
 #extension GL_GOOGLE_include_directive : require
 #include "segbox.glsl"
@@ -17,7 +17,10 @@ void main() {
         return;
     }
     uint segment = ids[params.n - 1u] - (origin != 0u ? 1u : 0u);
-    for (uint k = 0u; k < 6u; ++k) {
+    for (uint k = 0u; k < 3u; ++k) {
         carry[k] = boxes[segment * 6u + k];
+        carry[4u + k] = boxes[segment * 6u + 3u + k];
     }
+    carry[3] = 0u;
+    carry[7] = 0u;
 }

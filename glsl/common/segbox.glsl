@@ -3,10 +3,15 @@
 // with the empty box (+inf, -inf) as identity. min/max are written as explicit comparisons so
 // that the CPU twin reproduces them bit for bit.
 //
-// Each invocation owns ITEMS consecutive points (specialization constant 1) and forms their
-// product sequentially; the workgroup then scans the invocations' products: within a subgroup by
-// a segmented Hillis-Steele scan over lane shuffles (log2 of the subgroup size steps, no
-// barriers, any subgroup size), across subgroups through shared memory (two barriers a tile).
+// Each invocation owns ITEMS consecutive points (specialization constant 1, a multiple of 4) and
+// forms their product sequentially; the workgroup then scans the invocations' products: within a
+// subgroup by a segmented Hillis-Steele scan over lane shuffles (log2 of the subgroup size steps,
+// no barriers, any subgroup size), across subgroups through shared memory (two barriers a tile).
+//
+// Memory is moved in 16-byte groups (see scan.glsl): level-0 points are records of a multiple of
+// 4 words, xyz first, one vec4 load each; the boxes between levels (tile products, carries) are
+// 8 words, [lo.xyz, -, hi.xyz, -], two vec4 loads; flags and segment ids are read as uvec4
+// groups. The segment boxes out are 6 words, [lo.xyz, hi.xyz].
 #ifndef SIMPPM_SEGBOX_GLSL
 #define SIMPPM_SEGBOX_GLSL
 
@@ -27,6 +32,9 @@ const uint BOX_CONTINUED = 2u;
 bool box_head(uint flag, uint i) {
     return flag != 0u || (i == 0u && (params.mode & BOX_CONTINUED) == 0u);
 }
+
+// Words per box between levels.
+const uint BOX_WORDS = 8u;
 
 #define BOX_INF uintBitsToFloat(0x7f800000u)
 
@@ -56,6 +64,18 @@ FlagBox box_combine(FlagBox a, FlagBox b) {
     r.lo = b.flag != 0u ? b.lo : min3(a.lo, b.lo);
     r.hi = b.flag != 0u ? b.hi : max3(a.hi, b.hi);
     return r;
+}
+
+// Element i of this level from its loaded head flag and vec4s (a: the point, or the box's low
+// corner; b: the box's high corner, above level 0); the identity at or past n.
+FlagBox box_element(uint i, uint flag, vec4 a, vec4 b) {
+    FlagBox e = box_identity();
+    if (i < params.n) {
+        e.flag = box_head(flag, i) ? 1u : 0u;
+        e.lo = a.xyz;
+        e.hi = params.stride != 0u ? a.xyz : b.xyz;
+    }
+    return e;
 }
 
 FlagBox box_shuffle(FlagBox b, uint lane) {

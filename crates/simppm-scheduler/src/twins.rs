@@ -622,21 +622,43 @@ pub fn box_combine(a: (u32, Box6), b: (u32, Box6)) -> (u32, Box6) {
     (a.0 | b.0, if b.0 != 0 { b.1 } else { box_union(&a.1, &b.1) })
 }
 
+/// Words per box between the levels of the box reduction: `[lo.xyz, 0,
+/// hi.xyz, 0]`, two 16-byte groups.
+pub const BOX_WORDS: usize = 8;
+
+/// Element `i` of a box-kernel input: a point of `stride` words (xyz first)
+/// or, with `stride` 0, an 8-word box.
 fn box_at(words: &[u32], i: usize, stride: usize) -> Box6 {
     let f = |k: usize| f32::from_bits(words[k]);
     if stride == 0 {
-        let s = i * 6;
-        [f(s), f(s + 1), f(s + 2), f(s + 3), f(s + 4), f(s + 5)]
+        let s = i * BOX_WORDS;
+        [f(s), f(s + 1), f(s + 2), f(s + 4), f(s + 5), f(s + 6)]
     } else {
         let s = i * stride;
         [f(s), f(s + 1), f(s + 2), f(s), f(s + 1), f(s + 2)]
     }
 }
 
-fn store_box(words: &mut [u32], at: usize, b: &Box6) {
+/// Segment box `k` of the reduction's output (6 words each).
+fn segment_box_at(words: &[u32], k: usize) -> Box6 {
+    let f = |j: usize| f32::from_bits(words[k * 6 + j]);
+    [f(0), f(1), f(2), f(3), f(4), f(5)]
+}
+
+fn store_segment_box(words: &mut [u32], at: usize, b: &Box6) {
     for k in 0..6 {
         words[at * 6 + k] = b[k].to_bits();
     }
+}
+
+fn store_box(words: &mut [u32], at: usize, b: &Box6) {
+    let w = &mut words[at * BOX_WORDS..(at + 1) * BOX_WORDS];
+    for k in 0..3 {
+        w[k] = b[k].to_bits();
+        w[4 + k] = b[3 + k].to_bits();
+    }
+    w[3] = 0;
+    w[7] = 0;
 }
 
 /// `segbox_reduce.comp`: buffers `[points, flags, out_boxes, out_flags]`;
@@ -688,7 +710,7 @@ pub fn segbox_downsweep(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u
             if mode & 1 == segbox::SEGMENTS {
                 if i + 1 == n || flags[i + 1] != 0 {
                     let segment = ids[i].wrapping_sub(origin) as usize;
-                    store_box(output, segment, &with_carry(&local));
+                    store_segment_box(output, segment, &with_carry(&local));
                 }
             } else {
                 store_box(output, i, &before);
@@ -701,12 +723,12 @@ pub fn segbox_downsweep(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u
 /// the mode word `mode` (0 or [`segbox::CONTINUED`]).
 pub fn segbox_reduce_launch(n: u32, wg: u32, stride: u32, mode: u32) -> Launch {
     let groups = n.div_ceil(wg);
-    let width = if stride == 0 { 6 } else { stride as usize };
+    let width = if stride == 0 { BOX_WORDS } else { stride as usize };
     Launch {
         buffer_words: vec![
             n as usize * width,
             n as usize,
-            groups as usize * 6,
+            groups as usize * BOX_WORDS,
             groups as usize,
         ],
         push: vec![n, mode, 0, stride],
@@ -718,15 +740,15 @@ pub fn segbox_reduce_launch(n: u32, wg: u32, stride: u32, mode: u32) -> Launch {
 /// Launch of [`segbox_downsweep`] in `mode` on `n` points of `stride` words.
 pub fn segbox_downsweep_launch(n: u32, wg: u32, mode: u32, stride: u32) -> Launch {
     let groups = n.div_ceil(wg).max(1);
-    let width = if stride == 0 { 6 } else { stride as usize };
+    let width = if stride == 0 { BOX_WORDS } else { stride as usize };
     Launch {
         buffer_words: vec![
             n as usize * width,
             n as usize,
-            groups as usize * 6,
+            groups as usize * BOX_WORDS,
             n as usize,
             1,
-            n.max(1) as usize * 6,
+            n.max(1) as usize * BOX_WORDS,
         ],
         push: vec![n, mode, 0, stride],
         groups,
@@ -769,14 +791,14 @@ pub fn segbox_carry(_wg: u32, _groups: u32, push: &[u32], buffers: &mut [Vec<u32
     }
     let origin = u32::from(buffers[1][0] != 0);
     let segment = buffers[0][n - 1].wrapping_sub(origin) as usize;
-    let b = box_at(&buffers[2], segment, 0);
+    let b = segment_box_at(&buffers[2], segment);
     store_box(&mut buffers[3], 0, &b);
 }
 
 /// Launch of [`segbox_carry`] on a chunk of `n` elements.
 pub fn segbox_carry_launch(n: u32) -> Launch {
     Launch {
-        buffer_words: vec![n.max(1) as usize, 1, n.max(1) as usize * 6, 6],
+        buffer_words: vec![n.max(1) as usize, 1, n.max(1) as usize * 6, BOX_WORDS],
         push: vec![n, 0, 0, 0],
         groups: 1,
         prepare: sanitize_carry_inputs,
@@ -800,13 +822,14 @@ fn sanitize_carry_inputs(buffers: &mut [Vec<u32>], _tile: u32) {
 /// (`u32::MAX`: one chunk): each chunk's levels, its top level opening with
 /// the carry that [`segbox_carry`] took from the chunk before.
 pub fn segbox_device(points: &[u32], flags: &[u32], n: u32, stride: u32, wg: u32, chunk: u32) -> Vec<Box6> {
-    let width = if stride == 0 { 6 } else { stride as usize };
+    let width = if stride == 0 { BOX_WORDS } else { stride as usize };
     let flags = &flags[..n as usize];
     let ids = scan_sequential(flags, true);
     let origin = vec![flags.first().copied().unwrap_or(0)];
     let segments = compact_sequential(flags).len() + usize::from(n > 0 && flags.first() == Some(&0));
     let mut out = vec![0u32; segments.max(1) * 6];
-    let mut carry: Vec<u32> = EMPTY_BOX.iter().map(|v| v.to_bits()).collect();
+    let mut carry = vec![0u32; BOX_WORDS];
+    store_box(&mut carry, 0, &EMPTY_BOX);
     let mut start = 0u32;
     loop {
         let len = chunk.max(1).min(n - start);
@@ -819,7 +842,7 @@ pub fn segbox_device(points: &[u32], flags: &[u32], n: u32, stride: u32, wg: u32
             let count = levels[j] as usize;
             let (p, f) = std::mem::take(&mut inputs[j - 1]);
             let s = if j == 1 { stride } else { 0 };
-            let mut bufs = vec![p, f, vec![0u32; count * 6], vec![0u32; count]];
+            let mut bufs = vec![p, f, vec![0u32; count * BOX_WORDS], vec![0u32; count]];
             segbox_reduce(wg, levels[j], &[levels[j - 1], continued, 0, s], &mut bufs);
             let of = bufs.pop().unwrap_or_default();
             let ob = bufs.pop().unwrap_or_default();
@@ -835,7 +858,7 @@ pub fn segbox_device(points: &[u32], flags: &[u32], n: u32, stride: u32, wg: u32
             let (mode, s, target) = if j == 0 {
                 (segbox::SEGMENTS, stride, std::mem::take(&mut out))
             } else {
-                (segbox::CARRY, 0, vec![0u32; levels[j] as usize * 6])
+                (segbox::CARRY, 0, vec![0u32; levels[j] as usize * BOX_WORDS])
             };
             let id_buf = if j == 0 {
                 ids[range.clone()].to_vec()
@@ -865,7 +888,7 @@ pub fn segbox_device(points: &[u32], flags: &[u32], n: u32, stride: u32, wg: u32
         carry = bufs.pop().unwrap_or_default();
         out = bufs.pop().unwrap_or_default();
     }
-    (0..segments).map(|k| box_at(&out, k, 0)).collect()
+    (0..segments).map(|k| segment_box_at(&out, k)).collect()
 }
 
 /// The sequential oracle: the box of every segment (element 0 always starts one).

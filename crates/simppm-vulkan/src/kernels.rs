@@ -33,6 +33,8 @@ pub const SEGSCAN_TILE: u32 = SCAN_WORKGROUP * SEGSCAN_ITEMS;
 pub const SEGBOX_ITEMS: u32 = 8;
 /// Points per workgroup tile of the segmented box kernels.
 pub const SEGBOX_TILE: u32 = SCAN_WORKGROUP * SEGBOX_ITEMS;
+/// Words per box between the levels of the box reduction.
+const BOX_WORDS: u64 = twins::BOX_WORDS as u64;
 
 /// Every compiled kernel: (file stem, SPIR-V bytes).
 pub const SPIRV: &[(&str, &[u8])] = include!(concat!(env!("OUT_DIR"), "/spirv_list.rs"));
@@ -807,8 +809,11 @@ impl SegmentedBoxes {
         stride: u32,
         segments: u32,
     ) -> Result<Rc<Buffer>> {
-        if stride < 3 {
-            return Err(Error::TooLarge(format!("point stride {stride} is below 3 words")));
+        if stride < 4 || !stride.is_multiple_of(4) {
+            return Err(Error::TooLarge(format!(
+                "point stride of {stride} words: the box kernels read points as 16-byte groups, \
+                 so records are a positive multiple of 4 words"
+            )));
         }
         let range = u64::from(ctx.info().max_storage_buffer_range);
         let out_bytes = u64::from(segments.max(1)) * 24;
@@ -826,7 +831,8 @@ impl SegmentedBoxes {
         let ids: Bound<'a> = ids.into();
         let origin = flags.words(0, 1);
         let out = scratch(ctx, "segment boxes".into(), u64::from(segments.max(1)) * 6)?;
-        let empty: Vec<u32> = twins::EMPTY_BOX.iter().map(|v| v.to_bits()).collect();
+        let e = twins::EMPTY_BOX.map(f32::to_bits);
+        let empty = [e[0], e[1], e[2], 0, e[3], e[4], e[5], 0];
         let carry = Rc::new(Buffer::from_slice(ctx, "segbox chunk carry", &empty)?);
         let mut start = 0u32;
         loop {
@@ -889,13 +895,23 @@ impl SegmentedBoxes {
         let sums = (1..levels.len())
             .map(|j| {
                 Ok((
-                    scratch(ctx, format!("segbox level {j} boxes"), u64::from(levels[j]) * 6)?,
+                    scratch(
+                        ctx,
+                        format!("segbox level {j} boxes"),
+                        u64::from(levels[j]) * BOX_WORDS,
+                    )?,
                     scratch(ctx, format!("segbox level {j} flags"), u64::from(levels[j]))?,
                 ))
             })
             .collect::<Result<Vec<_>>>()?;
         let carries = (1..levels.len())
-            .map(|j| scratch(ctx, format!("segbox level {j} carries"), u64::from(levels[j]) * 6))
+            .map(|j| {
+                scratch(
+                    ctx,
+                    format!("segbox level {j} carries"),
+                    u64::from(levels[j]) * BOX_WORDS,
+                )
+            })
             .collect::<Result<Vec<_>>>()?;
         let level_inputs = |j: usize| -> (Bound<'a>, Bound<'a>) {
             if j == 0 {
