@@ -24,15 +24,16 @@ uint column_offset(uint k, uint c) {
     return s[k * n + c] - s[k * n];
 }
 
-void place(uint j, uint side, uint rank) {
-    uint c = 2u * pn[j] + side;
+// The element (record e of node `node`) to child `side` at `rank`.
+void place(uvec4 e, uint node, uint side, uint rank) {
+    uint c = 2u * node + side;
     uint st = children[c * NODE_WORDS + N_STATUS];
     if (st == ST_ACTIVE) {
         uint dst = column_offset(COL_ACTIVE_PHOTONS, c) + rank;
-        next_pe[dst] = pe[j];
+        next_pe[dst] = e;
         next_pn[dst] = column_offset(COL_ACTIVE, c);
     } else if (st == ST_LEAF) {
-        leaf_pe[column_offset(COL_LEAF_PHOTONS, c) + rank] = pe[j];
+        leaf_pe[column_offset(COL_LEAF_PHOTONS, c) + rank] = e;
     }
 }
 
@@ -41,10 +42,13 @@ void main() {
     if (j >= params.n) {
         return;
     }
+    // Each input read once (lavapipe runs every load of both branches, masked).
+    uvec4 e = pe[j];
+    uint node = pn[j];
     if (fl[j] != 0u) {
-        place(j, 0u, rl[j]);
+        place(e, node, 0u, rl[j]);
     }
     if (fr[j] != 0u) {
-        place(j, 1u, rr[j]);
+        place(e, node, 1u, rr[j]);
     }
 }

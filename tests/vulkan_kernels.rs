@@ -453,6 +453,29 @@ fn scans_beyond_one_binding() {
     assert_no_validation_messages(&ctx);
 }
 
+/// Segment layouts for the chunked drivers on `n` elements in chunks of
+/// `chunk`: segments crossing chunk boundaries or starting exactly at one,
+/// none at all, singletons, sparse and dense random heads.
+fn chunk_layouts(n: u32, chunk: u32, rng: &mut rand_pcg::Pcg64) -> Vec<(&'static str, Vec<u32>)> {
+    vec![
+        ("one segment", (0..n).map(|i| u32::from(i == 0)).collect()),
+        ("no head at all", vec![0; n as usize]),
+        ("singletons", vec![1; n as usize]),
+        (
+            "heads at chunk starts",
+            (0..n).map(|i| u32::from(i % chunk == 0)).collect(),
+        ),
+        (
+            "sparse",
+            (0..n).map(|_| u32::from(rng.random_ratio(1, 5000))).collect(),
+        ),
+        (
+            "dense",
+            (0..n).map(|_| u32::from(rng.random_ratio(1, 3))).collect(),
+        ),
+    ]
+}
+
 /// The segmented scan past one chunk: small chunks (every segment layout,
 /// segments crossing chunk boundaries or starting exactly at one), then a
 /// scan longer than one storage-buffer binding holds on lavapipe.
@@ -464,23 +487,7 @@ fn segmented_scans_beyond_one_binding() {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
     for n in [2 * tile + 1, 4 * tile, 5 * tile + 17, 3 * tile * 8 + 5] {
         let values: Vec<u32> = (0..n).map(|_| rng.random::<u32>()).collect();
-        let layouts: Vec<(&str, Vec<u32>)> = vec![
-            ("one segment", (0..n).map(|i| u32::from(i == 0)).collect()),
-            ("no head at all", vec![0; n as usize]),
-            ("singletons", vec![1; n as usize]),
-            (
-                "heads at chunk starts",
-                (0..n).map(|i| u32::from(i % (2 * tile) == 0)).collect(),
-            ),
-            (
-                "sparse",
-                (0..n).map(|_| u32::from(rng.random_ratio(1, 5000))).collect(),
-            ),
-            (
-                "dense",
-                (0..n).map(|_| u32::from(rng.random_ratio(1, 3))).collect(),
-            ),
-        ];
+        let layouts = chunk_layouts(n, 2 * tile, &mut rng);
         let input = Buffer::from_slice(&ctx, "chunked values", &values).expect("upload");
         for (name, flags) in &layouts {
             let heads = Buffer::from_slice(&ctx, "chunked flags", flags).expect("upload");
@@ -541,23 +548,7 @@ fn segmented_boxes_beyond_one_binding() {
         let words: Vec<u32> = (0..n * stride)
             .map(|_| rng.random_range(-50.0f32..50.0).to_bits())
             .collect();
-        let layouts: Vec<(&str, Vec<u32>)> = vec![
-            ("one segment", (0..n).map(|i| u32::from(i == 0)).collect()),
-            ("no head at all", vec![0; n as usize]),
-            ("singletons", vec![1; n as usize]),
-            (
-                "heads at chunk starts",
-                (0..n).map(|i| u32::from(i % (2 * tile) == 0)).collect(),
-            ),
-            (
-                "sparse",
-                (0..n).map(|_| u32::from(rng.random_ratio(1, 5000))).collect(),
-            ),
-            (
-                "dense",
-                (0..n).map(|_| u32::from(rng.random_ratio(1, 3))).collect(),
-            ),
-        ];
+        let layouts = chunk_layouts(n, 2 * tile, &mut rng);
         let pb = Buffer::from_slice(&ctx, "chunked points", &words).expect("upload");
         for (name, flags) in &layouts {
             let oracle = twins::segbox_sequential(&words, flags, n as usize, stride as usize);
