@@ -7,7 +7,7 @@
 use crate::buffer::Buffer;
 use crate::context::Context;
 use crate::error::{Error, Result};
-use crate::gpu::{copy, Recording};
+use crate::gpu::{copy, Bound, Recording};
 use crate::kernels::{self, Compact, Scan, SegmentedBoxes, SegmentedScan};
 use simppm_scheduler::twins;
 use std::time::Instant;
@@ -107,17 +107,27 @@ pub fn measure(ctx: &Context, kernel: &'static str, n: u32, reps: usize) -> Resu
     let copy_median_s = median(|| copy(ctx, &src, &dst, half), reps)?;
     let probe = std::sync::Arc::new(kernels::build(ctx, "copy_groups")?);
     let words = u32::try_from(half / 4).map_err(|_| Error::TooLarge(format!("{half} bytes to copy")))?;
+    // One binding's worth at a time, like the drivers past one binding.
+    let per_binding = ctx.info().max_storage_buffer_range / 4 / kernels::SCAN_TILE * kernels::SCAN_TILE;
+    let max = ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1]);
     let shader_copy_median_s = median(
         || {
             let mut rec = Recording::new();
-            rec.dispatch(
-                &probe,
-                vec![(&src).into(), (&dst).into()],
-                vec![words, 0, 0, 0],
-                Some(twins::scan::GROUPS_X),
-                words.div_ceil(kernels::SCAN_TILE).max(1),
-                ctx.info().max_workgroup_count[0].min(ctx.info().max_workgroup_count[1]),
-            );
+            let (src, dst): (Bound<'_>, Bound<'_>) = ((&src).into(), (&dst).into());
+            let mut start = 0u32;
+            while start < words {
+                let len = per_binding.min(words - start);
+                let (s, d) = (u64::from(start), u64::from(len));
+                rec.dispatch(
+                    &probe,
+                    vec![src.words(s, d), dst.words(s, d)],
+                    vec![len, 0, 0, 0],
+                    Some(twins::scan::GROUPS_X),
+                    len.div_ceil(kernels::SCAN_TILE).max(1),
+                    max,
+                );
+                start += len;
+            }
             rec.submit(ctx)
         },
         reps,
