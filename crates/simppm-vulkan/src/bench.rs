@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::gpu::{copy, Bound, Recording};
 use crate::kernels::{self, Compact, Scan, SegmentedBoxes, SegmentedScan};
 use simppm_scheduler::twins;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// One measurement.
 #[derive(Clone, Debug, PartialEq)]
@@ -63,44 +63,130 @@ fn median(mut f: impl FnMut() -> Result<()>, reps: usize) -> Result<f64> {
 /// The algorithms measured.
 pub const KERNELS: [&str; 4] = ["scan", "segmented_scan", "segmented_boxes", "compaction"];
 
+/// The inputs of one measured algorithm on `n` elements and the bytes it
+/// must read and write.
+struct Case {
+    kernel: &'static str,
+    n: u32,
+    values: Buffer,
+    flags: Buffer,
+    points: Option<Buffer>,
+    segments: u32,
+    bytes: u64,
+}
+
+impl Case {
+    fn new(ctx: &Context, kernel: &'static str, n: u32) -> Result<Self> {
+        if !KERNELS.contains(&kernel) {
+            return Err(Error::UnknownKernel(kernel.to_string()));
+        }
+        let values: Vec<u32> = (0..n).map(|i| i.wrapping_mul(2_654_435_761) >> 12).collect();
+        let flags: Vec<u32> = (0..n).map(|i| u32::from(i % 97 == 0)).collect();
+        let kept = flags.iter().filter(|&&f| f != 0).count() as u64;
+        let nb = u64::from(n);
+        let points = if kernel == "segmented_boxes" {
+            let p: Vec<f32> = (0..n * 4).map(|i| (i % 1013) as f32 * 0.01).collect();
+            Some(Buffer::from_slice(ctx, "bench points", &p)?)
+        } else {
+            None
+        };
+        let bytes = match kernel {
+            "scan" => 8 * nb,
+            "segmented_scan" => 12 * nb,
+            // xyz (12 bytes) and a flag (4) per point; the boxes out are few.
+            "segmented_boxes" => 16 * nb,
+            _ => 4 * nb + 4 * kept,
+        };
+        Ok(Self {
+            kernel,
+            n,
+            values: Buffer::from_slice(ctx, "bench values", &values)?,
+            flags: Buffer::from_slice(ctx, "bench flags", &flags)?,
+            points,
+            segments: kept as u32 + u32::from(flags.first() == Some(&0)),
+            bytes,
+        })
+    }
+}
+
+/// The drivers, built once.
+struct Drivers {
+    scan: Scan,
+    segmented: SegmentedScan,
+    boxes: SegmentedBoxes,
+    compact: Compact,
+}
+
+impl Drivers {
+    fn new(ctx: &Context) -> Result<Self> {
+        Ok(Self {
+            scan: Scan::new(ctx)?,
+            segmented: SegmentedScan::new(ctx)?,
+            boxes: SegmentedBoxes::new(ctx)?,
+            compact: Compact::new(ctx)?,
+        })
+    }
+
+    /// Records one run of the case's algorithm.
+    fn record<'a>(&self, ctx: &Context, rec: &mut Recording<'a>, c: &'a Case) -> Result<()> {
+        let (v, f, n) = ((&c.values).into(), (&c.flags).into(), c.n);
+        match (c.kernel, &c.points) {
+            ("scan", _) => self.scan.record(ctx, rec, v, n, false).map(drop),
+            ("segmented_scan", _) => self.segmented.record(ctx, rec, v, f, n, false).map(drop),
+            ("segmented_boxes", Some(p)) => self
+                .boxes
+                .record(ctx, rec, p.into(), f, n, 4, c.segments)
+                .map(drop),
+            _ => self.compact.record(ctx, rec, f, n).map(drop),
+        }
+    }
+}
+
+/// One kernel's share of a profiled run: name, total GPU time, dispatches.
+pub type KernelShare = (&'static str, Duration, u32);
+
+/// GPU time per kernel of one run of `kernel` on `n` elements (from
+/// timestamps, after a warm-up run; `None` when the device has none), the
+/// slowest first.
+pub fn profile(ctx: &Context, kernel: &'static str, n: u32) -> Result<Option<Vec<KernelShare>>> {
+    let drivers = Drivers::new(ctx)?;
+    let case = Case::new(ctx, kernel, n)?;
+    let mut rec = Recording::new();
+    drivers.record(ctx, &mut rec, &case)?;
+    rec.submit(ctx)?;
+    drivers.record(ctx, &mut rec, &case)?;
+    let names = rec.names();
+    let Some(times) = rec.submit_timed(ctx)? else {
+        return Ok(None);
+    };
+    let mut per: Vec<KernelShare> = Vec::new();
+    for (name, t) in names.into_iter().zip(times) {
+        match per.iter_mut().find(|e| e.0 == name) {
+            Some(e) => {
+                e.1 += t;
+                e.2 += 1;
+            }
+            None => per.push((name, t, 1)),
+        }
+    }
+    per.sort_by_key(|e| std::cmp::Reverse(e.1));
+    Ok(Some(per))
+}
+
 /// Measures `kernel` on `n` elements, `reps` runs.
 pub fn measure(ctx: &Context, kernel: &'static str, n: u32, reps: usize) -> Result<KernelTiming> {
-    let values: Vec<u32> = (0..n).map(|i| i.wrapping_mul(2_654_435_761) >> 12).collect();
-    let flags: Vec<u32> = (0..n).map(|i| u32::from(i % 97 == 0)).collect();
-    let nb = u64::from(n);
-    let (median_s, bytes) = match kernel {
-        "scan" => {
-            let s = Scan::new(ctx)?;
-            let input = Buffer::from_slice(ctx, "bench values", &values)?;
-            (median(|| s.run(ctx, &input, n, false).map(drop), reps)?, 8 * nb)
-        }
-        "segmented_scan" => {
-            let s = SegmentedScan::new(ctx)?;
-            let v = Buffer::from_slice(ctx, "bench values", &values)?;
-            let f = Buffer::from_slice(ctx, "bench flags", &flags)?;
-            (median(|| s.run(ctx, &v, &f, n, false).map(drop), reps)?, 12 * nb)
-        }
-        "segmented_boxes" => {
-            let s = SegmentedBoxes::new(ctx)?;
-            let points: Vec<f32> = (0..n * 4).map(|i| (i % 1013) as f32 * 0.01).collect();
-            let p = Buffer::from_slice(ctx, "bench points", &points)?;
-            let f = Buffer::from_slice(ctx, "bench flags", &flags)?;
-            let segments =
-                flags.iter().filter(|&&f| f != 0).count() as u32 + u32::from(flags.first() == Some(&0));
-            // xyz (12 bytes) and a flag (4) per point; the boxes out are few.
-            (
-                median(|| s.run(ctx, &p, &f, n, 4, segments).map(drop), reps)?,
-                16 * nb,
-            )
-        }
-        "compaction" => {
-            let s = Compact::new(ctx)?;
-            let f = Buffer::from_slice(ctx, "bench flags", &flags)?;
-            let kept = flags.iter().filter(|&&f| f != 0).count() as u64;
-            (median(|| s.run(ctx, &f, n).map(drop), reps)?, 4 * nb + 4 * kept)
-        }
-        other => return Err(Error::UnknownKernel(other.to_string())),
-    };
+    let drivers = Drivers::new(ctx)?;
+    let case = Case::new(ctx, kernel, n)?;
+    let median_s = median(
+        || {
+            let mut rec = Recording::new();
+            drivers.record(ctx, &mut rec, &case)?;
+            rec.submit(ctx)
+        },
+        reps,
+    )?;
+    let (nb, bytes) = (u64::from(n), case.bytes);
+    drop(case);
     let half = (bytes / 2).max(4);
     let src = Buffer::new_dedicated(ctx, "bench copy source", half)?;
     let dst = Buffer::new_dedicated(ctx, "bench copy target", half)?;

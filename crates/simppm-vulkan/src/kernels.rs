@@ -711,24 +711,36 @@ impl Compact {
     /// for the scan of offsets to count them) and waits. At most one
     /// binding's worth of flags (2^25 on lavapipe).
     pub fn run(&self, ctx: &Context, flags: &Buffer, n: u32) -> Result<Compacted> {
+        let mut rec = Recording::new();
+        let out = self.record(ctx, &mut rec, flags.into(), n)?;
+        rec.submit(ctx)?;
+        Ok(out)
+    }
+
+    /// Records the compaction of the first `n` flags into `rec`.
+    pub fn record<'a>(
+        &self,
+        ctx: &Context,
+        rec: &mut Recording<'a>,
+        flags: Bound<'a>,
+        n: u32,
+    ) -> Result<Compacted> {
         if n > self.scan.chunk {
             return Err(Error::TooLarge(format!(
                 "compaction of {n} flags: at most {} (one storage binding)",
                 self.scan.chunk
             )));
         }
-        let mut rec = Recording::new();
         let indices = scratch(ctx, "compacted indices".into(), u64::from(n))?;
         let count = scratch(ctx, "compacted count".into(), 1)?;
-        let zero: Bound<'_> = Rc::new(Buffer::from_slice(ctx, "compaction zero offset", &[0u32])?).into();
+        let zero: Bound<'a> = Rc::new(Buffer::from_slice(ctx, "compaction zero offset", &[0u32])?).into();
         let fused = Some((
             self.downsweep.clone(),
             indices.clone().into(),
             count.clone().into(),
         ));
         self.scan
-            .record_chunk(ctx, &mut rec, flags.into(), None, zero, n, false, fused)?;
-        rec.submit(ctx)?;
+            .record_chunk(ctx, rec, flags, None, zero, n, false, fused)?;
         Ok(Compacted { indices, count })
     }
 }

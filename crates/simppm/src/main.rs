@@ -123,6 +123,9 @@ struct BenchKernelsArgs {
     /// Timed runs per measurement (the median is reported).
     #[arg(long, default_value_t = 7)]
     reps: usize,
+    /// Also print, per algorithm and size, each kernel's GPU time in one run (timestamps).
+    #[arg(long)]
+    profile: bool,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -730,6 +733,20 @@ fn bench_kernels(args: BenchKernelsArgs) -> Result<()> {
                 }
                 Err(e) => return Err(e.into()),
             };
+            if args.profile {
+                match simppm_vulkan::bench::profile(&ctx, kernel, 1 << log2)? {
+                    Some(per) => {
+                        eprintln!("{kernel} at 2^{log2}, GPU time per kernel in one run:");
+                        for (name, time, calls) in per {
+                            eprintln!(
+                                "  {name:20} {:9.3} ms {calls:4} dispatches",
+                                time.as_secs_f64() * 1e3
+                            );
+                        }
+                    }
+                    None => eprintln!("{kernel} at 2^{log2}: the device has no compute timestamps"),
+                }
+            }
             if args.json {
                 results.push(serde_json::json!({
                     "kernel": t.kernel,

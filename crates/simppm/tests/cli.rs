@@ -365,3 +365,46 @@ fn devices_lists_the_vulkan_devices() {
     );
     assert!(stdout.contains("subgroup size"), "{stdout}");
 }
+
+/// `bench-kernels --json` prints one object with every algorithm at every
+/// size asked for, each with positive times and bandwidths; `--profile`
+/// names the kernels that ran; a size past the limit is refused.
+#[test]
+fn bench_kernels_reports_every_algorithm() {
+    let c = Case::new();
+    let out = simppm(
+        &[
+            "bench-kernels",
+            "--json",
+            "--log2-sizes",
+            "10,12",
+            "--reps",
+            "1",
+            "--profile",
+        ],
+        c.path(),
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert!(v["device"].as_str().is_some_and(|d| !d.is_empty()), "{v}");
+    let results = v["results"].as_array().expect("results");
+    for kernel in ["scan", "segmented_scan", "segmented_boxes", "compaction"] {
+        for elements in [1024u64, 4096] {
+            let r = results
+                .iter()
+                .find(|r| r["kernel"] == kernel && r["elements"] == elements)
+                .unwrap_or_else(|| panic!("{kernel} at {elements} missing: {v}"));
+            for key in ["median_s", "gbps", "copy_gbps", "shader_copy_gbps"] {
+                assert!(r[key].as_f64().is_some_and(|x| x > 0.0), "{kernel} {key}: {r}");
+            }
+        }
+    }
+    assert!(
+        stderr.contains("segscan_local") && stderr.contains("compact_downsweep"),
+        "{stderr}"
+    );
+    let out = simppm(&["bench-kernels", "--log2-sizes", "27"], c.path());
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("at most 26"));
+}
