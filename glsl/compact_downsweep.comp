@@ -30,7 +30,8 @@ void main() {
     uint running = offsets[g] + tile_exclusive_sum(total);
     [[unroll]] for (uint k = 0u; k < ITEMS / 4u; ++k) {
         [[unroll]] for (uint c = 0u; c < 4u; ++c) {
-            if (x[k][c] != 0u) {
+            // Within n always for 0/1 flags; other flags give garbage, never a write out of range.
+            if (x[k][c] != 0u && running < params.n) {
                 indices[running] = (first + k) * 4u + c;
             }
             running += x[k][c];

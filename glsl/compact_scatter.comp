@@ -22,8 +22,8 @@ void main() {
         return;
     }
     bool keep = flags[i] != 0u;
-    if (keep) {
-        indices[offsets[i]] = i;
+    if (keep && offsets[i] < params.n) {
+        indices[offsets[i]] = i; // offsets past n (not a scan of 0/1 flags): no write out of range
     }
     if (i == params.n - 1u) {
         count[0] = offsets[i] + (keep ? 1u : 0u);

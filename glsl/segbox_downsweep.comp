@@ -87,7 +87,8 @@ void main() {
         }
         lo = e[j].flag != 0u ? e[j].lo : min3(lo, e[j].lo);
         hi = e[j].flag != 0u ? e[j].hi : max3(hi, e[j].hi);
-        if (segments && ends[j]) {
+        // Inside the output always when the caller's segment count is right; never past it.
+        if (segments && ends[j] && segment[j] < uint(result.length()) / 6u) {
             uint o = segment[j] * 6u;
             store_words(o, lo);
             store_words(o + 3u, hi);

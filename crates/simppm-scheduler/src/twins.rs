@@ -470,7 +470,7 @@ pub fn compact_scatter(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u3
     for g in 0..groups as usize {
         for i in g * wg..(g * wg + wg).min(n) {
             let keep = flags[i] != 0;
-            if keep {
+            if keep && (offsets[i] as usize) < n {
                 indices[0][offsets[i] as usize] = i as u32;
             }
             if i == n - 1 {
@@ -496,7 +496,7 @@ pub fn compact_downsweep(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<
         }
         let mut running = offsets[g];
         for (i, &f) in flags.iter().enumerate().take((g * wg + wg).min(n)).skip(g * wg) {
-            if f != 0 {
+            if f != 0 && (running as usize) < n {
                 indices[0][running as usize] = i as u32;
             }
             running = running.wrapping_add(f);
@@ -708,8 +708,8 @@ pub fn segbox_downsweep(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u
             let head = segbox::head(flags[i], i, mode);
             local = box_combine(local, (head, box_at(points, i, stride)));
             if mode & 1 == segbox::SEGMENTS {
-                if i + 1 == n || flags[i + 1] != 0 {
-                    let segment = ids[i].wrapping_sub(origin) as usize;
+                let segment = ids[i].wrapping_sub(origin) as usize;
+                if (i + 1 == n || flags[i + 1] != 0) && segment < output.len() / 6 {
                     store_segment_box(output, segment, &with_carry(&local));
                 }
             } else {
