@@ -146,10 +146,10 @@ pub fn copy_groups_launch(n: u32, wg: u32) -> Launch {
     }
 }
 
-/// The levels of a device-wide reduce-then-scan of `n` elements with tiles
-/// of `wg`: `[n, ⌈n/wg⌉, ⌈n/wg²⌉, …]` down to the first level that fits one
-/// tile. Shared by the Vulkan driver and [`scan_device`], so both run the
-/// same schedule.
+/// The levels of a device-wide scan of `n` elements with tiles of `wg`:
+/// `[n, ⌈n/wg⌉, ⌈n/wg²⌉, …]` down to the first level that fits one tile.
+/// Shared by the Vulkan drivers and the twin schedules ([`scan_device`],
+/// [`segscan_device`], [`segbox_device`]), so both run the same levels.
 pub fn scan_levels(n: u32, wg: u32) -> Vec<u32> {
     let mut levels = vec![n];
     while *levels.last().unwrap_or(&0) > wg {

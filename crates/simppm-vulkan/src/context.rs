@@ -284,7 +284,8 @@ fn choose(candidates: &[DeviceInfo], wanted: Option<&str>) -> Result<usize> {
 }
 
 impl Context {
-    /// Opens the device chosen by [`choose`] (see `SIMPPM_VK_DEVICE`).
+    /// Opens the chosen device: `SIMPPM_VK_DEVICE` (an index or a name substring), else a
+    /// discrete GPU, then an integrated one, then any.
     pub fn new(options: &ContextOptions) -> Result<Self> {
         let entry = load_entry()?;
         let (instance, validation) = create_instance(&entry, options.validation)?;

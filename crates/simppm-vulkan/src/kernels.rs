@@ -176,8 +176,8 @@ fn scratch(ctx: &Context, name: String, words: u64) -> Result<Rc<Buffer>> {
     Buffer::new(ctx, &name, words.max(1) * 4).map(Rc::new)
 }
 
-/// The reduce-then-scan schedule that the scan, segmented scan and box
-/// drivers share: level j holds `counts[j]` elements (level 0 the input,
+/// The reduce-then-scan schedule that the scan and box drivers share (the
+/// segmented scan's scan-then-fix-up walks the same levels): level j holds `counts[j]` elements (level 0 the input,
 /// level j + 1 the tile products of level j); the reduce kernel runs up the
 /// levels, the downsweep down them, each level's downsweep continuing from
 /// the carries of the level above. No workgroup ever waits on another.
