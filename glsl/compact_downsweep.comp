@@ -14,31 +14,15 @@ layout(std430, binding = 1) readonly buffer Offsets { uint offsets[]; };
 layout(std430, binding = 2) writeonly buffer Indices { uint indices[]; };
 layout(std430, binding = 3) writeonly buffer Count { uint count[]; };
 
+void keep(uint position, uint index) {
+    // Within n always for 0/1 flags; other flags give garbage, never a write out of range.
+    if (position < params.n) {
+        indices[position] = index;
+    }
+}
+
+#include "compact.glsl"
+
 void main() {
-    uint g = group_index();
-    uint tile = WG * ITEMS;
-    if (g * tile >= max(params.n, 1u)) {
-        return; // padding of the 2-D grid: the whole workgroup leaves
-    }
-    uint first = (g * tile + gl_LocalInvocationID.x * ITEMS) / 4u;
-    uvec4 x[ITEMS / 4u];
-    uint total = 0u;
-    [[unroll]] for (uint k = 0u; k < ITEMS / 4u; ++k) {
-        x[k] = flags[group_clamped(first + k)] * group_live(first + k);
-        total += x[k].x + x[k].y + x[k].z + x[k].w;
-    }
-    uint running = offsets[g] + tile_exclusive_sum(total);
-    [[unroll]] for (uint k = 0u; k < ITEMS / 4u; ++k) {
-        [[unroll]] for (uint c = 0u; c < 4u; ++c) {
-            // Within n always for 0/1 flags; other flags give garbage, never a write out of range.
-            if (x[k][c] != 0u && running < params.n) {
-                indices[running] = (first + k) * 4u + c;
-            }
-            running += x[k][c];
-        }
-    }
-    uint last = max(params.n, 1u) - 1u;
-    if (last >= first * 4u && last < first * 4u + ITEMS) {
-        count[0] = running; // everything up to this invocation's end, which holds element n - 1
-    }
+    compact_tile(0u);
 }

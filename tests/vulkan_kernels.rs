@@ -88,8 +88,14 @@ fn every_kernel_matches_its_cpu_twin_on_every_buffer() {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
     for row in kernels::table() {
         let Some(launch_of) = row.launch else {
-            // Level kernels: compared on real levels in tests/vulkan_search.rs.
-            assert!(row.name.starts_with("bfs_"), "{}: no launch to walk", row.name);
+            // Level kernels: compared on real levels in tests/vulkan_search.rs; the compaction
+            // chunk kernel writes through a device address, which random words cannot be
+            // (compaction_beyond_one_binding runs it against the sequential filter).
+            assert!(
+                row.name.starts_with("bfs_") || row.name == "compact_downsweep_far",
+                "{}: no launch to walk",
+                row.name
+            );
             continue;
         };
         let kernel = kernels::build(&ctx, row.name).expect("pipeline");
@@ -595,4 +601,80 @@ fn segmented_boxes_beyond_one_binding() {
         .run(&ctx, &pb, &fb, 16, 4, too_many)
         .expect_err("more boxes than one binding holds");
     assert!(err.to_string().contains("per storage binding"), "{err}");
+}
+
+/// Compaction past one chunk: small chunks (forced) on every layout, the
+/// indices written through the output's device address and each chunk
+/// starting from the count so far, then 2^26 flags (256 MiB, two lavapipe
+/// bindings); the twin of the chunk kernel against the same filter.
+#[test]
+fn compaction_beyond_one_binding() {
+    let ctx = context();
+    assert!(
+        ctx.info().buffer_device_address,
+        "lavapipe and every GPU we target have bufferDeviceAddress"
+    );
+    let tile = kernels::SCAN_TILE;
+    let chunked = Compact::with_chunk(&ctx, 2 * tile).expect("compaction pipelines");
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(13);
+    for n in [2 * tile + 1, 4 * tile, 5 * tile + 17, 3 * tile * 8 + 5] {
+        for (name, flags) in chunk_layouts(n, 2 * tile, &mut rng) {
+            let oracle = twins::compact_sequential(&flags);
+            let fb = Buffer::from_slice(&ctx, "chunked flags", &flags).expect("upload");
+            let out = chunked.run(&ctx, &fb, n).expect("compaction");
+            let count: Vec<u32> = out.count.download(&ctx, 1).expect("download");
+            assert_eq!(count[0] as usize, oracle.len(), "n={n} {name}: count");
+            let got: Vec<u32> = out.indices.download(&ctx, oracle.len()).expect("download");
+            assert!(got == oracle, "n={n} {name}: kept indices differ");
+
+            // The twin of the chunk kernel, chunk by chunk on the CPU.
+            let mut indices = vec![0u32; n as usize];
+            let mut carry = 0u32;
+            for start in (0..n).step_by(2 * tile as usize) {
+                let len = (2 * tile).min(n - start);
+                let part = &flags[start as usize..(start + len) as usize];
+                let (offsets, _) = twins::scan_device(part, tile, false);
+                // Tile offsets: the exclusive scan at each tile's start, from the carry.
+                let tiles: Vec<u32> = (0..len.div_ceil(tile))
+                    .map(|g| carry.wrapping_add(offsets[(g * tile) as usize]))
+                    .collect();
+                let mut bufs = vec![part.to_vec(), tiles, vec![0, 0, n, 0], vec![0], indices];
+                twins::compact_downsweep_far(tile, len.div_ceil(tile), &[len, 0, 0, start], &mut bufs);
+                indices = bufs.pop().unwrap_or_default();
+                carry = bufs.pop().unwrap_or_default()[0];
+            }
+            assert_eq!(carry as usize, oracle.len(), "n={n} {name}: twin count");
+            assert!(
+                indices[..oracle.len()] == oracle[..],
+                "n={n} {name}: twin indices differ"
+            );
+        }
+    }
+    assert_no_validation_messages(&ctx);
+
+    let n = 1u32 << 26;
+    assert!(u64::from(n) * 4 > u64::from(ctx.info().max_storage_buffer_range) || ctx.info().is_gpu);
+    let flags: Vec<u32> = (0..n)
+        .map(|i| u32::from(i.wrapping_mul(2_654_435_761) >> 29 == 3))
+        .collect();
+    let oracle = twins::compact_sequential(&flags);
+    let fb = Buffer::from_slice(&ctx, "2^26 flags", &flags).expect("upload");
+    drop(flags);
+    let compact = Compact::new(&ctx).expect("compaction");
+    let mut rec = simppm_vulkan::Recording::new();
+    let out = compact
+        .record(&ctx, &mut rec, (&fb).into(), n)
+        .expect("compaction");
+    // No binding holds the output (it is written through its address): the
+    // recording must keep it alive however soon its owner lets go.
+    assert!(
+        std::rc::Rc::strong_count(&out.indices) >= 2,
+        "the recording holds the output"
+    );
+    rec.submit(&ctx).expect("submit");
+    let count: Vec<u32> = out.count.download(&ctx, 1).expect("download");
+    assert_eq!(count[0] as usize, oracle.len(), "2^26 count");
+    let got: Vec<u32> = out.indices.download(&ctx, oracle.len()).expect("download");
+    assert!(got == oracle, "2^26 kept indices differ");
+    assert_no_validation_messages(&ctx);
 }

@@ -482,27 +482,76 @@ pub fn compact_scatter(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u3
 
 /// `compact_downsweep.comp`: buffers `[flags, offsets, indices, count]`;
 /// the scan downsweep of the flags (0 or 1) from the tile offsets of the
-/// level above, each set flag writing its index at its offset, and the
-/// count (0 when `n` is 0).
+/// level above, each set flag writing its index at its offset (never past
+/// `n`), and at the last tile the count (its offset plus its flags).
 pub fn compact_downsweep(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
-    let n = push[scan::N] as usize;
-    let wg = wg as usize;
+    let n = push[scan::N];
     let (inputs, outputs) = buffers.split_at_mut(2);
-    let (flags, offsets) = (&inputs[0], &inputs[1]);
     let (indices, count) = outputs.split_at_mut(1);
+    compact_tiles(
+        wg,
+        groups,
+        n,
+        0,
+        n,
+        &inputs[0],
+        &inputs[1],
+        &mut indices[0],
+        &mut count[0],
+    );
+}
+
+/// `compact_downsweep_far.comp`: buffers `[flags, offsets, target, count,
+/// indices]`, where `target` holds the device address of `indices` (not
+/// read here) and its length in words (word 2): one chunk of a compaction
+/// past one binding, its indices starting at push word `STRIDE`.
+pub fn compact_downsweep_far(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
+    let n = push[scan::N];
+    let base = push[scan::STRIDE];
+    let capacity = buffers[2][2];
+    let (inputs, outputs) = buffers.split_at_mut(3);
+    let (count, indices) = outputs.split_at_mut(1);
+    compact_tiles(
+        wg,
+        groups,
+        n,
+        base,
+        capacity,
+        &inputs[0],
+        &inputs[1],
+        &mut indices[0],
+        &mut count[0],
+    );
+}
+
+/// The tiles of the fused compaction kernels: kept element i goes to
+/// `indices[position]` as `base + i` when the position is below `capacity`.
+#[allow(clippy::too_many_arguments)]
+fn compact_tiles(
+    wg: u32,
+    groups: u32,
+    n: u32,
+    base: u32,
+    capacity: u32,
+    flags: &[u32],
+    offsets: &[u32],
+    indices: &mut [u32],
+    count: &mut [u32],
+) {
+    let (n, wg) = (n as usize, wg as usize);
     for g in 0..groups as usize {
         if g * wg >= n.max(1) {
             continue;
         }
         let mut running = offsets[g];
         for (i, &f) in flags.iter().enumerate().take((g * wg + wg).min(n)).skip(g * wg) {
-            if f != 0 && (running as usize) < n {
-                indices[0][running as usize] = i as u32;
+            if f != 0 && running < capacity {
+                indices[running as usize] = base.wrapping_add(i as u32);
             }
             running = running.wrapping_add(f);
         }
         if n == 0 || (g * wg + wg) >= n {
-            count[0][0] = running;
+            count[0] = running;
         }
     }
 }

@@ -62,13 +62,15 @@ impl Buffer {
     ) -> Result<Self> {
         let shared = ctx.shared.clone();
         let size = size.max(16).next_multiple_of(16);
+        let mut usage = vk::BufferUsageFlags::STORAGE_BUFFER
+            | vk::BufferUsageFlags::TRANSFER_SRC
+            | vk::BufferUsageFlags::TRANSFER_DST;
+        if shared.info.buffer_device_address {
+            usage |= vk::BufferUsageFlags::SHADER_DEVICE_ADDRESS;
+        }
         let info = vk::BufferCreateInfo::default()
             .size(size)
-            .usage(
-                vk::BufferUsageFlags::STORAGE_BUFFER
-                    | vk::BufferUsageFlags::TRANSFER_SRC
-                    | vk::BufferUsageFlags::TRANSFER_DST,
-            )
+            .usage(usage)
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
         // SAFETY: the device is valid and the create info lives for the call.
         let buffer = unsafe { shared.device.create_buffer(&info, None) }.map_err(|e| match e {
@@ -139,6 +141,17 @@ impl Buffer {
     /// Size in bytes.
     pub fn size(&self) -> u64 {
         self.size
+    }
+
+    /// The buffer's device address, for shaders that reach it by pointer
+    /// (`None` when the device has no `bufferDeviceAddress`).
+    pub fn device_address(&self) -> Option<u64> {
+        if !self.shared.info.buffer_device_address {
+            return None;
+        }
+        let info = vk::BufferDeviceAddressInfo::default().buffer(self.buffer);
+        // SAFETY: the buffer belongs to this device, was created with SHADER_DEVICE_ADDRESS usage and is bound to memory.
+        Some(unsafe { self.shared.device.get_buffer_device_address(&info) })
     }
 
     /// The buffer's name.

@@ -42,6 +42,10 @@ pub struct DeviceInfo {
     pub timestamp_period_ns: f32,
     /// Whether it is a real GPU (discrete or integrated).
     pub is_gpu: bool,
+    /// Whether shaders can reach buffers by device address (Vulkan 1.2
+    /// `bufferDeviceAddress`; enabled when present): compaction past one
+    /// storage binding writes its indices through one.
+    pub buffer_device_address: bool,
 }
 
 /// Options for creating a [`Context`].
@@ -175,6 +179,13 @@ fn describe(instance: &ash::Instance, index: usize, physical: vk::PhysicalDevice
     // SAFETY: the physical device comes from this instance; the chain is valid for the call.
     unsafe { instance.get_physical_device_properties2(physical, &mut props2) };
     let props = props2.properties;
+    let mut vulkan12 = vk::PhysicalDeviceVulkan12Features::default();
+    let mut features2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut vulkan12);
+    if props.api_version >= vk::API_VERSION_1_2 {
+        // SAFETY: the physical device comes from this instance and supports Vulkan 1.2; the chain is valid for the call.
+        unsafe { instance.get_physical_device_features2(physical, &mut features2) };
+    }
+    let buffer_device_address = vulkan12.buffer_device_address == vk::TRUE;
     // SAFETY: the physical device comes from this instance.
     let memory = unsafe { instance.get_physical_device_memory_properties(physical) };
     let device_local_bytes = memory.memory_heaps[..memory.memory_heap_count as usize]
@@ -220,6 +231,7 @@ fn describe(instance: &ash::Instance, index: usize, physical: vk::PhysicalDevice
             props.device_type,
             vk::PhysicalDeviceType::DISCRETE_GPU | vk::PhysicalDeviceType::INTEGRATED_GPU
         ),
+        buffer_device_address,
     }
 }
 
@@ -341,7 +353,12 @@ impl Context {
         let queues = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
             .queue_priorities(&priorities)];
-        let device_info = vk::DeviceCreateInfo::default().queue_create_infos(&queues);
+        // Vulkan 1.2 features only where the device has them (a 1.1 device takes no such struct).
+        let mut vulkan12 = vk::PhysicalDeviceVulkan12Features::default().buffer_device_address(true);
+        let mut device_info = vk::DeviceCreateInfo::default().queue_create_infos(&queues);
+        if info.buffer_device_address {
+            device_info = device_info.push_next(&mut vulkan12);
+        }
         // SAFETY: the physical device comes from this instance; the create info lives for the call.
         let device = unsafe { partial.instance().create_device(physical, &device_info, None) }
             .map_err(vk_error("vkCreateDevice"))?;
@@ -364,7 +381,7 @@ impl Context {
             device: device.clone(),
             physical_device: physical,
             debug_settings: Default::default(),
-            buffer_device_address: false,
+            buffer_device_address: info.buffer_device_address,
             // Host-visible blocks of 256 MiB, not the default 64: on lavapipe every buffer is
             // host memory, and a 64 MiB level buffer in a personal block is mapped afresh and
             // page-faulted on every use (measured: it halves a 2^24 shader copy); in a shared
@@ -475,6 +492,7 @@ mod tests {
             min_storage_buffer_offset_alignment: 16,
             timestamp_period_ns: 1.0,
             is_gpu: kind.contains("GPU"),
+            buffer_device_address: true,
         }
     }
 

@@ -230,12 +230,25 @@ struct Step<'a> {
 #[derive(Debug, Default)]
 pub struct Recording<'a> {
     steps: Vec<Step<'a>>,
+    /// Buffers the dispatches reach by device address, not by binding:
+    /// held until the submission is done like the bound ones.
+    kept: Vec<Rc<Buffer>>,
 }
 
 impl<'a> Recording<'a> {
     /// An empty recording.
     pub fn new() -> Self {
-        Self { steps: Vec::new() }
+        Self {
+            steps: Vec::new(),
+            kept: Vec::new(),
+        }
+    }
+
+    /// Keeps `buffer` alive until the recording is submitted and done: for
+    /// buffers a kernel reaches through a device address passed in another
+    /// buffer, which no binding holds.
+    pub fn keep(&mut self, buffer: Rc<Buffer>) {
+        self.kept.push(buffer);
     }
 
     /// Records a dispatch of `kernel` on `groups` workgroups (a 2-D grid
@@ -291,6 +304,8 @@ impl<'a> Recording<'a> {
 
     fn submit_inner(&mut self, ctx: &Context, timed: bool) -> Result<Option<Vec<std::time::Duration>>> {
         let steps = std::mem::take(&mut self.steps);
+        // Released when this returns, after the wait (or the failure).
+        let _kept = std::mem::take(&mut self.kept);
         let dispatches: Vec<Dispatch<'_>> = steps
             .iter()
             .map(|s| Dispatch {

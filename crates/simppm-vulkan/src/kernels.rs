@@ -146,6 +146,8 @@ kernel_table! {
         twin twins::copy_groups, variants &[0], launch Some(|n, _| twins::copy_groups_launch(n, SCAN_TILE));
     "compact_downsweep" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SCAN_ITEMS], tile SCAN_TILE,
         twin twins::compact_downsweep, variants &[0], launch Some(|n, _| twins::compact_downsweep_launch(n, SCAN_TILE));
+    "compact_downsweep_far" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SCAN_ITEMS], tile SCAN_TILE,
+        twin twins::compact_downsweep_far, variants &[0], launch None;
     "compact_scatter" => bindings 4, push twins::scan::WORDS, spec &[SCAN_WORKGROUP], tile SCAN_WORKGROUP, twin twins::compact_scatter,
         variants &[0], launch Some(|n, _| twins::compact_scatter_launch(n, SCAN_WORKGROUP));
 }
@@ -271,6 +273,16 @@ fn record_in_chunks<'a>(
     Ok(())
 }
 
+/// A compaction kernel fused into a scan's last level: the kernel, its
+/// output (the indices, or the buffer holding their address), its count and
+/// the index of the chunk's element 0 (push word `STRIDE`).
+struct Fused<'a> {
+    kernel: Arc<Kernel>,
+    target: Bound<'a>,
+    count: Bound<'a>,
+    base: u32,
+}
+
 /// Device-wide scan of u32 (reduce-then-scan, any number of levels; no
 /// workgroup ever waits on another, so it needs no forward-progress guarantee).
 ///
@@ -372,8 +384,8 @@ impl Scan {
 
     /// One chunk: the scan of `n` elements of `input` into `output` (a new
     /// buffer when `None`), the top level starting from `offset[0]`. With
-    /// `compact` (the kernel and its indices and count buffers), level 0's
-    /// downsweep is that kernel instead, which consumes the offsets.
+    /// `compact`, level 0's downsweep is that fused compaction kernel
+    /// instead, which consumes the offsets.
     #[allow(clippy::too_many_arguments)]
     fn record_chunk<'a>(
         &self,
@@ -384,7 +396,7 @@ impl Scan {
         offset: Bound<'a>,
         n: u32,
         inclusive: bool,
-        compact: Option<(Arc<Kernel>, Bound<'a>, Bound<'a>)>,
+        compact: Option<Fused<'a>>,
     ) -> Result<ScanBuffers> {
         let sched = Schedule::new(ctx, n, SCAN_TILE);
         let levels = sched.counts.clone();
@@ -431,10 +443,10 @@ impl Scan {
                     scanned[j + 1].clone().into()
                 };
                 match (&compact, j) {
-                    (Some((kernel, indices, count)), 0) => (
-                        kernel.clone(),
-                        vec![src(j), offsets, indices.clone(), count.clone()],
-                        vec![levels[j], 0, 0, 0],
+                    (Some(f), 0) => (
+                        f.kernel.clone(),
+                        vec![src(j), offsets, f.target.clone(), f.count.clone()],
+                        vec![levels[j], 0, 0, f.base],
                     ),
                     _ => (
                         self.downsweep.clone(),
@@ -683,10 +695,19 @@ impl SegmentedScan {
 /// offset as the scan finds it, so the offsets are never written out and
 /// read back (the separate `compact_scatter` stays in the table for callers
 /// that have offsets already).
+///
+/// Past one binding's worth of flags the scan runs chunk by chunk, each
+/// chunk's top level starting from the count so far (the previous chunk's
+/// count word), and `compact_downsweep_far` writes the indices to the whole
+/// output through its device address: where a chunk's kept indices land
+/// depends on the flags before it, so no binding range can be cut for them
+/// when recording. Devices without `bufferDeviceAddress` compact one
+/// binding's worth at most.
 #[derive(Debug)]
 pub struct Compact {
     scan: Scan,
     downsweep: Arc<Kernel>,
+    far: Arc<Kernel>,
 }
 
 /// Result buffers of a compaction.
@@ -701,15 +722,25 @@ pub struct Compacted {
 impl Compact {
     /// Builds the pipelines.
     pub fn new(ctx: &Context) -> Result<Self> {
+        Self::with_scan(ctx, Scan::new(ctx)?)
+    }
+
+    /// As [`Compact::new`] with chunks of at most `chunk` flags (a multiple
+    /// of [`SCAN_TILE`]): tests use small chunks to cover the chunked path.
+    pub fn with_chunk(ctx: &Context, chunk: u32) -> Result<Self> {
+        Self::with_scan(ctx, Scan::with_chunk(ctx, chunk)?)
+    }
+
+    fn with_scan(ctx: &Context, scan: Scan) -> Result<Self> {
         Ok(Self {
-            scan: Scan::new(ctx)?,
+            scan,
             downsweep: shared(ctx, "compact_downsweep")?,
+            far: shared(ctx, "compact_downsweep_far")?,
         })
     }
 
     /// Compacts the first `n` flags (non-zero: keep; flags must be 0 or 1
-    /// for the scan of offsets to count them) and waits. At most one
-    /// binding's worth of flags (2^25 on lavapipe).
+    /// for the scan of offsets to count them) and waits.
     pub fn run(&self, ctx: &Context, flags: &Buffer, n: u32) -> Result<Compacted> {
         let mut rec = Recording::new();
         let out = self.record(ctx, &mut rec, flags.into(), n)?;
@@ -725,23 +756,66 @@ impl Compact {
         flags: Bound<'a>,
         n: u32,
     ) -> Result<Compacted> {
-        if n > self.scan.chunk {
+        let indices = scratch(ctx, "compacted indices".into(), u64::from(n))?;
+        let zero = || -> Result<Bound<'a>> {
+            Ok(Rc::new(Buffer::from_slice(ctx, "compaction zero offset", &[0u32])?).into())
+        };
+        if n <= self.scan.chunk {
+            let count = scratch(ctx, "compacted count".into(), 1)?;
+            let fused = Fused {
+                kernel: self.downsweep.clone(),
+                target: indices.clone().into(),
+                count: count.clone().into(),
+                base: 0,
+            };
+            self.scan
+                .record_chunk(ctx, rec, flags, None, zero()?, n, false, Some(fused))?;
+            return Ok(Compacted { indices, count });
+        }
+        let Some(address) = indices.device_address() else {
             return Err(Error::TooLarge(format!(
-                "compaction of {n} flags: at most {} (one storage binding)",
+                "compaction of {n} flags: at most {} (one storage binding) on a device without bufferDeviceAddress",
                 self.scan.chunk
             )));
+        };
+        // No binding holds the output: the recording keeps it alive until done.
+        rec.keep(indices.clone());
+        let target = [address as u32, (address >> 32) as u32, n, 0];
+        let target: Bound<'a> =
+            Rc::new(Buffer::from_slice(ctx, "compaction target address", &target)?).into();
+        // The count so far: each chunk's fused kernel writes the next chunk's carry.
+        let mut carry = Rc::new(Buffer::from_slice(ctx, "compaction zero offset", &[0u32])?);
+        let mut start = 0u32;
+        while start < n {
+            let part = ChunkRange {
+                start,
+                len: self.scan.chunk.min(n - start),
+            };
+            let count = scratch(ctx, "compacted count".into(), 1)?;
+            let fused = Fused {
+                kernel: self.far.clone(),
+                target: target.clone(),
+                count: count.clone().into(),
+                base: start,
+            };
+            let offset: Bound<'a> = carry.into();
+            self.scan.record_chunk(
+                ctx,
+                rec,
+                part.of(&flags),
+                None,
+                offset,
+                part.len,
+                false,
+                Some(fused),
+            )?;
+            carry = count;
+            start += part.len;
         }
-        let indices = scratch(ctx, "compacted indices".into(), u64::from(n))?;
-        let count = scratch(ctx, "compacted count".into(), 1)?;
-        let zero: Bound<'a> = Rc::new(Buffer::from_slice(ctx, "compaction zero offset", &[0u32])?).into();
-        let fused = Some((
-            self.downsweep.clone(),
-            indices.clone().into(),
-            count.clone().into(),
-        ));
-        self.scan
-            .record_chunk(ctx, rec, flags, None, zero, n, false, fused)?;
-        Ok(Compacted { indices, count })
+        Ok(Compacted {
+            indices,
+            count: carry,
+        })
     }
 }
 

@@ -690,7 +690,7 @@ fn list_devices() -> Result<()> {
     for d in &devices {
         println!(
             "{}: {} [{}] driver: {}; subgroup size {}{}; device-local memory {:.1} GiB; \
-             max workgroups {:?}; max storage buffer {} MiB",
+             max workgroups {:?}; max storage buffer {} MiB{}",
             d.index,
             d.name,
             d.device_type,
@@ -703,7 +703,12 @@ fn list_devices() -> Result<()> {
             },
             d.device_local_bytes as f64 / (1u64 << 30) as f64,
             d.max_workgroup_count,
-            d.max_storage_buffer_range >> 20
+            d.max_storage_buffer_range >> 20,
+            if d.buffer_device_address {
+                "; buffer device address"
+            } else {
+                ""
+            }
         );
     }
     Ok(())
