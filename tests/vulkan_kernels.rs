@@ -88,11 +88,11 @@ fn every_kernel_matches_its_cpu_twin_on_every_buffer() {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
     for row in kernels::table() {
         let Some(launch_of) = row.launch else {
-            // Level kernels: compared on real levels in tests/vulkan_search.rs; the compaction
-            // chunk kernel writes through a device address, which random words cannot be
-            // (compaction_beyond_one_binding runs it against the sequential filter).
+            // Level kernels: compared on real levels in tests/vulkan_search.rs; the `_far`
+            // kernels reach their output through a device address, which random words cannot
+            // be (the tests beyond one binding run them against the sequential oracles).
             assert!(
-                row.name.starts_with("bfs_") || row.name == "compact_downsweep_far",
+                row.name.starts_with("bfs_") || row.name.ends_with("_far"),
                 "{}: no launch to walk",
                 row.name
             );
@@ -537,13 +537,17 @@ fn segmented_scans_beyond_one_binding() {
 
 /// The box reduction past one chunk: small chunks (segments crossing chunk
 /// boundaries, starting exactly at one, no head at all, singletons) at both
-/// strides, then 2^24 points of 16 bytes (256 MiB, two lavapipe bindings),
-/// and the clear error when the boxes themselves cannot fit one binding.
+/// strides, the output bound and written through its address, then 2^24
+/// points of 16 bytes (256 MiB, two lavapipe bindings), then more segments
+/// than one binding's worth of boxes.
 #[test]
 fn segmented_boxes_beyond_one_binding() {
     let ctx = context();
     let tile = kernels::SEGBOX_TILE;
     let chunked = SegmentedBoxes::with_chunk(&ctx, 2 * tile).expect("box pipelines");
+    let far = SegmentedBoxes::with_chunk(&ctx, 2 * tile)
+        .and_then(|b| b.through_address(&ctx))
+        .expect("box pipelines writing through the output's address");
     let mut rng = rand_pcg::Pcg64::seed_from_u64(12);
     for (n, stride) in [
         (2 * tile + 1, 4u32),
@@ -561,15 +565,17 @@ fn segmented_boxes_beyond_one_binding() {
             let twin = twins::segbox_device(&words, flags, n, stride, tile, 2 * tile);
             assert!(twin == oracle, "n={n} {name}: chunked twin differs");
             let fb = Buffer::from_slice(&ctx, "chunked heads", flags).expect("upload");
-            let got: Vec<[f32; 6]> = chunked
-                .run(&ctx, &pb, &fb, n, stride, oracle.len() as u32)
-                .expect("boxes")
-                .download(&ctx, oracle.len())
-                .expect("download");
-            assert!(
-                got == oracle,
-                "chunked boxes of {n} (stride {stride}), {name} differ"
-            );
+            for (how, boxes) in [("bound", &chunked), ("through its address", &far)] {
+                let got: Vec<[f32; 6]> = boxes
+                    .run(&ctx, &pb, &fb, n, stride, oracle.len() as u32)
+                    .expect("boxes")
+                    .download(&ctx, oracle.len())
+                    .expect("download");
+                assert!(
+                    got == oracle,
+                    "chunked boxes of {n} (stride {stride}), {name}, output {how}: differ"
+                );
+            }
         }
     }
     assert_no_validation_messages(&ctx);
@@ -596,11 +602,27 @@ fn segmented_boxes_beyond_one_binding() {
     assert!(got == oracle, "2^24 boxes differ");
     assert_no_validation_messages(&ctx);
 
-    let too_many = ctx.info().max_storage_buffer_range / 24 + 1;
-    let err = boxes
-        .run(&ctx, &pb, &fb, 16, 4, too_many)
-        .expect_err("more boxes than one binding holds");
-    assert!(err.to_string().contains("per storage binding"), "{err}");
+    drop((pb, fb));
+
+    // More segments than one binding's worth of boxes: the output goes through its address.
+    let n = ctx.info().max_storage_buffer_range / 24 / 10 * 11;
+    let words: Vec<u32> = (0..n * 4)
+        .map(|i| ((i.wrapping_mul(2_246_822_519) >> 11) % 65_521) as f32 * 0.01)
+        .map(f32::to_bits)
+        .collect();
+    let flags: Vec<u32> = (0..n).map(|i| u32::from(i % 1000 != 7)).collect();
+    let oracle = twins::segbox_sequential(&words, &flags, n as usize, 4);
+    assert!(oracle.len() as u64 * 24 > u64::from(ctx.info().max_storage_buffer_range) || ctx.info().is_gpu);
+    let pb = Buffer::from_slice(&ctx, "many-segment points", &words).expect("upload");
+    drop(words);
+    let fb = Buffer::from_slice(&ctx, "many-segment heads", &flags).expect("upload");
+    let got: Vec<[f32; 6]> = boxes
+        .run(&ctx, &pb, &fb, n, 4, oracle.len() as u32)
+        .expect("boxes")
+        .download(&ctx, oracle.len())
+        .expect("download");
+    assert!(got == oracle, "{} boxes (past one binding) differ", oracle.len());
+    assert_no_validation_messages(&ctx);
 }
 
 /// Compaction past one chunk: small chunks (forced) on every layout, the

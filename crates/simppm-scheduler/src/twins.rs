@@ -737,14 +737,30 @@ pub fn segbox_reduce(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>
 /// `segbox_downsweep.comp`: buffers `[points, flags, carries, segment_ids,
 /// origin, output]`.
 pub fn segbox_downsweep(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
+    let (inputs, output) = buffers.split_at_mut(5);
+    box_downsweep(wg, groups, push, inputs, &mut output[0]);
+}
+
+/// `segbox_downsweep_far.comp`: buffers `[points, flags, carries,
+/// segment_ids, origin, target, output]`, where `target` holds the device
+/// address of `output` (not read here) and its length in boxes (word 2).
+pub fn segbox_downsweep_far(wg: u32, groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
+    let capacity = buffers[5][2] as usize;
+    let (inputs, rest) = buffers.split_at_mut(5);
+    let output = &mut rest[1];
+    let len = output.len().min(capacity * 6);
+    box_downsweep(wg, groups, push, inputs, &mut output[..len]);
+}
+
+/// The box downsweep on `[points, flags, carries, segment_ids, origin]`
+/// into `output` (segment boxes never past its end).
+fn box_downsweep(wg: u32, groups: u32, push: &[u32], inputs: &[Vec<u32>], output: &mut [u32]) {
     let n = push[scan::N] as usize;
     let mode = push[scan::INCLUSIVE];
     let stride = push[scan::STRIDE] as usize;
     let wg = wg as usize;
-    let (inputs, output) = buffers.split_at_mut(5);
     let (points, flags, carries, ids) = (&inputs[0], &inputs[1], &inputs[2], &inputs[3]);
     let origin = u32::from(inputs[4][0] != 0);
-    let output = &mut output[0];
     for g in 0..groups as usize {
         if g * wg >= n.max(1) {
             continue;
@@ -841,6 +857,20 @@ pub fn segbox_carry(_wg: u32, _groups: u32, push: &[u32], buffers: &mut [Vec<u32
     let origin = u32::from(buffers[1][0] != 0);
     let segment = buffers[0][n - 1].wrapping_sub(origin) as usize;
     let b = segment_box_at(&buffers[2], segment);
+    store_box(&mut buffers[3], 0, &b);
+}
+
+/// `segbox_carry_far.comp`: buffers `[segment_ids, origin, target, carry,
+/// boxes]`, `target` holding the address of `boxes` and its length in boxes.
+pub fn segbox_carry_far(_wg: u32, _groups: u32, push: &[u32], buffers: &mut [Vec<u32>]) {
+    let n = push[scan::N] as usize;
+    if n == 0 {
+        return;
+    }
+    let origin = u32::from(buffers[1][0] != 0);
+    let capacity = buffers[2][2].max(1) as usize;
+    let segment = (buffers[0][n - 1].wrapping_sub(origin) as usize).min(capacity - 1);
+    let b = segment_box_at(&buffers[4], segment);
     store_box(&mut buffers[3], 0, &b);
 }
 

@@ -120,6 +120,10 @@ kernel_table! {
         launch Some(|n, v| twins::segbox_downsweep_launch(n, SEGBOX_TILE, (v & 1) | box_continued(v & 4 != 0), [0, 12][(v as usize >> 1) & 1]));
     "segbox_carry" => bindings 4, push twins::scan::WORDS, spec &[1], tile 1, twin twins::segbox_carry,
         variants &[0], launch Some(|n, _| twins::segbox_carry_launch(n));
+    "segbox_downsweep_far" => bindings 6, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SEGBOX_ITEMS], tile SEGBOX_TILE,
+        twin twins::segbox_downsweep_far, variants &[0], launch None;
+    "segbox_carry_far" => bindings 4, push twins::scan::WORDS, spec &[1], tile 1, twin twins::segbox_carry_far,
+        variants &[0], launch None;
     "bfs_split" => bindings 5, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
         twin level::split, variants &[0], launch None;
     "bfs_query_scatter" => bindings 9, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
@@ -827,16 +831,29 @@ impl Compact {
 /// element 0 continues the segment open at the previous chunk's end
 /// ([`twins::segbox::CONTINUED`]), its top level opens with that segment's
 /// box so far, which `segbox_carry` copies from the output between chunks.
-/// The output, one box per segment, must fit one binding (5.5M segments on
-/// lavapipe): where a chunk's segments start in it depends on the flags, so
-/// it cannot be cut into ranges when recording.
+/// An output larger than one binding (5.5M segments on lavapipe) is written
+/// and read through its device address (`segbox_downsweep_far`,
+/// `segbox_carry_far`): where a chunk's segments land in it depends on the
+/// flags, so it cannot be cut into ranges when recording. Devices without
+/// `bufferDeviceAddress` reduce one binding's worth of boxes at most.
 #[derive(Debug)]
 pub struct SegmentedBoxes {
     scan: Scan,
     reduce: Arc<Kernel>,
     downsweep: Arc<Kernel>,
     carry: Arc<Kernel>,
+    downsweep_far: Arc<Kernel>,
+    carry_far: Arc<Kernel>,
     chunk: u32,
+    always_far: bool,
+}
+
+/// Where the level-0 downsweeps write the segment boxes: the output bound,
+/// or the buffer holding its address.
+struct BoxOutput<'a> {
+    downsweep: Arc<Kernel>,
+    carry: Arc<Kernel>,
+    binding: Bound<'a>,
 }
 
 impl SegmentedBoxes {
@@ -859,8 +876,25 @@ impl SegmentedBoxes {
             reduce: shared(ctx, "segbox_reduce")?,
             downsweep: shared(ctx, "segbox_downsweep")?,
             carry: shared(ctx, "segbox_carry")?,
+            downsweep_far: shared(ctx, "segbox_downsweep_far")?,
+            carry_far: shared(ctx, "segbox_carry_far")?,
             chunk,
+            always_far: false,
         })
+    }
+
+    /// The same writing the output through its device address whatever its
+    /// size (tests cover that path with small outputs); an error on a device
+    /// without `bufferDeviceAddress`.
+    pub fn through_address(mut self, ctx: &Context) -> Result<Self> {
+        if !ctx.info().buffer_device_address {
+            return Err(Error::TooLarge(format!(
+                "{} has no bufferDeviceAddress",
+                ctx.info().name
+            )));
+        }
+        self.always_far = true;
+        Ok(self)
     }
 
     /// Boxes of the segments of the first `n` points of `points` (`stride`
@@ -903,13 +937,6 @@ impl SegmentedBoxes {
         }
         let range = u64::from(ctx.info().max_storage_buffer_range);
         let out_bytes = u64::from(segments.max(1)) * 24;
-        if out_bytes > range {
-            return Err(Error::TooLarge(format!(
-                "{segments} segment boxes ({} MiB) exceed the device's {} MiB per storage binding",
-                out_bytes >> 20,
-                range >> 20
-            )));
-        }
         let fitting =
             (range / (u64::from(stride) * 4) / u64::from(SEGBOX_TILE)).max(1) * u64::from(SEGBOX_TILE);
         let chunk = fitting.min(u64::from(self.chunk)) as u32;
@@ -917,6 +944,30 @@ impl SegmentedBoxes {
         let ids: Bound<'a> = ids.into();
         let origin = flags.words(0, 1);
         let out = scratch(ctx, "segment boxes".into(), u64::from(segments.max(1)) * 6)?;
+        let output = if out_bytes > range || self.always_far {
+            let Some(address) = out.device_address() else {
+                return Err(Error::TooLarge(format!(
+                    "{segments} segment boxes ({} MiB) exceed the device's {} MiB per storage binding, \
+                     and it has no bufferDeviceAddress",
+                    out_bytes >> 20,
+                    range >> 20
+                )));
+            };
+            // No binding holds the output: the recording keeps it alive until done.
+            rec.keep(out.clone());
+            let target = [address as u32, (address >> 32) as u32, segments.max(1), 0];
+            BoxOutput {
+                downsweep: self.downsweep_far.clone(),
+                carry: self.carry_far.clone(),
+                binding: Rc::new(Buffer::from_slice(ctx, "segment boxes address", &target)?).into(),
+            }
+        } else {
+            BoxOutput {
+                downsweep: self.downsweep.clone(),
+                carry: self.carry.clone(),
+                binding: out.clone().into(),
+            }
+        };
         let e = twins::EMPTY_BOX.map(f32::to_bits);
         let empty = [e[0], e[1], e[2], 0, e[3], e[4], e[5], 0];
         let carry = Rc::new(Buffer::from_slice(ctx, "segbox chunk carry", &empty)?);
@@ -934,7 +985,7 @@ impl SegmentedBoxes {
                 rec,
                 [chunk_points, part.of(&flags), part.of(&ids), origin.clone()],
                 carry.clone(),
-                out.clone(),
+                &output,
                 len,
                 stride,
                 continued,
@@ -944,11 +995,11 @@ impl SegmentedBoxes {
                 break;
             }
             rec.dispatch(
-                &self.carry,
+                &output.carry,
                 vec![
                     part.of(&ids),
                     origin.clone(),
-                    out.clone().into(),
+                    output.binding.clone(),
                     carry.clone().into(),
                 ],
                 vec![len, 0, 0, 0],
@@ -970,7 +1021,7 @@ impl SegmentedBoxes {
         rec: &mut Recording<'a>,
         inputs: [Bound<'a>; 4],
         carry: Rc<Buffer>,
-        out: Rc<Buffer>,
+        out: &BoxOutput<'a>,
         n: u32,
         stride: u32,
         continued: u32,
@@ -1024,21 +1075,24 @@ impl SegmentedBoxes {
                 } else {
                     carries[j].clone()
                 };
-                let (mode, s, target) = if j == 0 {
-                    (twins::segbox::SEGMENTS, stride, out.clone())
+                let (kernel, mode, s, target) = if j == 0 {
+                    (
+                        out.downsweep.clone(),
+                        twins::segbox::SEGMENTS,
+                        stride,
+                        out.binding.clone(),
+                    )
                 } else {
-                    (twins::segbox::CARRY, 0, carries[j - 1].clone())
+                    (
+                        self.downsweep.clone(),
+                        twins::segbox::CARRY,
+                        0,
+                        carries[j - 1].clone().into(),
+                    )
                 };
                 (
-                    self.downsweep.clone(),
-                    vec![
-                        p,
-                        f,
-                        level_carry.into(),
-                        ids.clone(),
-                        origin.clone(),
-                        target.into(),
-                    ],
+                    kernel,
+                    vec![p, f, level_carry.into(), ids.clone(), origin.clone(), target],
                     vec![levels[j], mode | continued, 0, s],
                 )
             },
