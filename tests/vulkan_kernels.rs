@@ -700,3 +700,27 @@ fn compaction_beyond_one_binding() {
     assert!(got == oracle, "2^26 kept indices differ");
     assert_no_validation_messages(&ctx);
 }
+
+/// Arguments the drivers cannot take are typed errors naming the problem,
+/// not panics or wrong answers.
+#[test]
+fn drivers_refuse_arguments_they_cannot_take() {
+    let ctx = context();
+    let invalid = |r: Result<(), simppm_vulkan::Error>, needle: &str| match r {
+        Err(simppm_vulkan::Error::InvalidArgument(why)) => assert!(why.contains(needle), "{why}"),
+        other => panic!("expected an invalid-argument error about {needle}, got {other:?}"),
+    };
+    invalid(
+        Scan::with_chunk(&ctx, kernels::SCAN_TILE + 1).map(drop),
+        "multiple",
+    );
+    invalid(SegmentedScan::with_chunk(&ctx, 0).map(drop), "multiple");
+    invalid(SegmentedBoxes::with_chunk(&ctx, 100).map(drop), "multiple");
+    invalid(Compact::with_chunk(&ctx, 3).map(drop), "multiple");
+    let boxes = SegmentedBoxes::new(&ctx).expect("box pipelines");
+    let points = Buffer::from_slice(&ctx, "points", &[0.0f32; 12]).expect("upload");
+    let flags = Buffer::from_slice(&ctx, "flags", &[1u32; 4]).expect("upload");
+    invalid(boxes.run(&ctx, &points, &flags, 4, 3, 4).map(drop), "stride");
+    invalid(boxes.run(&ctx, &points, &flags, 2, 6, 2).map(drop), "stride");
+    assert_no_validation_messages(&ctx);
+}

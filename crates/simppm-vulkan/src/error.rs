@@ -21,6 +21,10 @@ pub enum Error {
     /// A kernel asked for a size the device cannot hold.
     #[error("{0}")]
     TooLarge(String),
+    /// A driver was given arguments it cannot take (a chunk that is not a
+    /// whole number of tiles, a point stride the box kernels cannot read).
+    #[error("{0}")]
+    InvalidArgument(String),
     /// Any other Vulkan failure, with the call that failed.
     #[error("Vulkan call {call} failed: {result}")]
     Vk {

@@ -327,7 +327,7 @@ impl Scan {
     /// of [`SCAN_TILE`]): tests use small chunks to cover the chunked path.
     pub fn with_chunk(ctx: &Context, chunk: u32) -> Result<Self> {
         if chunk == 0 || !chunk.is_multiple_of(SCAN_TILE) {
-            return Err(Error::TooLarge(format!(
+            return Err(Error::InvalidArgument(format!(
                 "scan chunk of {chunk} elements is not a positive multiple of {SCAN_TILE}"
             )));
         }
@@ -518,7 +518,7 @@ impl SegmentedScan {
     /// chunked path.
     pub fn with_chunk(ctx: &Context, chunk: u32) -> Result<Self> {
         if chunk == 0 || !chunk.is_multiple_of(SEGSCAN_TILE) {
-            return Err(Error::TooLarge(format!(
+            return Err(Error::InvalidArgument(format!(
                 "segmented scan chunk of {chunk} elements is not a positive multiple of {SEGSCAN_TILE}"
             )));
         }
@@ -867,7 +867,7 @@ impl SegmentedBoxes {
     /// use small chunks to cover the chunked path.
     pub fn with_chunk(ctx: &Context, chunk: u32) -> Result<Self> {
         if chunk == 0 || !chunk.is_multiple_of(SEGBOX_TILE) {
-            return Err(Error::TooLarge(format!(
+            return Err(Error::InvalidArgument(format!(
                 "box reduction chunk of {chunk} points is not a positive multiple of {SEGBOX_TILE}"
             )));
         }
@@ -888,8 +888,8 @@ impl SegmentedBoxes {
     /// without `bufferDeviceAddress`.
     pub fn through_address(mut self, ctx: &Context) -> Result<Self> {
         if !ctx.info().buffer_device_address {
-            return Err(Error::TooLarge(format!(
-                "{} has no bufferDeviceAddress",
+            return Err(Error::InvalidArgument(format!(
+                "{} has no bufferDeviceAddress for an output written through its address",
                 ctx.info().name
             )));
         }
@@ -930,7 +930,7 @@ impl SegmentedBoxes {
         segments: u32,
     ) -> Result<Rc<Buffer>> {
         if stride < 4 || !stride.is_multiple_of(4) {
-            return Err(Error::TooLarge(format!(
+            return Err(Error::InvalidArgument(format!(
                 "point stride of {stride} words: the box kernels read points as 16-byte groups, \
                  so records are a positive multiple of 4 words"
             )));
