@@ -11,7 +11,8 @@ layout(std430, binding = 1) readonly buffer SplitCounts { uint split_counts[]; }
 // Photon elements: position xyz and the photon's index (w, as bits).
 layout(std430, binding = 2) readonly buffer PhotonElements { vec4 pe[]; };
 layout(std430, binding = 3) readonly buffer PhotonNodes { uint pn[]; };
-layout(std430, binding = 4) readonly buffer Boxes { float boxes[]; };
+// Boxes of 6 floats (min xyz, max xyz), read as three vec2 (each box starts 8-byte aligned).
+layout(std430, binding = 4) readonly buffer Boxes { vec2 boxes[]; };
 layout(std430, binding = 5) writeonly buffer LeftFlags { uint fl[]; };
 layout(std430, binding = 6) writeonly buffer RightFlags { uint fr[]; };
 layout(std430, binding = 7) writeonly buffer Heads { uint heads[]; };
@@ -20,9 +21,12 @@ uint reach(uint child, uint count, vec3 p, float r) {
     if (count == 0u) {
         return 0u;
     }
-    uint c = child * 6u;
-    vec3 lo = vec3(boxes[c], boxes[c + 1u], boxes[c + 2u]);
-    vec3 hi = vec3(boxes[c + 3u], boxes[c + 4u], boxes[c + 5u]);
+    uint c = child * 3u;
+    vec2 a = boxes[c];
+    vec2 b = boxes[c + 1u];
+    vec2 d = boxes[c + 2u];
+    vec3 lo = vec3(a, b.x);
+    vec3 hi = vec3(b.y, d);
     return in_reach(lo, hi, r, p) ? 1u : 0u;
 }
 
