@@ -262,10 +262,10 @@ fn device_segmented_scan_matches_the_twin_and_the_sequential_loop() {
     }
 }
 
-/// More than 65 535 workgroups in a level: the grid goes 2-D and the kernels
-/// rebuild the linear workgroup index (2^24 + 1 elements: 65 537 workgroups
-/// for the compaction's scatter, one element per invocation); the scans,
-/// with tiles of 4096, need three levels at this size.
+/// Large inputs through every driver (2^24 + 1 elements: the plain scan, with
+/// tiles of 4096, needs three levels), and more than 65 535 workgroups in one
+/// dispatch: the grid goes 2-D and the kernel rebuilds the linear workgroup
+/// index (`compact_scatter`, one element per invocation: 65 537 workgroups).
 #[test]
 fn scans_beyond_65535_workgroups() {
     let ctx = context();
@@ -297,6 +297,68 @@ fn scans_beyond_65535_workgroups() {
     assert_eq!(count[0] as usize, oracle.len(), "large compaction count");
     let got: Vec<u32> = out.indices.download(&ctx, oracle.len()).expect("download");
     assert!(got == oracle, "large compaction differs");
+
+    let scatter = kernels::build(&ctx, "compact_scatter").expect("pipeline");
+    let offsets = twins::scan_sequential(&flags, false);
+    let ob = Buffer::from_slice(&ctx, "large offsets", &offsets).expect("upload");
+    let indices = Buffer::new(&ctx, "large indices", u64::from(n) * 4).expect("buffer");
+    let count = Buffer::new(&ctx, "large count", 4).expect("buffer");
+    let groups = grid(n.div_ceil(SCAN_WORKGROUP), ctx.info().max_workgroup_count[0]);
+    assert!(groups[1] > 1, "a 2-D grid: {groups:?}");
+    let d = Dispatch {
+        kernel: &scatter,
+        buffers: vec![&fb, &ob, &indices, &count],
+        push: vec![n, 0, groups[0], 0],
+        groups,
+        ranges: None,
+    };
+    simppm_vulkan::run(&ctx, &[d]).expect("scatter");
+    let c: Vec<u32> = count.download(&ctx, 1).expect("download");
+    assert_eq!(c[0] as usize, oracle.len(), "scatter count over a 2-D grid");
+    let got: Vec<u32> = indices.download(&ctx, oracle.len()).expect("download");
+    assert!(got == oracle, "scatter over a 2-D grid differs");
+    assert_no_validation_messages(&ctx);
+}
+
+/// The segmented scan through three levels within one binding (tiles of
+/// 1024, four elements an invocation: 2^20 + 5000 elements), every layout,
+/// against the sequential loop and, level by level, the twin schedule: the
+/// fix-up of a level from the carries of the level above, not only from a
+/// chunk carry.
+#[test]
+fn segmented_scan_through_three_levels() {
+    let ctx = context();
+    let seg = SegmentedScan::with_tiles(&ctx, 1 << 25, 4).expect("segmented scan pipelines");
+    let wg = seg.tile();
+    let n = wg * wg + 5000;
+    assert_eq!(twins::scan_levels(n, wg).len(), 3);
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(14);
+    let values: Vec<u32> = (0..n).map(|_| rng.random::<u32>()).collect();
+    let vb = Buffer::from_slice(&ctx, "three-level values", &values).expect("upload");
+    let mut layouts = chunk_layouts(n, wg * wg, &mut rng);
+    layouts.push((
+        "heads just after tiles",
+        (0..n).map(|i| u32::from(i % wg == 1)).collect(),
+    ));
+    for (name, flags) in &layouts {
+        let fb = Buffer::from_slice(&ctx, "three-level flags", flags).expect("upload");
+        for (mode, inclusive) in [
+            (twins::segscan::EXCLUSIVE, false),
+            (twins::segscan::INCLUSIVE, true),
+        ] {
+            let result = seg.run(&ctx, &vb, &fb, n, inclusive).expect("segmented scan");
+            let got: Vec<u32> = result.carries[0].download(&ctx, n as usize).expect("download");
+            assert!(
+                got == twins::segscan_sequential(&values, flags, inclusive),
+                "{name} inclusive={inclusive}: differs from the sequential loop"
+            );
+            let (_, carries) = twins::segscan_device(&values, flags, wg, mode);
+            for (j, level) in carries.iter().enumerate().skip(1) {
+                let got: Vec<u32> = result.carries[j].download(&ctx, level.len()).expect("download");
+                assert!(got == *level, "{name}: level {j} carries differ from the twin");
+            }
+        }
+    }
     assert_no_validation_messages(&ctx);
 }
 

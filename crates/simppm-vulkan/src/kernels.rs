@@ -491,6 +491,7 @@ pub struct SegmentedScan {
     fixup: Arc<Kernel>,
     carry: Arc<Kernel>,
     chunk: u32,
+    tile: u32,
 }
 
 /// Buffers of one segmented scan.
@@ -517,17 +518,41 @@ impl SegmentedScan {
     /// multiple of [`SEGSCAN_TILE`]): tests use small chunks to cover the
     /// chunked path.
     pub fn with_chunk(ctx: &Context, chunk: u32) -> Result<Self> {
-        if chunk == 0 || !chunk.is_multiple_of(SEGSCAN_TILE) {
+        Self::with_tiles(ctx, chunk, SEGSCAN_ITEMS)
+    }
+
+    /// As [`SegmentedScan::with_chunk`] with `items` elements an invocation
+    /// (a positive multiple of 4; tiles of 256 × `items`): tests use small
+    /// tiles to run three levels and more within one binding.
+    pub fn with_tiles(ctx: &Context, chunk: u32, items: u32) -> Result<Self> {
+        if items == 0 || !items.is_multiple_of(4) {
             return Err(Error::InvalidArgument(format!(
-                "segmented scan chunk of {chunk} elements is not a positive multiple of {SEGSCAN_TILE}"
+                "segmented scan with {items} elements an invocation: a positive multiple of 4"
             )));
         }
+        let tile = SCAN_WORKGROUP * items;
+        if chunk == 0 || !chunk.is_multiple_of(tile) {
+            return Err(Error::InvalidArgument(format!(
+                "segmented scan chunk of {chunk} elements is not a positive multiple of {tile}"
+            )));
+        }
+        let spec = [SCAN_WORKGROUP, items];
+        let build = |name: &str| -> Result<Arc<Kernel>> {
+            let info = kernel_info(name)?;
+            Kernel::new(ctx, info, &spec).map(Arc::new)
+        };
         Ok(Self {
-            local: shared(ctx, "segscan_local")?,
-            fixup: shared(ctx, "segscan_fixup")?,
+            local: build("segscan_local")?,
+            fixup: build("segscan_fixup")?,
             carry: shared(ctx, "scan_carry")?,
             chunk,
+            tile,
         })
+    }
+
+    /// Elements per workgroup tile.
+    pub fn tile(&self) -> u32 {
+        self.tile
     }
 
     /// Segmented scan of the first `n` words of `values` with head flags
@@ -600,8 +625,8 @@ impl SegmentedScan {
         n: u32,
         inclusive: bool,
     ) -> Result<SegmentedScanBuffers> {
-        let levels = twins::scan_levels(n, SEGSCAN_TILE);
-        let tiles = |j: usize| levels[j].div_ceil(SEGSCAN_TILE);
+        let levels = twins::scan_levels(n, self.tile);
+        let tiles = |j: usize| levels[j].div_ceil(self.tile);
         let products = (0..levels.len())
             .map(|j| {
                 let t = u64::from(tiles(j));
