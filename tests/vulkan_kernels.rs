@@ -29,19 +29,24 @@ fn assert_no_validation_messages(ctx: &Context) {
     );
 }
 
-/// Sizes that find bugs: empty, one, around one tile and one tile of tiles
-/// of every tile size (a workgroup of one element per invocation, the box
-/// kernels' 8 and the scans' 16 per invocation), and sizes that need three
-/// levels of the first (the scans' third level is in
-/// `scans_beyond_65535_workgroups`).
+/// Sizes that find bugs: empty, one, around one tile of every tile size (a
+/// workgroup of one element per invocation, the box kernels' 8, the plain
+/// scan's 16 and the segmented scan's 32 per invocation), around one tile of
+/// tiles of the first, and sizes that need three levels of it (the scans'
+/// third levels are in `scans_beyond_65535_workgroups` and
+/// `segmented_scan_through_three_levels`).
 fn sizes() -> Vec<u32> {
     let wg = SCAN_WORKGROUP;
     let tile = kernels::SCAN_TILE;
     let boxes = kernels::SEGBOX_TILE;
+    let segments = kernels::SEGSCAN_TILE;
     let mut v = vec![
         boxes - 1,
         boxes,
         boxes + 1,
+        segments - 1,
+        segments,
+        segments + 1,
         0,
         1,
         wg - 1,
