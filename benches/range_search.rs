@@ -16,7 +16,7 @@ fn uniform(nq: usize, np: usize) -> (Vec<Query>, Vec<Photon>) {
         .map(|i| Query::new(p3(), [0.0, 1.0, 0.0], i as u32, [1.0; 3]))
         .collect();
     let p = (0..np)
-        .map(|_| Photon::new(p3(), [0.0, 1.0, 0.0], [1.0; 3]))
+        .map(|_| Photon::facing(p3(), [0.0, 1.0, 0.0], [1.0; 3]))
         .collect();
     (q, p)
 }

@@ -1,8 +1,9 @@
 // bfs_radiance: AddRadiance over the leaves. One workgroup per work item (a chunk of WG queries of
 // one leaf, found by binary search over the leaves' first work items); the leaf's photons are
 // staged through shared memory in tiles of WG. Each query sums, in leaf order (ascending photon
-// index, the order of the CPU searches), the flux of the photons in range that arrive on its front,
-// and writes filter * sum * norm, its hit count and the pairs tested at its own index: one writer
+// index, the order of the CPU searches), the flux of the photons in range that it accepts (facing
+// its front, landed on a surface whose normal agrees within 60 degrees, depth within its limit:
+// crate::accepts, the same products in the same order), and writes filter * sum * norm, its hit count and the pairs tested at its own index: one writer
 // per query, no atomics, deterministic. Twin: level::radiance.
 #version 450
 #extension GL_GOOGLE_include_directive : require
@@ -13,9 +14,12 @@ layout(std430, binding = 0) readonly buffer Leaves { uint leaves[]; };
 layout(std430, binding = 1) readonly buffer Partitioned { vec4 qp[]; };
 // Leaf photon elements: position xyz and the photon's index (w, as bits).
 layout(std430, binding = 2) readonly buffer LeafElements { vec4 leaf_pe[]; };
+// Query normal xyz and its photon depth limit (w, as bits).
 layout(std430, binding = 3) readonly buffer QueryNormals { vec4 q_normal[]; };
 layout(std430, binding = 4) readonly buffer QueryFilters { vec4 q_filter[]; };
+// Photon direction of arrival xyz and its octahedral surface normal (w, as bits).
 layout(std430, binding = 5) readonly buffer PhotonDirections { vec4 p_dir[]; };
+// Photon flux xyz and its depth (w, as bits).
 layout(std430, binding = 6) readonly buffer PhotonFlux { vec4 p_flux[]; };
 layout(std430, binding = 7) writeonly buffer Radiance { vec4 radiance[]; };
 layout(std430, binding = 8) writeonly buffer Hits { uint hits_out[]; };
@@ -24,6 +28,22 @@ layout(std430, binding = 9) writeonly buffer Tested { uint tested[]; };
 shared vec4 s_pos[WG];
 shared vec4 s_dir[WG];
 shared vec4 s_flux[WG];
+shared vec3 s_nrm[WG];
+
+// crate::decode_normal: exact (every component a multiple of 2^-15), so no rounding can differ.
+vec3 decode_normal(uint bits) {
+    float x = float(int(bits << 16u) >> 16) * (1.0 / 32768.0);
+    float y = float(int(bits) >> 16) * (1.0 / 32768.0);
+    precise float z = 1.0 - abs(x) - abs(y);
+    if (z < 0.0) {
+        float sx = x >= 0.0 ? 1.0 : -1.0;
+        float sy = y >= 0.0 ? 1.0 : -1.0;
+        precise float fx = (1.0 - abs(y)) * sx;
+        precise float fy = (1.0 - abs(x)) * sy;
+        return vec3(fx, fy, z);
+    }
+    return vec3(x, y, z);
+}
 
 void main() {
     uint w = group_index();
@@ -50,12 +70,15 @@ void main() {
     bool is_active = local < q_cnt;
     vec3 q = vec3(0.0);
     vec3 normal = vec3(0.0);
+    uint depth_limit = 0u;
     uint index = 0u;
     if (is_active) {
         vec4 e = qp[q_off + local];
         q = e.xyz;
         index = floatBitsToUint(e.w);
-        normal = q_normal[index].xyz;
+        vec4 nq = q_normal[index];
+        normal = nq.xyz;
+        depth_limit = floatBitsToUint(nq.w);
     }
     float r = uintBitsToFloat(params.radius_bits);
     precise float r2 = r * r;
@@ -69,7 +92,9 @@ void main() {
             vec4 e = leaf_pe[p_off + k];
             uint pi = floatBitsToUint(e.w);
             s_pos[lane] = e;
-            s_dir[lane] = p_dir[pi];
+            vec4 d = p_dir[pi];
+            s_dir[lane] = d;
+            s_nrm[lane] = decode_normal(floatBitsToUint(d.w));
             s_flux[lane] = p_flux[pi];
         }
         barrier();
@@ -84,9 +109,15 @@ void main() {
                 if (d2 < r2) {
                     hits++;
                     vec3 dir = s_dir[j].xyz;
+                    vec3 pn = s_nrm[j];
+                    vec4 fd = s_flux[j];
                     precise float facing = normal.x * dir.x + normal.y * dir.y + normal.z * dir.z;
-                    if (facing > 0.0) {
-                        vec3 flux = s_flux[j].xyz;
+                    precise float c = normal.x * pn.x + normal.y * pn.y + normal.z * pn.z;
+                    precise float nn = pn.x * pn.x + pn.y * pn.y + pn.z * pn.z;
+                    precise float c2 = c * c;
+                    precise float lim = NORMAL_COS2_MIN * nn;
+                    if (facing > 0.0 && c > 0.0 && c2 > lim && floatBitsToUint(fd.w) <= depth_limit) {
+                        vec3 flux = fd.xyz;
                         sx = sx + flux.x;
                         sy = sy + flux.y;
                         sz = sz + flux.z;

@@ -15,7 +15,7 @@ layout(local_size_x = 1) in;
 layout(std430, binding = 0) buffer Queries { Query queries[]; };
 layout(std430, binding = 1) buffer Photons { Photon photons[]; };
 void main() {
-    queries[0].pixel = photons[0].pad0 + queries[1].flags + uint(photons[1].flux.x + queries[2].filter_weight.y);
+    queries[0].pixel = photons[0].normal_oct + queries[1].depth_limit + photons[2].depth + uint(photons[1].flux.x + queries[2].filter_weight.y);
 }
 "#;
 
@@ -115,7 +115,7 @@ fn query_and_photon_layouts_match_the_shader_header() {
         ("position", offset_of!(Query, position)),
         ("pixel", offset_of!(Query, pixel)),
         ("normal", offset_of!(Query, normal)),
-        ("flags", offset_of!(Query, flags)),
+        ("depth_limit", offset_of!(Query, depth_limit)),
         ("filter_weight", offset_of!(Query, filter)),
         ("pad", offset_of!(Query, _pad)),
     ];
@@ -125,11 +125,11 @@ fn query_and_photon_layouts_match_the_shader_header() {
     let photon = &layouts.offsets["Photon"];
     let expect_photon = [
         ("position", offset_of!(Photon, position)),
-        ("pad0", offset_of!(Photon, _pad0)),
+        ("normal_oct", offset_of!(Photon, normal)),
         ("direction", offset_of!(Photon, direction)),
         ("pad1", offset_of!(Photon, _pad1)),
         ("flux", offset_of!(Photon, flux)),
-        ("pad2", offset_of!(Photon, _pad2)),
+        ("depth", offset_of!(Photon, depth)),
     ];
     for (member, offset) in expect_photon {
         assert_eq!(

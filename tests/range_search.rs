@@ -41,7 +41,7 @@ fn random_photons(rng: &mut Pcg64, n: usize, mut point: impl FnMut(&mut Pcg64) -
         .map(|_| {
             let p = point(rng);
             let d = unit(rng);
-            Photon::new(p, d, [rng.random(), rng.random(), rng.random()])
+            Photon::facing(p, d, [rng.random(), rng.random(), rng.random()])
         })
         .collect()
 }
@@ -173,7 +173,7 @@ fn radius_zero_finds_nothing() {
     // Photons exactly at the query positions: still outside an open ball of radius 0.
     let p: Vec<Photon> = q
         .iter()
-        .map(|q| Photon::new(q.position, q.normal, [1.0; 3]))
+        .map(|q| Photon::facing(q.position, q.normal, [1.0; 3]))
         .collect();
     check(&q, &p, &SearchParams::new(0.0));
     let (got, _) = pairs(&q, &p, &SearchParams::new(0.0));
@@ -196,8 +196,8 @@ fn photons_exactly_on_the_radius_are_excluded() {
     // Axis-aligned offsets of exactly r (representable): |x - xp| = r is not < r.
     let q = vec![Query::new([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0, [1.0; 3])];
     let p = vec![
-        Photon::new([0.5, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0; 3]),
-        Photon::new([0.0, 0.499_999_97, 0.0], [0.0, 1.0, 0.0], [1.0; 3]),
+        Photon::facing([0.5, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0; 3]),
+        Photon::facing([0.0, 0.499_999_97, 0.0], [0.0, 1.0, 0.0], [1.0; 3]),
     ];
     let (got, _) = pairs(&q, &p, &SearchParams::new(0.5));
     assert_eq!(got[0], vec![1]);
@@ -206,8 +206,8 @@ fn photons_exactly_on_the_radius_are_excluded() {
 #[test]
 fn back_facing_photons_do_not_contribute() {
     let q = vec![Query::new([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0, [1.0; 3])];
-    let front = Photon::new([0.1, 0.0, 0.0], [0.0, 1.0, 0.0], [2.0, 2.0, 2.0]);
-    let back = Photon::new([0.0, 0.0, 0.1], [0.0, -1.0, 0.0], [5.0, 5.0, 5.0]);
+    let front = Photon::facing([0.1, 0.0, 0.0], [0.0, 1.0, 0.0], [2.0, 2.0, 2.0]);
+    let back = Photon::facing([0.0, 0.0, 0.1], [0.0, -1.0, 0.0], [5.0, 5.0, 5.0]);
     let (rad, stats) = radiance(&q, &[front, back], &SearchParams::new(0.5));
     assert_eq!(stats.pairs_in_range, 2);
     let expected = 2.0 / (std::f32::consts::PI * 0.25);

@@ -51,7 +51,10 @@ fn sets(seed: u64, nq: usize, np: usize, clustered: bool) -> (Vec<Query>, Vec<Ph
             } else {
                 [0.0, 0.0, 1.0]
             };
+            // Depth limits from none to any: the acceptance rule's third test.
+            let limit = [0, 1, 3, u32::MAX][rng.random_range(0..4)];
             Query::new(point(&mut rng, clustered), n, i as u32, [rng.random(), 0.5, 0.25])
+                .with_depth_limit(limit)
         })
         .collect();
     let photons = (0..np)
@@ -61,7 +64,25 @@ fn sets(seed: u64, nq: usize, np: usize, clustered: bool) -> (Vec<Query>, Vec<Ph
                 rng.random_range(-1.0..1.0f32),
                 0.5,
             ];
-            Photon::new(point(&mut rng, clustered), d, [rng.random(), rng.random(), 1.0])
+            // Surface normals on both sides of the 60° cone of either query
+            // normal, and at its edge (the octahedral grid near 60°).
+            let n = match rng.random_range(0..3) {
+                0 => [0.0, 1.0, 0.0],
+                1 => [0.0, 0.0, 1.0],
+                _ => {
+                    let t = rng.random_range(0.0..std::f32::consts::PI);
+                    let z = rng.random_range(-1.0..1.0f32);
+                    let s = (1.0 - z * z).sqrt();
+                    [s * t.cos(), z, s * t.sin()]
+                }
+            };
+            Photon::new(
+                point(&mut rng, clustered),
+                n,
+                d,
+                [rng.random(), rng.random(), 1.0],
+                rng.random_range(0..5),
+            )
         })
         .collect();
     (queries, photons)
@@ -315,4 +336,120 @@ fn the_default_scene_renders_the_same_with_both_backends() {
     if !exact {
         eprintln!("note: the images agree within tolerance but not bit for bit");
     }
+}
+
+/// The acceptance rule (`simppm_scheduler::accepts`) in every search form: a
+/// query on the front face of a box gathers the photon beside it on the same
+/// face and one on a face tilted by 50°, but neither the photon on the
+/// perpendicular top face within the radius (which arrives on the query's
+/// front, so only the normal rule rejects it), nor one too deep for the
+/// query's depth limit, nor one arriving from behind. Recursive, brute force,
+/// the CPU breadth-first twins, Vulkan, the hashed grid and the kd-tree all
+/// return the same radiance. Many copies of the configuration, spread out,
+/// make the hierarchical forms split and replicate.
+#[test]
+fn the_normal_rule_holds_in_every_search_form() {
+    let r = 0.1f32;
+    let tilt = 50f32.to_radians();
+    let up = [0.0, 0.8, 0.6f32];
+    let mut queries = Vec::new();
+    let mut photons = Vec::new();
+    for i in 0..2000u32 {
+        let o = [(i % 40) as f32, (i / 40) as f32, 0.0];
+        let at = |d: [f32; 3]| [o[0] + d[0], o[1] + d[1], o[2] + d[2]];
+        queries.push(Query::new(at([0.0, 0.0, 0.0]), [0.0, 0.0, 1.0], i, [1.0; 3]).with_depth_limit(2));
+        // Same face, accepted.
+        photons.push(Photon::new(
+            at([0.03, 0.0, 0.0]),
+            [0.0, 0.0, 1.0],
+            up,
+            [1.0; 3],
+            1,
+        ));
+        // Perpendicular top face just above the edge, within r, facing the query: rejected.
+        photons.push(Photon::new(
+            at([0.0, 0.02, -0.02]),
+            [0.0, 1.0, 0.0],
+            up,
+            [100.0; 3],
+            1,
+        ));
+        // Tilted by 50°, within the 60° cone: accepted.
+        photons.push(Photon::new(
+            at([-0.03, 0.0, 0.0]),
+            [tilt.sin(), 0.0, tilt.cos()],
+            up,
+            [2.0; 3],
+            2,
+        ));
+        // Tilted by 70°: rejected.
+        photons.push(Photon::new(
+            at([0.0, -0.03, 0.0]),
+            [0.0, -(70f32.to_radians().sin()), 70f32.to_radians().cos()],
+            up,
+            [1000.0; 3],
+            0,
+        ));
+        // Same face but deeper than the query's limit: rejected.
+        photons.push(Photon::new(
+            at([0.0, 0.03, 0.0]),
+            [0.0, 0.0, 1.0],
+            up,
+            [10_000.0; 3],
+            3,
+        ));
+        // Same face, arriving from behind: rejected.
+        photons.push(Photon::new(
+            at([0.02, 0.02, 0.0]),
+            [0.0, 0.0, 1.0],
+            [0.0, 0.6, -0.8],
+            [1e5; 3],
+            0,
+        ));
+    }
+    let want = 3.0 * simppm_scheduler::kernel_normalization(r);
+    let close = |name: &str, got: &[[f32; 3]]| {
+        assert_eq!(got.len(), queries.len(), "{name}");
+        for (i, v) in got.iter().enumerate() {
+            for c in v {
+                assert!(
+                    (c - want).abs() <= 1e-5 * want,
+                    "{name}: query {i} gathered {c}, expected {want}"
+                );
+            }
+        }
+    };
+    let params = SearchParams::new(r);
+    let (recursive, stats) = simppm_scheduler::radiance(&queries, &photons, &params);
+    assert_eq!(
+        stats.pairs_in_range,
+        6 * 2000,
+        "every photon is in range of its query"
+    );
+    close("recursive", &recursive);
+    close(
+        "brute force",
+        &simppm_scheduler::brute_force_radiance(&queries, &photons, r),
+    );
+    let bfs_params = BfsParams::new(r);
+    let cpu =
+        bfs::search(&mut CpuBackend::default(), &queries, &photons, &bfs_params, None).expect("bfs-cpu");
+    close("bfs-cpu", &cpu.radiance);
+    let mut ctx = context();
+    let gpu = bfs::search(&mut ctx, &queries, &photons, &bfs_params, None).expect("vulkan");
+    assert_no_validation_messages(&ctx);
+    close("vulkan", &gpu.radiance);
+    assert_eq!(gpu.radiance, cpu.radiance, "vulkan and its twins bit for bit");
+    assert_eq!(
+        gpu.radiance, recursive,
+        "vulkan and the recursive search bit for bit"
+    );
+    close(
+        "grid",
+        &simppm_scheduler::peers::grid_radiance(&queries, &photons, r).radiance,
+    );
+    close(
+        "kd-tree",
+        &simppm_scheduler::peers::kdtree_radiance(&queries, &photons, r).radiance,
+    );
 }

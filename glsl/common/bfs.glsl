@@ -26,6 +26,9 @@ uint element_index() {
     return group_index() * WG + gl_LocalInvocationID.x;
 }
 
+// crate::NORMAL_COS2_MIN: a photon counts where its surface normal is within 60 degrees of the query's.
+#define NORMAL_COS2_MIN 0.25
+
 #define MODE_ROOT 1u
 #define MODE_FORCE_LEAVES 2u
 

@@ -9,18 +9,18 @@ struct Query {
     vec3 position;
     uint pixel;
     vec3 normal;
-    uint flags;
+    uint depth_limit; // most bounces a photon may have made (crate::accepts)
     vec3 filter_weight;
     uint pad;
 };
 
 struct Photon {
     vec3 position;
-    uint pad0;
+    uint normal_oct; // surface normal, octahedral 2 x 16-bit fixed point (crate::encode_normal)
     vec3 direction;
     uint pad1;
     vec3 flux;
-    uint pad2;
+    uint depth; // bounces between the light and this surface
 };
 
 #endif

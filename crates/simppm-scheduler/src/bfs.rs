@@ -308,7 +308,10 @@ pub fn search<B: Backend>(
     let flat = |f: &dyn Fn(usize) -> [u32; 4], n: usize| -> Vec<u32> { (0..n).flat_map(f).collect() };
     let q_normal = backend.upload(
         "query normals",
-        &flat(&|i| to_words(queries[i].normal, 0), queries.len()),
+        &flat(
+            &|i| to_words(queries[i].normal, queries[i].depth_limit),
+            queries.len(),
+        ),
     )?;
     let q_filter = backend.upload(
         "query filters",
@@ -316,11 +319,14 @@ pub fn search<B: Backend>(
     )?;
     let p_dir = backend.upload(
         "photon directions",
-        &flat(&|i| to_words(photons[i].direction, 0), photons.len()),
+        &flat(
+            &|i| to_words(photons[i].direction, photons[i].normal),
+            photons.len(),
+        ),
     )?;
     let p_flux = backend.upload(
         "photon flux",
-        &flat(&|i| to_words(photons[i].flux, 0), photons.len()),
+        &flat(&|i| to_words(photons[i].flux, photons[i].depth), photons.len()),
     )?;
     let radiance = backend.upload("radiance", &vec![0u32; 4 * queries.len()])?;
     let hits = backend.upload("hits", &vec![0u32; queries.len()])?;
@@ -852,7 +858,7 @@ mod tests {
             .map(|_| {
                 let p = point(&mut rng);
                 let z = if rng.random_bool(0.8) { 1.0 } else { -1.0 };
-                Photon::new(p, [0.0, 0.0, z], [rng.random(), rng.random(), rng.random()])
+                Photon::facing(p, [0.0, 0.0, z], [rng.random(), rng.random(), rng.random()])
             })
             .collect();
         (queries, photons)

@@ -172,7 +172,7 @@ mod tests {
             pass: 7,
             radius: 0.25,
             queries: vec![Query::new([1.0, 2.0, 3.0], [0.0, 1.0, 0.0], 9, [0.5; 3])],
-            photons: vec![Photon::new([4.0, 5.0, 6.0], [0.0, 0.0, 1.0], [2.0; 3]); 3],
+            photons: vec![Photon::facing([4.0, 5.0, 6.0], [0.0, 0.0, 1.0], [2.0; 3]); 3],
         };
         let b = d.to_bytes();
         assert_eq!(b.len(), 40 + 48 * 4);

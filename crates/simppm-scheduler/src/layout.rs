@@ -3,7 +3,11 @@
 //! These are the exact byte layouts the GPU path will read (std430 with every
 //! `vec3` padded to 16 bytes), so they carry no renderer types: a query holds
 //! the filter its radiance is multiplied by (path weight times the BRDF of its
-//! diffuse surface), a photon its position, direction of arrival and flux.
+//! diffuse surface), a photon its position, direction of arrival, surface
+//! normal and flux.
+//!
+//! Whether a photon in range counts at a query is one rule, [`accepts`],
+//! that every search form applies (see its documentation).
 
 use bytemuck::{Pod, Zeroable};
 
@@ -19,8 +23,10 @@ pub struct Query {
     /// direction of arrival lies behind it does not contribute (one-sided
     /// diffuse surfaces absorb light on their back).
     pub normal: [f32; 3],
-    /// Reserved, zero.
-    pub flags: u32,
+    /// The most bounces a photon may have made before reaching this
+    /// surface for the whole path to stay within the render's maximum
+    /// depth (see [`Photon::depth`] and [`accepts`]).
+    pub depth_limit: u32,
     /// Path weight times the surface's diffuse BRDF (`Kd / π`), per channel.
     pub filter: [f32; 3],
     /// Reserved, zero.
@@ -33,8 +39,9 @@ pub struct Query {
 pub struct Photon {
     /// World-space position of the hit.
     pub position: [f32; 3],
-    /// Reserved, zero.
-    pub _pad0: u32,
+    /// Shading normal of the surface the photon landed on (front side),
+    /// octahedral in two 16-bit fixed-point halves ([`encode_normal`]).
+    pub normal: u32,
     /// Unit direction towards where the photon came from (ωp, pointing away
     /// from the surface).
     pub direction: [f32; 3],
@@ -42,8 +49,9 @@ pub struct Photon {
     pub _pad1: u32,
     /// Flux carried, per channel (watts in scene units).
     pub flux: [f32; 3],
-    /// Reserved, zero.
-    pub _pad2: u32,
+    /// Bounces (scattering events, specular ones included) between the
+    /// light and this surface: 0 for a photon straight from the light.
+    pub depth: u32,
 }
 
 const _: () = assert!(std::mem::size_of::<Query>() == 48);
@@ -52,30 +60,51 @@ const _: () = assert!(std::mem::align_of::<Query>() == 4);
 const _: () = assert!(std::mem::align_of::<Photon>() == 4);
 
 impl Query {
-    /// A query at `position` with the given normal, pixel and filter.
+    /// A query at `position` with the given normal, pixel and filter, that
+    /// accepts photons of any depth.
     pub fn new(position: [f32; 3], normal: [f32; 3], pixel: u32, filter: [f32; 3]) -> Self {
         Self {
             position,
             pixel,
             normal,
-            flags: 0,
+            depth_limit: u32::MAX,
             filter,
             _pad: 0,
         }
     }
+
+    /// The query with its photon depth limit set.
+    pub fn with_depth_limit(self, depth_limit: u32) -> Self {
+        Self { depth_limit, ..self }
+    }
 }
 
 impl Photon {
-    /// A photon at `position` that arrived from `direction` carrying `flux`.
-    pub fn new(position: [f32; 3], direction: [f32; 3], flux: [f32; 3]) -> Self {
+    /// A photon at `position` on a surface of normal `normal` (unit, front
+    /// side) that arrived from `direction` carrying `flux`, after `depth`
+    /// bounces.
+    pub fn new(
+        position: [f32; 3],
+        normal: [f32; 3],
+        direction: [f32; 3],
+        flux: [f32; 3],
+        depth: u32,
+    ) -> Self {
         Self {
             position,
-            _pad0: 0,
+            normal: encode_normal(normal),
             direction,
             _pad1: 0,
             flux,
-            _pad2: 0,
+            depth,
         }
+    }
+
+    /// A photon whose normal is its direction of arrival (tests and
+    /// synthetic clouds: it is accepted by every query that it faces within
+    /// 60°), straight from the light.
+    pub fn facing(position: [f32; 3], direction: [f32; 3], flux: [f32; 3]) -> Self {
+        Self::new(position, direction, direction, flux, 0)
     }
 }
 
@@ -88,16 +117,90 @@ pub fn distance_squared(a: [f32; 3], b: [f32; 3]) -> f32 {
     dx * dx + dy * dy + dz * dz
 }
 
-/// Whether photon `p` is counted at query `q` for squared radius `r2`: inside
-/// the open ball and arriving on the front side of the query's surface.
+/// Whether photon `p` is in range of query `q` for squared radius `r2`:
+/// inside the open ball. The search's pair counts count these; whether the
+/// photon's flux counts is [`accepts`].
 #[inline(always)]
 pub fn in_range(q: &Query, p: &Photon, r2: f32) -> bool {
     distance_squared(q.position, p.position) < r2
 }
 
-/// The contribution factor of a photon already known to be in range: its flux
-/// if it arrives on the front of the query's surface, else zero.
+/// The squared cosine of the widest angle between a query's normal and a
+/// photon's surface normal at which the photon still counts (60°).
+pub const NORMAL_COS2_MIN: f32 = 0.25;
+
+/// Encodes a unit normal octahedrally into two 16-bit fixed-point halves
+/// (low half x, high half y, each `round(v · 32768)` clamped to ±32767).
+/// [`decode_normal`] inverts it to within 2^-15 per component, with no
+/// rounding of its own: the decoded components are exact multiples of
+/// 2^-15, so every search form (and the GPU) decodes the same bits.
+pub fn encode_normal(n: [f32; 3]) -> u32 {
+    let l1 = n[0].abs() + n[1].abs() + n[2].abs();
+    if !(l1 > 0.0 && l1.is_finite()) {
+        return 0;
+    }
+    let (mut x, mut y) = (n[0] / l1, n[1] / l1);
+    if n[2] < 0.0 {
+        let sx = if x >= 0.0 { 1.0 } else { -1.0 };
+        let sy = if y >= 0.0 { 1.0 } else { -1.0 };
+        (x, y) = ((1.0 - y.abs()) * sx, (1.0 - x.abs()) * sy);
+    }
+    let q = |v: f32| ((v * 32768.0).round().clamp(-32767.0, 32767.0) as i32 as i16) as u16 as u32;
+    q(x) | (q(y) << 16)
+}
+
+/// Decodes [`encode_normal`]: a vector of length about 1 (not normalised;
+/// [`accepts`] compares squares so that no square root enters the rule).
+/// `bfs_radiance.comp` does the same arithmetic.
 #[inline(always)]
-pub fn front_facing(q: &Query, p: &Photon) -> bool {
-    q.normal[0] * p.direction[0] + q.normal[1] * p.direction[1] + q.normal[2] * p.direction[2] > 0.0
+pub fn decode_normal(bits: u32) -> [f32; 3] {
+    let x = f32::from(bits as u16 as i16) * (1.0 / 32768.0);
+    let y = f32::from((bits >> 16) as u16 as i16) * (1.0 / 32768.0);
+    let z = 1.0 - x.abs() - y.abs();
+    if z < 0.0 {
+        let sx = if x >= 0.0 { 1.0 } else { -1.0 };
+        let sy = if y >= 0.0 { 1.0 } else { -1.0 };
+        [(1.0 - y.abs()) * sx, (1.0 - x.abs()) * sy, z]
+    } else {
+        [x, y, z]
+    }
+}
+
+/// Whether a photon in range counts at a query, from its parts: the query's
+/// normal `qn` and depth limit, the photon's direction of arrival `dir`,
+/// decoded surface normal `pn` and depth. Three conditions, all needed:
+///
+/// 1. It arrives on the front of the query's surface (`qn · ωp > 0`):
+///    one-sided diffuse surfaces absorb light on their back.
+/// 2. It landed on a surface facing the same way within 60°
+///    (`qn · np > 0` and `(qn · np)² > ¼ |np|²`): a query on one face of a
+///    box does not gather the photons of the face that meets it at the edge,
+///    which made convex edges glow (the error falls only like r there) and
+///    let a wall's photons light the ceiling at a corner. 60° rejects every
+///    crease sharper than that and keeps every photon of a curved surface
+///    whose radius of curvature exceeds the gather radius (the normals of
+///    such a surface differ by less than r/R radians within the radius).
+/// 3. The whole path stays within the maximum depth: `depth ≤ depth_limit`.
+///
+/// Plain products and sums in a fixed order (no fused multiply-add, no
+/// square root), so the GPU kernel evaluates the same bits.
+#[inline(always)]
+pub fn accepts_parts(qn: [f32; 3], depth_limit: u32, dir: [f32; 3], pn: [f32; 3], depth: u32) -> bool {
+    let facing = qn[0] * dir[0] + qn[1] * dir[1] + qn[2] * dir[2];
+    let c = qn[0] * pn[0] + qn[1] * pn[1] + qn[2] * pn[2];
+    let nn = pn[0] * pn[0] + pn[1] * pn[1] + pn[2] * pn[2];
+    (facing > 0.0) & (c > 0.0) & (c * c > NORMAL_COS2_MIN * nn) & (depth <= depth_limit)
+}
+
+/// Whether photon `p`, already known to be in range, counts at query `q`
+/// (see [`accepts_parts`]).
+#[inline(always)]
+pub fn accepts(q: &Query, p: &Photon) -> bool {
+    accepts_parts(
+        q.normal,
+        q.depth_limit,
+        p.direction,
+        decode_normal(p.normal),
+        p.depth,
+    )
 }

@@ -495,11 +495,13 @@ pub fn node_compact(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
 }
 
 /// `bfs_radiance.comp`: buffers `[leaves, qp, leaf_pe, q_normal, q_filter,
-/// p_direction, p_flux, radiance, hits, tested]`, one workgroup
+/// p_direction, p_flux, radiance, hits, tested]` (the query normal's fourth
+/// word is its depth limit, the photon direction's its packed normal, the
+/// photon flux's its depth), one workgroup
 /// per work item (a chunk of WG queries of one leaf, found by binary search
 /// over the leaves' first work items). Each query sums the flux of its
-/// leaf's photons in range and front-facing, in leaf order (ascending photon
-/// index), and writes `filter · Σφ · norm` (4 words), its hit count and the
+/// leaf's photons in range that it accepts (`crate::accepts`), in leaf order
+/// (ascending photon index), and writes `filter · Σφ · norm` (4 words), its hit count and the
 /// leaf's photon count (pairs tested) at its own index.
 pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
     let _ = groups;
@@ -542,6 +544,7 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
             let q = v3(qp, e);
             let index = qp[e * 4 + 3] as usize;
             let normal = v3(q_normal, index);
+            let depth_limit = q_normal[index * 4 + 3];
             let mut sum = [0.0f32; 3];
             let mut hits = 0u32;
             for e in p_off..p_off + p_cnt {
@@ -551,7 +554,8 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
                 if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2 {
                     hits += 1;
                     let dir = v3(p_dir, pi);
-                    if normal[0] * dir[0] + normal[1] * dir[1] + normal[2] * dir[2] > 0.0 {
+                    let pn = crate::decode_normal(p_dir[pi * 4 + 3]);
+                    if crate::accepts_parts(normal, depth_limit, dir, pn, p_flux[pi * 4 + 3]) {
                         let flux = v3(p_flux, pi);
                         sum[0] += flux[0];
                         sum[1] += flux[1];

@@ -22,7 +22,10 @@ mod recursive;
 pub mod twins;
 
 pub use geometry::Aabb;
-pub use layout::{distance_squared, front_facing, in_range, Photon, Query};
+pub use layout::{
+    accepts, accepts_parts, decode_normal, distance_squared, encode_normal, in_range, Photon, Query,
+    NORMAL_COS2_MIN,
+};
 
 use photons::LeafPhotons;
 use recursive::Leaf;
@@ -147,8 +150,9 @@ pub fn kernel_normalization(radius: f32) -> f32 {
     1.0 / (PI * radius * radius)
 }
 
-/// Sums the flux of every front-facing photon in range of `q`, in the order
-/// given, returning the sum and the number of photons in range.
+/// Sums the flux of every photon in range of `q` that it accepts
+/// ([`accepts`]), in the order given, returning the sum and the number of
+/// photons in range.
 #[inline]
 fn gather(q: &Query, photons: &[Photon], order: impl Iterator<Item = u32>, r2: f32) -> ([f32; 3], u64) {
     let mut sum = [0.0f32; 3];
@@ -157,7 +161,7 @@ fn gather(q: &Query, photons: &[Photon], order: impl Iterator<Item = u32>, r2: f
         let p = &photons[p as usize];
         if in_range(q, p, r2) {
             hits += 1;
-            if front_facing(q, p) {
+            if accepts(q, p) {
                 sum[0] += p.flux[0];
                 sum[1] += p.flux[1];
                 sum[2] += p.flux[2];
@@ -188,35 +192,40 @@ impl Leaf for RadianceLeaf<'_> {
     type Out = [f32; 3];
     fn run(&self, queries: &[u32], out: &mut [[f32; 3]], leaf: &LeafPhotons, stats: &mut LeafStats) {
         let photons = leaf.indices();
-        // Each leaf photon's direction and flux, gathered once: a photon is
-        // typically in range of several of the leaf's queries, and the
-        // gather by index is a cache miss. (Measured alternatives: a spatial
-        // order of this data costs more per search than it saves late in a
-        // render; a branch-free lane loop is slower than visiting the hits.)
-        let shading: Vec<([f32; 3], [f32; 3])> = photons
+        // Each leaf photon's direction, decoded normal, depth and flux,
+        // gathered once: a photon is typically in range of several of the
+        // leaf's queries, and the gather by index is a cache miss.
+        // (Measured alternatives: a spatial order of this data costs more
+        // per search than it saves late in a render; a branch-free lane loop
+        // is slower than visiting the hits.)
+        let shading: Vec<Shading> = photons
             .iter()
             .map(|&i| {
                 let p = &self.photons[i as usize];
-                (p.direction, p.flux)
+                Shading {
+                    direction: p.direction,
+                    normal: decode_normal(p.normal),
+                    depth: p.depth,
+                    flux: p.flux,
+                }
             })
             .collect();
         for (qi, o) in queries.iter().zip(out.iter_mut()) {
             let q = &self.queries[*qi as usize];
-            let n = q.normal;
             let mut flux = [0.0f32; 3];
             let mut hits = 0u64;
-            // Same order and arithmetic as `gather` (and `front_facing`):
+            // Same order and arithmetic as `gather` (and `accepts`):
             // bit-identical sums.
             HITS.with(|list| {
                 let mut list = list.borrow_mut();
                 let count = leaf.hits_into(q.position, self.r2, &mut list);
                 hits = count as u64;
                 for &k in &list[..count] {
-                    let (d, f) = &shading[k as usize];
-                    if n[0] * d[0] + n[1] * d[1] + n[2] * d[2] > 0.0 {
-                        flux[0] += f[0];
-                        flux[1] += f[1];
-                        flux[2] += f[2];
+                    let p = &shading[k as usize];
+                    if accepts_parts(q.normal, q.depth_limit, p.direction, p.normal, p.depth) {
+                        flux[0] += p.flux[0];
+                        flux[1] += p.flux[1];
+                        flux[2] += p.flux[2];
                     }
                 }
             });
@@ -225,6 +234,14 @@ impl Leaf for RadianceLeaf<'_> {
         }
         stats.pairs_tested += (queries.len() * photons.len()) as u64;
     }
+}
+
+/// What a leaf's queries need of one of its photons besides the position.
+struct Shading {
+    direction: [f32; 3],
+    normal: [f32; 3],
+    depth: u32,
+    flux: [f32; 3],
 }
 
 thread_local! {
@@ -252,7 +269,8 @@ impl Leaf for PairsLeaf<'_> {
 }
 
 /// Per-query radiance by the recursive simultaneous search:
-/// `filter · Σ φp / (π r²)` over the front-facing photons closer than `r`.
+/// `filter · Σ φp / (π r²)` over the photons closer than `r` that the query
+/// accepts ([`accepts`]).
 pub fn radiance(
     queries: &[Query],
     photons: &[Photon],

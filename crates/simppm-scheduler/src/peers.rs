@@ -17,7 +17,7 @@
 //! contiguous photon chunks, then the chunks in order; the kd-tree in the
 //! order the tree returns them.
 
-use crate::{front_facing, in_range, kernel_normalization, radiance_of, Photon, Query, SearchStats};
+use crate::{accepts, in_range, kernel_normalization, radiance_of, Photon, Query, SearchStats};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -196,7 +196,7 @@ pub fn grid_radiance(queries: &[Query], photons: &[Photon], radius: f32) -> Peer
                     let q = &queries[qi as usize];
                     if in_range(q, p, r2) {
                         s.hits[qi as usize] += 1;
-                        if front_facing(q, p) {
+                        if accepts(q, p) {
                             let f = &mut s.flux[qi as usize];
                             f[0] += p.flux[0];
                             f[1] += p.flux[1];
@@ -260,7 +260,7 @@ pub fn kdtree_radiance(queries: &[Query], photons: &[Photon], radius: f32) -> Pe
                 let p = &photons[item.item as usize];
                 if in_range(q, p, r2) {
                     hits += 1;
-                    if front_facing(q, p) {
+                    if accepts(q, p) {
                         flux[0] += p.flux[0];
                         flux[1] += p.flux[1];
                         flux[2] += p.flux[2];
@@ -299,7 +299,7 @@ mod tests {
         let p = (0..20000)
             .map(|_| {
                 let z = if rng.random_bool(0.9) { 1.0 } else { -1.0 };
-                Photon::new(point(&mut rng), [0.0, 0.0, z], [rng.random(), 1.0, 0.5])
+                Photon::facing(point(&mut rng), [0.0, 0.0, z], [rng.random(), 1.0, 0.5])
             })
             .collect();
         (q, p)

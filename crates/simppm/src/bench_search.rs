@@ -343,7 +343,7 @@ pub fn synthetic(photons: usize, queries: usize, seed: u64) -> Case {
     let ps = (0..photons)
         .map(|_| {
             let (p, n) = on_face();
-            Photon::new(p, n, [1e-3, 1e-3, 1e-3])
+            Photon::facing(p, n, [1e-3, 1e-3, 1e-3])
         })
         .collect();
     let radius = (64.0 * 6.0 / (std::f64::consts::PI * photons.max(1) as f64)).sqrt() as f32;

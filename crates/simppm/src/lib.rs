@@ -12,6 +12,7 @@ pub mod bvh;
 pub mod camera;
 pub mod error;
 pub mod film;
+pub mod light;
 pub mod material;
 pub mod path;
 pub mod ppm;

@@ -4,6 +4,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use simppm::film::{preview_path, Film};
+use simppm::ppm::DirectLight;
 use simppm::state::{state_path, Fingerprint, RenderState};
 use simppm::{BackendChoice, Integrator, PassReport, RenderSettings, Renderer, Scene};
 use std::io::IsTerminal;
@@ -129,6 +130,14 @@ struct BenchKernelsArgs {
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
+enum DirectArg {
+    /// Next-event estimation (shadow rays); photons carry only bounced light.
+    Nee,
+    /// Photons straight from the lights carry the direct light too.
+    Photons,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
 enum IntegratorArg {
     /// Progressive photon mapping.
     Ppm,
@@ -152,9 +161,12 @@ struct SceneArgs {
     /// Seed of all random choices.
     #[arg(long, default_value_t = 0)]
     seed: u32,
-    /// Maximum path length in bounces.
+    /// Longest light path in bounces (scattering events between light and eye), in every integrator.
     #[arg(long, default_value_t = 16)]
     max_depth: u32,
+    /// Direct light in the photon mapper: next-event estimation at the query locations, or photons.
+    #[arg(long, value_enum, default_value_t = DirectArg::Nee)]
+    direct: DirectArg,
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -269,6 +281,10 @@ fn settings(args: &SceneArgs, integrator: Integrator) -> RenderSettings {
         alpha: args.alpha,
         seed: args.seed,
         max_depth: args.max_depth,
+        direct: match args.direct {
+            DirectArg::Nee => DirectLight::Nee,
+            DirectArg::Photons => DirectLight::Photons,
+        },
         ..RenderSettings::default()
     }
 }

@@ -4,8 +4,9 @@
 //! diffuse vertices (never both, so nothing is counted twice). The background
 //! does not light the scene, as in the photon mapper.
 
+use crate::light::{diffuse_bounce, direct_light};
 use crate::material::{scatter_specular, Surface};
-use crate::sampling::{cosine_hemisphere, hash_words, uniform_triangle, PathSampler};
+use crate::sampling::{hash_words, PathSampler};
 use crate::scene::Scene;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -37,7 +38,9 @@ fn radiance(scene: &Scene, mut origin: Vec3, mut dir: Vec3, s: &mut PathSampler,
     let mut weight = Vec3::ONE;
     let mut count_emission = true;
     let mut diffuse_bounces = 0;
-    for _ in 0..=max_depth {
+    // `bounce` scattering events so far: emission seen now closes a path of
+    // `bounce` bounces, a light sample here one of `bounce + 1`.
+    for bounce in 0..=max_depth {
         let Some(hit) = scene.intersect(origin, dir) else {
             if count_emission {
                 l += weight * scene.background;
@@ -48,12 +51,15 @@ fn radiance(scene: &Scene, mut origin: Vec3, mut dir: Vec3, s: &mut PathSampler,
         if count_emission && hit.front && m.is_emissive() {
             l += weight * m.ke;
         }
+        if bounce == max_depth {
+            break;
+        }
         if m.surface == Surface::Diffuse {
             if !hit.front || m.kd.max_element() <= 0.0 {
                 break;
             }
             let f = m.kd / PI;
-            l += weight * f * direct_light(scene, hit.position, hit.shading_normal, s);
+            l += weight * f * direct_light(scene, &hit, s);
             // Continue with a cosine-weighted bounce: f·cos/pdf = kd.
             diffuse_bounces += 1;
             if diffuse_bounces > ROULETTE_AFTER {
@@ -64,10 +70,9 @@ fn radiance(scene: &Scene, mut origin: Vec3, mut dir: Vec3, s: &mut PathSampler,
                 weight /= survive;
             }
             weight *= m.kd;
-            let mut d = cosine_hemisphere(hit.shading_normal, s.next2());
-            if d.dot(hit.geometric_normal) <= 0.0 {
-                d = cosine_hemisphere(hit.geometric_normal, s.next2());
-            }
+            let Some(d) = diffuse_bounce(&hit, s) else {
+                break;
+            };
             dir = d;
             count_emission = false;
         } else {
@@ -82,27 +87,4 @@ fn radiance(scene: &Scene, mut origin: Vec3, mut dir: Vec3, s: &mut PathSampler,
         origin = hit.position;
     }
     l
-}
-
-/// Irradiance-weighted incident radiance from one light sample:
-/// `Le · cosθx · cosθl / (d² · pdf_area)`.
-fn direct_light(scene: &Scene, x: Vec3, n: Vec3, s: &mut PathSampler) -> Vec3 {
-    let (li, pdf) = scene.light_distribution.sample(s.next_1d());
-    let (b1, b2) = uniform_triangle(s.next2());
-    let tri = &scene.triangles[scene.lights[li] as usize];
-    let [v0, v1, v2] = tri.vertices;
-    let y = v0 * (1.0 - b1 - b2) + v1 * b1 + v2 * b2;
-    let to = y - x;
-    let d2 = to.length_squared();
-    if d2 <= 0.0 {
-        return Vec3::ZERO;
-    }
-    let w = to / d2.sqrt();
-    let cos_x = n.dot(w);
-    let cos_l = -tri.normal.dot(w);
-    if cos_x <= 0.0 || cos_l <= 0.0 || scene.occluded(x, y) {
-        return Vec3::ZERO;
-    }
-    let ke = scene.materials[tri.material as usize].ke;
-    ke * (cos_x * cos_l * tri.area / (d2 * pdf as f32))
 }

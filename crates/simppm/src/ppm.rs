@@ -2,6 +2,7 @@
 //! photons from the lights, the simultaneous range search, and the radius
 //! schedule.
 
+use crate::light::{deposit_correction, diffuse_bounce, direct_light};
 use crate::material::Surface;
 use crate::sampling::{cosine_hemisphere, hash_words, uniform_triangle, PathSampler};
 use crate::scene::Scene;
@@ -39,19 +40,36 @@ pub fn default_radius(scene: &Scene, photons: usize) -> f32 {
     density.clamp(footprint, 8.0 * footprint)
 }
 
+/// How the photon mapper counts light that reaches a query location
+/// straight from a light (or through specular surfaces from the camera's
+/// side only).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum DirectLight {
+    /// Next-event estimation at the query location (one shadow ray to a
+    /// light sample per query per pass); photons then carry only light that
+    /// has bounced at least once (diffuse interreflection and every caustic
+    /// path, light → specular → diffuse).
+    #[default]
+    Nee,
+    /// Photons straight from the lights are stored too and carry the
+    /// direct light (the seed's estimator).
+    Photons,
+}
+
 /// What the camera rays of one pass produced.
 #[derive(Debug, Default)]
 pub struct CameraPass {
     /// Query locations, in pixel order.
     pub queries: Vec<Query>,
     /// Per pixel: emission (and background) seen directly or through
-    /// specular bounces.
+    /// specular bounces, and with [`DirectLight::Nee`] the direct light at
+    /// the query location.
     pub emission: Vec<[f32; 3]>,
 }
 
 /// Traces one jittered camera ray per pixel through specular bounces to its
 /// first non-specular hit.
-pub fn camera_pass(scene: &Scene, pass: u32, seed: u32, max_depth: u32) -> CameraPass {
+pub fn camera_pass(scene: &Scene, pass: u32, seed: u32, max_depth: u32, direct: DirectLight) -> CameraPass {
     let cam = &scene.camera;
     let width = cam.width as usize;
     let rows: Vec<(Vec<Query>, Vec<[f32; 3]>)> = (0..cam.height as usize)
@@ -64,7 +82,7 @@ pub fn camera_pass(scene: &Scene, pass: u32, seed: u32, max_depth: u32) -> Camer
                 let mut s = PathSampler::new(u64::from(pass), hash_words(&[seed, CAMERA_STREAM, pixel]));
                 let [jx, jy] = s.next2();
                 let dir = cam.direction(x as f32 + jx, y as f32 + jy);
-                let (q, e) = trace_camera_path(scene, cam.eye, dir, pixel, &mut s, max_depth);
+                let (q, e) = trace_camera_path(scene, cam.eye, dir, pixel, &mut s, max_depth, direct);
                 if let Some(q) = q {
                     queries.push(q);
                 }
@@ -91,10 +109,13 @@ fn trace_camera_path(
     pixel: u32,
     s: &mut PathSampler,
     max_depth: u32,
+    direct: DirectLight,
 ) -> (Option<Query>, Vec3) {
     let mut weight = Vec3::ONE;
     let mut emitted = Vec3::ZERO;
-    for _ in 0..=max_depth {
+    // `bounce` scattering events so far: emission seen now closes a path of
+    // `bounce` bounces; a query here one of `bounce + 1` plus the photon's.
+    for bounce in 0..=max_depth {
         let Some(hit) = scene.intersect(origin, dir) else {
             emitted += weight * scene.background;
             return (None, emitted);
@@ -103,17 +124,24 @@ fn trace_camera_path(
         if hit.front && m.is_emissive() {
             emitted += weight * m.ke;
         }
+        if bounce == max_depth {
+            break;
+        }
         if m.surface == Surface::Diffuse {
             if !hit.front || m.kd.max_element() <= 0.0 {
                 return (None, emitted);
             }
             let filter = weight * m.kd / PI;
+            if direct == DirectLight::Nee {
+                emitted += filter * direct_light(scene, &hit, s);
+            }
             let q = Query::new(
                 hit.position.to_array(),
                 hit.shading_normal.to_array(),
                 pixel,
                 filter.to_array(),
-            );
+            )
+            .with_depth_limit(max_depth - 1 - bounce);
             return (Some(q), emitted);
         }
         let e = crate::material::scatter_specular(m, dir, hit.shading_normal, hit.front, s.next_1d());
@@ -127,10 +155,23 @@ fn trace_camera_path(
     (None, emitted)
 }
 
-/// Traces `count` photon paths of pass `pass` and returns the stored photons.
-pub fn photon_pass(scene: &Scene, pass: u32, count: usize, seed: u32, max_depth: u32) -> Vec<Photon> {
+/// What shapes a pass's photons besides the scene.
+#[derive(Clone, Copy, Debug)]
+pub struct PhotonSettings {
+    /// Photon paths traced.
+    pub count: usize,
+    /// Seed of the render.
+    pub seed: u32,
+    /// Longest path in bounces.
+    pub max_depth: u32,
+    /// Whether photons straight from the lights are stored.
+    pub direct: DirectLight,
+}
+
+/// Traces the photon paths of pass `pass` and returns the stored photons.
+pub fn photon_pass(scene: &Scene, pass: u32, settings: &PhotonSettings) -> Vec<Photon> {
     let mut buffers = PhotonBuffers::default();
-    photon_pass_into(scene, pass, count, seed, max_depth, &mut buffers);
+    photon_pass_into(scene, pass, settings, &mut buffers);
     buffers.photons
 }
 
@@ -145,14 +186,13 @@ pub struct PhotonBuffers {
 }
 
 /// [`photon_pass`] into reused buffers: `buffers.photons` holds the result.
-pub fn photon_pass_into(
-    scene: &Scene,
-    pass: u32,
-    count: usize,
-    seed: u32,
-    max_depth: u32,
-    buffers: &mut PhotonBuffers,
-) {
+pub fn photon_pass_into(scene: &Scene, pass: u32, settings: &PhotonSettings, buffers: &mut PhotonBuffers) {
+    let &PhotonSettings {
+        count,
+        seed,
+        max_depth,
+        direct,
+    } = settings;
     let chunks = count.div_ceil(PHOTON_CHUNK);
     let pass_seed = hash_words(&[seed, PHOTON_STREAM, pass]);
     buffers.chunks.resize_with(chunks, Vec::new);
@@ -162,7 +202,7 @@ pub fn photon_pass_into(
         let end = (begin + PHOTON_CHUNK).min(count);
         for i in begin..end {
             let mut s = PathSampler::new(i as u64, pass_seed);
-            trace_photon(scene, &mut s, count, max_depth, out);
+            trace_photon(scene, &mut s, count, max_depth, direct, out);
         }
     });
     buffers.photons.clear();
@@ -171,7 +211,14 @@ pub fn photon_pass_into(
     }
 }
 
-fn trace_photon(scene: &Scene, s: &mut PathSampler, count: usize, max_depth: u32, out: &mut Vec<Photon>) {
+fn trace_photon(
+    scene: &Scene,
+    s: &mut PathSampler,
+    count: usize,
+    max_depth: u32,
+    direct: DirectLight,
+    out: &mut Vec<Photon>,
+) {
     // Emission: triangle by power, point uniform, direction cosine-weighted.
     let (li, pdf) = scene.light_distribution.sample(s.next_1d());
     let tri = &scene.triangles[scene.lights[li] as usize];
@@ -182,7 +229,11 @@ fn trace_photon(scene: &Scene, s: &mut PathSampler, count: usize, max_depth: u32
     let mut dir = cosine_hemisphere(tri.normal, s.next2());
     // Le·cosθ / (pdf_tri · (1/A) · cosθ/π) / N
     let mut flux = m.ke * (PI * tri.area / (pdf as f32 * count as f32));
-    for _ in 0..max_depth {
+    // `depth`: scattering events so far. A photon stored after `depth`
+    // bounces completes, at a query reached through `s` specular bounces, a
+    // path of `depth + 1 + s` bounces; the query's depth limit keeps that
+    // within `max_depth`, so no stored photon is deeper than `max_depth − 1`.
+    for depth in 0..max_depth {
         let Some(hit) = scene.intersect(origin, dir) else {
             return;
         };
@@ -191,22 +242,33 @@ fn trace_photon(scene: &Scene, s: &mut PathSampler, count: usize, max_depth: u32
             if !hit.front || m.kd.max_element() <= 0.0 {
                 return;
             }
-            out.push(Photon::new(
-                hit.position.to_array(),
-                (-dir).to_array(),
-                flux.to_array(),
-            ));
+            // Flux per geometric area, seen by the shading normal.
+            let wp = -dir;
+            flux *= deposit_correction(&hit, wp);
+            if depth > 0 || direct == DirectLight::Photons {
+                out.push(Photon::new(
+                    hit.position.to_array(),
+                    hit.shading_normal.to_array(),
+                    wp.to_array(),
+                    flux.to_array(),
+                    depth,
+                ));
+            }
             // Diffuse bounce, Russian roulette on the reflectance.
             let survive = m.kd.max_element().min(1.0);
             if s.next_1d() >= survive {
                 return;
             }
-            flux *= m.kd / survive;
-            let mut d = cosine_hemisphere(hit.shading_normal, s.next2());
-            if d.dot(hit.geometric_normal) <= 0.0 {
-                // Shading normal tilted the sample below the surface.
-                d = cosine_hemisphere(hit.geometric_normal, s.next2());
+            let Some(d) = diffuse_bounce(&hit, s) else {
+                return;
+            };
+            // With the deposit's factor above, the adjoint shading-normal
+            // correction |wo·ns| |wi·ng| / (|wo·ng| |wi·ns|).
+            let g = d.dot(hit.shading_normal);
+            if g.is_nan() || g <= 0.0 {
+                return;
             }
+            flux *= m.kd * (d.dot(hit.geometric_normal) / (g * survive));
             dir = d;
         } else {
             let e = crate::material::scatter_specular(m, dir, hit.shading_normal, hit.front, s.next_1d());

@@ -3,7 +3,10 @@
 use crate::error::{Error, Result};
 use crate::film::Film;
 use crate::path::path_pass;
-use crate::ppm::{camera_pass, default_radius, photon_pass, photon_pass_into, radius_squared, PhotonBuffers};
+use crate::ppm::{
+    camera_pass, default_radius, photon_pass, photon_pass_into, radius_squared, DirectLight, PhotonBuffers,
+    PhotonSettings,
+};
 use crate::scene::Scene;
 use crate::search::{BackendChoice, SearchEngine};
 use simppm_scheduler::dump::PassDump;
@@ -32,8 +35,11 @@ pub struct RenderSettings {
     pub alpha: f32,
     /// Seed of every random choice.
     pub seed: u32,
-    /// Longest path (bounces) of camera and photon paths.
+    /// Longest light path, in bounces (scattering events between the light
+    /// and the eye), the same in the path tracer and the photon mapper.
     pub max_depth: u32,
+    /// How the photon mapper counts direct light.
+    pub direct: DirectLight,
     /// The range search's backend (the library default is the CPU; the
     /// command line's is `auto`).
     pub backend: BackendChoice,
@@ -51,6 +57,7 @@ impl Default for RenderSettings {
             alpha: 0.5,
             seed: 0,
             max_depth: 16,
+            direct: DirectLight::default(),
             backend: BackendChoice::Cpu,
             gpu_memory: None,
         }
@@ -187,12 +194,22 @@ impl<'a> Renderer<'a> {
         Ok(())
     }
 
+    fn photon_settings(&self) -> PhotonSettings {
+        let s = &self.settings;
+        PhotonSettings {
+            count: s.photons,
+            seed: s.seed,
+            max_depth: s.max_depth,
+            direct: s.direct,
+        }
+    }
+
     /// The query locations and photons of pass `k`, exactly as the render
     /// would search them.
     pub fn pass_inputs(&self, k: u32) -> PassDump {
         let s = &self.settings;
-        let cam = camera_pass(self.scene, k, s.seed, s.max_depth);
-        let photons = photon_pass(self.scene, k, s.photons, s.seed, s.max_depth);
+        let cam = camera_pass(self.scene, k, s.seed, s.max_depth, s.direct);
+        let photons = photon_pass(self.scene, k, &self.photon_settings());
         PassDump {
             pass: k,
             radius: self.radius(k),
@@ -220,18 +237,12 @@ impl<'a> Renderer<'a> {
             Integrator::Ppm => {
                 // Phase 1: query locations from the camera.
                 let t = Instant::now();
-                let cam = camera_pass(self.scene, k, s.seed, s.max_depth);
+                let cam = camera_pass(self.scene, k, s.seed, s.max_depth, s.direct);
                 report.camera = t.elapsed();
                 // Phase 2: photons from the lights.
                 let t = Instant::now();
-                photon_pass_into(
-                    self.scene,
-                    k,
-                    s.photons,
-                    s.seed,
-                    s.max_depth,
-                    &mut self.photon_buffers,
-                );
+                let settings = self.photon_settings();
+                photon_pass_into(self.scene, k, &settings, &mut self.photon_buffers);
                 let photons = &self.photon_buffers.photons;
                 report.photon_tracing = t.elapsed();
                 // Phase 3: the simultaneous range search.

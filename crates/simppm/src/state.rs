@@ -53,6 +53,13 @@ impl Fingerprint {
                 ),
             ));
             pairs.push(("alpha", format!("{} ({:08x})", s.alpha, s.alpha.to_bits())));
+            pairs.push((
+                "direct",
+                match s.direct {
+                    crate::ppm::DirectLight::Nee => "nee".to_string(),
+                    crate::ppm::DirectLight::Photons => "photons".to_string(),
+                },
+            ));
         }
         Self(pairs.into_iter().map(|(k, v)| (k.to_string(), v)).collect())
     }
