@@ -119,11 +119,23 @@ fn small_area_light_over_a_plane_matches_the_closed_form() {
     // ~80 photons per query per pass at r = 0.03 (density N·E/Φ); 32 passes.
     // The kernel bias r²/8·∇²E is below 0.1% here. Measured per-pixel noise
     // ~4% (the worst of 256 pixels ~13%), so pixels get 25% and the mean 1.5%.
+    // Direct light by next-event estimation (the default) and by photons.
+    let ppm_nee = render(
+        &scene,
+        RenderSettings {
+            photons: 200_000,
+            radius: Some(0.03),
+            direct: simppm::ppm::DirectLight::Nee,
+            ..RenderSettings::default()
+        },
+        32,
+    );
     let ppm = render(
         &scene,
         RenderSettings {
             photons: 200_000,
             radius: Some(0.03),
+            direct: simppm::ppm::DirectLight::Photons,
             ..RenderSettings::default()
         },
         32,
@@ -136,7 +148,14 @@ fn small_area_light_over_a_plane_matches_the_closed_form() {
         },
         64,
     );
-    for (name, image, tol_mean, tol_pixel) in [("ppm", &ppm, 0.015, 0.25), ("path", &path, 0.01, 0.1)] {
+    // Next-event estimation: one light sample per pixel per pass, as the
+    // path tracer's direct light but 32 passes: the path tracer's tolerances
+    // widened by √2.
+    for (name, image, tol_mean, tol_pixel) in [
+        ("ppm --direct nee", &ppm_nee, 0.015, 0.15),
+        ("ppm --direct photons", &ppm, 0.015, 0.25),
+        ("path", &path, 0.01, 0.1),
+    ] {
         let m = mean(image);
         let worst = image
             .iter()

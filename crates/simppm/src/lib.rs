@@ -7,9 +7,11 @@
 //! ([`ppm::photon_pass`]), the range search, accumulation into the
 //! [`film::Film`]. A reference path tracer ([`path`]) shares the scene code.
 
+pub mod bench_quality;
 pub mod bench_search;
 pub mod bvh;
 pub mod camera;
+pub mod compare;
 pub mod error;
 pub mod film;
 pub mod light;

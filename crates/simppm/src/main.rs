@@ -35,12 +35,16 @@ enum Command {
     DumpPass(DumpArgs),
     /// Sum render states of pass ranges into the image of their union.
     Merge(MergeArgs),
+    /// Compare an image with a reference: relative MSE, RMSE, luminance ratio, an error map.
+    Compare(CompareArgs),
     /// List the Vulkan devices (name, type, driver, subgroup size, memory).
     Devices,
     /// Measure the Vulkan kernels (scan, segmented scan, boxes, compaction) against a buffer copy.
     BenchKernels(BenchKernelsArgs),
     /// Time the range-search methods on the same passes (dumped or generated from scenes).
     BenchSearch(BenchSearchArgs),
+    /// Image error against a long path-traced reference at equal render time, per configuration.
+    BenchQuality(BenchQualityArgs),
     /// One measurement of bench-search, in a process of its own (prints one JSON object).
     #[command(hide = true)]
     BenchSearchOne(BenchSearchOneArgs),
@@ -225,6 +229,51 @@ struct MergeArgs {
 }
 
 #[derive(Args, Debug)]
+struct BenchQualityArgs {
+    /// Built-in scenes.
+    #[arg(long, value_delimiter = ',', default_values_t = ["cornell-box".to_string(), "cornell-glass".to_string(), "spot-room".to_string()])]
+    scenes: Vec<String>,
+    /// Configurations: ppm or path, optionally with :key=value,... (alpha, radius, rscale, direct, photons).
+    #[arg(long, value_delimiter = ';', default_values_t = ["ppm".to_string(), "path".to_string()])]
+    configs: Vec<String>,
+    /// Checkpoints in seconds of render time (the last is each configuration's budget).
+    #[arg(long, value_delimiter = ',', default_values_t = [10.0, 30.0, 60.0])]
+    times: Vec<f64>,
+    /// Render time of each scene's path-traced reference (rendered once, then cached).
+    #[arg(long, default_value_t = 1200.0)]
+    reference_time: f64,
+    /// Where references are cached.
+    #[arg(long, default_value = "target/quality-references")]
+    cache: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Write the Markdown table here too.
+    #[arg(long)]
+    table: Option<PathBuf>,
+    /// Write a log-log SVG plot of error against time.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
+struct CompareArgs {
+    /// The image (EXR).
+    image: PathBuf,
+    /// The reference (EXR of the same size).
+    reference: PathBuf,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Write the per-pixel relative squared error as a PNG (log scale, 1e-5 black to 1e-1 white).
+    #[arg(long)]
+    error_map: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
 struct DumpArgs {
     #[command(flatten)]
     scene: SceneArgs,
@@ -242,9 +291,11 @@ fn main() {
         Command::Render(args) => render(args),
         Command::DumpPass(args) => dump_pass(args),
         Command::Merge(args) => merge(args),
+        Command::Compare(args) => compare(args),
         Command::Devices => list_devices(),
         Command::BenchKernels(args) => bench_kernels(args),
         Command::BenchSearch(args) => bench_search(args),
+        Command::BenchQuality(args) => bench_quality(args),
         Command::BenchSearchOne(args) => bench_search_one(args),
     };
     if let Err(e) = result {
@@ -535,6 +586,149 @@ fn render(args: RenderArgs) -> Result<()> {
         std::process::exit(130);
     }
     Ok(())
+}
+
+fn bench_quality(args: BenchQualityArgs) -> Result<()> {
+    use simppm::bench_quality::{curve, markdown, reference, svg_plot, Config};
+    if let Some(threads) = args.threads {
+        if threads == 0 {
+            bail!("--threads must be at least 1");
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build_global()
+            .context("cannot start the worker threads")?;
+    }
+    let configs = args
+        .configs
+        .iter()
+        .map(|c| Config::parse(c))
+        .collect::<simppm::Result<Vec<_>>>()?;
+    let mut times = args.times.clone();
+    if times.is_empty() || times.iter().any(|t| !(*t > 0.0 && t.is_finite())) {
+        bail!("--times must be positive seconds");
+    }
+    times.sort_by(f64::total_cmp);
+    if !(args.reference_time > 0.0 && args.reference_time.is_finite()) {
+        bail!("--reference-time must be positive seconds");
+    }
+    let scenes = args
+        .scenes
+        .iter()
+        .map(|n| Scene::builtin(n).map(|s| (n.clone(), s)))
+        .collect::<simppm::Result<Vec<_>>>()?;
+    let mut points = Vec::new();
+    let mut floors = Vec::new();
+    for (name, scene) in &scenes {
+        eprintln!(
+            "{name}: reference ({} s of path tracing, cached in {})",
+            args.reference_time,
+            args.cache.display()
+        );
+        let depth = configs.first().map_or(16, |c| c.settings.max_depth);
+        let r = reference(scene, name, &args.cache, args.reference_time, depth)?;
+        eprintln!(
+            "{name}: reference of {} passes, noise floor {:.2e}",
+            r.passes, r.noise_floor
+        );
+        floors.push((name.clone(), r.noise_floor));
+        for c in &configs {
+            let got = curve(scene, name, c, &r.image, &times, |p| {
+                eprintln!(
+                    "{name} {}: {:.1} s, {} passes, rel MSE {:.3e}, worst 1% hold {:.0}%, luminance {:.4}",
+                    p.config,
+                    p.seconds,
+                    p.passes,
+                    p.error.rel_mse,
+                    100.0 * p.error.worst_percent_share,
+                    p.error.luminance_ratio
+                )
+            })?;
+            points.extend(got);
+        }
+    }
+    if args.json {
+        let rows: Vec<_> = points
+            .iter()
+            .map(|p| {
+                serde_json::json!({
+                    "scene": p.scene, "config": p.config, "seconds": p.seconds, "passes": p.passes,
+                    "rel_mse": p.error.rel_mse, "rmse": p.error.rmse,
+                    "luminance_ratio": p.error.luminance_ratio,
+                    "worst_percent_share": p.error.worst_percent_share,
+                })
+            })
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({ "threads": rayon::current_num_threads(), "results": rows })
+        );
+    } else {
+        print!("{}", markdown(&points, &floors));
+    }
+    if let Some(path) = &args.table {
+        std::fs::write(path, markdown(&points, &floors)).with_context(|| format!("{}", path.display()))?;
+    }
+    if let Some(path) = &args.plot {
+        std::fs::write(path, svg_plot(&points)?).with_context(|| format!("{}", path.display()))?;
+    }
+    Ok(())
+}
+
+fn compare(args: CompareArgs) -> Result<()> {
+    let (w, h, image) = simppm::film::read_exr(&args.image)?;
+    let (rw, rh, reference) = simppm::film::read_exr(&args.reference)?;
+    if (w, h) != (rw, rh) {
+        bail!(
+            "{} is {w}x{h} but the reference {} is {rw}x{rh}",
+            args.image.display(),
+            args.reference.display()
+        );
+    }
+    if let Some(map) = &args.error_map {
+        for input in [&args.image, &args.reference] {
+            if same_file(map, input) {
+                bail!(
+                    "--error-map {} would overwrite the input {}",
+                    map.display(),
+                    input.display()
+                );
+            }
+        }
+        simppm::compare::write_error_map(map, w, h, &image, &reference)?;
+    }
+    let e = simppm::compare::compare(&image, &reference);
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "image": args.image.display().to_string(),
+                "reference": args.reference.display().to_string(),
+                "pixels": e.pixels,
+                "rel_mse": e.rel_mse,
+                "rmse": e.rmse,
+                "luminance_ratio": e.luminance_ratio,
+                "worst_percent_share": e.worst_percent_share,
+            })
+        );
+    } else {
+        println!("rel MSE {:.4e}  (mean of (a-r)^2/(r^2+0.01))", e.rel_mse);
+        println!("RMSE {:.4e}", e.rmse);
+        println!("luminance ratio {:.4}", e.luminance_ratio);
+        println!(
+            "worst 1% of pixels hold {:.1}% of the rel MSE",
+            100.0 * e.worst_percent_share
+        );
+    }
+    Ok(())
+}
+
+/// Whether two paths name the same file (both existing), or the same path.
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
+    }
 }
 
 fn merge(args: MergeArgs) -> Result<()> {

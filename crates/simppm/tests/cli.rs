@@ -408,3 +408,70 @@ fn bench_kernels_reports_every_algorithm() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("at most 26"));
 }
+
+/// `compare`: identical images give zero error, an image against another
+/// render gives the same numbers as text and JSON, an error map is written,
+/// and bad input (a missing file, different sizes, a map over an input)
+/// fails cleanly, naming the file.
+#[test]
+fn compare_reports_errors_and_refuses_bad_input() {
+    let c = Case::new();
+    c.scene(GOOD_OBJ, GOOD_MTL, CAMERA);
+    for (out, seed) in [("a.exr", "1"), ("b.exr", "2")] {
+        let r = simppm(
+            &[
+                "render",
+                "s.toml",
+                "--passes",
+                "2",
+                "--photons",
+                "2000",
+                "--seed",
+                seed,
+                "--out",
+                out,
+            ],
+            c.path(),
+        );
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    }
+    let same = simppm(&["compare", "a.exr", "a.exr", "--json"], c.path());
+    assert!(same.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&same.stdout).expect("json");
+    assert_eq!(v["rel_mse"], 0.0);
+    assert_eq!(v["luminance_ratio"], 1.0);
+    let diff = simppm(
+        &["compare", "a.exr", "b.exr", "--json", "--error-map", "e.png"],
+        c.path(),
+    );
+    assert!(diff.status.success(), "{}", String::from_utf8_lossy(&diff.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&diff.stdout).expect("json");
+    assert!(v["rel_mse"].as_f64().is_some_and(|x| x > 0.0), "{v}");
+    assert!(c.path().join("e.png").exists());
+    let text = simppm(&["compare", "a.exr", "b.exr"], c.path());
+    assert!(String::from_utf8_lossy(&text.stdout).contains("rel MSE"));
+    c.fails(&["compare", "a.exr", "missing.exr"], &["missing.exr"]);
+    c.fails(
+        &["compare", "a.exr", "b.exr", "--error-map", "a.exr"],
+        &["a.exr", "overwrite"],
+    );
+    // A reference of another size.
+    let mut small = String::from(CAMERA);
+    small = small.replace("[16, 12]", "[8, 8]");
+    c.write("t.toml", &format!("obj = \"s.obj\"\n{small}"));
+    let r = simppm(
+        &[
+            "render",
+            "t.toml",
+            "--passes",
+            "1",
+            "--photons",
+            "1000",
+            "--out",
+            "small.exr",
+        ],
+        c.path(),
+    );
+    assert!(r.status.success());
+    c.fails(&["compare", "a.exr", "small.exr"], &["small.exr", "16x12", "8x8"]);
+}

@@ -1,0 +1,288 @@
+//! The photon mapper's estimator where bias hides: along the edges of a box
+//! (convex edges glowed before photons carried their surface normal,
+//! concave ones darken with the radius), and on a smooth-shaded sphere
+//! (shading normals in the photon transport). Each against the path tracer
+//! run long, per pixel in the pixels that matter, not only on average.
+
+mod common;
+
+use common::{quad, write_scene};
+use glam::Vec3;
+use simppm::ppm::DirectLight;
+use simppm::{Integrator, RenderSettings, Renderer, Scene};
+
+fn render(scene: &Scene, settings: RenderSettings, passes: u32) -> Vec<[f32; 3]> {
+    let mut r = Renderer::new(scene, settings).expect("settings");
+    for _ in 0..passes {
+        r.render_pass().expect("pass");
+    }
+    r.film().image()
+}
+
+fn lum(c: [f32; 3]) -> f32 {
+    (c[0] + c[1] + c[2]) / 3.0
+}
+
+/// The pixels along creases: those whose centre and a neighbour's centre
+/// see surfaces of different orientation that meet (hit points within
+/// `reach` of each other), the box's convex edges and its concave edges
+/// against the floor, not its silhouettes against the floor far behind.
+fn crease_pixels(scene: &Scene, reach: f32) -> Vec<usize> {
+    let cam = &scene.camera;
+    let (w, h) = (cam.width as i64, cam.height as i64);
+    let hit_at = |x: i64, y: i64| -> Option<(Vec3, Vec3)> {
+        let hit = scene.intersect(cam.eye, cam.direction(x as f32 + 0.5, y as f32 + 0.5))?;
+        Some((hit.position, hit.geometric_normal))
+    };
+    let mut out = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            let Some((p, n)) = hit_at(x, y) else { continue };
+            let crease = [(-1, 0), (1, 0), (0, -1), (0, 1)].iter().any(|&(dx, dy)| {
+                let (nx, ny) = (x + dx, y + dy);
+                (0..w).contains(&nx)
+                    && (0..h).contains(&ny)
+                    && hit_at(nx, ny).is_some_and(|(q, m)| m.dot(n) < 0.9 && (q - p).length() < reach)
+            });
+            if crease {
+                out.push((y * w + x) as usize);
+            }
+        }
+    }
+    out
+}
+
+/// A 0.6 box standing on a 4 × 4 floor, lit by a 0.6 × 0.6 lamp above, seen
+/// from above and in front, so that the image holds the box's convex edges
+/// (top against front and sides) and concave ones (box against floor).
+fn box_on_a_plane(dir: &std::path::Path) -> Scene {
+    let (a, t) = (0.3f32, 0.6f32);
+    let floor = [[-2., 0., -2.], [-2., 0., 2.], [2., 0., 2.], [2., 0., -2.]];
+    // In front of the box: photons reach its top from the front, so a front-face
+    // query that took them would count them as facing it.
+    let lamp = [
+        [-0.3, 2.0, 0.6],
+        [0.3, 2.0, 0.6],
+        [0.3, 2.0, 1.2],
+        [-0.3, 2.0, 1.2],
+    ]; // faces -y
+    let faces = [
+        [[-a, t, -a], [-a, t, a], [a, t, a], [a, t, -a]], // top, +y
+        [[-a, 0., a], [a, 0., a], [a, t, a], [-a, t, a]], // front, +z
+        [[a, 0., a], [a, 0., -a], [a, t, -a], [a, t, a]], // right, +x
+        [[-a, 0., -a], [-a, 0., a], [-a, t, a], [-a, t, -a]], // left, -x
+    ];
+    let mut obj = quad(floor, 0, "floor") + &quad(lamp, 4, "lamp");
+    for (i, f) in faces.iter().enumerate() {
+        obj += &quad(*f, 8 + 4 * i, "box");
+    }
+    let camera = "eye = [1.2, 1.5, 2.4]\nlook_at = [0.0, 0.25, 0.0]\nfov_y_deg = 32\nresolution = [40, 40]";
+    let toml = write_scene(
+        dir,
+        "box",
+        &obj,
+        "newmtl floor\nKd 0.7 0.7 0.7\nnewmtl box\nKd 0.6 0.5 0.4\nnewmtl lamp\nKd 0 0 0\nKe 8 8 8\n",
+        camera,
+    );
+    Scene::load(&toml).expect("box scene")
+}
+
+/// Along the box's edges, PPM (next-event estimation and photons alike)
+/// agrees with the path tracer per pixel.
+///
+/// What remains is noise (the reference's ~2% a pixel at 8192 paths,
+/// PPM's over 512 passes of 25 000 photons, antialiasing at the crease
+/// included) and the radius's boundary bias: a query within r of a crease
+/// finds only the photons of its own face, so its disk reaches past the
+/// face and the indirect light there comes out dark (by up to half the
+/// indirect light at the crease itself, falling with the radius, r0 = 0.05
+/// about one pixel). Measured at this commit: mean relative error over the
+/// crease pixels 3.4% (nee) and 8.3% (photons), worst pixel 17% and 33%.
+/// Asserted: mean below 10%, every crease pixel below 40%.
+///
+/// What the normal rule changes here, measured with it disabled: at
+/// r0 = 0.05 nothing beyond noise; at r0 = 0.15 (3.5 pixels) with photons
+/// for direct light the front face glows 40% at its top edge without the
+/// rule and darkens by as much with it (the boundary bias, no longer hidden
+/// by photons of the wrong face); with next-event estimation the crease
+/// error is a third of that either way. docs/ESTIMATOR.md has the numbers.
+#[test]
+fn ppm_agrees_with_the_path_tracer_along_the_edges_of_a_box() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = box_on_a_plane(dir.path());
+    // Pixel footprint at the box: about 0.043.
+    let edges = crease_pixels(&scene, 0.1);
+    assert!(edges.len() > 60, "only {} crease pixels", edges.len());
+    let reference = render(
+        &scene,
+        RenderSettings {
+            integrator: Integrator::Path,
+            ..RenderSettings::default()
+        },
+        8192,
+    );
+    for direct in [DirectLight::Nee, DirectLight::Photons] {
+        let ppm = render(
+            &scene,
+            RenderSettings {
+                photons: 25_000,
+                radius: Some(0.05),
+                direct,
+                ..RenderSettings::default()
+            },
+            512,
+        );
+        let rel: Vec<(usize, f32)> = edges
+            .iter()
+            .map(|&i| {
+                let r = lum(reference[i]);
+                (i, (lum(ppm[i]) - r).abs() / r.max(0.02))
+            })
+            .collect();
+        let mean = rel.iter().map(|e| e.1).sum::<f32>() / rel.len() as f32;
+        let worst = rel
+            .iter()
+            .copied()
+            .fold((0, 0.0f32), |a, b| if b.1 > a.1 { b } else { a });
+        eprintln!(
+            "{direct:?}: {} edge pixels, mean relative error {mean:.4}, worst {:.4} at pixel {} ({} vs {})",
+            rel.len(),
+            worst.1,
+            worst.0,
+            lum(ppm[worst.0]),
+            lum(reference[worst.0])
+        );
+        assert!(
+            mean < 0.10,
+            "{direct:?}: mean relative error {mean} along the edges"
+        );
+        assert!(
+            worst.1 < 0.4,
+            "{direct:?}: edge pixel {} off by {}",
+            worst.0,
+            worst.1
+        );
+    }
+}
+
+/// A UV sphere of `rings × segments` with vertex normals (OBJ `vn`).
+/// `base` vertices (and no normals) precede it in the file.
+fn smooth_sphere(
+    centre: Vec3,
+    radius: f32,
+    rings: usize,
+    segments: usize,
+    material: &str,
+    base: usize,
+) -> String {
+    let mut s = String::new();
+    let index = |r: usize, k: usize| 1 + r * segments + (k % segments);
+    for r in 0..=rings {
+        let theta = std::f32::consts::PI * r as f32 / rings as f32;
+        for k in 0..segments {
+            let phi = 2.0 * std::f32::consts::PI * k as f32 / segments as f32;
+            let n = Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin());
+            let p = centre + n * radius;
+            s += &format!("v {} {} {}\nvn {} {} {}\n", p.x, p.y, p.z, n.x, n.y, n.z);
+        }
+    }
+    s += &format!("usemtl {material}\n");
+    for r in 0..rings {
+        for k in 0..segments {
+            let (a, b, c, d) = (index(r, k), index(r, k + 1), index(r + 1, k + 1), index(r + 1, k));
+            let f = |i: usize| format!("{}//{i}", base + i);
+            // Counter-clockwise seen from outside.
+            if r > 0 {
+                s += &format!("f {} {} {}\n", f(a), f(b), f(c));
+            }
+            if r + 1 < rings {
+                s += &format!("f {} {} {}\n", f(a), f(c), f(d));
+            }
+        }
+    }
+    s
+}
+
+/// A coarse (12 × 16) smooth-shaded diffuse sphere on a floor under a lamp:
+/// PPM with shading normals (the adjoint correction on photon bounces, the
+/// shading cosine at the deposit) converges to the path tracer over the
+/// sphere's pixels. The coarse tessellation makes shading and geometric
+/// normals differ by up to 11°, enough for the corrections to matter.
+///
+/// Tolerances: the reference's noise is ~2% a pixel, PPM's (512 passes of
+/// 25 000 photons) more on the sphere's underside, lit only by the floor.
+/// Measured at this commit: mean relative error 6.1% (nee), luminance ratio
+/// over the sphere 1.0006. Asserted: mean relative error below 10%, the
+/// sphere's mean luminance within 2%.
+#[test]
+fn ppm_converges_to_the_path_tracer_on_a_smooth_shaded_sphere() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let floor = [[-2., 0., -2.], [-2., 0., 2.], [2., 0., 2.], [2., 0., -2.]];
+    let lamp = [
+        [-0.4, 2.0, -0.4],
+        [0.4, 2.0, -0.4],
+        [0.4, 2.0, 0.4],
+        [-0.4, 2.0, 0.4],
+    ];
+    let obj = quad(floor, 0, "floor")
+        + &quad(lamp, 4, "lamp")
+        + &smooth_sphere(Vec3::new(0.0, 0.5, 0.0), 0.5, 12, 16, "ball", 8);
+    let camera = "eye = [0.0, 1.2, 2.6]\nlook_at = [0.0, 0.45, 0.0]\nfov_y_deg = 30\nresolution = [40, 40]";
+    let toml = write_scene(
+        dir.path(),
+        "ball",
+        &obj,
+        "newmtl floor\nKd 0.6 0.6 0.6\nnewmtl ball\nKd 0.7 0.7 0.7\nnewmtl lamp\nKd 0 0 0\nKe 6 6 6\n",
+        camera,
+    );
+    let scene = Scene::load(&toml).expect("ball scene");
+    let cam = &scene.camera;
+    let ball: Vec<usize> = (0..cam.pixels())
+        .filter(|&i| {
+            let (x, y) = (
+                (i % cam.width as usize) as f32 + 0.5,
+                (i / cam.width as usize) as f32 + 0.5,
+            );
+            scene.intersect(cam.eye, cam.direction(x, y)).is_some_and(|h| {
+                (h.position - Vec3::new(0.0, 0.5, 0.0)).length() < 0.51 && h.position.y > 0.05
+            })
+        })
+        .collect();
+    assert!(ball.len() > 200, "the sphere covers {} pixels", ball.len());
+    let reference = render(
+        &scene,
+        RenderSettings {
+            integrator: Integrator::Path,
+            ..RenderSettings::default()
+        },
+        8192,
+    );
+    for direct in [DirectLight::Nee, DirectLight::Photons] {
+        let ppm = render(
+            &scene,
+            RenderSettings {
+                photons: 25_000,
+                radius: Some(0.05),
+                direct,
+                ..RenderSettings::default()
+            },
+            512,
+        );
+        let rel = ball
+            .iter()
+            .map(|&i| {
+                let r = lum(reference[i]);
+                (lum(ppm[i]) - r).abs() / r.max(0.02)
+            })
+            .sum::<f32>()
+            / ball.len() as f32;
+        let sum = |img: &[[f32; 3]]| ball.iter().map(|&i| f64::from(lum(img[i]))).sum::<f64>();
+        let ratio = sum(&ppm) / sum(&reference);
+        eprintln!("{direct:?}: sphere mean relative error {rel:.4}, luminance ratio {ratio:.4}");
+        assert!(rel < 0.10, "{direct:?}: mean relative error {rel} on the sphere");
+        assert!(
+            (ratio - 1.0).abs() < 0.02,
+            "{direct:?}: luminance ratio {ratio} on the sphere"
+        );
+    }
+}
