@@ -286,3 +286,67 @@ fn ppm_converges_to_the_path_tracer_on_a_smooth_shaded_sphere() {
         );
     }
 }
+
+/// The disk fraction of `simppm::ppm::boundary_fraction` against its closed
+/// form: on a floor at distance d from a wall, the disk of radius r loses the
+/// circular segment beyond the wall, f = 1 − (acos(δ) − δ√(1−δ²))/π with
+/// δ = d/r (the polar estimate is exact in expectation over the rotation);
+/// 1 in the open, a quarter-disk-plus in a corner of two walls.
+#[test]
+fn boundary_fraction_matches_the_circular_segment() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let floor = [[-2., 0., -2.], [-2., 0., 2.], [2., 0., 2.], [2., 0., -2.]];
+    let wall = [[1., 0., -2.], [1., 2., -2.], [1., 2., 2.], [1., 0., 2.]]; // x = 1, faces -x
+    let back = [[-2., 0., -1.], [2., 0., -1.], [2., 2., -1.], [-2., 2., -1.]]; // z = -1, faces +z
+    let lamp = [
+        [-0.1, 1.9, -0.1],
+        [0.1, 1.9, -0.1],
+        [0.1, 1.9, 0.1],
+        [-0.1, 1.9, 0.1],
+    ];
+    let obj =
+        quad(floor, 0, "white") + &quad(wall, 4, "white") + &quad(back, 8, "white") + &quad(lamp, 12, "lamp");
+    let toml = write_scene(
+        dir.path(),
+        "crease",
+        &obj,
+        "newmtl white\nKd 0.5 0.5 0.5\nnewmtl lamp\nKd 0 0 0\nKe 1 1 1\n",
+        "eye = [0.0, 1.0, 1.5]\nlook_at = [0.0, 0.0, 0.0]\nresolution = [8, 8]",
+    );
+    let scene = Scene::load(&toml).expect("crease scene");
+    let floor_at = |x: f32, z: f32| {
+        scene
+            .intersect(Vec3::new(x, 1.0, z), Vec3::NEG_Y)
+            .expect("the floor")
+    };
+    let r = 0.1f32;
+    let mean = |x: f32, z: f32| {
+        let hit = floor_at(x, z);
+        let n = 4000;
+        (0..n)
+            .map(|i| {
+                f64::from(simppm::ppm::boundary_fraction(
+                    &scene,
+                    &hit,
+                    r,
+                    (i as f32 + 0.5) / n as f32,
+                ))
+            })
+            .sum::<f64>()
+            / f64::from(n)
+    };
+    assert!((mean(0.0, 0.0) - 1.0).abs() < 1e-9, "open floor");
+    for d in [0.01f32, 0.03, 0.05, 0.08] {
+        let delta = f64::from(d / r);
+        let want = 1.0 - (delta.acos() - delta * (1.0 - delta * delta).sqrt()) / std::f64::consts::PI;
+        let got = mean(1.0 - d, 0.0);
+        assert!(
+            (got - want).abs() < 0.01,
+            "d = {d}: fraction {got}, closed form {want}"
+        );
+    }
+    // In the corner of the two walls, at (d, d) from both: about a quarter
+    // of the disk plus the parts reaching towards the walls.
+    let corner = mean(1.0 - 0.005, -1.0 + 0.005);
+    assert!((0.25..0.4).contains(&corner), "corner fraction {corner}");
+}

@@ -29,7 +29,8 @@ pub struct Config {
 impl Config {
     /// Parses `ppm` or `path`, optionally followed by `:key=value,...` with
     /// keys `alpha`, `radius` (scene units), `rscale` (times the default
-    /// radius), `direct` (`nee` or `photons`), `photons` (paths per pass).
+    /// radius), `direct` (`nee` or `photons`), `lights` (light samples per
+    /// query), `boundary` (`on` or `off`), `photons` (paths per pass).
     pub fn parse(text: &str) -> Result<Self> {
         let bad = |m: String| Error::Settings(format!("config {text:?}: {m}"));
         let (base, rest) = text.split_once(':').unwrap_or((text, ""));
@@ -58,6 +59,18 @@ impl Config {
                 "alpha" => c.settings.alpha = num()?,
                 "radius" => c.settings.radius = Some(num()?),
                 "rscale" => c.radius_scale = num()?,
+                "boundary" => {
+                    c.settings.boundary_correction = match v {
+                        "on" => true,
+                        "off" => false,
+                        _ => return Err(bad(format!("boundary={v:?}: on or off"))),
+                    }
+                }
+                "lights" => {
+                    c.settings.light_samples = v
+                        .parse()
+                        .map_err(|_| bad(format!("lights={v:?} is not a count")))?
+                }
                 "photons" => {
                     c.settings.photons = v
                         .parse()
@@ -72,7 +85,7 @@ impl Config {
                 }
                 _ => {
                     return Err(bad(format!(
-                        "unknown key {k:?} (alpha, radius, rscale, direct, photons)"
+                        "unknown key {k:?} (alpha, radius, rscale, direct, lights, boundary, photons)"
                     )))
                 }
             }
@@ -221,7 +234,8 @@ pub fn curve(
 /// A Markdown table: one row per scene and checkpoint (the n-th checkpoint
 /// of every configuration side by side; its time is the first
 /// configuration's), one column per configuration (rel MSE), the ratio of
-/// the first to the last, and the reference's noise floor.
+/// the first to the last once the reference's noise floor is taken off
+/// both, and that floor.
 pub fn markdown(points: &[Point], floors: &[(String, f64)]) -> String {
     let mut configs: Vec<&str> = Vec::new();
     for p in points {
@@ -234,7 +248,11 @@ pub fn markdown(points: &[Point], floors: &[(String, f64)]) -> String {
         s += &format!(" {c} |");
     }
     if configs.len() >= 2 {
-        s += &format!(" {} / {} |", configs[0], configs[configs.len() - 1]);
+        s += &format!(
+            " {} / {}, noise floor removed |",
+            configs[0],
+            configs[configs.len() - 1]
+        );
     }
     s += " reference noise |\n|---|---|";
     for _ in 0..configs.len() + usize::from(configs.len() >= 2) + 1 {
@@ -271,13 +289,17 @@ pub fn markdown(points: &[Point], floors: &[(String, f64)]) -> String {
                     None => s += " – |",
                 }
             }
+            let floor = floors.iter().find(|f| f.0 == scene).map_or(f64::NAN, |f| f.1);
             if configs.len() >= 2 {
+                // The reference's own noise adds its floor to every error
+                // (independent noise); the ratio of what is left.
                 match (first, last) {
-                    (Some(a), Some(b)) if b > 0.0 => s += &format!(" {:.2}× |", a / b),
+                    (Some(a), Some(b)) if b > floor && a > floor => {
+                        s += &format!(" {:.2}× |", (a - floor) / (b - floor))
+                    }
                     _ => s += " – |",
                 }
             }
-            let floor = floors.iter().find(|f| f.0 == scene).map_or(f64::NAN, |f| f.1);
             s += &format!(" {floor:.1e} |\n");
         }
     }

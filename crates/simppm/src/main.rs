@@ -133,6 +133,14 @@ struct BenchKernelsArgs {
     profile: bool,
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Switch {
+    /// Enabled.
+    On,
+    /// Disabled.
+    Off,
+}
+
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum DirectArg {
     /// Next-event estimation (shadow rays); photons carry only bounced light.
@@ -160,7 +168,7 @@ struct SceneArgs {
     #[arg(long)]
     radius: Option<f32>,
     /// Radius schedule exponent: r_k^2 = r0^2 * k^(alpha-1).
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = simppm::ppm::DEFAULT_ALPHA)]
     alpha: f32,
     /// Seed of all random choices.
     #[arg(long, default_value_t = 0)]
@@ -171,6 +179,12 @@ struct SceneArgs {
     /// Direct light in the photon mapper: next-event estimation at the query locations, or photons.
     #[arg(long, value_enum, default_value_t = DirectArg::Nee)]
     direct: DirectArg,
+    /// Light samples (shadow rays) per query location and pass with --direct nee.
+    #[arg(long, default_value_t = simppm::render::DEFAULT_LIGHT_SAMPLES)]
+    light_samples: u32,
+    /// Divide each query's photons by the part of its disk on its own surface (tangent rays).
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    boundary_correction: Switch,
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -233,7 +247,7 @@ struct BenchQualityArgs {
     /// Built-in scenes.
     #[arg(long, value_delimiter = ',', default_values_t = ["cornell-box".to_string(), "cornell-glass".to_string(), "spot-room".to_string()])]
     scenes: Vec<String>,
-    /// Configurations: ppm or path, optionally with :key=value,... (alpha, radius, rscale, direct, photons).
+    /// Configurations: ppm or path, optionally with :key=value,... (alpha, radius, rscale, direct, lights, boundary, photons).
     #[arg(long, value_delimiter = ';', default_values_t = ["ppm".to_string(), "path".to_string()])]
     configs: Vec<String>,
     /// Checkpoints in seconds of render time (the last is each configuration's budget).
@@ -336,6 +350,8 @@ fn settings(args: &SceneArgs, integrator: Integrator) -> RenderSettings {
             DirectArg::Nee => DirectLight::Nee,
             DirectArg::Photons => DirectLight::Photons,
         },
+        light_samples: args.light_samples,
+        boundary_correction: args.boundary_correction == Switch::On,
         ..RenderSettings::default()
     }
 }

@@ -14,8 +14,14 @@ use std::f32::consts::PI;
 /// Photon paths traced per parallel task (fixed, so the photon order does not
 /// depend on the thread count).
 const PHOTON_CHUNK: usize = 4096;
-/// Expected photons within r0 of a query per pass that the default radius aims at.
-const DEFAULT_PHOTONS_IN_RADIUS: f32 = 96.0;
+/// Expected photons within r0 of a query per pass that the default radius
+/// aims at, counting every photon path's first diffuse hit (24: half the
+/// radius that 96 gave, which measured better at equal time with the
+/// boundary bias that the larger radius brings; docs/ESTIMATOR.md).
+const DEFAULT_PHOTONS_IN_RADIUS: f32 = 24.0;
+/// The default radius schedule exponent α (Knaus and Zwicker's 2/3:
+/// measured better than the seed's 1/2 at equal time; docs/ESTIMATOR.md).
+pub const DEFAULT_ALPHA: f32 = 2.0 / 3.0;
 
 /// Domain-separation tags for the sample streams.
 const CAMERA_STREAM: u32 = 0x00ca_3e7a;
@@ -69,7 +75,14 @@ pub struct CameraPass {
 
 /// Traces one jittered camera ray per pixel through specular bounces to its
 /// first non-specular hit.
-pub fn camera_pass(scene: &Scene, pass: u32, seed: u32, max_depth: u32, direct: DirectLight) -> CameraPass {
+pub fn camera_pass(scene: &Scene, pass: u32, settings: &CameraSettings) -> CameraPass {
+    let &CameraSettings {
+        seed,
+        max_depth,
+        direct,
+        light_samples,
+        boundary_radius,
+    } = settings;
     let cam = &scene.camera;
     let width = cam.width as usize;
     let rows: Vec<(Vec<Query>, Vec<[f32; 3]>)> = (0..cam.height as usize)
@@ -82,7 +95,17 @@ pub fn camera_pass(scene: &Scene, pass: u32, seed: u32, max_depth: u32, direct: 
                 let mut s = PathSampler::new(u64::from(pass), hash_words(&[seed, CAMERA_STREAM, pixel]));
                 let [jx, jy] = s.next2();
                 let dir = cam.direction(x as f32 + jx, y as f32 + jy);
-                let (q, e) = trace_camera_path(scene, cam.eye, dir, pixel, &mut s, max_depth, direct);
+                let (q, e) = trace_camera_path(
+                    scene,
+                    cam.eye,
+                    dir,
+                    pixel,
+                    &mut s,
+                    max_depth,
+                    direct,
+                    light_samples,
+                    boundary_radius,
+                );
                 if let Some(q) = q {
                     queries.push(q);
                 }
@@ -102,6 +125,7 @@ pub fn camera_pass(scene: &Scene, pass: u32, seed: u32, max_depth: u32, direct: 
     out
 }
 
+#[allow(clippy::too_many_arguments)]
 fn trace_camera_path(
     scene: &Scene,
     mut origin: Vec3,
@@ -110,6 +134,8 @@ fn trace_camera_path(
     s: &mut PathSampler,
     max_depth: u32,
     direct: DirectLight,
+    light_samples: u32,
+    boundary_radius: Option<f32>,
 ) -> (Option<Query>, Vec3) {
     let mut weight = Vec3::ONE;
     let mut emitted = Vec3::ZERO;
@@ -133,8 +159,19 @@ fn trace_camera_path(
             }
             let filter = weight * m.kd / PI;
             if direct == DirectLight::Nee {
-                emitted += filter * direct_light(scene, &hit, s);
+                let mut e = Vec3::ZERO;
+                for _ in 0..light_samples {
+                    e += direct_light(scene, &hit, s);
+                }
+                emitted += filter * e / light_samples.max(1) as f32;
             }
+            // The photons' share: divided by the part of the disk on this surface.
+            let filter = match boundary_radius {
+                Some(r) if r > 0.0 && r.is_finite() => {
+                    filter / boundary_fraction(scene, &hit, r, s.next_1d())
+                }
+                _ => filter,
+            };
             let q = Query::new(
                 hit.position.to_array(),
                 hit.shading_normal.to_array(),
@@ -153,6 +190,53 @@ fn trace_camera_path(
         dir = e.direction;
     }
     (None, emitted)
+}
+
+/// What shapes a pass's camera paths besides the scene.
+#[derive(Clone, Copy, Debug)]
+pub struct CameraSettings {
+    /// Seed of the render.
+    pub seed: u32,
+    /// Longest path in bounces.
+    pub max_depth: u32,
+    /// How direct light is counted.
+    pub direct: DirectLight,
+    /// Light samples (shadow rays) per query location with
+    /// [`DirectLight::Nee`].
+    pub light_samples: u32,
+    /// The pass's search radius, for [`boundary_fraction`]; `None` leaves
+    /// the filters uncorrected.
+    pub boundary_radius: Option<f32>,
+}
+
+/// Tangent rays per query location that [`boundary_fraction`] casts.
+const BOUNDARY_RAYS: usize = 4;
+/// The smallest disk fraction credited (a query in a three-way corner sees
+/// a quarter of its disk; below an eighth the estimate is all noise).
+const BOUNDARY_MIN_FRACTION: f32 = 0.125;
+
+/// The fraction of the disk of radius `r` about the query at `hit` that its
+/// own surface covers, from `BOUNDARY_RAYS` rays in the tangent plane at
+/// stratified angles (rotated by `u`): `(1/K) Σ (min(t_k, r)/r)²`, the
+/// polar area of the part reachable before another surface, over `π r²`.
+/// A query within `r` of a concave crease (a wall meeting the floor, the
+/// corner of a room, a box on a table) finds photons only on that part of
+/// its disk; dividing the flux by the whole disk made it dark there (the
+/// boundary bias). Convex edges, where the surface simply ends, are not
+/// detected (the rays find nothing). 1 in the open.
+pub fn boundary_fraction(scene: &Scene, hit: &crate::scene::SurfaceHit, r: f32, u: f32) -> f32 {
+    let n = hit.geometric_normal;
+    let (t, b) = crate::sampling::basis(n);
+    // Just above the surface, so the rays do not graze it.
+    let origin = hit.position + n * (1e-3 * r);
+    let mut sum = 0.0f32;
+    for k in 0..BOUNDARY_RAYS {
+        let phi = std::f32::consts::TAU * (k as f32 + u) / BOUNDARY_RAYS as f32;
+        let dir = t * phi.cos() + b * phi.sin();
+        let reach = scene.hit_distance(origin, dir, r).map_or(r, |d| d.min(r));
+        sum += (reach / r) * (reach / r);
+    }
+    (sum / BOUNDARY_RAYS as f32).max(BOUNDARY_MIN_FRACTION)
 }
 
 /// What shapes a pass's photons besides the scene.

@@ -4,14 +4,18 @@ use crate::error::{Error, Result};
 use crate::film::Film;
 use crate::path::path_pass;
 use crate::ppm::{
-    camera_pass, default_radius, photon_pass, photon_pass_into, radius_squared, DirectLight, PhotonBuffers,
-    PhotonSettings,
+    camera_pass, default_radius, photon_pass, photon_pass_into, radius_squared, CameraSettings, DirectLight,
+    PhotonBuffers, PhotonSettings,
 };
 use crate::scene::Scene;
 use crate::search::{BackendChoice, SearchEngine};
 use simppm_scheduler::dump::PassDump;
 use simppm_scheduler::SearchStats;
 use std::time::{Duration, Instant};
+
+/// Light samples per query location and pass by default (see
+/// docs/ESTIMATOR.md for the measurement).
+pub const DEFAULT_LIGHT_SAMPLES: u32 = 1;
 
 /// Which estimator fills the film.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -40,6 +44,12 @@ pub struct RenderSettings {
     pub max_depth: u32,
     /// How the photon mapper counts direct light.
     pub direct: DirectLight,
+    /// Light samples per query location and pass with [`DirectLight::Nee`].
+    pub light_samples: u32,
+    /// Divide each query's photon flux by the part of its disk that its own
+    /// surface covers ([`crate::ppm::boundary_fraction`]), against the
+    /// darkening at concave creases.
+    pub boundary_correction: bool,
     /// The range search's backend (the library default is the CPU; the
     /// command line's is `auto`).
     pub backend: BackendChoice,
@@ -54,10 +64,12 @@ impl Default for RenderSettings {
             integrator: Integrator::Ppm,
             photons: 200_000,
             radius: None,
-            alpha: 0.5,
+            alpha: crate::ppm::DEFAULT_ALPHA,
             seed: 0,
             max_depth: 16,
             direct: DirectLight::default(),
+            light_samples: DEFAULT_LIGHT_SAMPLES,
+            boundary_correction: true,
             backend: BackendChoice::Cpu,
             gpu_memory: None,
         }
@@ -111,6 +123,12 @@ impl<'a> Renderer<'a> {
         }
         if settings.integrator == Integrator::Ppm && settings.photons == 0 {
             return Err(Error::Settings("--photons must be at least 1".into()));
+        }
+        if settings.light_samples == 0 || settings.light_samples > 1024 {
+            return Err(Error::Settings(format!(
+                "--light-samples must be between 1 and 1024, got {}",
+                settings.light_samples
+            )));
         }
         if settings.photons > 1 << 28 {
             return Err(Error::Settings(format!(
@@ -194,6 +212,17 @@ impl<'a> Renderer<'a> {
         Ok(())
     }
 
+    fn camera_settings(&self, k: u32) -> CameraSettings {
+        let s = &self.settings;
+        CameraSettings {
+            seed: s.seed,
+            max_depth: s.max_depth,
+            direct: s.direct,
+            light_samples: s.light_samples,
+            boundary_radius: s.boundary_correction.then(|| self.radius(k)),
+        }
+    }
+
     fn photon_settings(&self) -> PhotonSettings {
         let s = &self.settings;
         PhotonSettings {
@@ -207,8 +236,7 @@ impl<'a> Renderer<'a> {
     /// The query locations and photons of pass `k`, exactly as the render
     /// would search them.
     pub fn pass_inputs(&self, k: u32) -> PassDump {
-        let s = &self.settings;
-        let cam = camera_pass(self.scene, k, s.seed, s.max_depth, s.direct);
+        let cam = camera_pass(self.scene, k, &self.camera_settings(k));
         let photons = photon_pass(self.scene, k, &self.photon_settings());
         PassDump {
             pass: k,
@@ -237,7 +265,7 @@ impl<'a> Renderer<'a> {
             Integrator::Ppm => {
                 // Phase 1: query locations from the camera.
                 let t = Instant::now();
-                let cam = camera_pass(self.scene, k, s.seed, s.max_depth, s.direct);
+                let cam = camera_pass(self.scene, k, &self.camera_settings(k));
                 report.camera = t.elapsed();
                 // Phase 2: photons from the lights.
                 let t = Instant::now();

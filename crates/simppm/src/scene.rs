@@ -334,6 +334,13 @@ impl Scene {
         Some(self.surface_hit(origin, dir, &hit))
     }
 
+    /// The distance to the closest surface along the ray within `t_max`.
+    pub fn hit_distance(&self, origin: Vec3, dir: Vec3, t_max: f32) -> Option<f32> {
+        self.bvh
+            .intersect(origin, dir, self.ray_epsilon(origin), t_max)
+            .map(|h| h.t)
+    }
+
     /// Whether the segment from `a` to `b` is blocked.
     pub fn occluded(&self, a: Vec3, b: Vec3) -> bool {
         let d = b - a;

@@ -60,6 +60,10 @@ impl Fingerprint {
                     crate::ppm::DirectLight::Photons => "photons".to_string(),
                 },
             ));
+            pairs.push(("boundary_correction", s.boundary_correction.to_string()));
+            if s.direct == crate::ppm::DirectLight::Nee {
+                pairs.push(("light_samples", s.light_samples.to_string()));
+            }
         }
         Self(pairs.into_iter().map(|(k, v)| (k.to_string(), v)).collect())
     }
