@@ -96,9 +96,11 @@ fn box_on_a_plane(dir: &std::path::Path) -> Scene {
 /// finds only the photons of its own face, so its disk reaches past the
 /// face and the indirect light there comes out dark (by up to half the
 /// indirect light at the crease itself, falling with the radius, r0 = 0.05
-/// about one pixel). Measured at this commit: mean relative error over the
-/// crease pixels 3.4% (nee) and 8.3% (photons), worst pixel 17% and 33%.
-/// Asserted: mean below 10%, every crease pixel below 40%.
+/// about one pixel; the boundary correction, on by default, takes it off
+/// the concave creases, not the convex ones). Measured at this commit
+/// (deterministic: fixed seeds): mean relative error over the crease pixels
+/// 2.8% (nee) and 8.0% (photons), worst pixel 13% and 36% (photons: a
+/// convex edge, dark). Asserted: mean below 10%, every crease pixel below 40%.
 ///
 /// What the normal rule changes here, measured with it disabled: at
 /// r0 = 0.05 nothing beyond noise; at r0 = 0.15 (3.5 pixels) with photons
@@ -211,9 +213,9 @@ fn smooth_sphere(
 ///
 /// Tolerances: the reference's noise is ~2% a pixel, PPM's (512 passes of
 /// 25 000 photons) more on the sphere's underside, lit only by the floor.
-/// Measured at this commit: mean relative error 6.1% (nee), luminance ratio
-/// over the sphere 1.0006. Asserted: mean relative error below 10%, the
-/// sphere's mean luminance within 2%.
+/// Measured at this commit: mean relative error 3.7% (nee) and 5.1%
+/// (photons), luminance ratio over the sphere 1.0009 and 1.0032. Asserted:
+/// mean relative error below 10%, the sphere's mean luminance within 2%.
 #[test]
 fn ppm_converges_to_the_path_tracer_on_a_smooth_shaded_sphere() {
     let dir = tempfile::tempdir().expect("tempdir");
