@@ -352,3 +352,75 @@ fn boundary_fraction_matches_the_circular_segment() {
     let corner = mean(1.0 - 0.005, -1.0 + 0.005);
     assert!((0.25..0.4).contains(&corner), "corner fraction {corner}");
 }
+
+/// `--max-depth D` truncates the same light paths in the path tracer and in
+/// the photon mapper (camera and photon sides together, both direct modes):
+/// on the Cornell box at D = 1 (direct light only) and D = 2 (one bounce
+/// more, about half again as bright), the mean radiance agrees within 2%
+/// (measured: −0.2% and −0.9% with next-event estimation, −1.3% and −1.6%
+/// with photons for direct light, whose convex edges stay a little dark). An
+/// off-by-one on either side moves a mean by the difference between the
+/// two depths, twenty times the tolerance.
+#[test]
+fn max_depth_truncates_the_same_paths_in_every_integrator() {
+    let mut scene = Scene::default_scene().expect("default scene");
+    let c = scene.camera.clone();
+    scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, Vec3::Y, c.fov_y_deg, 24, 24);
+    // The lamp's pixels are left out: seen directly at radiance ~17, their
+    // antialiasing noise over 64 passes would dominate the mean.
+    let lamp: Vec<bool> = {
+        let cam = &scene.camera;
+        (0..cam.pixels())
+            .map(|i| {
+                let (x, y) = ((i % 24) as f32, (i / 24) as f32);
+                [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+                    .iter()
+                    .any(|&(dx, dy)| {
+                        scene
+                            .intersect(cam.eye, cam.direction(x + dx, y + dy))
+                            .is_some_and(|h| scene.materials[h.material as usize].is_emissive())
+                    })
+            })
+            .collect()
+    };
+    let mean = |img: &[[f32; 3]]| {
+        let kept: Vec<f64> = img
+            .iter()
+            .zip(&lamp)
+            .filter(|(_, &l)| !l)
+            .map(|(&p, _)| f64::from(lum(p)))
+            .collect();
+        kept.iter().sum::<f64>() / kept.len() as f64
+    };
+    let mut means = Vec::new();
+    for max_depth in [1u32, 2] {
+        let path = mean(&render(
+            &scene,
+            RenderSettings {
+                integrator: Integrator::Path,
+                max_depth,
+                ..RenderSettings::default()
+            },
+            2048,
+        ));
+        for direct in [DirectLight::Nee, DirectLight::Photons] {
+            let ppm = mean(&render(
+                &scene,
+                RenderSettings {
+                    photons: 50_000,
+                    max_depth,
+                    direct,
+                    ..RenderSettings::default()
+                },
+                64,
+            ));
+            eprintln!("max depth {max_depth}, {direct:?}: ppm mean {ppm:.5}, path tracer {path:.5}");
+            assert!(
+                (ppm - path).abs() < 0.02 * path,
+                "max depth {max_depth}, {direct:?}: ppm {ppm} vs path tracer {path}"
+            );
+        }
+        means.push(path);
+    }
+    assert!(means[1] > 1.1 * means[0], "depth 2 adds a bounce: {means:?}");
+}
