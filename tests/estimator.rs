@@ -97,10 +97,12 @@ fn box_on_a_plane(dir: &std::path::Path) -> Scene {
 /// face and the indirect light there comes out dark (by up to half the
 /// indirect light at the crease itself, falling with the radius, r0 = 0.05
 /// about one pixel; the boundary correction, on by default, takes it off
-/// the concave creases, not the convex ones). Measured at this commit
+/// the concave creases and the convex edges alike). Measured at this commit
 /// (deterministic: fixed seeds): mean relative error over the crease pixels
-/// 2.8% (nee) and 8.0% (photons), worst pixel 13% and 36% (photons: a
-/// convex edge, dark). Asserted: mean below 10%, every crease pixel below 40%.
+/// 2.0% (nee) and 3.5% (photons), worst pixel 13% and 19%; with the
+/// correction blind to convex edges (before) 2.8% and 8.0%, worst 13% and
+/// 36% (photons: a convex edge, dark). Asserted: mean below 6%, every
+/// crease pixel below 30%.
 ///
 /// What the normal rule changes here, measured with it disabled: at
 /// r0 = 0.05 nothing beyond noise; at r0 = 0.15 (3.5 pixels) with photons
@@ -155,11 +157,11 @@ fn ppm_agrees_with_the_path_tracer_along_the_edges_of_a_box() {
             lum(reference[worst.0])
         );
         assert!(
-            mean < 0.10,
+            mean < 0.06,
             "{direct:?}: mean relative error {mean} along the edges"
         );
         assert!(
-            worst.1 < 0.4,
+            worst.1 < 0.3,
             "{direct:?}: edge pixel {} off by {}",
             worst.0,
             worst.1
@@ -351,6 +353,79 @@ fn boundary_fraction_matches_the_circular_segment() {
     // of the disk plus the parts reaching towards the walls.
     let corner = mean(1.0 - 0.005, -1.0 + 0.005);
     assert!((0.25..0.4).contains(&corner), "corner fraction {corner}");
+}
+
+/// The disk fraction at a convex edge and at shallow bends: on a plate
+/// ending at x = 1 over a drop deeper than the radius (a table's edge), the
+/// disk loses the same circular segment as at a wall, now found by probing
+/// for the surface beneath the tangent plane (placed within r/16 along each
+/// direction: measured within 0.005 of the closed form at these distances,
+/// asserted within 0.01); where the plate bends by 20° up or down instead,
+/// photons beyond the bend still count, so the fraction stays 1.
+#[test]
+fn boundary_fraction_finds_convex_edges_and_ignores_shallow_bends() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let h = 20f32.to_radians().tan();
+    let strip = |z0: f32, z1: f32| [[-2., 0., z0], [-2., 0., z1], [1., 0., z1], [1., 0., z0]];
+    let ramp = |z0: f32, z1: f32, y: f32| [[1., 0., z0], [1., 0., z1], [2., y, z1], [2., y, z0]];
+    let ground = [[-3., -2., -3.], [-3., -2., 3.], [3., -2., 3.], [3., -2., -3.]];
+    let lamp = [
+        [-0.1, 1.9, -0.1],
+        [0.1, 1.9, -0.1],
+        [0.1, 1.9, 0.1],
+        [-0.1, 1.9, 0.1],
+    ];
+    let obj = quad(strip(-2.0, -1.2), 0, "white")
+        + &quad(strip(-0.4, 0.4), 4, "white")
+        + &quad(ramp(-0.4, 0.4, h), 8, "white")
+        + &quad(strip(1.2, 2.0), 12, "white")
+        + &quad(ramp(1.2, 2.0, -h), 16, "white")
+        + &quad(ground, 20, "white")
+        + &quad(lamp, 24, "lamp");
+    let toml = write_scene(
+        dir.path(),
+        "edges",
+        &obj,
+        "newmtl white\nKd 0.5 0.5 0.5\nnewmtl lamp\nKd 0 0 0\nKe 1 1 1\n",
+        "eye = [0.0, 1.0, 1.5]\nlook_at = [0.0, 0.0, 0.0]\nresolution = [8, 8]",
+    );
+    let scene = Scene::load(&toml).expect("edge scene");
+    let r = 0.1f32;
+    let mean = |x: f32, z: f32| {
+        let hit = scene
+            .intersect(Vec3::new(x, 1.0, z), Vec3::NEG_Y)
+            .expect("the plate");
+        assert!(hit.position.y.abs() < 1e-4, "hit the plate at {x}, {z}");
+        let n = 4000;
+        (0..n)
+            .map(|i| {
+                f64::from(simppm::ppm::boundary_fraction(
+                    &scene,
+                    &hit,
+                    r,
+                    (i as f32 + 0.5) / n as f32,
+                ))
+            })
+            .sum::<f64>()
+            / f64::from(n)
+    };
+    for d in [0.01f32, 0.03, 0.05, 0.08] {
+        let delta = f64::from(d / r);
+        let want = 1.0 - (delta.acos() - delta * (1.0 - delta * delta).sqrt()) / std::f64::consts::PI;
+        let got = mean(1.0 - d, -1.6);
+        eprintln!("edge at {d}: fraction {got:.4}, closed form {want:.4}");
+        assert!(
+            (got - want).abs() < 0.01,
+            "d = {d}: fraction {got} at the edge, closed form {want}"
+        );
+        for (z, bend) in [(0.0, "up"), (1.6, "down")] {
+            let got = mean(1.0 - d, z);
+            assert!(
+                (got - 1.0).abs() < 1e-6,
+                "d = {d}: fraction {got} before a 20° bend {bend}"
+            );
+        }
+    }
 }
 
 /// `--max-depth D` truncates the same light paths in the path tracer and in

@@ -334,11 +334,10 @@ impl Scene {
         Some(self.surface_hit(origin, dir, &hit))
     }
 
-    /// The distance to the closest surface along the ray within `t_max`.
-    pub fn hit_distance(&self, origin: Vec3, dir: Vec3, t_max: f32) -> Option<f32> {
-        self.bvh
-            .intersect(origin, dir, self.ray_epsilon(origin), t_max)
-            .map(|h| h.t)
+    /// The closest surface hit along the ray within `t_max`, if any.
+    pub fn intersect_within(&self, origin: Vec3, dir: Vec3, t_max: f32) -> Option<SurfaceHit> {
+        let hit = self.bvh.intersect(origin, dir, self.ray_epsilon(origin), t_max)?;
+        Some(self.surface_hit(origin, dir, &hit))
     }
 
     /// Whether the segment from `a` to `b` is blocked.
@@ -353,7 +352,7 @@ impl Scene {
     /// Offset along rays that keeps them from hitting the surface they leave.
     /// A fixed part from the scene size plus a few ulps of the coordinate.
     #[inline]
-    fn ray_epsilon(&self, p: Vec3) -> f32 {
+    pub fn ray_epsilon(&self, p: Vec3) -> f32 {
         self.epsilon + p.abs().max_element() * 4e-6
     }
 
