@@ -1,6 +1,7 @@
 // bfs_children: one invocation per child c = 2 node + side: its record (query range, photon count,
 // box, stall count, status) and its entries in the six count columns (counts[k C + c]; child 0 also
-// writes the trailing zero at counts[6 C]). Twin: level::children.
+// writes the trailing zero at counts[6 C]); a leaf raises max_leaf (atomic maximum) to its photon
+// count, which sizes the radiance dispatches. Twin: level::children.
 #version 450
 #extension GL_GOOGLE_include_directive : require
 #include "bfs.glsl"
@@ -17,6 +18,7 @@ layout(std430, binding = 5) readonly buffer RightFlags { uint fr[]; };
 layout(std430, binding = 6) readonly buffer RightRanks { uint rr[]; };
 layout(std430, binding = 7) writeonly buffer Children { uint children[]; };
 layout(std430, binding = 8) writeonly buffer Counts { uint counts[]; };
+layout(std430, binding = 9) buffer MaxLeaf { uint max_leaf; };
 
 void main() {
     uint c = element_index();
@@ -78,6 +80,9 @@ void main() {
     counts[COL_ACTIVE_PHOTONS * n + c] = is_active ? cp_cnt : 0u;
     counts[COL_LEAVES * n + c] = is_leaf ? 1u : 0u;
     counts[COL_LEAF_PHOTONS * n + c] = is_leaf ? cp_cnt : 0u;
+    if (is_leaf) {
+        atomicMax(max_leaf, cp_cnt);
+    }
     counts[COL_LEAF_WORK * n + c] = is_leaf ? (cq_cnt + RADIANCE_WG - 1u) / RADIANCE_WG : 0u;
     if (c == 0u) {
         counts[COLUMNS * n] = 0u;

@@ -1,10 +1,13 @@
 // bfs_radiance: AddRadiance over the leaves. One workgroup per work item (a chunk of WG queries of
 // one leaf, found by binary search over the leaves' first work items); the leaf's photons are
-// staged through shared memory in tiles of WG. Each query sums, in leaf order (ascending photon
-// index, the order of the CPU searches), the flux of the photons in range that it accepts (facing
-// its front, landed on a surface whose normal agrees within 60 degrees, depth within its limit:
-// crate::accepts, the same products in the same order), and writes filter * sum * norm, its hit count and the pairs tested at its own index: one writer
-// per query, no atomics, deterministic. Twin: level::radiance.
+// staged through shared memory in tiles of WG. Each query continues its flux sum (over earlier
+// photon groups and dispatches; zero at first) with the leaf's photons word4 .. word4 +
+// RADIANCE_PHOTONS in leaf order (ascending photon index, the order of the CPU
+// searches) with the photons in range that it accepts (facing its front, landed on a surface whose
+// normal agrees within 60 degrees, depth within its limit: crate::accepts, the same operations in
+// the same order), writes the sum back and adds its hit count and the pairs tested, all at its
+// own index: one writer per query, no atomics, deterministic. The host applies filter and
+// normalisation. Twin: level::radiance.
 #version 450
 #extension GL_GOOGLE_include_directive : require
 #include "bfs.glsl"
@@ -16,14 +19,14 @@ layout(std430, binding = 1) readonly buffer Partitioned { vec4 qp[]; };
 layout(std430, binding = 2) readonly buffer LeafElements { vec4 leaf_pe[]; };
 // Query normal xyz and its photon depth limit (w, as bits).
 layout(std430, binding = 3) readonly buffer QueryNormals { vec4 q_normal[]; };
-layout(std430, binding = 4) readonly buffer QueryFilters { vec4 q_filter[]; };
 // Photon direction of arrival xyz and its octahedral surface normal (w, as bits).
-layout(std430, binding = 5) readonly buffer PhotonDirections { vec4 p_dir[]; };
+layout(std430, binding = 4) readonly buffer PhotonDirections { vec4 p_dir[]; };
 // Photon flux xyz and its depth (w, as bits).
-layout(std430, binding = 6) readonly buffer PhotonFlux { vec4 p_flux[]; };
-layout(std430, binding = 7) writeonly buffer Radiance { vec4 radiance[]; };
-layout(std430, binding = 8) writeonly buffer Hits { uint hits_out[]; };
-layout(std430, binding = 9) writeonly buffer Tested { uint tested[]; };
+layout(std430, binding = 5) readonly buffer PhotonFlux { vec4 p_flux[]; };
+// Per-query flux sums so far (xyz), read and written back.
+layout(std430, binding = 6) buffer Sums { vec4 sums[]; };
+layout(std430, binding = 7) buffer Hits { uint hits_out[]; };
+layout(std430, binding = 8) buffer Tested { uint tested[]; };
 
 shared vec4 s_pos[WG];
 shared vec4 s_dir[WG];
@@ -65,6 +68,11 @@ void main() {
     uint q_cnt = leaves[l + L_Q_CNT];
     uint p_off = leaves[l + L_P_OFF];
     uint p_cnt = leaves[l + L_P_CNT];
+    uint p_begin = params.word4;
+    if (p_begin >= p_cnt) {
+        return; // uniform: the workgroup's queries share one leaf
+    }
+    uint p_end = min(p_cnt, p_begin + RADIANCE_PHOTONS);
     uint lane = gl_LocalInvocationID.x;
     uint local = (w - leaves[l + L_W_OFF]) * WG + lane;
     bool is_active = local < q_cnt;
@@ -85,10 +93,16 @@ void main() {
     precise float sx = 0.0;
     precise float sy = 0.0;
     precise float sz = 0.0;
+    if (is_active) {
+        vec4 s = sums[index];
+        sx = s.x;
+        sy = s.y;
+        sz = s.z;
+    }
     uint hits = 0u;
-    for (uint tile = 0u; tile < p_cnt; tile += WG) {
+    for (uint tile = p_begin; tile < p_end; tile += WG) {
         uint k = tile + lane;
-        if (k < p_cnt) {
+        if (k < p_end) {
             vec4 e = leaf_pe[p_off + k];
             uint pi = floatBitsToUint(e.w);
             s_pos[lane] = e;
@@ -98,7 +112,7 @@ void main() {
             s_flux[lane] = p_flux[pi];
         }
         barrier();
-        uint m = min(WG, p_cnt - tile);
+        uint m = min(WG, p_end - tile);
         if (is_active) {
             for (uint j = 0u; j < m; j++) {
                 vec3 p = s_pos[j].xyz;
@@ -128,13 +142,8 @@ void main() {
         barrier();
     }
     if (is_active) {
-        vec3 filt = q_filter[index].xyz;
-        float norm = uintBitsToFloat(params.word4);
-        precise float rx = filt.x * sx * norm;
-        precise float ry = filt.y * sy * norm;
-        precise float rz = filt.z * sz * norm;
-        radiance[index] = vec4(rx, ry, rz, 0.0);
-        hits_out[index] = hits;
-        tested[index] = p_cnt;
+        sums[index] = vec4(sx, sy, sz, 0.0);
+        hits_out[index] += hits;
+        tested[index] += p_end - p_begin;
     }
 }

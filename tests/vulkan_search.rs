@@ -88,75 +88,131 @@ fn sets(seed: u64, nq: usize, np: usize, clustered: bool) -> (Vec<Query>, Vec<Ph
     (queries, photons)
 }
 
-type Levels = Vec<(u32, &'static str, Vec<u32>)>;
+/// One buffer of one step, as the observer saw it.
+struct Level {
+    step: u32,
+    name: &'static str,
+    words: Vec<u32>,
+    query_base: usize,
+    photon_base: usize,
+}
 
+type Levels = Vec<Level>;
+
+fn observe(levels: &mut Levels) -> impl FnMut(Snapshot<'_>) + '_ {
+    |s: Snapshot<'_>| {
+        levels.push(Level {
+            step: s.step,
+            name: s.name,
+            words: s.words.to_vec(),
+            query_base: s.query_base,
+            photon_base: s.photon_base,
+        })
+    }
+}
+
+/// The same search on the CPU twins and on Vulkan, both scheduled as for a
+/// device that binds at most `max_binding` bytes (the device's own limit
+/// when `None`), every level's buffers recorded.
 fn run_both(
     backend: &mut VulkanSearch,
     queries: &[Query],
     photons: &[Photon],
     params: &BfsParams,
+    max_binding: Option<u64>,
 ) -> (BfsOutput, Levels, Levels) {
+    let device = u64::from(backend.context().info().max_storage_buffer_range);
     let mut cpu_levels = Vec::new();
     let mut gpu_levels = Vec::new();
+    let mut twins = CpuBackend {
+        budget: None,
+        max_binding_bytes: Some(max_binding.unwrap_or(device).min(device)),
+    };
     let cpu = bfs::search(
-        &mut CpuBackend::default(),
+        &mut twins,
         queries,
         photons,
         params,
-        Some(&mut |s: Snapshot<'_>| cpu_levels.push((s.step, s.name, s.words.to_vec()))),
+        Some(&mut observe(&mut cpu_levels)),
     )
     .expect("cpu search");
+    backend.set_max_binding_bytes(max_binding);
     let gpu = bfs::search(
         &mut *backend,
         queries,
         photons,
         params,
-        Some(&mut |s: Snapshot<'_>| gpu_levels.push((s.step, s.name, s.words.to_vec()))),
-    )
-    .expect("vulkan search");
+        Some(&mut observe(&mut gpu_levels)),
+    );
+    backend.set_max_binding_bytes(None);
+    let gpu = gpu.expect("vulkan search");
     assert_no_validation_messages(backend);
-    assert_eq!(gpu.hits, cpu.hits);
+    assert_eq!(
+        (gpu.levels, gpu.batches, gpu.forced_leaves, gpu.groups),
+        (cpu.levels, cpu.batches, cpu.forced_leaves, cpu.groups),
+        "levels, batches, forced leaves and groups"
+    );
     assert_eq!(gpu.stats, cpu.stats);
-    assert_eq!((gpu.levels, gpu.batches), (cpu.levels, cpu.batches));
+    assert!(
+        gpu.hits == cpu.hits,
+        "per-query pair counts differ from the twins'"
+    );
     (gpu, cpu_levels, gpu_levels)
 }
 
 /// Every buffer of every level, bit for bit: integer buffers must match
 /// exactly, and so do the float ones (boxes, positions), because the kernels
-/// repeat the twins' operations in order with `precise`.
+/// repeat the twins' operations in order with `precise`. A mismatch names
+/// the first step and buffer that differ and where.
 fn assert_levels_equal(cpu: &Levels, gpu: &Levels) {
-    assert_eq!(cpu.len(), gpu.len(), "different number of level buffers");
-    for ((s, name, want), (t, got_name, got)) in cpu.iter().zip(gpu) {
-        assert_eq!((s, name), (t, got_name));
-        if want != got {
-            let first = want.iter().zip(got).position(|(a, b)| a != b);
+    for (want, got) in cpu.iter().zip(gpu) {
+        assert_eq!(
+            (want.step, want.name),
+            (got.step, got.name),
+            "the schedules part: step {} buffer {} against step {} buffer {}",
+            want.step,
+            want.name,
+            got.step,
+            got.name
+        );
+        if want.words != got.words {
+            let first = want.words.iter().zip(&got.words).position(|(a, b)| a != b);
             panic!(
-                "step {s}: buffer {name} differs ({} vs {} words, first difference at {first:?})",
-                want.len(),
-                got.len()
+                "step {} (query group at {}, photon group at {}): buffer {} differs first ({} vs {} words, \
+                 first different word {first:?}: twin {:?}, vulkan {:?})",
+                want.step,
+                want.query_base,
+                want.photon_base,
+                want.name,
+                want.words.len(),
+                got.words.len(),
+                first.map(|i| want.words[i]),
+                first.and_then(|i| got.words.get(i).copied()),
             );
         }
     }
+    assert_eq!(cpu.len(), gpu.len(), "different number of level buffers");
 }
 
 /// The pairs the search found, rebuilt from the leaves the GPU produced
-/// (test mode): each query's leaf photons within the radius, ascending.
+/// (test mode): each query's leaf photons within the radius, ascending, over
+/// every photon group.
 fn pairs_from_leaves(levels: &Levels, queries: &[Query], photons: &[Photon], r: f32) -> Vec<Vec<u32>> {
     let mut pairs = vec![Vec::new(); queries.len()];
-    let mut seen = vec![0u32; queries.len()];
-    let find = |step: u32, name: &str| -> &Vec<u32> {
-        &levels
-            .iter()
-            .find(|(s, n, _)| *s == step && *n == name)
-            .unwrap_or_else(|| panic!("no {name} at step {step}"))
-            .2
-    };
-    let steps = levels.iter().map(|l| l.0).max().unwrap_or(0);
+    let mut seen = std::collections::HashSet::new();
+    let steps = levels.iter().map(|l| l.step).max().unwrap_or(0);
     for step in 1..=steps {
-        let leaves = find(step, "leaves");
-        let qp = find(step, "partitioned query elements");
-        let lpe = find(step, "leaf photon elements");
-        for l in leaves.chunks_exact(leaf::WORDS) {
+        let find =
+            |name: &str| -> Option<&Level> { levels.iter().find(|l| l.step == step && l.name == name) };
+        let (Some(leaves), Some(qp), Some(lpe)) = (
+            find("leaves"),
+            find("partitioned query elements"),
+            find("leaf photon elements"),
+        ) else {
+            panic!("step {step} lacks its leaves");
+        };
+        let (qb, pb) = (leaves.query_base, leaves.photon_base);
+        for l in leaves.words.chunks_exact(leaf::WORDS) {
             let (q_off, q_cnt, p_off, p_cnt) = (
                 l[leaf::Q_OFF] as usize,
                 l[leaf::Q_CNT] as usize,
@@ -164,53 +220,57 @@ fn pairs_from_leaves(levels: &Levels, queries: &[Query], photons: &[Photon], r: 
                 l[leaf::P_CNT] as usize,
             );
             for e in q_off..q_off + q_cnt {
-                let qi = qp[4 * e + 3] as usize;
-                seen[qi] += 1;
+                let qi = qb + qp.words[4 * e + 3] as usize;
+                assert!(
+                    seen.insert((qi, pb)),
+                    "query {qi} reached two leaves of one photon group"
+                );
                 let q = &queries[qi];
-                pairs[qi] = (p_off..p_off + p_cnt)
-                    .map(|e| lpe[4 * e + 3])
-                    .filter(|&p| simppm_scheduler::in_range(q, &photons[p as usize], r * r))
-                    .collect();
+                pairs[qi].extend(
+                    (p_off..p_off + p_cnt)
+                        .map(|e| (pb + lpe.words[4 * e + 3] as usize) as u32)
+                        .filter(|&p| simppm_scheduler::in_range(q, &photons[p as usize], r * r)),
+                );
             }
         }
     }
-    assert!(seen.iter().all(|&s| s <= 1), "a query reached two leaves");
     pairs
 }
 
 fn check(ctx: &mut VulkanSearch, queries: &[Query], photons: &[Photon], params: &BfsParams) -> BfsOutput {
+    check_with(ctx, queries, photons, params, None)
+}
+
+/// Vulkan against the twins level by level, the pairs against brute force,
+/// the radiance against the recursive search bit for bit.
+fn check_with(
+    ctx: &mut VulkanSearch,
+    queries: &[Query],
+    photons: &[Photon],
+    params: &BfsParams,
+    max_binding: Option<u64>,
+) -> BfsOutput {
     let r = params.search.radius;
-    let (gpu, cpu_levels, gpu_levels) = run_both(ctx, queries, photons, params);
+    let (gpu, cpu_levels, gpu_levels) = run_both(ctx, queries, photons, params, max_binding);
     assert_levels_equal(&cpu_levels, &gpu_levels);
     let want = simppm_scheduler::brute_force_pairs(queries, photons, r);
     let counts: Vec<u32> = want.iter().map(|p| p.len() as u32).collect();
-    assert_eq!(gpu.hits, counts, "per-query pair counts differ from brute force");
+    assert!(
+        gpu.hits == counts,
+        "per-query pair counts differ from brute force"
+    );
     let from_leaves = pairs_from_leaves(&gpu_levels, queries, photons, r);
     for (i, (a, b)) in from_leaves.iter().zip(&want).enumerate() {
         assert!(a == b, "query {i}: pairs differ from brute force");
     }
-    // Radiance against the recursive search: the tolerance is a relative
-    // 1e-6 of the largest value (float sums in the same order should give
-    // bit-identical results, which the assertion below also reports).
+    // The recursive search sums the same photons in the same order and
+    // multiplies the same way: bit for bit.
     let (recursive, _) = simppm_scheduler::radiance(queries, photons, &params.search);
-    let scale = recursive
-        .iter()
-        .flatten()
-        .fold(0.0f32, |m, v| m.max(v.abs()))
-        .max(f32::MIN_POSITIVE);
-    let worst = gpu
-        .radiance
-        .iter()
-        .flatten()
-        .zip(recursive.iter().flatten())
-        .map(|(a, b)| (a - b).abs() / scale)
-        .fold(0.0f32, f32::max);
-    assert!(
-        worst <= 1e-6,
-        "radiance differs from the recursive search by {worst} (relative)"
-    );
-    if worst > 0.0 {
-        eprintln!("note: radiance not bit-identical to the recursive search (max relative {worst})");
+    if let Some(i) = (0..queries.len()).find(|&i| gpu.radiance[i] != recursive[i]) {
+        panic!(
+            "query {i}: radiance {:?} differs from the recursive search's {:?}",
+            gpu.radiance[i], recursive[i]
+        );
     }
     gpu
 }
@@ -230,31 +290,38 @@ fn random_and_clustered_sets_match_brute_force_and_the_cpu_levels() {
     }
 }
 
+/// Real passes of every built-in scene (at 48 × 48) at three photon counts
+/// (×1, ×4, ×16) and at passes 1 and 1024 (the radius shrunk), level by level
+/// against the twins; the largest also as on a device that binds 256 KiB,
+/// so that the photons are searched in groups as spot-room's millions are
+/// on lavapipe's 128 MiB bindings.
 #[test]
-fn dumped_real_passes_of_the_default_scene() {
+fn dumped_real_passes_of_every_built_in_scene() {
     let mut ctx = context();
-    let mut scene = simppm::Scene::default_scene().expect("default scene");
-    let c = scene.camera.clone();
-    scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 48);
-    let settings = simppm::RenderSettings {
-        photons: 10_000,
-        ..simppm::RenderSettings::default()
-    };
-    let renderer = simppm::Renderer::new(&scene, settings).expect("settings");
-    for pass in [1, 9] {
-        let dump = renderer.pass_inputs(pass);
-        check(
-            &mut ctx,
-            &dump.queries,
-            &dump.photons,
-            &BfsParams::new(dump.radius),
-        );
-        check(
-            &mut ctx,
-            &dump.queries,
-            &dump.photons,
-            &BfsParams::new(dump.radius * 3.0),
-        );
+    for name in simppm::scene::BUILTIN_SCENES {
+        let mut scene = simppm::Scene::builtin(name).expect("built-in scene");
+        let c = scene.camera.clone();
+        scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 48);
+        for scale in [1usize, 4, 16] {
+            let settings = simppm::RenderSettings {
+                photons: 2_500 * scale,
+                ..simppm::RenderSettings::default()
+            };
+            let renderer = simppm::Renderer::new(&scene, settings).expect("settings");
+            for pass in [1, 1024] {
+                let dump = renderer.pass_inputs(pass);
+                let params = BfsParams::new(dump.radius);
+                check(&mut ctx, &dump.queries, &dump.photons, &params);
+                if scale == 16 {
+                    let out = check_with(&mut ctx, &dump.queries, &dump.photons, &params, Some(256 << 10));
+                    assert!(
+                        out.groups > 0,
+                        "{name}: {} photons fit 256 KiB",
+                        dump.photons.len()
+                    );
+                }
+            }
+        }
     }
 }
 
@@ -292,49 +359,43 @@ fn stress_cases_give_right_answers_without_validation_messages() {
     }
 }
 
+/// Every built-in scene renders the same image bytes with both backends,
+/// and every pass of the Vulkan render ran on Vulkan (whatever the
+/// environment: a fallback to the CPU would compare the CPU with itself).
 #[test]
-fn the_default_scene_renders_the_same_with_both_backends() {
-    let mut scene = simppm::Scene::default_scene().expect("default scene");
-    let c = scene.camera.clone();
-    scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 64, 64);
-    let render = |backend| {
-        let settings = simppm::RenderSettings {
-            photons: 20_000,
-            backend,
-            ..simppm::RenderSettings::default()
+fn every_built_in_scene_renders_the_same_with_both_backends() {
+    for name in simppm::scene::BUILTIN_SCENES {
+        let mut scene = simppm::Scene::builtin(name).expect("built-in scene");
+        let c = scene.camera.clone();
+        scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 48);
+        let render = |backend, want: simppm::SearchForm| {
+            let settings = simppm::RenderSettings {
+                photons: 20_000,
+                backend,
+                ..simppm::RenderSettings::default()
+            };
+            let mut r = simppm::Renderer::new(&scene, settings).expect("settings");
+            for _ in 0..3 {
+                let report = r.render_pass().expect("pass");
+                assert_eq!(
+                    report.search_form,
+                    Some(want),
+                    "{name}: pass {} ran on the wrong search ({:?})",
+                    report.pass,
+                    report.notices
+                );
+            }
+            r.film().image()
         };
-        let mut r = simppm::Renderer::new(&scene, settings).expect("settings");
-        let name = r.search_backend();
-        for _ in 0..3 {
-            r.render_pass().expect("pass");
-        }
-        (name, r.film().image())
-    };
-    let (cpu_name, cpu) = render(simppm::BackendChoice::Cpu);
-    let (gpu_name, gpu) = render(simppm::BackendChoice::Vulkan);
-    assert!(cpu_name.starts_with("cpu"), "{cpu_name}");
-    assert!(
-        gpu_name.starts_with("vulkan"),
-        "the Vulkan backend fell back: {gpu_name}"
-    );
-    // Tolerance: 1e-5 relative per pixel and channel (the searches sum the
-    // same photons in the same order, so in practice they agree exactly).
-    let mut exact = true;
-    for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
-        for k in 0..3 {
-            let tol = 1e-5 * a[k].abs().max(1e-3);
+        let cpu = render(simppm::BackendChoice::Cpu, simppm::SearchForm::Cpu);
+        let gpu = render(simppm::BackendChoice::Vulkan, simppm::SearchForm::Vulkan);
+        // The searches sum the same photons in the same order: bit for bit.
+        for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
             assert!(
-                (a[k] - b[k]).abs() <= tol,
-                "pixel {i} channel {k}: cpu {} vulkan {}",
-                a[k],
-                b[k]
+                a.map(f32::to_bits) == b.map(f32::to_bits),
+                "{name}: pixel {i}: cpu {a:?} vulkan {b:?}"
             );
-            exact &= a[k].to_bits() == b[k].to_bits();
         }
-    }
-    assert!(simppm::render::Integrator::Ppm == simppm::RenderSettings::default().integrator);
-    if !exact {
-        eprintln!("note: the images agree within tolerance but not bit for bit");
     }
 }
 
@@ -452,4 +513,328 @@ fn the_normal_rule_holds_in_every_search_form() {
         "kd-tree",
         &simppm_scheduler::peers::kdtree_radiance(&queries, &photons, r).radiance,
     );
+}
+
+/// Where the Vulkan search once dropped photons (spot-room: very dense
+/// photons under a tiny lamp) and around it, at sizes lavapipe runs in
+/// seconds: a device that binds little (16 KiB to 256 KiB) makes the schedule
+/// search in query and photon groups, batch wide frontiers and replicate
+/// dense nodes, exactly as a 128 MiB binding does at spot-room's millions of
+/// photons. Level by level against the twins, pairs against brute force,
+/// radiance against the recursive search bit for bit.
+#[test]
+fn small_bindings_group_and_batch_with_the_same_answer() {
+    let mut ctx = context();
+    let (q, p) = sets(11, 3000, 10_000, true);
+    // A dense spot: a quarter of the photons within 1e-4 of one point.
+    let mut spot = p.clone();
+    for (i, ph) in spot.iter_mut().enumerate().take(2500) {
+        ph.position = [0.1 + 1e-5 * (i % 11) as f32, 0.2, 0.3];
+    }
+    // 256 KiB: photon groups; 40 KiB: two query groups and eight photon groups.
+    for (photons, r) in [(&p, 0.02f32), (&spot, 0.01), (&spot, 0.2)] {
+        for bytes in [256u64 << 10, 40 << 10] {
+            let out = check_with(&mut ctx, &q, photons, &BfsParams::new(r), Some(bytes));
+            assert!(out.groups > 0, "{bytes} bytes: the inputs fit one binding");
+        }
+    }
+    // All photons within one radius; one query among them all; many
+    // queries on one point.
+    let within: Vec<Photon> = p
+        .iter()
+        .enumerate()
+        .map(|(i, ph)| Photon {
+            position: [0.5 + 1e-6 * (i % 97) as f32, 0.5, 0.5],
+            ..*ph
+        })
+        .collect();
+    check_with(
+        &mut ctx,
+        &q[..500],
+        &within,
+        &BfsParams::new(0.05),
+        Some(64 << 10),
+    );
+    check_with(&mut ctx, &q[..1], &p, &BfsParams::new(0.3), Some(16 << 10));
+    let same: Vec<Query> = q
+        .iter()
+        .map(|x| Query {
+            position: [0.1, 0.2, 0.3],
+            ..*x
+        })
+        .collect();
+    check_with(&mut ctx, &same, &spot, &BfsParams::new(0.01), Some(32 << 10));
+}
+
+/// Random clustered passes (seeded): sizes, radius, spot widths and
+/// densities, binding limits and memory budgets drawn at random; on a
+/// mismatch the assertion names the case, the first step and the buffer
+/// that differ.
+#[test]
+fn random_clustered_passes_agree_level_by_level() {
+    let mut ctx = context();
+    let mut rng = Pcg64::seed_from_u64(0x5eed);
+    let cases = 200;
+    for case in 0..cases {
+        let nq = rng.random_range(1..1500usize);
+        let np = rng.random_range(1..5000usize);
+        let (mut q, mut p) = sets(1000 + case, nq, np, rng.random_bool(0.7));
+        // Squeeze a random share of photons and queries into one spot.
+        let centre = [rng.random::<f32>(), rng.random(), rng.random()];
+        let width = [1e-5f32, 1e-3, 0.02][rng.random_range(0..3)];
+        let share = rng.random_range(0.0..0.9f64);
+        let squeeze = |x: &mut [f32; 3], rng: &mut Pcg64| {
+            if rng.random_bool(share) {
+                *x = [0, 1, 2].map(|k| centre[k] + width * rng.random_range(-1.0..1.0f32));
+            }
+        };
+        for ph in &mut p {
+            squeeze(&mut ph.position, &mut rng);
+        }
+        for x in &mut q {
+            squeeze(&mut x.position, &mut rng);
+        }
+        let r = [1e-3f32, 0.01, 0.05, 0.3][rng.random_range(0..4)];
+        let binding = [None, Some(24u64 << 10), Some(64 << 10)][rng.random_range(0..3)];
+        let budget = [None, Some(200_000u64), Some(1)][rng.random_range(0..3)];
+        let params = BfsParams {
+            search: SearchParams::new(r),
+            memory_budget: budget,
+        };
+        // Fast first: the final answers of both backends (and brute force's
+        // pair counts); only on a mismatch the level-by-level comparison,
+        // which names the first buffer that differs.
+        let device = u64::from(ctx.context().info().max_storage_buffer_range);
+        let mut twins = CpuBackend {
+            budget: None,
+            max_binding_bytes: Some(binding.unwrap_or(device)),
+        };
+        let cpu = bfs::search(&mut twins, &q, &p, &params, None).expect("twins");
+        ctx.set_max_binding_bytes(binding);
+        let gpu = bfs::search(&mut ctx, &q, &p, &params, None).expect("vulkan");
+        ctx.set_max_binding_bytes(None);
+        assert_no_validation_messages(&ctx);
+        let counts: Vec<u32> = simppm_scheduler::brute_force_pairs(&q, &p, r)
+            .iter()
+            .map(|v| v.len() as u32)
+            .collect();
+        let (recursive, _) = simppm_scheduler::radiance(&q, &p, &params.search);
+        let agree = gpu == cpu && gpu.hits == counts && gpu.radiance == recursive;
+        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            if !agree {
+                check_with(&mut ctx, &q, &p, &params, binding);
+                panic!("the final answers differ, but no level does");
+            }
+        }));
+        if let Err(e) = outcome {
+            let msg = e
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            panic!(
+                "case {case} ({nq} queries, {np} photons, r {r}, spot width {width} share {share:.2}, \
+                 binding {binding:?}, budget {budget:?}): {msg}"
+            );
+        }
+    }
+}
+
+/// Diagnosis of a dumped pass (`SIMPPM_DUMP=file cargo test --release
+/// --test vulkan_search -- --ignored dump_levels`): Vulkan against the twins,
+/// level by level, on inputs too large to keep every buffer (each is hashed);
+/// names the first step and buffer that differ.
+#[test]
+#[ignore = "needs SIMPPM_DUMP; minutes on lavapipe for millions of photons"]
+fn dump_levels() {
+    use std::hash::{Hash, Hasher};
+    let path = std::env::var("SIMPPM_DUMP").expect("SIMPPM_DUMP names a pass dump");
+    let dump = simppm_scheduler::dump::PassDump::read(std::path::Path::new(&path)).expect("dump");
+    let mut ctx = context();
+    let device = u64::from(ctx.context().info().max_storage_buffer_range);
+    let params = BfsParams::new(dump.radius);
+    let hash = |w: &[u32]| {
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        w.hash(&mut h);
+        h.finish()
+    };
+    let mut cpu = Vec::new();
+    let mut twins = CpuBackend {
+        budget: None,
+        max_binding_bytes: Some(device),
+    };
+    let a = bfs::search(
+        &mut twins,
+        &dump.queries,
+        &dump.photons,
+        &params,
+        Some(&mut |s: Snapshot<'_>| cpu.push((s.step, s.name, hash(s.words), s.words.len()))),
+    )
+    .expect("twins");
+    let mut i = 0usize;
+    let mut first = None;
+    let b = bfs::search(
+        &mut ctx,
+        &dump.queries,
+        &dump.photons,
+        &params,
+        Some(&mut |s: Snapshot<'_>| {
+            let want = cpu.get(i).copied();
+            if first.is_none() && want != Some((s.step, s.name, hash(s.words), s.words.len())) {
+                first = Some(format!("step {} {}: twin {want:?}", s.step, s.name));
+            }
+            i += 1;
+        }),
+    )
+    .expect("vulkan");
+    eprintln!(
+        "pairs: twins {} vulkan {}; levels {} {}, batches {} {}, forced {} {}, groups {} {}",
+        a.stats.pairs_in_range,
+        b.stats.pairs_in_range,
+        a.levels,
+        b.levels,
+        a.batches,
+        b.batches,
+        a.forced_leaves,
+        b.forced_leaves,
+        a.groups,
+        b.groups
+    );
+    assert!(first.is_none(), "first difference: {}", first.unwrap_or_default());
+}
+
+/// Diagnosis, second part: the leaves of one step (`SIMPPM_STEP`) whose
+/// queries' radiance differs.
+#[test]
+#[ignore = "needs SIMPPM_DUMP and SIMPPM_STEP"]
+fn dump_step() {
+    let path = std::env::var("SIMPPM_DUMP").expect("SIMPPM_DUMP names a pass dump");
+    let step: u32 = std::env::var("SIMPPM_STEP")
+        .expect("SIMPPM_STEP")
+        .parse()
+        .expect("step");
+    let dump = simppm_scheduler::dump::PassDump::read(std::path::Path::new(&path)).expect("dump");
+    let mut ctx = context();
+    let device = u64::from(ctx.context().info().max_storage_buffer_range);
+    let params = BfsParams::new(dump.radius);
+    let mut cpu = Levels::new();
+    let mut gpu = Levels::new();
+    let keep = |levels: &mut Levels, s: Snapshot<'_>| {
+        if s.step == step || (s.step + 1 == step && s.name == "hits") {
+            levels.push(Level {
+                step: s.step,
+                name: s.name,
+                words: s.words.to_vec(),
+                query_base: s.query_base,
+                photon_base: s.photon_base,
+            });
+        }
+    };
+    let mut twins = CpuBackend {
+        budget: None,
+        max_binding_bytes: Some(device),
+    };
+    bfs::search(
+        &mut twins,
+        &dump.queries,
+        &dump.photons,
+        &params,
+        Some(&mut |s| keep(&mut cpu, s)),
+    )
+    .expect("twins");
+    bfs::search(
+        &mut ctx,
+        &dump.queries,
+        &dump.photons,
+        &params,
+        Some(&mut |s| keep(&mut gpu, s)),
+    )
+    .expect("vulkan");
+    let find = |l: &Levels, name: &str| {
+        l.iter()
+            .rev()
+            .find(|x| x.name == name && x.step == step)
+            .map(|x| x.words.clone())
+            .expect(name)
+    };
+    let (leaves, qp) = (find(&cpu, "leaves"), find(&cpu, "partitioned query elements"));
+    let (h_cpu, h_gpu) = (find(&cpu, "hits"), find(&gpu, "hits"));
+    let mut shown = 0;
+    let leaves_n = leaves.len() / leaf::WORDS;
+    eprintln!("step {step}: {leaves_n} leaves, {} hits words", h_cpu.len());
+    for (li, l) in leaves.chunks_exact(leaf::WORDS).enumerate() {
+        let (q_off, q_cnt) = (l[leaf::Q_OFF] as usize, l[leaf::Q_CNT] as usize);
+        let bad: Vec<usize> = (q_off..q_off + q_cnt)
+            .map(|e| qp[4 * e + 3] as usize)
+            .filter(|&qi| h_cpu[qi] != h_gpu[qi])
+            .collect();
+        if !bad.is_empty() && shown < 20 {
+            shown += 1;
+            let qi = bad[0];
+            eprintln!(
+                "leaf {li}: {l:?}: {} of {q_cnt} queries differ, e.g. query {qi}: twin {} vulkan {}",
+                bad.len(),
+                h_cpu[qi],
+                h_gpu[qi]
+            );
+        }
+    }
+}
+
+/// The root cause of the spot-room drop: lavapipe ends all loops of a
+/// shader invocation after 65 535 iterations, so a query in a leaf of more
+/// photons summed only about 63 550 of them. Leaves of up to 4.3 times the
+/// photons one radiance dispatch sums (`bfs::RADIANCE_PHOTONS`), every
+/// photon within the radius of the four queries.
+#[test]
+fn leaves_of_more_photons_than_one_dispatch_sums() {
+    let mut ctx = context();
+    let per = simppm_scheduler::bfs::RADIANCE_PHOTONS as usize;
+    for np in [per - 1, per, per + 1, 2 * per + 7, 140_000] {
+        let (q, p) = sets(3, 4, np, false);
+        let q: Vec<Query> = q
+            .iter()
+            .map(|x| Query {
+                position: [0.5, 0.5, 0.5],
+                ..*x
+            })
+            .collect();
+        let p: Vec<Photon> = p
+            .iter()
+            .enumerate()
+            .map(|(i, ph)| Photon {
+                position: [0.5 + 1e-7 * (i % 13) as f32, 0.5, 0.5],
+                ..*ph
+            })
+            .collect();
+        let out = check(&mut ctx, &q, &p, &BfsParams::new(0.01));
+        assert_eq!(out.hits, vec![np as u32; 4], "{np} photons");
+        assert_eq!(out.stats.leaves, 1);
+    }
+}
+
+/// A submission that outlives the fence timeout ends in `Error::Hung`, not a
+/// wait: the context is then marked hung, later submissions fail at once
+/// with a device-lost error, and dropping it returns (the work still
+/// running is left alone, its buffers leaked rather than freed under it).
+#[test]
+fn a_submission_past_the_fence_timeout_is_a_typed_error_not_a_wait() {
+    let mut ctx = context();
+    let (q, p) = sets(5, 20_000, 200_000, false);
+    ctx.context()
+        .set_fence_timeout(std::time::Duration::from_nanos(1));
+    let t = std::time::Instant::now();
+    let err = bfs::search(&mut ctx, &q, &p, &BfsParams::new(0.02), None).expect_err("a 1 ns timeout");
+    assert!(
+        matches!(err, simppm_vulkan::Error::Hung { .. }),
+        "expected a hang, got: {err}"
+    );
+    assert!(ctx.context().is_hung());
+    let again = bfs::search(&mut ctx, &q, &p, &BfsParams::new(0.02), None).expect_err("hung");
+    assert!(
+        matches!(again, simppm_vulkan::Error::DeviceLost(_)),
+        "after a hang: {again}"
+    );
+    drop(ctx);
+    assert!(t.elapsed().as_secs() < 60, "the hang took {:?}", t.elapsed());
 }

@@ -12,7 +12,7 @@ layout(push_constant) uniform LevelParams {
     uint mode;         // MODE_* bits
     uint groups_x;     // workgroups per row of the 2-D dispatch
     uint radius_bits;  // search radius (f32 bits)
-    uint word4;        // bfs_children: leaf threshold; bfs_radiance: 1/(pi r^2) bits; rebase: base
+    uint word4;        // bfs_children: leaf threshold; bfs_radiance: first leaf photon; rebase: base
     uint stall_levels; // levels without shedding a photon before a node becomes a leaf
     uint children;     // 2N: length of one count column
     uint word7;        // bfs_radiance: number of leaves; bfs_children: widest leaf query box (f32 bits)
@@ -25,6 +25,10 @@ uint group_index() {
 uint element_index() {
     return group_index() * WG + gl_LocalInvocationID.x;
 }
+
+// simppm_scheduler::bfs::RADIANCE_PHOTONS: leaf photons one radiance dispatch sums per query (lavapipe
+// ends an invocation's loops after 65535 iterations in all).
+#define RADIANCE_PHOTONS 32768u
 
 // crate::NORMAL_COS2_MIN: a photon counts where its surface normal is within 60 degrees of the query's.
 #define NORMAL_COS2_MIN 0.25

@@ -54,6 +54,14 @@ pub const ELEMENT_WORKGROUP: u32 = 256;
 /// Queries per work item (and invocations per workgroup) of the radiance
 /// kernel; photons are staged through shared memory in tiles of as many.
 pub const RADIANCE_WORKGROUP: u32 = 64;
+/// Photons of a leaf that one radiance dispatch sums per query; a leaf
+/// with more is summed over several dispatches, each continuing the sums
+/// of the last, in order. Lavapipe (Mesa's gallivm) ends every loop of a
+/// shader invocation after 65 535 iterations in all
+/// (`LP_MAX_TGSI_LOOP_ITERATIONS`): a query of a leaf of 94 000 photons
+/// summed only about 63 500 of them, so dense spots lost photons. This
+/// keeps an invocation's loops under 34 000 iterations on any driver.
+pub const RADIANCE_PHOTONS: u32 = 32768;
 
 impl LevelKernel {
     /// Every level kernel.
@@ -92,12 +100,12 @@ impl LevelKernel {
             Self::Split => 5,
             Self::QueryScatter => 9,
             Self::PhotonFlags => 8,
-            Self::Children => 9,
+            Self::Children => 10,
             Self::Totals => 2,
             Self::PhotonScatter => 11,
             Self::QueryCompact => 6,
             Self::NodeCompact => 4,
-            Self::Radiance => 10,
+            Self::Radiance => 9,
             Self::Rebase => 1,
         }
     }
@@ -221,6 +229,9 @@ pub struct BfsOutput {
     pub batches: u32,
     /// Times a single node's children were made leaves to fit the budget.
     pub forced_leaves: u32,
+    /// (query group, photon group) searches run because the inputs exceed
+    /// one binding of the device (0 when they fit).
+    pub groups: u32,
     /// Most bytes of search buffers held at once (the schedule's own count).
     pub peak_bytes: u64,
 }
@@ -236,6 +247,12 @@ pub struct Snapshot<'a> {
     pub name: &'static str,
     /// Its words.
     pub words: &'a [u32],
+    /// The first query of the step's query group: element and node buffers
+    /// hold query indices within the group.
+    pub query_base: usize,
+    /// The first photon of the step's photon group (photon indices in the
+    /// element buffers are within the group).
+    pub photon_base: usize,
 }
 
 /// A frontier: the active nodes of one level (or of a batch of one).
@@ -300,23 +317,95 @@ pub fn search<B: Backend>(
     if queries.is_empty() || photons.is_empty() || !(r > 0.0 && r.is_finite()) {
         return Ok(out);
     }
+    let max_words = (backend.max_buffer_bytes() / 4).max(64);
+    // Groups that keep every binding within the device's limit: queries
+    // (at most 4 words each in any buffer) and photons (a node's children
+    // hold at most twice its photons, 4 words each). Each query's answer is
+    // independent of the other queries, and a query sums its photons in
+    // ascending index order across photon groups as within one (its sum
+    // carries over), so groups change no bit of the result.
+    let q_group = usize::try_from(max_words / QUERY_ELEMENT_WORDS as u64).unwrap_or(usize::MAX);
+    let p_group = usize::try_from(max_words / (2 * PHOTON_ELEMENT_WORDS as u64)).unwrap_or(usize::MAX);
+    let mut sched = Schedule {
+        budget: params.memory_budget.unwrap_or_else(|| backend.default_budget()),
+        max_words,
+        r,
+        search: &params.search,
+        step: 0,
+        query_base: 0,
+        photon_base: 0,
+    };
+    let norm = kernel_normalization(r);
+    let flat = |f: &dyn Fn(usize) -> [u32; 4], n: usize| -> Vec<u32> { (0..n).flat_map(f).collect() };
+    for (g, qs) in queries.chunks(q_group).enumerate() {
+        let base = g * q_group;
+        let acc = Accumulators {
+            q_normal: backend.upload(
+                "query normals",
+                &flat(&|i| to_words(qs[i].normal, qs[i].depth_limit), qs.len()),
+            )?,
+            sums: backend.upload("flux sums", &vec![0u32; 4 * qs.len()])?,
+            hits: backend.upload("hits", &vec![0u32; qs.len()])?,
+            tested: backend.upload("pairs tested", &vec![0u32; qs.len()])?,
+        };
+        for (h, ps) in photons.chunks(p_group).enumerate() {
+            sched.query_base = base;
+            sched.photon_base = h * p_group;
+            if queries.len() > q_group || photons.len() > p_group {
+                out.groups += 1;
+            }
+            search_group(backend, qs, ps, &acc, &mut sched, &mut out, &mut observer)?;
+        }
+        let sums = backend.read(&acc.sums, 0, 4 * qs.len())?;
+        let hits = backend.read(&acc.hits, 0, qs.len())?;
+        let tested = backend.read(&acc.tested, 0, qs.len())?;
+        for (i, q) in qs.iter().enumerate() {
+            let f = |k: usize| f32::from_bits(sums[4 * i + k]);
+            out.radiance[base + i] = crate::radiance_of(q, [f(0), f(1), f(2)], norm);
+            out.hits[base + i] = hits[i];
+            out.stats.pairs_in_range += u64::from(hits[i]);
+            out.stats.pairs_tested += u64::from(tested[i]);
+        }
+    }
+    Ok(out)
+}
+
+/// What the schedule carries from one group (and frontier) to the next.
+struct Schedule<'a> {
+    budget: u64,
+    max_words: u64,
+    r: f32,
+    search: &'a SearchParams,
+    step: u32,
+    query_base: usize,
+    photon_base: usize,
+}
+
+/// A query group's buffers that every photon group adds to.
+struct Accumulators<B: Backend> {
+    q_normal: B::Buffer,
+    sums: B::Buffer,
+    hits: B::Buffer,
+    tested: B::Buffer,
+}
+
+/// The search of one query group against one photon group, adding to the
+/// group's accumulators and to `out`'s counters.
+fn search_group<B: Backend>(
+    backend: &mut B,
+    queries: &[Query],
+    photons: &[Photon],
+    acc: &Accumulators<B>,
+    sched: &mut Schedule<'_>,
+    out: &mut BfsOutput,
+    observer: &mut Option<&mut dyn FnMut(Snapshot<'_>)>,
+) -> Result<(), B::Error> {
+    let r = sched.r;
     let (nq, np) = (queries.len() as u32, photons.len() as u32);
-    let budget = params.memory_budget.unwrap_or_else(|| backend.default_budget());
-    let max_words = backend.max_buffer_bytes() / 4;
+    let (budget, max_words) = (sched.budget, sched.max_words);
 
     // Inputs, uploaded once: every binding holds at most 16 bytes per element.
     let flat = |f: &dyn Fn(usize) -> [u32; 4], n: usize| -> Vec<u32> { (0..n).flat_map(f).collect() };
-    let q_normal = backend.upload(
-        "query normals",
-        &flat(
-            &|i| to_words(queries[i].normal, queries[i].depth_limit),
-            queries.len(),
-        ),
-    )?;
-    let q_filter = backend.upload(
-        "query filters",
-        &flat(&|i| to_words(queries[i].filter, 0), queries.len()),
-    )?;
     let p_dir = backend.upload(
         "photon directions",
         &flat(
@@ -328,10 +417,7 @@ pub fn search<B: Backend>(
         "photon flux",
         &flat(&|i| to_words(photons[i].flux, photons[i].depth), photons.len()),
     )?;
-    let radiance = backend.upload("radiance", &vec![0u32; 4 * queries.len()])?;
-    let hits = backend.upload("hits", &vec![0u32; queries.len()])?;
-    let tested = backend.upload("pairs tested", &vec![0u32; queries.len()])?;
-    let fixed_bytes = 16 * 2 * u64::from(np) + 16 * 3 * u64::from(nq) + 8 * u64::from(nq);
+    let fixed_bytes = 16 * 2 * u64::from(np) + 16 * 2 * u64::from(nq) + 8 * u64::from(nq);
 
     let mut root = vec![0u32; node::WORDS];
     root[node::Q_CNT] = nq;
@@ -355,8 +441,7 @@ pub fn search<B: Backend>(
         mode: mode::ROOT,
     };
     let mut stack = vec![first];
-    let mut step = 0u32;
-    let lp = &params.search;
+    let lp = sched.search;
     let base_push = |n: u32, m: u32| -> [u32; 8] {
         let mut p = [0u32; 8];
         p[push::N] = n;
@@ -367,14 +452,19 @@ pub fn search<B: Backend>(
         p
     };
     let mut held: u64 = fixed_bytes + stack.iter().map(Frontier::bytes).sum::<u64>();
-    out.peak_bytes = held;
+    out.peak_bytes = out.peak_bytes.max(held);
     while let Some(mut fr) = stack.pop() {
         held -= fr.bytes();
         let (n, q, p) = (fr.n, fr.q, fr.p);
         let children_n = 2 * n;
         let a_bytes = phase_a_bytes(n, q, p);
         let element_words = PHOTON_ELEMENT_WORDS as u64;
-        if n > 1 && (held + fr.bytes() + a_bytes > budget || u64::from(p) * 2 * element_words > max_words) {
+        // The widest per-node buffers of the level: two children of
+        // node::WORDS, two boxes of 6 and two count entries per column.
+        let node_words = 2 * (node::WORDS.max(6).max(column::COUNT).max(level::leaf::WORDS)) as u64;
+        let too_wide =
+            u64::from(p) * 2 * element_words > max_words || u64::from(n) * node_words + 1 > max_words;
+        if n > 1 && (held + fr.bytes() + a_bytes > budget || too_wide) {
             let (a, b) = split_frontier(backend, fr)?;
             out.batches += 1;
             held += a.bytes() + b.bytes();
@@ -427,10 +517,12 @@ pub fn search<B: Backend>(
         let rl = backend.segmented_scan(&fl, &pheads, p)?;
         let rr = backend.segmented_scan(&frr, &pheads, p)?;
         let mut totals;
+        let mut largest_leaf;
         let (children, scan) = loop {
             let children = backend.alloc("children", node::WORDS * children_n as usize)?;
             let counts_len = column::COUNT * children_n as usize + 1;
             let counts = backend.alloc("child counts", counts_len)?;
+            let max_leaf = backend.upload("largest leaf", &[0])?;
             let mut pc = base_push(children_n, fr.mode);
             pc[push::CHILDREN] = children_n;
             pc[push::LEAF_EXTENT] = lp.leaf_extent_limit().to_bits();
@@ -438,7 +530,9 @@ pub fn search<B: Backend>(
                 LevelKernel::Children,
                 groups_for(children_n, ELEMENT_WORKGROUP),
                 &pc,
-                &[&fr.nodes, &split, &boxes, &fl, &rl, &frr, &rr, &children, &counts],
+                &[
+                    &fr.nodes, &split, &boxes, &fl, &rl, &frr, &rr, &children, &counts, &max_leaf,
+                ],
             )?;
             let scan = backend.scan(&counts, counts_len as u32)?;
             let t = backend.alloc("totals", column::COUNT)?;
@@ -446,6 +540,7 @@ pub fn search<B: Backend>(
             pt[push::CHILDREN] = children_n;
             backend.run(LevelKernel::Totals, 1, &pt, &[&scan, &t])?;
             totals = backend.read(&t, 0, column::COUNT)?;
+            largest_leaf = backend.read(&max_leaf, 0, 1)?[0];
             let next = frontier_bytes(
                 totals[column::ACTIVE],
                 totals[column::ACTIVE_QUERIES],
@@ -475,7 +570,8 @@ pub fn search<B: Backend>(
             stack.push(a);
             continue;
         };
-        step += 1;
+        sched.step += 1;
+        let step = sched.step;
         let depth = fr.depth;
         if let Some(obs) = observer.as_deref_mut() {
             let named: [(&'static str, &B::Buffer, usize); 13] = [
@@ -500,6 +596,8 @@ pub fn search<B: Backend>(
                     depth,
                     name,
                     words: &words,
+                    query_base: sched.query_base,
+                    photon_base: sched.photon_base,
                 });
             }
             let words = backend.read(&boxes, 0, 6 * children_n as usize)?;
@@ -516,6 +614,8 @@ pub fn search<B: Backend>(
                 depth,
                 name: "child boxes",
                 words: &words,
+                query_base: sched.query_base,
+                photon_base: sched.photon_base,
             });
         }
         drop((flags, heads, lrank, heads2, boxes));
@@ -560,21 +660,34 @@ pub fn search<B: Backend>(
             &base_push(children_n, fr.mode),
             &[&children, &scan, &next_nodes, &leaves],
         )?;
-        if work > 0 {
+        // Leaves of many photons take several dispatches (RADIANCE_PHOTONS).
+        for start in (0..largest_leaf).step_by(RADIANCE_PHOTONS as usize) {
+            if work == 0 {
+                break;
+            }
             let mut pr = base_push(work, fr.mode);
-            pr[push::NORM] = kernel_normalization(r).to_bits();
             pr[push::LEAVES] = leaves_n;
+            pr[push::PHOTON_START] = start;
             backend.run(
                 LevelKernel::Radiance,
                 work,
                 &pr,
                 &[
-                    &leaves, &qp, &leaf_pe, &q_normal, &q_filter, &p_dir, &p_flux, &radiance, &hits, &tested,
+                    &leaves,
+                    &qp,
+                    &leaf_pe,
+                    &acc.q_normal,
+                    &p_dir,
+                    &p_flux,
+                    &acc.sums,
+                    &acc.hits,
+                    &acc.tested,
                 ],
             )?;
         }
         if let Some(obs) = observer.as_deref_mut() {
-            let named: [(&'static str, &B::Buffer, usize); 7] = [
+            let nq = queries.len();
+            let named: [(&'static str, &B::Buffer, usize); 10] = [
                 (
                     "next photon elements",
                     &next_pe,
@@ -590,6 +703,9 @@ pub fn search<B: Backend>(
                 ("next query nodes", &next_qn, next_q as usize),
                 ("next nodes", &next_nodes, node::WORDS * next_n as usize),
                 ("leaves", &leaves, level::leaf::WORDS * leaves_n as usize),
+                ("flux sums", &acc.sums, 4 * nq),
+                ("hits", &acc.hits, nq),
+                ("pairs tested", &acc.tested, nq),
             ];
             for (name, buf, len) in named {
                 let words = backend.read(buf, 0, len)?;
@@ -598,6 +714,8 @@ pub fn search<B: Backend>(
                     depth,
                     name,
                     words: &words,
+                    query_base: sched.query_base,
+                    photon_base: sched.photon_base,
                 });
             }
         }
@@ -624,20 +742,7 @@ pub fn search<B: Backend>(
             stack.push(next);
         }
     }
-    let rad = backend.read(&radiance, 0, 4 * queries.len())?;
-    let h = backend.read(&hits, 0, queries.len())?;
-    let t = backend.read(&tested, 0, queries.len())?;
-    for i in 0..queries.len() {
-        out.radiance[i] = [
-            f32::from_bits(rad[4 * i]),
-            f32::from_bits(rad[4 * i + 1]),
-            f32::from_bits(rad[4 * i + 2]),
-        ];
-    }
-    out.stats.pairs_in_range = h.iter().map(|&v| u64::from(v)).sum();
-    out.stats.pairs_tested = t.iter().map(|&v| u64::from(v)).sum();
-    out.hits = h;
-    Ok(out)
+    Ok(())
 }
 
 /// Splits a frontier of two or more nodes into two batches (first half of
@@ -719,6 +824,12 @@ fn split_frontier<B: Backend>(
 pub struct CpuBackend {
     /// Default memory budget (bytes); `u64::MAX` when unset.
     pub budget: Option<u64>,
+    /// The largest buffer a kernel may bind (bytes); `u64::MAX` when unset.
+    /// Set, it makes the schedule work as on a device with that limit
+    /// (photon and query groups, batches), and every kernel run asserts
+    /// that no bound buffer exceeds it: what a Vulkan device would
+    /// silently cut short.
+    pub max_binding_bytes: Option<u64>,
 }
 
 impl Backend for CpuBackend {
@@ -799,6 +910,16 @@ impl Backend for CpuBackend {
         push: &[u32; 8],
         buffers: &[&Self::Buffer],
     ) -> Result<(), Never> {
+        if let Some(max) = self.max_binding_bytes {
+            for (i, b) in buffers.iter().enumerate() {
+                let bytes = 4 * b.borrow().len() as u64;
+                assert!(
+                    bytes <= max.max(256),
+                    "{}: binding {i} holds {bytes} bytes, more than the {max} a binding may",
+                    kernel.name()
+                );
+            }
+        }
         // Move the vectors out for the twin and back: no copies. A buffer
         // bound twice would be seen empty the second time: never done.
         let mut taken: Vec<Vec<u32>> = buffers
@@ -817,7 +938,7 @@ impl Backend for CpuBackend {
     }
 
     fn max_buffer_bytes(&self) -> u64 {
-        u64::MAX
+        self.max_binding_bytes.unwrap_or(u64::MAX)
     }
 }
 
@@ -865,7 +986,16 @@ mod tests {
     }
 
     fn check(queries: &[Query], photons: &[Photon], params: &BfsParams) -> BfsOutput {
-        let out = search(&mut CpuBackend::default(), queries, photons, params, None).expect("cpu");
+        check_on(&mut CpuBackend::default(), queries, photons, params)
+    }
+
+    fn check_on(
+        backend: &mut CpuBackend,
+        queries: &[Query],
+        photons: &[Photon],
+        params: &BfsParams,
+    ) -> BfsOutput {
+        let out = search(backend, queries, photons, params, None).expect("cpu");
         let (want, stats) = crate::radiance(queries, photons, &params.search);
         // Same photons, same order, same arithmetic: bit-identical sums.
         assert_eq!(out.radiance, want);
@@ -877,10 +1007,54 @@ mod tests {
         // at a time where it can): the same nodes and leaves with the same
         // photons, unless the memory budget forced leaves.
         let tree = |s: &SearchStats| (s.pairs_tested, s.leaves, s.leaf_photons, s.nodes, s.max_depth);
-        if out.forced_leaves == 0 {
+        if out.forced_leaves == 0 && out.groups == 0 {
             assert_eq!(tree(&out.stats), tree(&stats));
         }
         out
+    }
+
+    /// On a device that binds little, the inputs are searched in query and
+    /// photon groups (each query's sum carrying over from one photon group
+    /// to the next) and wide frontiers in batches; every bound buffer stays
+    /// within the limit (the backend asserts it) and the answer is the
+    /// recursive search's, bit for bit. Dense spots make single nodes whose
+    /// children replicate most of their photons.
+    #[test]
+    fn a_small_binding_limit_groups_the_inputs_with_the_same_answer() {
+        let (q, p) = cloud(3000, 7, true);
+        let mut spot = p.clone();
+        for (i, ph) in spot.iter_mut().enumerate().take(5000) {
+            ph.position = [0.2 + 1e-5 * (i % 7) as f32, 0.7, 0.4];
+        }
+        for (photons, radius) in [(&p, 0.02f32), (&p, 0.2), (&spot, 0.01)] {
+            for bytes in [256 << 10, 64 << 10, 16 << 10] {
+                let mut backend = CpuBackend {
+                    budget: None,
+                    max_binding_bytes: Some(bytes),
+                };
+                let out = check_on(&mut backend, &q, photons, &BfsParams::new(radius));
+                let p_group = bytes as usize / 4 / 8;
+                assert!(
+                    photons.len() <= p_group || out.groups > 0,
+                    "{bytes} bytes: no groups"
+                );
+            }
+        }
+        // One query among many photons, many queries on one point.
+        let one = &q[..1];
+        let mut backend = CpuBackend {
+            budget: None,
+            max_binding_bytes: Some(16 << 10),
+        };
+        check_on(&mut backend, one, &p, &BfsParams::new(0.3));
+        let same: Vec<Query> = q
+            .iter()
+            .map(|x| Query {
+                position: [0.2, 0.7, 0.4],
+                ..*x
+            })
+            .collect();
+        check_on(&mut backend, &same, &spot, &BfsParams::new(0.01));
     }
 
     #[test]

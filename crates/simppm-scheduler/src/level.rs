@@ -47,12 +47,11 @@ pub mod push {
     pub const GROUPS_X: usize = 2;
     /// Search radius, f32 bits.
     pub const RADIUS: usize = 3;
-    /// `bfs_children`: leaf threshold on queries; `bfs_radiance`: the
-    /// normalisation `1/(π r²)` as f32 bits (computed on the host, so that
-    /// no device division enters the result).
+    /// `bfs_children`: leaf threshold on queries.
     pub const LEAF_QUERIES: usize = 4;
-    /// `bfs_radiance`: see [`LEAF_QUERIES`].
-    pub const NORM: usize = 4;
+    /// `bfs_radiance`: the first photon of each leaf this dispatch sums
+    /// (it sums at most [`crate::bfs::RADIANCE_PHOTONS`] from there).
+    pub const PHOTON_START: usize = 4;
     /// Stall threshold (levels without shedding a photon).
     pub const STALL_LEVELS: usize = 5;
     /// Children of the level (2N): the length of one count column.
@@ -288,13 +287,15 @@ pub fn photon_flags(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
 }
 
 /// `bfs_children.comp`: buffers `[nodes, split, boxes, fl, rl, fr, rr,
-/// children, counts]`, one invocation per child `c = 2·node + side`: the
-/// child record (query range in the partitioned buffer, photon count, box,
-/// stall count, status) and its entries in the six count columns
-/// (`counts[k·C + c]`, C = 2N; the invocation of child 0 also writes the
-/// trailing zero at `counts[6C]`, so that the exclusive scan ends in the
-/// grand total). Work items are chunks of [`crate::bfs::RADIANCE_WORKGROUP`]
-/// queries (specialization constant 1 of the shader).
+/// children, counts, max_leaf]`, one invocation per child `c = 2·node +
+/// side`: the child record (query range in the partitioned buffer, photon
+/// count, box, stall count, status) and its entries in the six count
+/// columns (`counts[k·C + c]`, C = 2N; the invocation of child 0 also
+/// writes the trailing zero at `counts[6C]`, so that the exclusive scan
+/// ends in the grand total); a leaf raises `max_leaf[0]` (atomic maximum)
+/// to its photon count. Work items are chunks of
+/// [`crate::bfs::RADIANCE_WORKGROUP`] queries (specialization constant 1 of
+/// the shader).
 pub fn children(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
     let n = push[push::N] as usize;
     let m = push[push::MODE];
@@ -305,8 +306,9 @@ pub fn children(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
     let (nodes, split, boxes, fl, rl, fr, rr) = (
         &inputs[0], &inputs[1], &inputs[2], &inputs[3], &inputs[4], &inputs[5], &inputs[6],
     );
-    let (children, counts) = out.split_at_mut(1);
-    let (children, counts) = (&mut children[0], &mut counts[0]);
+    let (children, rest) = out.split_at_mut(1);
+    let (counts, max_leaf) = rest.split_at_mut(1);
+    let (children, counts, max_leaf) = (&mut children[0], &mut counts[0], &mut max_leaf[0]);
     for c in 0..n {
         let id = c / 2;
         let side = c % 2;
@@ -375,6 +377,9 @@ pub fn children(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
         counts[col(column::ACTIVE_PHOTONS)] = if active { cp_cnt } else { 0 };
         counts[col(column::LEAVES)] = u32::from(is_leaf);
         counts[col(column::LEAF_PHOTONS)] = if is_leaf { cp_cnt } else { 0 };
+        if is_leaf {
+            max_leaf[0] = max_leaf[0].max(cp_cnt);
+        }
         counts[col(column::LEAF_WORK)] = if is_leaf {
             cq_cnt.div_ceil(crate::bfs::RADIANCE_WORKGROUP)
         } else {
@@ -494,27 +499,31 @@ pub fn node_compact(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
     }
 }
 
-/// `bfs_radiance.comp`: buffers `[leaves, qp, leaf_pe, q_normal, q_filter,
-/// p_direction, p_flux, radiance, hits, tested]` (the query normal's fourth
+/// `bfs_radiance.comp`: buffers `[leaves, qp, leaf_pe, q_normal,
+/// p_direction, p_flux, sums, hits, tested]` (the query normal's fourth
 /// word is its depth limit, the photon direction's its packed normal, the
-/// photon flux's its depth), one workgroup
-/// per work item (a chunk of WG queries of one leaf, found by binary search
-/// over the leaves' first work items). Each query sums the flux of its
-/// leaf's photons in range that it accepts (`crate::accepts`), in leaf order
-/// (ascending photon index), and writes `filter · Σφ · norm` (4 words), its hit count and the
-/// leaf's photon count (pairs tested) at its own index.
+/// photon flux's its depth), one workgroup per work item (a chunk of WG
+/// queries of one leaf, found by binary search over the leaves' first work
+/// items). Each query continues its flux sum (`sums`, 4 words a query, the
+/// sum over earlier photon groups and dispatches; zero at first) with its
+/// leaf's photons `PHOTON_START ..` (at most [`crate::bfs::RADIANCE_PHOTONS`]
+/// of them) in range that it accepts (`crate::accepts`), in leaf order
+/// (ascending photon index), and writes it back, adding its hit count and
+/// the photons it tested to `hits` and `tested`, all at its own index. The host multiplies each sum by the query's filter and the
+/// kernel normalisation at the end ([`crate::bfs::search`]), so a search
+/// split into photon groups sums in the same order as one that is not.
 pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
     let _ = groups;
     let items = push[push::N];
     let r = f(push[push::RADIUS]);
     let r2 = r * r;
-    let norm = f(push[push::NORM]);
     let leaves_n = push[push::LEAVES] as usize;
-    let (inputs, out) = b.split_at_mut(7);
-    let (leaves, qp, leaf_pe, q_normal, q_filter, p_dir, p_flux) = (
-        &inputs[0], &inputs[1], &inputs[2], &inputs[3], &inputs[4], &inputs[5], &inputs[6],
+    let start = push[push::PHOTON_START] as usize;
+    let (inputs, out) = b.split_at_mut(6);
+    let (leaves, qp, leaf_pe, q_normal, p_dir, p_flux) = (
+        &inputs[0], &inputs[1], &inputs[2], &inputs[3], &inputs[4], &inputs[5],
     );
-    let (radiance, rest) = out.split_at_mut(1);
+    let (sums, rest) = out.split_at_mut(1);
     let (hits_out, tested) = rest.split_at_mut(1);
     let v3 = |buf: &[u32], i: usize| [f(buf[i * 4]), f(buf[i * 4 + 1]), f(buf[i * 4 + 2])];
     for w in 0..items {
@@ -535,6 +544,10 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
             l[leaf::P_OFF] as usize,
             l[leaf::P_CNT] as usize,
         );
+        if start >= p_cnt {
+            continue;
+        }
+        let end = p_cnt.min(start + crate::bfs::RADIANCE_PHOTONS as usize);
         for lane in 0..wg {
             let local = (w - l[leaf::W_OFF]) * wg + lane;
             if local >= q_cnt {
@@ -545,9 +558,9 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
             let index = qp[e * 4 + 3] as usize;
             let normal = v3(q_normal, index);
             let depth_limit = q_normal[index * 4 + 3];
-            let mut sum = [0.0f32; 3];
+            let mut sum = v3(&sums[0], index);
             let mut hits = 0u32;
-            for e in p_off..p_off + p_cnt {
+            for e in p_off + start..p_off + end {
                 let p = v3(leaf_pe, e);
                 let pi = leaf_pe[e * PHOTON_ELEMENT_WORDS + 3] as usize;
                 let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
@@ -563,13 +576,12 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
                     }
                 }
             }
-            let filter = v3(q_filter, index);
             for k in 0..3 {
-                radiance[0][index * 4 + k] = (filter[k] * sum[k] * norm).to_bits();
+                sums[0][index * 4 + k] = sum[k].to_bits();
             }
-            radiance[0][index * 4 + 3] = 0;
-            hits_out[0][index] = hits;
-            tested[0][index] = p_cnt as u32;
+            sums[0][index * 4 + 3] = 0;
+            hits_out[0][index] = hits_out[0][index].wrapping_add(hits);
+            tested[0][index] = tested[0][index].wrapping_add((end - start) as u32);
         }
     }
 }

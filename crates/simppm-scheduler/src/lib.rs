@@ -173,7 +173,7 @@ fn gather(q: &Query, photons: &[Photon], order: impl Iterator<Item = u32>, r2: f
 
 /// The radiance estimate of `q` from its summed flux.
 #[inline]
-fn radiance_of(q: &Query, flux: [f32; 3], norm: f32) -> [f32; 3] {
+pub(crate) fn radiance_of(q: &Query, flux: [f32; 3], norm: f32) -> [f32; 3] {
     [
         q.filter[0] * flux[0] * norm,
         q.filter[1] * flux[1] * norm,

@@ -227,6 +227,11 @@ impl Buffer {
 
 impl Drop for Buffer {
     fn drop(&mut self) {
+        if self.shared.hung.load(std::sync::atomic::Ordering::Acquire) {
+            // Work that outlived its fence may still use it: leaked.
+            std::mem::forget(self.allocation.take());
+            return;
+        }
         if let Some(a) = self.allocation.take() {
             if let Ok(mut alloc) = self.shared.allocator.lock() {
                 let _ = alloc.free(a);

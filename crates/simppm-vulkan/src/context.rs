@@ -11,7 +11,9 @@ use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 use gpu_allocator::AllocationSizes;
 use std::ffi::{c_void, CStr};
 use std::mem::ManuallyDrop;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
 
@@ -70,6 +72,14 @@ pub(crate) struct Shared {
     /// Held while recording and submitting: the command pool and queue need
     /// external synchronisation.
     pub submit_lock: Mutex<()>,
+    /// How long a submission may run before the device counts as hung
+    /// (nanoseconds).
+    pub fence_timeout_ns: AtomicU64,
+    /// Set when a submission outlived the timeout: its work may still be
+    /// running, so nothing it might touch is freed from then on (buffers,
+    /// the device and the instance are leaked) and every later submission
+    /// fails at once.
+    pub hung: AtomicBool,
 }
 
 impl std::fmt::Debug for Shared {
@@ -82,6 +92,12 @@ impl std::fmt::Debug for Shared {
 
 impl Drop for Shared {
     fn drop(&mut self) {
+        if self.hung.load(Ordering::Acquire) {
+            // Work that never finished may still use the device: waiting
+            // could block for ever and destroying it would be undefined, so
+            // everything is leaked (the process is expected to end soon).
+            return;
+        }
         // SAFETY: the device is valid; waiting for idle has no other precondition.
         let _ = unsafe { self.device.device_wait_idle() };
         // SAFETY: dropped once, here, before the device it allocates from is destroyed.
@@ -302,8 +318,14 @@ impl Context {
         let entry = load_entry()?;
         let (instance, validation) = create_instance(&entry, options.validation)?;
         let messages = Arc::new(Mutex::new(Vec::new()));
-        let debug = if validation {
-            let utils = ash::ext::debug_utils::Instance::new(&entry, &instance);
+        // From here on, `Partial` destroys what exists if a later step
+        // fails (the messenger's creation included).
+        let mut partial = Partial {
+            instance: Some(instance),
+            debug: None,
+        };
+        if validation {
+            let utils = ash::ext::debug_utils::Instance::new(&entry, partial.instance());
             let info = vk::DebugUtilsMessengerCreateInfoEXT::default()
                 .message_severity(
                     vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
@@ -319,15 +341,8 @@ impl Context {
             // SAFETY: the callback and its user data (kept alive by `messages`) outlive the messenger.
             let messenger = unsafe { utils.create_debug_utils_messenger(&info, None) }
                 .map_err(vk_error("vkCreateDebugUtilsMessengerEXT"))?;
-            Some((utils, messenger))
-        } else {
-            None
-        };
-        // From here on, `Partial` destroys what exists if a later step fails.
-        let partial = Partial {
-            instance: Some(instance),
-            debug,
-        };
+            partial.debug = Some((utils, messenger));
+        }
         // SAFETY: the instance is valid.
         let physicals = unsafe { partial.instance().enumerate_physical_devices() }
             .map_err(vk_error("vkEnumeratePhysicalDevices"))?;
@@ -414,6 +429,8 @@ impl Context {
                 info,
                 messages,
                 submit_lock: Mutex::new(()),
+                fence_timeout_ns: AtomicU64::new(default_fence_timeout().as_nanos() as u64),
+                hung: AtomicBool::new(false),
             }),
         })
     }
@@ -421,6 +438,19 @@ impl Context {
     /// The device in use.
     pub fn info(&self) -> &DeviceInfo {
         &self.shared.info
+    }
+
+    /// How long one submission may run before [`Error::Hung`]
+    /// (`SIMPPM_VK_TIMEOUT_S`, default 600 s, at start).
+    pub fn set_fence_timeout(&self, timeout: Duration) {
+        let ns = u64::try_from(timeout.as_nanos()).unwrap_or(u64::MAX);
+        self.shared.fence_timeout_ns.store(ns, Ordering::Release);
+    }
+
+    /// Whether a submission outlived the fence timeout (the context is then
+    /// unusable).
+    pub fn is_hung(&self) -> bool {
+        self.shared.hung.load(Ordering::Acquire)
     }
 
     /// Whether the validation layer is active.
@@ -436,6 +466,17 @@ impl Context {
             .map(|mut m| std::mem::take(&mut *m))
             .unwrap_or_default()
     }
+}
+
+/// The fence timeout: `SIMPPM_VK_TIMEOUT_S` seconds when set to a positive
+/// number, else 600 s (a level of the largest passes takes seconds on a CPU
+/// driver; a real hang is minutes).
+fn default_fence_timeout() -> Duration {
+    std::env::var("SIMPPM_VK_TIMEOUT_S")
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .filter(|s| s.is_finite() && *s > 0.0)
+        .map_or(Duration::from_secs(600), |s| Duration::from_secs_f64(s.min(1e9)))
 }
 
 /// The instance and messenger while device creation may still fail.

@@ -15,6 +15,16 @@ pub enum Error {
     /// The device was lost (driver crash, reset, timeout).
     #[error("Vulkan device lost during {0}")]
     DeviceLost(&'static str),
+    /// A submission did not finish within the fence timeout
+    /// (`SIMPPM_VK_TIMEOUT_S`): the device hung, or the work is far beyond
+    /// what it can do in that time. The context is unusable afterwards.
+    #[error("Vulkan device did not finish {what} within {seconds} s: hung or far too slow (SIMPPM_VK_TIMEOUT_S sets the limit)")]
+    Hung {
+        /// The submission.
+        what: &'static str,
+        /// The timeout, in seconds.
+        seconds: f64,
+    },
     /// Device memory ran out.
     #[error("out of device memory allocating {0}")]
     OutOfDeviceMemory(String),

@@ -6,6 +6,7 @@ use crate::error::{vk_error, Error, Result};
 use crate::kernels::KernelInfo;
 use ash::vk;
 use std::rc::Rc;
+use std::sync::atomic::Ordering;
 use std::sync::Arc;
 
 /// A compute pipeline for one kernel of the table: storage buffers at
@@ -108,6 +109,9 @@ impl Kernel {
 
 impl Drop for Kernel {
     fn drop(&mut self) {
+        if self.shared.hung.load(Ordering::Acquire) {
+            return; // work that outlived its fence may still use it: leaked
+        }
         let d = &self.shared.device;
         // SAFETY: destroyed once; no submission using it is pending (every submit waits).
         unsafe { d.destroy_pipeline(self.pipeline, None) };
@@ -347,6 +351,10 @@ pub(crate) fn submit(
         .submit_lock
         .lock()
         .map_err(|_| Error::DeviceLost("a submission that panicked"))?;
+    if s.hung.load(Ordering::Acquire) {
+        return Err(Error::DeviceLost("a submission after the device hung"));
+    }
+    let timeout_ns = s.fence_timeout_ns.load(Ordering::Acquire);
     let alloc = vk::CommandBufferAllocateInfo::default()
         .command_pool(s.command_pool)
         .level(vk::CommandBufferLevel::PRIMARY)
@@ -370,12 +378,29 @@ pub(crate) fn submit(
         let submitted = unsafe { s.device.queue_submit(s.queue, &submit, fence) }.map_err(vk_error(what));
         let waited = submitted.and_then(|_| {
             // SAFETY: the fence was submitted with the work above.
-            unsafe { s.device.wait_for_fences(&[fence], true, u64::MAX) }.map_err(vk_error(what))
+            match unsafe { s.device.wait_for_fences(&[fence], true, timeout_ns) } {
+                Ok(()) => Ok(()),
+                Err(vk::Result::TIMEOUT) => {
+                    s.hung.store(true, Ordering::Release);
+                    Err(Error::Hung {
+                        what,
+                        seconds: timeout_ns as f64 * 1e-9,
+                    })
+                }
+                Err(e) => Err(vk_error(what)(e)),
+            }
         });
+        if s.hung.load(Ordering::Acquire) {
+            // The work may still run: its fence and command buffer are leaked.
+            return waited;
+        }
         // SAFETY: the fence is signalled or was never submitted.
         unsafe { s.device.destroy_fence(fence, None) };
         waited
     })();
+    if s.hung.load(Ordering::Acquire) {
+        return result;
+    }
     // SAFETY: the work has completed (or never started), so the buffer is no longer in use.
     unsafe { s.device.free_command_buffers(s.command_pool, &[cmd]) };
     result
@@ -659,6 +684,9 @@ fn run_inner(ctx: &Context, dispatches: &[Dispatch<'_>], timestamps: Option<vk::
             }
         })
     })();
+    if s.hung.load(Ordering::Acquire) {
+        return result; // the work may still use the pool's sets: leaked
+    }
     // SAFETY: the submission has completed, so no set from the pool is in use.
     unsafe { s.device.destroy_descriptor_pool(pool, None) };
     result

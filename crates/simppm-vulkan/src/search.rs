@@ -32,6 +32,7 @@ pub struct VulkanSearch {
     profiling: bool,
     profile: Vec<(&'static str, Duration, u32)>,
     submissions: u32,
+    max_binding: Option<u64>,
     // Last: pipelines go before the device (each also holds it alive).
     ctx: Context,
 }
@@ -52,6 +53,7 @@ impl VulkanSearch {
             profiling: false,
             profile: Vec::new(),
             submissions: 0,
+            max_binding: None,
             ctx,
         })
     }
@@ -74,6 +76,14 @@ impl VulkanSearch {
         let mut p = std::mem::take(&mut self.profile);
         p.sort_by_key(|e| std::cmp::Reverse(e.1));
         p
+    }
+
+    /// Schedules as if the device could bind at most `bytes` per buffer
+    /// (never more than it can): photon and query groups and frontier
+    /// batches then appear at small sizes, for tests. `None` restores the
+    /// device's limit.
+    pub fn set_max_binding_bytes(&mut self, bytes: Option<u64>) {
+        self.max_binding = bytes;
     }
 
     /// Command buffers submitted so far.
@@ -246,6 +256,7 @@ impl Backend for VulkanSearch {
     }
 
     fn max_buffer_bytes(&self) -> u64 {
-        u64::from(self.ctx.info().max_storage_buffer_range)
+        let device = u64::from(self.ctx.info().max_storage_buffer_range);
+        self.max_binding.map_or(device, |b| b.min(device))
     }
 }

@@ -101,6 +101,11 @@ pub struct Measurement {
     pub pairs_tested: Option<u64>,
     /// Peak memory growth during the timed runs (bytes).
     pub peak_bytes: u64,
+    /// FNV-1a digest of the per-query radiance bits, for the simultaneous
+    /// searches (recursive, bfs-cpu, vulkan), which must agree bit for bit;
+    /// `None` for the peers, whose sums run in another order.
+    #[serde(default)]
+    pub radiance_digest: Option<u64>,
 }
 
 impl Measurement {
@@ -139,15 +144,33 @@ struct Run {
     schedule_bytes: u64,
     /// Build phase (peers).
     build_s: f64,
+    /// The simultaneous searches: digest of the radiance bits.
+    digest: Option<u64>,
+}
+
+/// A simultaneous search's statistics, the schedule's peak bytes and the
+/// digest of its radiance.
+type Simultaneous = (SearchStats, u64, Option<u64>);
+
+/// FNV-1a over the bits of every radiance value.
+fn digest(radiance: &[[f32; 3]]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for v in radiance.iter().flatten() {
+        for b in v.to_bits().to_le_bytes() {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
 }
 
 /// One search: its statistics and, for the breadth-first methods, the most
 /// bytes of search buffers the schedule held.
 fn run_once(method: Method, case: &Case, vulkan: Option<&mut Vulkan>) -> Result<Run> {
-    let run = |(stats, schedule_bytes)| Run {
+    let run = |(stats, schedule_bytes, digest)| Run {
         stats,
         schedule_bytes,
         build_s: 0.0,
+        digest,
     };
     run_method(method, case, vulkan).map(|r| match r {
         Ok(x) => run(x),
@@ -155,11 +178,7 @@ fn run_once(method: Method, case: &Case, vulkan: Option<&mut Vulkan>) -> Result<
     })
 }
 
-fn run_method(
-    method: Method,
-    case: &Case,
-    vulkan: Option<&mut Vulkan>,
-) -> Result<Result<(SearchStats, u64), Run>> {
+fn run_method(method: Method, case: &Case, vulkan: Option<&mut Vulkan>) -> Result<Result<Simultaneous, Run>> {
     let params = SearchParams::new(case.radius);
     let peer = |out: simppm_scheduler::peers::PeerOutput, tested: bool| {
         let mut stats = out.stats;
@@ -170,6 +189,7 @@ fn run_method(
             stats,
             schedule_bytes: 0,
             build_s: out.build.as_secs_f64(),
+            digest: None,
         })
     };
     Ok(match method {
@@ -191,7 +211,7 @@ fn run_method(
                 pairs_tested: case.queries.len() as u64 * case.photons.len() as u64,
                 ..SearchStats::default()
             };
-            Ok((stats, 0))
+            Ok((stats, 0, None))
         }
         _ => Ok(run_simultaneous(method, case, vulkan, &params)?),
     })
@@ -202,11 +222,11 @@ fn run_simultaneous(
     case: &Case,
     vulkan: Option<&mut Vulkan>,
     params: &SearchParams,
-) -> Result<(SearchStats, u64)> {
+) -> Result<Simultaneous> {
     match method {
         Method::Recursive => {
-            let (_, stats) = simppm_scheduler::radiance(&case.queries, &case.photons, params);
-            Ok((stats, 0))
+            let (radiance, stats) = simppm_scheduler::radiance(&case.queries, &case.photons, params);
+            Ok((stats, 0, Some(digest(&radiance))))
         }
         Method::BfsCpu => {
             let out = bfs::search(
@@ -217,7 +237,7 @@ fn run_simultaneous(
                 None,
             )
             .map_err(|e| match e {})?;
-            Ok((out.stats, out.peak_bytes))
+            Ok((out.stats, out.peak_bytes, Some(digest(&out.radiance))))
         }
         Method::Vulkan => {
             let v = vulkan.ok_or_else(|| Error::Vulkan("no Vulkan device open".into()))?;
@@ -229,7 +249,7 @@ fn run_simultaneous(
                 None,
             )
             .map_err(|e| Error::Vulkan(e.to_string()))?;
-            Ok((out.stats, out.peak_bytes))
+            Ok((out.stats, out.peak_bytes, Some(digest(&out.radiance))))
         }
         _ => Err(Error::Settings(format!(
             "{} is not a simultaneous search",
@@ -280,9 +300,9 @@ fn measure_here(
         times.push(t.elapsed().as_secs_f64());
         builds.push(run.build_s);
         let s = run.stats;
-        if s.pairs_in_range != stats.pairs_in_range {
+        if s.pairs_in_range != stats.pairs_in_range || run.digest != first.digest {
             return Err(Error::Settings(format!(
-                "{}: runs disagree on the pairs in range",
+                "{}: runs disagree on the pairs in range or the radiance",
                 method.name()
             )));
         }
@@ -304,6 +324,7 @@ fn measure_here(
         pairs_in_range: stats.pairs_in_range,
         pairs_tested: (method != Method::KdTree).then_some(stats.pairs_tested),
         peak_bytes: peak,
+        radiance_digest: first.digest,
     })
 }
 

@@ -27,4 +27,4 @@ pub mod state;
 pub use error::{Error, Result};
 pub use render::{Integrator, PassReport, RenderSettings, Renderer};
 pub use scene::Scene;
-pub use search::{BackendChoice, SearchEngine};
+pub use search::{BackendChoice, SearchEngine, SearchForm};

@@ -182,7 +182,7 @@ struct SceneArgs {
     /// Light samples (shadow rays) per query location and pass with --direct nee.
     #[arg(long, default_value_t = simppm::render::DEFAULT_LIGHT_SAMPLES)]
     light_samples: u32,
-    /// Divide each query's photons by the part of its disk on its own surface (tangent rays).
+    /// Divide each query's photons by the part of its disk on its own surface (creases and edges found by short rays).
     #[arg(long, value_enum, default_value_t = Switch::On)]
     boundary_correction: Switch,
     /// Worker threads (default: all cores).
@@ -594,6 +594,13 @@ fn render(args: RenderArgs) -> Result<()> {
         done_here,
         start.elapsed().as_secs_f64()
     );
+    if renderer.fell_back() {
+        let (cpu_passes, vulkan_passes) = renderer.passes_by_search();
+        eprintln!(
+            "warning: the Vulkan search failed mid-render: {vulkan_passes} passes ran on Vulkan, \
+             {cpu_passes} on the CPU after it (the image is right either way; see the notice above)"
+        );
+    }
     if interrupted.load(Ordering::SeqCst) {
         eprintln!(
             "interrupted: continue with the same command and --resume {}",
@@ -785,7 +792,7 @@ fn stats_line(r: &PassReport) -> String {
     match &r.search_stats {
         None => format!("pass {}: {:.1} ms", r.pass, ms(r.camera)),
         Some(s) => format!(
-            "pass {}: r={:.5} queries={} photons={} | camera {:.1} ms, photons {:.1} ms, search {:.1} ms | \
+            "pass {}: r={:.5} queries={} photons={} | camera {:.1} ms, photons {:.1} ms, search {:.1} ms ({}) | \
              pairs tested {} in range {} ({:.2} per hit), nodes {}, leaves {}, depth {}, replication {:.2}",
             r.pass,
             r.radius,
@@ -794,6 +801,10 @@ fn stats_line(r: &PassReport) -> String {
             ms(r.camera),
             ms(r.photon_tracing),
             ms(r.search),
+            match r.search_form {
+                Some(simppm::SearchForm::Vulkan) => "vulkan",
+                _ => "cpu",
+            },
             s.pairs_tested,
             s.pairs_in_range,
             s.tests_per_hit(),
@@ -1100,6 +1111,7 @@ fn bench_search(args: BenchSearchArgs) -> Result<()> {
         }
         .write(&dump_path)?;
         let mut reference: Option<u64> = None;
+        let mut digest_of: Option<(u64, String)> = None;
         for &t in &threads {
             for &m in &methods {
                 // The Vulkan search runs on the device and the CPU breadth-first
@@ -1152,6 +1164,16 @@ fn bench_search(args: BenchSearchArgs) -> Result<()> {
                         row.pairs_in_range
                     ),
                     Some(_) => {}
+                }
+                // The simultaneous searches agree bit for bit.
+                match (&digest_of, row.radiance_digest) {
+                    (None, Some(d)) => digest_of = Some((d, row.method.clone())),
+                    (Some((d, first)), Some(e)) if *d != e => bail!(
+                        "{} on {}: radiance differs from {first}'s (bit for bit)",
+                        row.method,
+                        case.scene
+                    ),
+                    _ => {}
                 }
                 if !args.json {
                     let line = simppm::bench_search::markdown(std::slice::from_ref(&row));

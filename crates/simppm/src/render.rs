@@ -8,7 +8,7 @@ use crate::ppm::{
     PhotonBuffers, PhotonSettings,
 };
 use crate::scene::Scene;
-use crate::search::{BackendChoice, SearchEngine};
+use crate::search::{BackendChoice, SearchEngine, SearchForm};
 use simppm_scheduler::dump::PassDump;
 use simppm_scheduler::SearchStats;
 use std::time::{Duration, Instant};
@@ -99,6 +99,8 @@ pub struct PassReport {
     pub search_stats: Option<SearchStats>,
     /// Notices of the pass (a backend that fell back to the CPU).
     pub notices: Vec<String>,
+    /// Which search computed the pass (`None` for the path tracer).
+    pub search_form: Option<SearchForm>,
 }
 
 /// A render in progress.
@@ -110,6 +112,11 @@ pub struct Renderer<'a> {
     film: Film,
     photon_buffers: PhotonBuffers,
     search: SearchEngine,
+    /// Passes rendered by this renderer whose search ran on the CPU and on
+    /// Vulkan.
+    passes_by_form: [u32; 2],
+    /// Whether the search opened on Vulkan.
+    opened_on_vulkan: bool,
 }
 
 impl<'a> Renderer<'a> {
@@ -158,7 +165,9 @@ impl<'a> Renderer<'a> {
             r0,
             film: Film::new(cam.width, cam.height, 1),
             photon_buffers: PhotonBuffers::default(),
+            opened_on_vulkan: search.is_vulkan(),
             search,
+            passes_by_form: [0; 2],
         })
     }
 
@@ -175,6 +184,18 @@ impl<'a> Renderer<'a> {
     /// The range search in use (backend and device).
     pub fn search_backend(&self) -> String {
         self.search.description()
+    }
+
+    /// Photon-mapping passes this renderer rendered, by the search that
+    /// ran them: `(cpu, vulkan)`.
+    pub fn passes_by_search(&self) -> (u32, u32) {
+        (self.passes_by_form[0], self.passes_by_form[1])
+    }
+
+    /// Whether the search opened on Vulkan and later fell back to the CPU
+    /// (a device lost or hung mid-render).
+    pub fn fell_back(&self) -> bool {
+        self.opened_on_vulkan && self.passes_by_form[0] > 0
     }
 
     /// Notices from opening the search backend (fallbacks), once.
@@ -276,8 +297,10 @@ impl<'a> Renderer<'a> {
                 // Phase 3: the simultaneous range search.
                 let t = Instant::now();
                 let radius = self.radius(k);
-                let (radiance, stats) = self.search.radiance(&cam.queries, photons, radius)?;
+                let (radiance, stats, form) = self.search.radiance(&cam.queries, photons, radius)?;
                 report.notices = self.search.take_notices();
+                report.search_form = Some(form);
+                self.passes_by_form[usize::from(form == SearchForm::Vulkan)] += 1;
                 report.search = t.elapsed();
                 // Phase 4: accumulate; photons and queries are dropped here.
                 let mut values = cam.emission;

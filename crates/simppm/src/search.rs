@@ -20,6 +20,16 @@ pub enum BackendChoice {
     Vulkan,
 }
 
+/// Which search computed a pass.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SearchForm {
+    /// The recursive CPU search (chosen, or after a Vulkan failure).
+    #[default]
+    Cpu,
+    /// The breadth-first search on the Vulkan device.
+    Vulkan,
+}
+
 /// The search engine of a render.
 #[derive(Debug)]
 pub struct SearchEngine {
@@ -97,29 +107,27 @@ impl SearchEngine {
         std::mem::take(&mut self.notices)
     }
 
-    /// Per-query radiance of one pass. A Vulkan failure mid-render (device
-    /// lost, out of memory) falls back to the CPU for this and later passes
-    /// with a notice, or is an error under `SIMPPM_REQUIRE_VULKAN=1`.
+    /// Per-query radiance of one pass, and which search computed it. A
+    /// Vulkan failure mid-render (device lost or hung, out of memory) falls
+    /// back to the CPU for this and later passes with a notice, or is an
+    /// error under `SIMPPM_REQUIRE_VULKAN=1`.
     pub fn radiance(
         &mut self,
         queries: &[Query],
         photons: &[Photon],
         radius: f32,
-    ) -> Result<(Vec<[f32; 3]>, SearchStats)> {
+    ) -> Result<(Vec<[f32; 3]>, SearchStats, SearchForm)> {
         if let Some(v) = self.vulkan.as_deref_mut() {
             let params = BfsParams {
                 search: SearchParams::new(radius),
                 memory_budget: self.budget,
             };
             match bfs::search(v, queries, photons, &params, None) {
-                Ok(out) => return Ok((out.radiance, out.stats)),
+                Ok(out) => return Ok((out.radiance, out.stats, SearchForm::Vulkan)),
                 Err(e) => self.fall_back(e)?,
             }
         }
-        Ok(simppm_scheduler::radiance(
-            queries,
-            photons,
-            &SearchParams::new(radius),
-        ))
+        let (radiance, stats) = simppm_scheduler::radiance(queries, photons, &SearchParams::new(radius));
+        Ok((radiance, stats, SearchForm::Cpu))
     }
 }

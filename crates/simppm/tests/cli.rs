@@ -251,6 +251,7 @@ fn both_backends_render_the_same_image() {
             "3000",
             "--out",
             "out.exr",
+            "--stats",
         ];
         args.extend_from_slice(extra);
         let out = simppm(&args, c.path());
@@ -258,6 +259,15 @@ fn both_backends_render_the_same_image() {
         assert!(out.status.success(), "{stderr}");
         let want = format!("search: {}", extra[1]);
         assert!(stderr.contains(&want), "{want:?} not in {stderr}");
+        // Every pass ran on the search asked for (a fallback would compare
+        // the CPU with itself).
+        let ran = format!("({})", extra[1]);
+        let passes = stderr
+            .lines()
+            .filter(|l| l.starts_with("pass ") && l.contains(" r="))
+            .collect::<Vec<_>>();
+        assert_eq!(passes.len(), 2, "{stderr}");
+        assert!(passes.iter().all(|l| l.contains(&ran)), "{stderr}");
         images.push(
             simppm::film::read_exr(&c.path().join("out.exr"))
                 .expect("read exr")
@@ -266,6 +276,48 @@ fn both_backends_render_the_same_image() {
     }
     assert!(images[0] == images[1], "cpu and vulkan images differ");
     assert!(images[0] == images[2], "batching changed the image");
+}
+
+/// A Vulkan device that does not finish a submission in time
+/// (`SIMPPM_VK_TIMEOUT_S`, here a nanosecond) ends in a typed error, not a
+/// hang: the render goes on with the CPU search, says so, and reports at the
+/// end how many passes each search ran; the image is the CPU's.
+#[test]
+fn a_hung_device_falls_back_to_the_cpu_and_says_so() {
+    let c = Case::new();
+    c.scene(GOOD_OBJ, GOOD_MTL, CAMERA);
+    let base = [
+        "render",
+        "s.toml",
+        "--passes",
+        "2",
+        "--photons",
+        "3000",
+        "--stats",
+    ];
+    let cpu = simppm(
+        &[&base[..], &["--out", "cpu.exr", "--backend", "cpu"]].concat(),
+        c.path(),
+    );
+    assert!(cpu.status.success());
+    let out = Command::new(env!("CARGO_BIN_EXE_simppm"))
+        .args([&base[..], &["--out", "gpu.exr", "--backend", "vulkan"]].concat())
+        .env("SIMPPM_VK_TIMEOUT_S", "1e-9")
+        .current_dir(c.path())
+        .output()
+        .expect("run simppm");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("did not finish"), "no hang reported: {stderr}");
+    assert!(
+        stderr.contains("warning: the Vulkan search failed mid-render: 0 passes ran on Vulkan, 2 on the CPU"),
+        "{stderr}"
+    );
+    let read = |name: &str| simppm::film::read_exr(&c.path().join(name)).expect("read exr").2;
+    assert!(
+        read("cpu.exr") == read("gpu.exr"),
+        "the fallback changed the image"
+    );
 }
 
 #[test]
