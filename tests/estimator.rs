@@ -291,6 +291,23 @@ fn ppm_converges_to_the_path_tracer_on_a_smooth_shaded_sphere() {
     }
 }
 
+/// `simppm::ppm::boundary_fraction` at `hit` averaged over 4000 rotations
+/// (its expectation over the random rotation of each pass).
+fn mean_fraction(scene: &Scene, hit: &simppm::scene::SurfaceHit, r: f32) -> f64 {
+    let n = 4000;
+    (0..n)
+        .map(|i| {
+            f64::from(simppm::ppm::boundary_fraction(
+                scene,
+                hit,
+                r,
+                (i as f32 + 0.5) / n as f32,
+            ))
+        })
+        .sum::<f64>()
+        / f64::from(n)
+}
+
 /// The disk fraction of `simppm::ppm::boundary_fraction` against its closed
 /// form: on a floor at distance d from a wall, the disk of radius r loses the
 /// circular segment beyond the wall, f = 1 − (acos(δ) − δ√(1−δ²))/π with
@@ -326,18 +343,7 @@ fn boundary_fraction_matches_the_circular_segment() {
     let r = 0.1f32;
     let mean = |x: f32, z: f32| {
         let hit = floor_at(x, z);
-        let n = 4000;
-        (0..n)
-            .map(|i| {
-                f64::from(simppm::ppm::boundary_fraction(
-                    &scene,
-                    &hit,
-                    r,
-                    (i as f32 + 0.5) / n as f32,
-                ))
-            })
-            .sum::<f64>()
-            / f64::from(n)
+        mean_fraction(&scene, &hit, r)
     };
     assert!((mean(0.0, 0.0) - 1.0).abs() < 1e-9, "open floor");
     for d in [0.01f32, 0.03, 0.05, 0.08] {
@@ -396,18 +402,7 @@ fn boundary_fraction_finds_convex_edges_and_ignores_shallow_bends() {
             .intersect(Vec3::new(x, 1.0, z), Vec3::NEG_Y)
             .expect("the plate");
         assert!(hit.position.y.abs() < 1e-4, "hit the plate at {x}, {z}");
-        let n = 4000;
-        (0..n)
-            .map(|i| {
-                f64::from(simppm::ppm::boundary_fraction(
-                    &scene,
-                    &hit,
-                    r,
-                    (i as f32 + 0.5) / n as f32,
-                ))
-            })
-            .sum::<f64>()
-            / f64::from(n)
+        mean_fraction(&scene, &hit, r)
     };
     for d in [0.01f32, 0.03, 0.05, 0.08] {
         let delta = f64::from(d / r);

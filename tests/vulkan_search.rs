@@ -838,3 +838,96 @@ fn a_submission_past_the_fence_timeout_is_a_typed_error_not_a_wait() {
     drop(ctx);
     assert!(t.elapsed().as_secs() < 60, "the hang took {:?}", t.elapsed());
 }
+
+/// Full-size conformance (`scripts/conformance-full.sh`; minutes on
+/// lavapipe, so not in CI): every built-in scene at its own resolution with
+/// 200 000 × {1, 4, 16} photon paths, at passes 1 and 1024, Vulkan against
+/// the twins level by level (every buffer hashed), then the pair counts and
+/// the radiance bits against the recursive search.
+#[test]
+#[ignore = "minutes on lavapipe: scripts/conformance-full.sh"]
+fn full_size_passes_of_every_built_in_scene() {
+    use std::hash::{Hash, Hasher};
+    let mut ctx = context();
+    let device = u64::from(ctx.context().info().max_storage_buffer_range);
+    let hash = |w: &[u32]| {
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        w.hash(&mut h);
+        h.finish()
+    };
+    for name in simppm::scene::BUILTIN_SCENES {
+        let scene = simppm::Scene::builtin(name).expect("built-in scene");
+        for scale in [1usize, 4, 16] {
+            let settings = simppm::RenderSettings {
+                photons: 200_000 * scale,
+                ..simppm::RenderSettings::default()
+            };
+            let renderer = simppm::Renderer::new(&scene, settings).expect("settings");
+            for pass in [1, 1024] {
+                let dump = renderer.pass_inputs(pass);
+                let params = BfsParams::new(dump.radius);
+                let mut cpu = Vec::new();
+                let mut twins = CpuBackend {
+                    budget: None,
+                    max_binding_bytes: Some(device),
+                };
+                let a = bfs::search(
+                    &mut twins,
+                    &dump.queries,
+                    &dump.photons,
+                    &params,
+                    Some(&mut |s: Snapshot<'_>| cpu.push((s.step, s.name, hash(s.words)))),
+                )
+                .expect("twins");
+                let mut i = 0usize;
+                let mut first = None;
+                let b = bfs::search(
+                    &mut ctx,
+                    &dump.queries,
+                    &dump.photons,
+                    &params,
+                    Some(&mut |s: Snapshot<'_>| {
+                        if first.is_none() && cpu.get(i) != Some(&(s.step, s.name, hash(s.words))) {
+                            first = Some(format!("step {} buffer {}", s.step, s.name));
+                        }
+                        i += 1;
+                    }),
+                )
+                .expect("vulkan");
+                assert_no_validation_messages(&ctx);
+                let (recursive, stats) =
+                    simppm_scheduler::radiance(&dump.queries, &dump.photons, &params.search);
+                eprintln!(
+                    "{name} ×{scale} pass {pass}: {} photons, {} queries, {} pairs (twins {}, recursive {}), \
+                     levels {}, batches {}, groups {}",
+                    dump.photons.len(),
+                    dump.queries.len(),
+                    b.stats.pairs_in_range,
+                    a.stats.pairs_in_range,
+                    stats.pairs_in_range,
+                    b.levels,
+                    b.batches,
+                    b.groups
+                );
+                assert!(
+                    first.is_none(),
+                    "{name} ×{scale} pass {pass}: first difference at {}",
+                    first.unwrap_or_default()
+                );
+                assert_eq!(i, cpu.len(), "{name} ×{scale} pass {pass}: buffer count");
+                assert_eq!(
+                    b.stats.pairs_in_range, stats.pairs_in_range,
+                    "{name} ×{scale} pass {pass}: pairs"
+                );
+                assert!(
+                    b.radiance == recursive,
+                    "{name} ×{scale} pass {pass}: radiance bits"
+                );
+                assert!(
+                    a.radiance == recursive,
+                    "{name} ×{scale} pass {pass}: twins' radiance bits"
+                );
+            }
+        }
+    }
+}

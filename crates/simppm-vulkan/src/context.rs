@@ -60,7 +60,8 @@ pub struct ContextOptions {
 }
 
 pub(crate) struct Shared {
-    pub entry: ash::Entry,
+    /// The loader; kept loaded for ever after a hang (see `Drop`).
+    pub entry: ManuallyDrop<ash::Entry>,
     pub instance: ash::Instance,
     pub debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
     pub device: ash::Device,
@@ -68,7 +69,9 @@ pub(crate) struct Shared {
     pub command_pool: vk::CommandPool,
     pub allocator: ManuallyDrop<Mutex<Allocator>>,
     pub info: DeviceInfo,
-    pub messages: Arc<Mutex<Vec<String>>>,
+    /// The validation messages; the messenger's callback writes them, so
+    /// they too outlive a hang.
+    pub messages: ManuallyDrop<Arc<Mutex<Vec<String>>>>,
     /// Held while recording and submitting: the command pool and queue need
     /// external synchronisation.
     pub submit_lock: Mutex<()>,
@@ -80,6 +83,8 @@ pub(crate) struct Shared {
     /// the device and the instance are leaked) and every later submission
     /// fails at once.
     pub hung: AtomicBool,
+    /// The fence of the submission that outlived the timeout.
+    pub hung_fence: Mutex<Option<vk::Fence>>,
 }
 
 impl std::fmt::Debug for Shared {
@@ -93,10 +98,20 @@ impl std::fmt::Debug for Shared {
 impl Drop for Shared {
     fn drop(&mut self) {
         if self.hung.load(Ordering::Acquire) {
-            // Work that never finished may still use the device: waiting
-            // could block for ever and destroying it would be undefined, so
-            // everything is leaked (the process is expected to end soon).
-            return;
+            // Work that outlived its fence may still use the device. Give it
+            // a bounded while more (a CPU driver's slow work ends; its
+            // threads must not run on while the process exits); if it does
+            // not finish, everything is leaked: waiting could block for ever
+            // and destroying it would be undefined.
+            let fence = self.hung_fence.get_mut().ok().and_then(Option::take);
+            // SAFETY: the fence belongs to this device and was submitted.
+            let finished = fence
+                .is_some_and(|f| unsafe { self.device.wait_for_fences(&[f], true, 10_000_000_000) }.is_ok());
+            if !finished {
+                // The loader and the messenger's messages stay too (the
+                // ManuallyDrop fields): the running work may call into them.
+                return;
+            }
         }
         // SAFETY: the device is valid; waiting for idle has no other precondition.
         let _ = unsafe { self.device.device_wait_idle() };
@@ -112,7 +127,13 @@ impl Drop for Shared {
         }
         // SAFETY: the device and messenger created from the instance are destroyed above.
         unsafe { self.instance.destroy_instance(None) };
-        let _ = &self.entry;
+        // SAFETY: the instance made from the loader is destroyed above, and
+        // the messenger that writes the messages with it; each dropped once.
+        unsafe {
+            ManuallyDrop::drop(&mut self.entry);
+        }
+        // SAFETY: as above: the messenger is gone, nothing else holds a pointer to them.
+        unsafe { ManuallyDrop::drop(&mut self.messages) };
     }
 }
 
@@ -419,7 +440,7 @@ impl Context {
         let (instance, debug) = partial.release();
         Ok(Self {
             shared: Arc::new(Shared {
-                entry,
+                entry: ManuallyDrop::new(entry),
                 instance,
                 debug,
                 device,
@@ -427,10 +448,11 @@ impl Context {
                 command_pool,
                 allocator: ManuallyDrop::new(Mutex::new(allocator)),
                 info,
-                messages,
+                messages: ManuallyDrop::new(messages),
                 submit_lock: Mutex::new(()),
                 fence_timeout_ns: AtomicU64::new(default_fence_timeout().as_nanos() as u64),
                 hung: AtomicBool::new(false),
+                hung_fence: Mutex::new(None),
             }),
         })
     }

@@ -381,6 +381,9 @@ pub(crate) fn submit(
             match unsafe { s.device.wait_for_fences(&[fence], true, timeout_ns) } {
                 Ok(()) => Ok(()),
                 Err(vk::Result::TIMEOUT) => {
+                    if let Ok(mut f) = s.hung_fence.lock() {
+                        *f = Some(fence);
+                    }
                     s.hung.store(true, Ordering::Release);
                     Err(Error::Hung {
                         what,

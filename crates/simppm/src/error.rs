@@ -54,6 +54,16 @@ pub enum Error {
         /// The OBJ file.
         path: PathBuf,
     },
+    /// An output path that cannot or must not be written (an input of the
+    /// command, another output, a directory, an unwritable place, a file
+    /// another live render is writing).
+    #[error("{path}: {message}")]
+    Output {
+        /// The output.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// A render setting is out of range.
     #[error("invalid setting: {0}")]
     Settings(String),

@@ -11,7 +11,8 @@
 //! real name.
 
 use crate::error::{Error as SimError, Result};
-use std::io::{BufWriter, Write};
+use crate::output::{replace, temporary_sibling};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 /// Fixed-point scale of the sums: 2^64.
@@ -165,32 +166,19 @@ impl Film {
     }
 }
 
+/// The last pass number: a film's next pass, one more, still fits a u32.
+pub const MAX_PASS: u32 = u32::MAX - 1;
+
 /// The PNG preview path beside an EXR path: `render.exr` → `render.png`.
 pub fn preview_path(exr: &Path) -> PathBuf {
     exr.with_extension("png")
-}
-
-/// `DIR/.NAME.tmp` beside `path`.
-pub(crate) fn temporary_sibling(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp"))
-}
-
-pub(crate) fn replace(tmp: &Path, path: &Path) -> Result<()> {
-    std::fs::rename(tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(tmp);
-        SimError::io(path, e)
-    })
 }
 
 /// Writes linear RGB float32 EXR.
 pub fn write_exr(path: &Path, width: u32, height: u32, image: &[[f32; 3]]) -> Result<()> {
     let tmp = temporary_sibling(path);
     let w = width as usize;
-    let file = std::fs::File::create(&tmp).map_err(|e| SimError::io(path, e))?;
+    let file = create_new(&tmp, path)?;
     let mut out = BufWriter::new(file);
     use exr::prelude::*;
     let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
@@ -207,13 +195,36 @@ pub fn write_exr(path: &Path, width: u32, height: u32, image: &[[f32; 3]]) -> Re
         .write()
         .non_parallel()
         .to_buffered(&mut out)
-        .map_err(|e| SimError::Image {
-            path: path.to_owned(),
-            message: e.to_string(),
+        .map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            SimError::Image {
+                path: path.to_owned(),
+                message: e.to_string(),
+            }
         })?;
-    out.flush().map_err(|e| SimError::io(path, e))?;
-    drop(out);
-    replace(&tmp, path)
+    finish(out, &tmp, path)
+}
+
+/// A new temporary file (never an existing one).
+fn create_new(tmp: &Path, path: &Path) -> Result<std::fs::File> {
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(tmp)
+        .map_err(|e| SimError::io(path, e))
+}
+
+/// Flushes and syncs the temporary file, then renames it over `path`.
+fn finish(out: BufWriter<std::fs::File>, tmp: &Path, path: &Path) -> Result<()> {
+    let synced = out
+        .into_inner()
+        .map_err(std::io::IntoInnerError::into_error)
+        .and_then(|f| f.sync_all());
+    if let Err(e) = synced {
+        let _ = std::fs::remove_file(tmp);
+        return Err(SimError::io(path, e));
+    }
+    replace(tmp, path)
 }
 
 /// The sRGB transfer function of a linear value clamped to [0, 1].
@@ -230,19 +241,23 @@ fn srgb8(x: f32) -> u8 {
 /// Writes an 8-bit sRGB PNG preview: linear values clamped to [0, 1].
 pub fn write_png(path: &Path, width: u32, height: u32, image: &[[f32; 3]]) -> Result<()> {
     let tmp = temporary_sibling(path);
-    let file = std::fs::File::create(&tmp).map_err(|e| SimError::io(path, e))?;
-    let err = |e: png::EncodingError| SimError::Image {
-        path: path.to_owned(),
-        message: e.to_string(),
+    let file = create_new(&tmp, path)?;
+    let err = |e: png::EncodingError| {
+        let _ = std::fs::remove_file(&tmp);
+        SimError::Image {
+            path: path.to_owned(),
+            message: e.to_string(),
+        }
     };
-    let mut enc = png::Encoder::new(BufWriter::new(file), width, height);
+    let mut buffered = BufWriter::new(file);
+    let mut enc = png::Encoder::new(&mut buffered, width, height);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
     let mut writer = enc.write_header().map_err(err)?;
     let data: Vec<u8> = image.iter().flat_map(|c| c.map(srgb8)).collect();
     writer.write_image_data(&data).map_err(err)?;
     writer.finish().map_err(err)?;
-    replace(&tmp, path)
+    finish(buffered, &tmp, path)
 }
 
 /// Reads an EXR written by [`write_exr`] back (for tests and tools).

@@ -16,6 +16,7 @@ pub mod error;
 pub mod film;
 pub mod light;
 pub mod material;
+pub mod output;
 pub mod path;
 pub mod ppm;
 pub mod render;

@@ -3,7 +3,8 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use simppm::film::{preview_path, Film};
+use simppm::film::{preview_path, Film, MAX_PASS};
+use simppm::output::OutputLock;
 use simppm::ppm::DirectLight;
 use simppm::state::{state_path, Fingerprint, RenderState};
 use simppm::{BackendChoice, Integrator, PassReport, RenderSettings, Renderer, Scene};
@@ -224,10 +225,10 @@ struct RenderArgs {
     /// Continue the render saved in this state (same scene and settings).
     #[arg(long)]
     resume: Option<PathBuf>,
-    /// First pass to render (1-based), for splitting a render across machines.
+    /// First pass to render (1-based, at most 4294967294), for splitting a render across machines.
     #[arg(long)]
     passes_from: Option<u32>,
-    /// Last pass to render (included).
+    /// Last pass to render (included; at most 4294967294).
     #[arg(long)]
     passes_to: Option<u32>,
 }
@@ -401,6 +402,16 @@ fn check_output(out: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The last of `passes` passes from `first`, within [`MAX_PASS`].
+fn last_pass(first: u32, passes: u32, what: &str) -> Result<u32> {
+    first
+        .checked_add(passes - 1)
+        .filter(|&l| l <= MAX_PASS)
+        .ok_or_else(|| {
+            anyhow::anyhow!("{what} from pass {first} would go past the last pass number {MAX_PASS}")
+        })
+}
+
 fn render(args: RenderArgs) -> Result<()> {
     check_output(&args.out)?;
     if args.time.is_some_and(|t| !(t > 0.0 && t.is_finite())) {
@@ -415,6 +426,21 @@ fn render(args: RenderArgs) -> Result<()> {
     if args.passes_from == Some(0) {
         bail!("--passes-from is 1-based: it must be at least 1");
     }
+    for (flag, pass) in [
+        ("--passes-from", args.passes_from),
+        ("--passes-to", args.passes_to),
+    ] {
+        if pass.is_some_and(|p| p > MAX_PASS) {
+            bail!("{flag} must be at most {MAX_PASS}, the last pass number");
+        }
+    }
+    let budget = match args.time {
+        None => None,
+        Some(t) => Some(
+            Duration::try_from_secs_f64(t)
+                .map_err(|_| anyhow::anyhow!("--time {t} is too long: give at most 1e12 seconds"))?,
+        ),
+    };
     let is_exr = args
         .out
         .extension()
@@ -436,6 +462,24 @@ fn render(args: RenderArgs) -> Result<()> {
         IntegratorArg::Path => Integrator::Path,
     };
     let scene = load_scene(&args.scene)?;
+    // Every output checked before any work: none is an input or another
+    // output, each can be written, and no other live render writes it.
+    let png = preview_path(&args.out);
+    let outputs = [
+        ("image", args.out.as_path()),
+        ("preview", png.as_path()),
+        ("state", state_file.as_path()),
+    ];
+    simppm::output::check_outputs(&outputs, &scene_inputs(&scene))?;
+    if let Some(resume) = &args.resume {
+        // Resuming rewrites the resumed state with the passes added; the
+        // images must not overwrite it.
+        simppm::output::check_outputs(&outputs[..2], &[("resumed state", resume.as_path())])?;
+    }
+    let locks = outputs
+        .iter()
+        .map(|&(what, path)| OutputLock::acquire(what, path))
+        .collect::<simppm::Result<Vec<_>>>()?;
     let mut render_settings = settings(&args.scene, integrator);
     render_settings.backend = match args.backend {
         BackendArg::Auto => BackendChoice::Auto,
@@ -481,12 +525,21 @@ fn render(args: RenderArgs) -> Result<()> {
         renderer.set_film(Film::new(cam.width, cam.height, first))?;
     }
     let first = renderer.film().first_pass();
+    if let (Some(p), Some(b)) = (args.passes, args.passes_to) {
+        let end = last_pass(first, p, "--passes")?;
+        if end != b {
+            bail!(
+                "--passes {p} and --passes-to {b} disagree: from pass {first}, {p} passes end at pass {end}; \
+                 give one of them"
+            );
+        }
+    }
     if let Some(b) = args.passes_to {
         target_last = Some(b);
     } else if let Some(p) = args.passes {
-        target_last = Some(first + p - 1);
+        target_last = Some(last_pass(first, p, "--passes")?);
     } else if target_last.is_none() && args.time.is_none() {
-        target_last = Some(first + DEFAULT_PASSES - 1);
+        target_last = Some(last_pass(first, DEFAULT_PASSES, "the default 128 passes")?);
     }
     if let Some(b) = target_last {
         if b < first {
@@ -494,7 +547,6 @@ fn render(args: RenderArgs) -> Result<()> {
         }
     }
     let passes = target_last.map(|b| b + 1 - first);
-    let budget = args.time.map(Duration::from_secs_f64);
     eprintln!(
         "simppm: {} — {} triangles, {} emissive, {}x{}, {} on {} threads",
         scene.source,
@@ -532,7 +584,6 @@ fn render(args: RenderArgs) -> Result<()> {
             }
         });
     }
-    let png = preview_path(&args.out);
     let save = |r: &Renderer<'_>| -> Result<()> {
         r.film().write(&args.out, Some(&png))?;
         RenderState {
@@ -553,7 +604,7 @@ fn render(args: RenderArgs) -> Result<()> {
             break;
         }
         let next = renderer.film().next_pass();
-        if target_last.is_some_and(|b| next > b) {
+        if target_last.is_some_and(|b| next > b) || next > MAX_PASS {
             break;
         }
         if let (Some(b), true) = (budget, done_here > 0) {
@@ -606,6 +657,7 @@ fn render(args: RenderArgs) -> Result<()> {
             "interrupted: continue with the same command and --resume {}",
             state_file.display()
         );
+        drop(locks);
         std::process::exit(130);
     }
     Ok(())
@@ -690,10 +742,10 @@ fn bench_quality(args: BenchQualityArgs) -> Result<()> {
         print!("{}", markdown(&points, &floors));
     }
     if let Some(path) = &args.table {
-        std::fs::write(path, markdown(&points, &floors)).with_context(|| format!("{}", path.display()))?;
+        simppm::output::write_atomically(path, markdown(&points, &floors).as_bytes())?;
     }
     if let Some(path) = &args.plot {
-        std::fs::write(path, svg_plot(&points)?).with_context(|| format!("{}", path.display()))?;
+        simppm::output::write_atomically(path, svg_plot(&points)?.as_bytes())?;
     }
     Ok(())
 }
@@ -710,7 +762,7 @@ fn compare(args: CompareArgs) -> Result<()> {
     }
     if let Some(map) = &args.error_map {
         for input in [&args.image, &args.reference] {
-            if same_file(map, input) {
+            if simppm::output::same_file(map, input) {
                 bail!(
                     "--error-map {} would overwrite the input {}",
                     map.display(),
@@ -747,11 +799,9 @@ fn compare(args: CompareArgs) -> Result<()> {
 }
 
 /// Whether two paths name the same file (both existing), or the same path.
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => a == b,
-    }
+/// The files `scene` was loaded from, as inputs no output may overwrite.
+fn scene_inputs(scene: &Scene) -> Vec<(&'static str, &Path)> {
+    scene.files.iter().map(|f| ("scene file", f.as_path())).collect()
 }
 
 fn merge(args: MergeArgs) -> Result<()> {
@@ -766,15 +816,30 @@ fn merge(args: MergeArgs) -> Result<()> {
             args.out.display()
         );
     }
+    let png = preview_path(&args.out);
+    let state_file = state_path(&args.out);
+    let outputs = [
+        ("image", args.out.as_path()),
+        ("preview", png.as_path()),
+        ("state", state_file.as_path()),
+    ];
+    let inputs: Vec<(&str, &Path)> = args
+        .states
+        .iter()
+        .map(|p| ("merged state", p.as_path()))
+        .collect();
+    simppm::output::check_outputs(&outputs, &inputs)?;
+    let _locks = outputs
+        .iter()
+        .map(|&(what, path)| OutputLock::acquire(what, path))
+        .collect::<simppm::Result<Vec<_>>>()?;
     let states = args
         .states
         .iter()
         .map(|p| RenderState::read(p).map(|s| (p.clone(), s)))
         .collect::<simppm::Result<Vec<_>>>()?;
     let merged = simppm::state::merge(&states)?;
-    let png = preview_path(&args.out);
     merged.film.write(&args.out, Some(&png))?;
-    let state_file = state_path(&args.out);
     merged.write(&state_file)?;
     eprintln!(
         "merged {} states: passes 1..{} into {}, {} and {}",
@@ -905,6 +970,8 @@ fn dump_pass(args: DumpArgs) -> Result<()> {
         bail!("--pass is 1-based: it must be at least 1");
     }
     let scene = load_scene(&args.scene)?;
+    simppm::output::check_outputs(&[("dump", args.out.as_path())], &scene_inputs(&scene))?;
+    let _lock = OutputLock::acquire("dump", &args.out)?;
     let renderer = Renderer::new(&scene, settings(&args.scene, Integrator::Ppm))?;
     let dump = renderer.pass_inputs(args.pass);
     dump.write(&args.out)?;
@@ -1190,23 +1257,15 @@ fn bench_search(args: BenchSearchArgs) -> Result<()> {
         println!("{}", serde_json::json!({ "cases": rows }));
     }
     if let Some(path) = &args.table {
-        write_atomically(path, simppm::bench_search::markdown(&rows).as_bytes())?;
+        simppm::output::write_atomically(path, simppm::bench_search::markdown(&rows).as_bytes())?;
         eprintln!("wrote {}", path.display());
     }
     if let Some(path) = &args.plot {
         let queries = args.synthetic_queries.first().copied().unwrap_or(65536);
         let svg = simppm::bench_search::svg_plot(&rows, "synthetic-box", queries)?;
-        write_atomically(path, svg.as_bytes())?;
+        simppm::output::write_atomically(path, svg.as_bytes())?;
         eprintln!("wrote {}", path.display());
     }
-    Ok(())
-}
-
-/// Writes `bytes` to a temporary file beside `path`, then renames it.
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).with_context(|| format!("{}: cannot write", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
     Ok(())
 }
 

@@ -121,6 +121,9 @@ pub struct Scene {
     /// FNV-1a hash of every byte the scene was loaded from (TOML, OBJ, MTL):
     /// render states record it so a state is never resumed on another scene.
     pub content_hash: u64,
+    /// The files it was loaded from (TOML, OBJ, MTL; none for a built-in
+    /// scene): no command may write over them.
+    pub files: Vec<PathBuf>,
     epsilon: f32,
     bvh: Bvh,
 }
@@ -136,7 +139,8 @@ impl Scene {
                 message: e.to_string(),
             })?;
             let obj = path.parent().unwrap_or(Path::new(".")).join(&desc.obj);
-            let mesh = load_obj_file(&obj)?;
+            let mut mesh = load_obj_file(&obj)?;
+            mesh.files.insert(0, path.to_owned());
             Self::assemble(mesh, &desc.camera, path, fnv1a(FNV_OFFSET, text.as_bytes()))
         } else {
             let mesh = load_obj_file(path)?;
@@ -182,6 +186,7 @@ impl Scene {
         Self::assemble(
             RawMesh {
                 path: name.clone(),
+                files: Vec::new(),
                 models,
                 materials,
                 hash,
@@ -316,6 +321,7 @@ impl Scene {
             bounds_max,
             warnings,
             content_hash: mesh.hash ^ description_hash,
+            files: mesh.files,
             epsilon: 1e-5 * (bounds_max - bounds_min).length(),
             bvh,
         })
@@ -401,6 +407,8 @@ impl Scene {
 
 struct RawMesh {
     path: PathBuf,
+    /// The OBJ and the MTL files it read.
+    files: Vec<PathBuf>,
     models: Vec<tobj::Model>,
     materials: Vec<tobj::Material>,
     /// Hash of the OBJ and MTL bytes.
@@ -433,8 +441,10 @@ fn load_obj_file(path: &Path) -> Result<RawMesh> {
     let dir = path.parent().unwrap_or(Path::new(".")).to_owned();
     let mut reader = BufReader::new(bytes.as_slice());
     let mtl_error: std::cell::RefCell<Option<String>> = Default::default();
+    let files = std::cell::RefCell::new(vec![path.to_owned()]);
     let (models, materials) = tobj::load_obj_buf(&mut reader, &load_options(), |mtl| {
         let full = dir.join(mtl);
+        files.borrow_mut().push(full.clone());
         match std::fs::read(&full) {
             Ok(b) => {
                 hash.set(fnv1a(hash.get(), &b));
@@ -469,6 +479,7 @@ fn load_obj_file(path: &Path) -> Result<RawMesh> {
     }
     Ok(RawMesh {
         path: path.to_owned(),
+        files: files.into_inner(),
         models,
         materials,
         hash: hash.get(),

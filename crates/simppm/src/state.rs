@@ -9,10 +9,9 @@
 //! FNV-1a 64 checksum of everything before it.
 
 use crate::error::{Error, Result};
-use crate::film::{replace, temporary_sibling, Film};
+use crate::film::Film;
 use crate::render::{Integrator, Renderer};
 use crate::scene::{fnv1a, FNV_OFFSET};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"SPPMSTAT";
@@ -194,6 +193,22 @@ impl RenderState {
             word(&mut at)?,
             word(&mut at)?,
         );
+        // Pass numbers within 1..=MAX_PASS, the target at or past the last
+        // pass done (a hand-edited or corrupted range would wrap or merge
+        // into a wrong image).
+        let max = crate::film::MAX_PASS;
+        let next = first.checked_add(passes).filter(|&n| first >= 1 && n <= max + 1);
+        let Some(next) = next else {
+            return Err(bad(&format!(
+                "its pass range ({passes} passes from pass {first}) is not within passes 1..{max}"
+            )));
+        };
+        if target != 0 && (target > max || target + 1 < next || target < first) {
+            return Err(bad(&format!(
+                "its target pass {target} does not fit its passes {first}..{}",
+                next - 1
+            )));
+        }
         let pixels = width as usize * height as usize;
         if body.len() != at + pixels * 48 {
             return Err(bad(&format!(
@@ -223,13 +238,7 @@ impl RenderState {
 
     /// Writes the state atomically (temporary file, fsync, rename).
     pub fn write(&self, path: &Path) -> Result<()> {
-        let tmp = temporary_sibling(path);
-        let mut f = std::fs::File::create(&tmp).map_err(|e| Error::io(path, e))?;
-        f.write_all(&self.to_bytes())
-            .and_then(|_| f.sync_all())
-            .map_err(|e| Error::io(path, e))?;
-        drop(f);
-        replace(&tmp, path)
+        crate::output::write_atomically(path, &self.to_bytes())
     }
 }
 

@@ -303,6 +303,7 @@ fn a_hung_device_falls_back_to_the_cpu_and_says_so() {
     let out = Command::new(env!("CARGO_BIN_EXE_simppm"))
         .args([&base[..], &["--out", "gpu.exr", "--backend", "vulkan"]].concat())
         .env("SIMPPM_VK_TIMEOUT_S", "1e-9")
+        .env_remove("SIMPPM_REQUIRE_VULKAN")
         .current_dir(c.path())
         .output()
         .expect("run simppm");
@@ -318,6 +319,21 @@ fn a_hung_device_falls_back_to_the_cpu_and_says_so() {
         read("cpu.exr") == read("gpu.exr"),
         "the fallback changed the image"
     );
+    // Where Vulkan is required, the hang is an error naming it.
+    let out = Command::new(env!("CARGO_BIN_EXE_simppm"))
+        .args([&base[..], &["--out", "req.exr", "--backend", "vulkan"]].concat())
+        .env("SIMPPM_VK_TIMEOUT_S", "1e-9")
+        .env("SIMPPM_REQUIRE_VULKAN", "1")
+        .current_dir(c.path())
+        .output()
+        .expect("run simppm");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("did not finish") && stderr.contains("SIMPPM_REQUIRE_VULKAN"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
 }
 
 #[test]

@@ -64,11 +64,8 @@ fn resumed_render_equals_the_uninterrupted_one() {
     let d = d.path();
     scene(d);
     ok(d, &args(&["--passes", "7", "--out", "full.exr"]));
-    // An "interrupted" render: the same command that stopped after pass 3.
-    ok(
-        d,
-        &args(&["--passes", "7", "--passes-to", "3", "--out", "part.exr"]),
-    );
+    // An "interrupted" render: one that stopped after pass 3.
+    ok(d, &args(&["--passes-to", "3", "--out", "part.exr"]));
     let part = RenderState::read(&d.join("part.state")).expect("state");
     assert_eq!((part.film.first_pass(), part.film.passes()), (1, 3));
     ok(
