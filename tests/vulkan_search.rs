@@ -931,3 +931,47 @@ fn full_size_passes_of_every_built_in_scene() {
         }
     }
 }
+
+/// The synthetic extremes at full size (`scripts/conformance-full.sh`): one
+/// query among two million photons, a million queries on one point, all of
+/// them against brute force's pair counts and the recursive search's bits.
+#[test]
+#[ignore = "minutes on lavapipe: scripts/conformance-full.sh"]
+fn million_scale_clouds() {
+    let mut ctx = context();
+    let (q, p) = sets(21, 1, 2_000_000, true);
+    let (mut many, few) = sets(22, 1_000_000, 300, false);
+    for x in &mut many {
+        x.position = [0.5, 0.5, 0.5];
+    }
+    let few: Vec<Photon> = few
+        .iter()
+        .enumerate()
+        .map(|(i, ph)| Photon {
+            position: [0.5 + 1e-4 * (i % 17) as f32, 0.5, 0.5 - 1e-4 * (i % 5) as f32],
+            ..*ph
+        })
+        .collect();
+    for (name, queries, photons, r) in [
+        ("one query among 2M photons", &q, &p, 0.05f32),
+        ("1M queries on one point", &many, &few, 0.01),
+    ] {
+        let params = BfsParams::new(r);
+        let gpu = bfs::search(&mut ctx, queries, photons, &params, None).expect("vulkan");
+        assert_no_validation_messages(&ctx);
+        let counts: Vec<u32> = simppm_scheduler::brute_force_pairs(queries, photons, r)
+            .iter()
+            .map(|v| v.len() as u32)
+            .collect();
+        let (recursive, _) = simppm_scheduler::radiance(queries, photons, &params.search);
+        eprintln!(
+            "{name}: {} pairs, levels {}, groups {}",
+            gpu.stats.pairs_in_range, gpu.levels, gpu.groups
+        );
+        assert!(gpu.hits == counts, "{name}: pair counts differ from brute force");
+        assert!(
+            gpu.radiance == recursive,
+            "{name}: radiance bits differ from the recursive search"
+        );
+    }
+}
