@@ -41,13 +41,14 @@ pub struct PassDump {
 #[non_exhaustive]
 pub enum DumpError {
     /// The file could not be read or written.
-    #[error("{path}: {source}")]
+    // The cause is in the message, not also a `source()`: printed with its
+    // chain (`{:#}`), it would say the OS's words twice.
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
         /// What the OS said.
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The file is not a dump of this version or is truncated.
     #[error("{path}: not a valid pass dump: {message}")]
@@ -130,18 +131,18 @@ impl PassDump {
         let mut bytes = Vec::new();
         std::fs::File::open(path)
             .and_then(|mut f| f.read_to_end(&mut bytes))
-            .map_err(|source| DumpError::Io {
+            .map_err(|cause| DumpError::Io {
                 path: path.to_owned(),
-                source,
+                cause,
             })?;
         Self::from_bytes(&bytes, path)
     }
 
     /// Writes a dump file atomically (temporary file beside it, then rename).
     pub fn write(&self, path: &Path) -> Result<(), DumpError> {
-        let io = |source| DumpError::Io {
+        let io = |cause| DumpError::Io {
             path: path.to_owned(),
-            source,
+            cause,
         };
         let tmp = temporary_sibling(path);
         let written = std::fs::OpenOptions::new()

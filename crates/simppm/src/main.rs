@@ -166,7 +166,7 @@ struct SceneArgs {
     #[arg(long, default_value_t = 200_000)]
     photons: usize,
     /// Initial search radius r0 in scene units (default: from scene size and pixel footprint).
-    #[arg(long)]
+    #[arg(long, value_parser = parse_f32)]
     radius: Option<f32>,
     /// Radius schedule exponent: r_k^2 = r0^2 * k^(alpha-1).
     #[arg(long, default_value_t = simppm::ppm::DEFAULT_ALPHA)]
@@ -384,15 +384,50 @@ fn parse_size(text: &str) -> std::result::Result<u64, String> {
         .parse()
         .map_err(|_| format!("{text:?} is not a size (e.g. 512M, 4G, 1500000)"))?;
     let bytes = value * (1u64 << shift) as f64;
-    if !(1.0..1.8e19).contains(&bytes) {
+    if bytes.is_nan() || bytes < 1.0 {
         return Err(format!("{text:?} is not a positive size"));
     }
+    if bytes >= 1.8e19 {
+        return Err(format!("{text:?} is too large (at most 16E bytes)"));
+    }
+    if bytes < f64::from(MIN_GPU_MEMORY) {
+        return Err(format!(
+            "{text:?} is too small: give the Vulkan search at least 64K (below, every search would be one brute-force leaf)"
+        ));
+    }
     Ok(bytes as u64)
+}
+
+/// The smallest `--gpu-memory`: far below it every search would be one
+/// brute-force leaf (64K still searches small scenes in batches).
+const MIN_GPU_MEMORY: u32 = 64 << 10;
+
+/// A 32-bit float option: a number beyond f32's range is an error saying so
+/// (instead of becoming infinity).
+fn parse_f32(text: &str) -> std::result::Result<f32, String> {
+    let v: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("{text:?} is not a number"))?;
+    if v.is_finite() && v.abs() > f64::from(f32::MAX) {
+        return Err(format!("{text} is beyond a 32-bit float's range (3.4e38)"));
+    }
+    Ok(v as f32)
 }
 
 fn check_output(out: &Path) -> Result<()> {
     if out.as_os_str().is_empty() || out.file_name().is_none() {
         bail!("--out must name a file");
+    }
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    if name == ".exr" {
+        bail!(
+            "--out {}: the name is only an extension; name the image, e.g. render.exr",
+            out.display()
+        );
     }
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         if !dir.is_dir() {

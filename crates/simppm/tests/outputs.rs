@@ -387,3 +387,37 @@ fn states_with_impossible_pass_ranges_are_refused_on_load() {
     }
     assert!(!p.join("m.exr").exists() && !p.join("r.exr").exists());
 }
+
+/// Messages say each thing once and name the real problem: an I/O error
+/// gives the OS's words once, a radius beyond f32 says so, `--gpu-memory`
+/// too large or too small says which, `--out .exr` asks for a name.
+#[test]
+fn messages_name_the_problem_once() {
+    let d = scene();
+    let p = d.path();
+    let out = simppm(&["render", "missing.toml", "--out", "o.exr"], p);
+    refused(&out, &["missing.toml: No such file or directory"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(stderr.matches("No such file or directory").count(), 1, "{stderr}");
+    let usage = |args: &[&str], needle: &str| {
+        let out = simppm(args, p);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+    };
+    usage(
+        &["render", "s.toml", "--radius", "1e39", "--out", "o.exr"],
+        "beyond a 32-bit float's range",
+    );
+    usage(
+        &["render", "s.toml", "--gpu-memory", "99999999T", "--out", "o.exr"],
+        "too large",
+    );
+    usage(
+        &["render", "s.toml", "--gpu-memory", "1", "--out", "o.exr"],
+        "too small",
+    );
+    let out = simppm(&["render", "s.toml", "--out", ".exr"], p);
+    refused(&out, &["the name is only an extension"]);
+    assert!(!p.join("o.exr").exists() && !p.join(".exr").exists());
+}
