@@ -24,6 +24,7 @@ pub mod sampling;
 pub mod scene;
 pub mod search;
 pub mod state;
+mod wavefront;
 
 pub use error::{Error, Result};
 pub use render::{Integrator, PassReport, RenderSettings, Renderer};

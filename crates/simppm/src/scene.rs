@@ -6,6 +6,7 @@ use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::material::{Material, Surface};
 use crate::sampling::Distribution;
+use crate::wavefront;
 use glam::Vec3;
 use serde::Deserialize;
 use std::collections::BTreeSet;
@@ -169,27 +170,13 @@ impl Scene {
             path: name.clone(),
             message: e.to_string(),
         })?;
-        let (models, materials) = tobj::load_obj_buf(&mut obj_text.as_bytes(), &load_options(), |_| {
-            tobj::load_mtl_buf(&mut mtl_text.as_bytes())
-        })
-        .map_err(|e| Error::Obj {
-            path: name.clone(),
-            message: e.to_string(),
+        let mesh = parse_obj(obj_text.as_bytes(), &name, |_| {
+            Ok((name.clone(), mtl_text.as_bytes().to_vec()))
         })?;
-        let materials = materials.map_err(|e| Error::Mtl {
-            path: name.clone(),
-            message: e.to_string(),
-        })?;
-        let hash = [obj_text, mtl_text]
-            .iter()
-            .fold(FNV_OFFSET, |h, t| fnv1a(h, t.as_bytes()));
         Self::assemble(
             RawMesh {
-                path: name.clone(),
                 files: Vec::new(),
-                models,
-                materials,
-                hash,
+                ..mesh
             },
             &desc.camera,
             &name,
@@ -203,7 +190,7 @@ impl Scene {
         description_path: &Path,
         description_hash: u64,
     ) -> Result<Self> {
-        let mut warnings = Vec::new();
+        let mut warnings = mesh.warnings.clone();
         let materials: Vec<Material> = mesh
             .materials
             .iter()
@@ -292,6 +279,20 @@ impl Scene {
             f64::from(tri.area) * f64::from(ke.x + ke.y + ke.z) / 3.0
         }));
 
+        // Photon flux is carried in 32-bit floats: the emitted power must
+        // stay far from their range (area × radiance; radiance is bounded by
+        // MAX_RADIANCE, so only a vast scene gets here).
+        let power = light_distribution.total() * std::f64::consts::PI;
+        if power.is_nan() || power > MAX_POWER {
+            return Err(Error::Geometry {
+                path: mesh.path.clone(),
+                message: format!(
+                    "the lights emit {power:e} W in all, above {MAX_POWER:e}, beyond which photon flux \
+                     overflows 32-bit floats: scale the scene or its emission down"
+                ),
+            });
+        }
+
         let mut bounds_min = Vec3::splat(f32::INFINITY);
         let mut bounds_max = Vec3::splat(f32::NEG_INFINITY);
         for t in &triangles {
@@ -302,10 +303,15 @@ impl Scene {
         }
         let camera = build_camera(cam, bounds_min, bounds_max, description_path)?;
         let background = Vec3::from(cam.background.unwrap_or([0.0; 3]));
-        if !background.is_finite() || background.min_element() < 0.0 {
+        if !background.is_finite()
+            || background.min_element() < 0.0
+            || background.max_element() > MAX_RADIANCE
+        {
             return Err(Error::SceneDescription {
                 path: description_path.to_owned(),
-                message: "camera.background must be finite and non-negative".into(),
+                message: format!(
+                    "camera.background must be finite, non-negative and at most {MAX_RADIANCE:e}"
+                ),
             });
         }
         let bvh = Bvh::build(&triangles.iter().map(|t| t.vertices).collect::<Vec<_>>());
@@ -413,7 +419,22 @@ struct RawMesh {
     materials: Vec<tobj::Material>,
     /// Hash of the OBJ and MTL bytes.
     hash: u64,
+    /// What the checks of the text found ([`wavefront`]).
+    warnings: Vec<String>,
 }
+
+/// The largest emitted radiance (per channel of `Ke`, and of the
+/// background) a scene may have. Pixel sums are 64.64 fixed point
+/// ([`crate::film`]): a pixel's sum over all passes overflows at 2^63 ≈ 9.2e18.
+/// At 1e10 per pass that is 9e8 passes of a pixel that sees the light, and
+/// still ~1e6 passes where noise in a caustic estimate peaks at a thousand
+/// times the light's radiance. (`Ke 2e38` once rendered black, and `Ke 1e20`
+/// saturated every pixel.)
+pub const MAX_RADIANCE: f32 = 1e10;
+
+/// The largest total emitted power (W) of a scene's lights: photon flux is
+/// carried in 32-bit floats, whose range ends at 3.4e38.
+pub const MAX_POWER: f64 = 1e30;
 
 /// FNV-1a offset basis.
 pub const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
@@ -437,25 +458,44 @@ fn load_options() -> tobj::LoadOptions {
 
 fn load_obj_file(path: &Path) -> Result<RawMesh> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let hash = std::cell::Cell::new(fnv1a(FNV_OFFSET, &bytes));
     let dir = path.parent().unwrap_or(Path::new(".")).to_owned();
-    let mut reader = BufReader::new(bytes.as_slice());
+    parse_obj(&bytes, path, |mtl| {
+        let full = dir.join(mtl);
+        match std::fs::read(&full) {
+            Ok(b) => Ok((full, b)),
+            Err(e) => Err(format!("{}: {e}", full.display())),
+        }
+    })
+}
+
+/// Parses OBJ bytes (checked first by [`wavefront`]) with the material
+/// libraries `read_mtl` finds for each `mtllib` name (the path to report and
+/// the bytes, or a message).
+fn parse_obj(
+    bytes: &[u8],
+    path: &Path,
+    read_mtl: impl Fn(&Path) -> std::result::Result<(PathBuf, Vec<u8>), String>,
+) -> Result<RawMesh> {
+    let hash = std::cell::Cell::new(fnv1a(FNV_OFFSET, bytes));
+    let checked = wavefront::check_obj(bytes, path)?;
     let mtl_error: std::cell::RefCell<Option<String>> = Default::default();
     let files = std::cell::RefCell::new(vec![path.to_owned()]);
+    let mut reader = BufReader::new(checked.text.as_bytes());
     let (models, materials) = tobj::load_obj_buf(&mut reader, &load_options(), |mtl| {
-        let full = dir.join(mtl);
+        let fail = |message: String| {
+            mtl_error.borrow_mut().get_or_insert(message);
+            Err(tobj::LoadError::OpenFileFailed)
+        };
+        let (full, b) = match read_mtl(mtl) {
+            Ok(found) => found,
+            Err(message) => return fail(message),
+        };
         files.borrow_mut().push(full.clone());
-        match std::fs::read(&full) {
-            Ok(b) => {
-                hash.set(fnv1a(hash.get(), &b));
-                tobj::load_mtl_buf(&mut BufReader::new(b.as_slice())).inspect_err(|e| {
-                    *mtl_error.borrow_mut() = Some(format!("{}: {e}", full.display()));
-                })
-            }
-            Err(e) => {
-                *mtl_error.borrow_mut() = Some(format!("{}: {e}", full.display()));
-                Err(tobj::LoadError::OpenFileFailed)
-            }
+        hash.set(fnv1a(hash.get(), &b));
+        match wavefront::check_mtl(&b) {
+            Ok(text) => tobj::load_mtl_buf(&mut BufReader::new(text.as_bytes()))
+                .or_else(|e| fail(format!("{}: {e}", full.display()))),
+            Err(message) => fail(format!("{}: {message}", full.display())),
         }
     })
     .map_err(|e| Error::Obj {
@@ -477,12 +517,27 @@ fn load_obj_file(path: &Path) -> Result<RawMesh> {
             message: "no faces found (is this an OBJ file?)".into(),
         });
     }
+    let mut warnings = checked.warnings;
+    for (name, line) in &checked.usemtl {
+        if !materials.iter().any(|m| &m.name == name) {
+            let libraries = if checked.has_mtllib {
+                "its material libraries"
+            } else {
+                "no material library (no mtllib)"
+            };
+            warnings.push(format!(
+                "{}: line {line}: usemtl '{name}' names no material in {libraries}; its faces are grey diffuse",
+                path.display()
+            ));
+        }
+    }
     Ok(RawMesh {
         path: path.to_owned(),
         files: files.into_inner(),
         models,
         materials,
         hash: hash.get(),
+        warnings,
     })
 }
 
@@ -519,7 +574,26 @@ fn convert_material(m: &tobj::Material, path: &Path, warnings: &mut Vec<String>)
         kd = kd.min(Vec3::ONE);
     }
     let ke = color(m.emissive, [0.0; 3], "Ke", m, path)?;
-    let ks = color(m.specular, [1.0; 3], "Ks", m, path)?;
+    if ke.max_element() > MAX_RADIANCE {
+        return Err(Error::Mtl {
+            path: path.to_owned(),
+            message: format!(
+                "material '{}': Ke {:?} is above {MAX_RADIANCE:e}, beyond which the image's sums \
+                 can overflow: scale the emission down (images are linear, so scale them back after)",
+                m.name,
+                ke.to_array()
+            ),
+        });
+    }
+    let mut ks = color(m.specular, [1.0; 3], "Ks", m, path)?;
+    if surface != Surface::Diffuse && ks.max_element() > 1.0 {
+        warnings.push(format!(
+            "material '{}': Ks {:?} reflects more than it receives; clamped to 1",
+            m.name,
+            ks.to_array()
+        ));
+        ks = ks.min(Vec3::ONE);
+    }
     let tf = match m.unknown_param.get("Tf") {
         Some(text) => {
             let parts: Vec<f32> = text.split_whitespace().filter_map(|w| w.parse().ok()).collect();
@@ -533,7 +607,15 @@ fn convert_material(m: &tobj::Material, path: &Path, warnings: &mut Vec<String>)
                     })
                 }
             };
-            color(Some(v), [1.0; 3], "Tf", m, path)?
+            let tf = color(Some(v), [1.0; 3], "Tf", m, path)?;
+            if surface == Surface::Dielectric && tf.max_element() > 1.0 {
+                warnings.push(format!(
+                    "material '{}': Tf {:?} transmits more than it receives; clamped to 1",
+                    m.name,
+                    tf.to_array()
+                ));
+            }
+            tf.min(Vec3::ONE)
         }
         None => Vec3::ONE,
     };

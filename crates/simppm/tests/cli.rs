@@ -95,9 +95,12 @@ fn missing_obj_named_by_the_toml() {
 fn malformed_obj() {
     let c = Case::new();
     c.scene("v 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 9\n", GOOD_MTL, CAMERA);
-    c.fails(&RENDER, &["s.obj", "out of bounds"]);
+    c.fails(
+        &RENDER,
+        &["s.obj", "line 5", "face refers to vertex 9, but the file has 3"],
+    );
     c.scene("v 1 zero 0\nf 1 1 1\n", GOOD_MTL, CAMERA);
-    c.fails(&RENDER, &["s.obj", "parse"]);
+    c.fails(&RENDER, &["s.obj", "line 2", "'zero' where a number belongs"]);
     c.write("s.obj", "this is not an obj file\n");
     c.fails(&RENDER, &["s.obj"]);
 }
@@ -130,7 +133,7 @@ fn non_finite_coordinates() {
             GOOD_MTL,
             CAMERA,
         );
-        c.fails(&RENDER, &["s.obj", "non-finite", "vertex 1"]);
+        c.fails(&RENDER, &["s.obj", "non-finite", "line 2"]);
     }
 }
 
@@ -154,6 +157,97 @@ fn degenerate_triangles() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(stderr.contains("dropped 1 degenerate triangle"), "{stderr}");
+}
+
+/// Renders `s.toml` (2 passes) and returns stderr and the EXR's bytes.
+fn render_ok(c: &Case) -> (String, Vec<u8>) {
+    let out = simppm(&RENDER, c.path());
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let exr = std::fs::read(c.path().join("out.exr")).expect("out.exr");
+    for f in ["out.exr", "out.png"] {
+        std::fs::remove_file(c.path().join(f)).expect("remove output");
+    }
+    (stderr, exr)
+}
+
+/// What tobj drops in silence or reports without a place is found with
+/// its file and line: byte-order marks, unknown materials, short faces,
+/// one-number colours (a panic in tobj), emission the film cannot sum,
+/// transmission above 1.
+#[test]
+fn obj_and_mtl_problems_name_their_file_and_line() {
+    let c = Case::new();
+    c.scene(GOOD_OBJ, GOOD_MTL, CAMERA);
+    let (_, reference) = render_ok(&c);
+
+    // A UTF-8 byte-order mark before `mtllib` (OBJ) and `newmtl` (MTL)
+    // once dropped that line: "no emissive triangle".
+    c.write("s.obj", &format!("\u{feff}mtllib s.mtl\n{GOOD_OBJ}"));
+    c.write("s.mtl", &format!("\u{feff}{GOOD_MTL}"));
+    let (_, image) = render_ok(&c);
+    assert!(image == reference, "a byte-order mark changed the image");
+
+    // `Kd 0.7` means 0.7 0.7 0.7 (tobj panicked on it).
+    c.scene(GOOD_OBJ, &GOOD_MTL.replace("Kd 0.7 0.7 0.7", "Kd 0.7"), CAMERA);
+    let (_, image) = render_ok(&c);
+    assert!(image == reference, "Kd with one number differs from three");
+
+    // An unknown material and faces of one and two vertices: warnings
+    // with the line, and the image of the good faces.
+    c.scene(
+        &format!("{GOOD_OBJ}usemtl nosuch\nf 1 2\nf 3\n"),
+        GOOD_MTL,
+        CAMERA,
+    );
+    let (stderr, _) = render_ok(&c);
+    for needle in [
+        "s.obj: line 14: usemtl 'nosuch' names no material",
+        "s.obj: dropped 2 face(s) of fewer than 3 vertices (line 15, 16)",
+    ] {
+        assert!(stderr.contains(needle), "lacks {needle:?}: {stderr}");
+    }
+    assert!(
+        !stderr.contains("degenerate"),
+        "short faces counted twice: {stderr}"
+    );
+
+    // A bad value in the MTL names the MTL and its line.
+    c.scene(
+        GOOD_OBJ,
+        &GOOD_MTL.replace("Kd 0.7 0.7 0.7", "Kd 0.7 0.7"),
+        CAMERA,
+    );
+    c.fails(
+        &RENDER,
+        &["s.mtl: line 2: Kd takes one or three numbers, found 2"],
+    );
+
+    // Emission beyond what the film's fixed point can sum is refused
+    // (2e38 rendered black, 1e20 saturated every pixel).
+    for ke in ["2e38", "1e20", "2e10"] {
+        c.scene(
+            GOOD_OBJ,
+            &GOOD_MTL.replace("Ke 5 5 5", &format!("Ke {ke} 1 1")),
+            CAMERA,
+        );
+        c.fails(&RENDER, &["s.obj", "material 'lamp'", "Ke", "above 1e10"]);
+    }
+    c.scene(GOOD_OBJ, &GOOD_MTL.replace("Ke 5 5 5", "Ke 1e9 1e9 1e9"), CAMERA);
+    render_ok(&c);
+
+    // Tf above 1 is clamped with a warning, as Kd is.
+    let glass = "newmtl white\nillum 7\nNi 1.5\nTf 5 5 5\nnewmtl lamp\nKe 5 5 5\n";
+    c.scene(GOOD_OBJ, glass, CAMERA);
+    let (stderr, clamped) = render_ok(&c);
+    assert!(
+        stderr.contains("material 'white': Tf [5.0, 5.0, 5.0] transmits more than it receives; clamped to 1"),
+        "{stderr}"
+    );
+    c.scene(GOOD_OBJ, &glass.replace("Tf 5 5 5", "Tf 1 1 1"), CAMERA);
+    let (_, one) = render_ok(&c);
+    assert!(clamped == one, "Tf 5 was not clamped to 1");
 }
 
 #[test]
