@@ -2,9 +2,8 @@
 # are installed, installing what is missing (Debian/Ubuntu, apt-get):
 # - a C toolchain (the linker Rust uses) and Rust itself (rustup);
 # - the Vulkan loader, Mesa's lavapipe driver, the validation layers, and
-#   shaderc/glslang/SPIRV-Tools, whose static archives are merged into
-#   target/shaderc/libshaderc_combined.a (scripts/shaderc-lib.sh) for the
-#   shaderc crate to link (.cargo/config.toml points at it).
+#   shaderc/glslang/SPIRV-Tools, whose static archives the shaderc crate
+#   links (crates/simppm-shaderc adds the ones Debian's libshaderc lacks).
 if [ "$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi
 apt_packages=(build-essential curl mesa-vulkan-drivers libvulkan-dev libshaderc-dev glslang-dev
   glslang-tools spirv-tools vulkan-validationlayers vulkan-tools)
@@ -25,4 +24,3 @@ if ! command -v cargo >/dev/null 2>&1; then
   curl --proto '=https' --tlsv1.2 -sSf https://sh.rustup.rs | sh -s -- -y --profile minimal
   export PATH="$HOME/.cargo/bin:$PATH"
 fi
-"$(dirname "${BASH_SOURCE[0]}")/shaderc-lib.sh"

@@ -4,6 +4,7 @@
 //! `#[repr(C)]` Rust structs' `offset_of!` and `size_of`.
 
 use simppm_scheduler::{Photon, Query};
+use simppm_shaderc as shaderc;
 use std::collections::HashMap;
 use std::mem::{offset_of, size_of};
 

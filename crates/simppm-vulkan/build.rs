@@ -2,6 +2,7 @@
 //! into OUT_DIR. A GLSL error fails the build with glslang's message, which
 //! names the file and line.
 
+use simppm_shaderc as shaderc;
 use std::path::{Path, PathBuf};
 
 fn main() {
