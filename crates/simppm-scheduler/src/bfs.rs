@@ -817,9 +817,11 @@ fn split_frontier<B: Backend>(
     Ok((a, b))
 }
 
-/// The breadth-first schedule on the CPU: every kernel is its CPU twin, run
-/// sequentially over plain vectors. The reference for the Vulkan backend,
-/// buffer by buffer.
+/// The breadth-first schedule on the CPU, over plain vectors: each `bfs_*`
+/// kernel runs as its CPU twin (the same per-invocation code, invocations
+/// in sequence); the scans and segment boxes run as the sequential loops
+/// that the device algorithms' twins are tested against (`twins`). The
+/// reference for the Vulkan backend, buffer by buffer.
 #[derive(Debug, Default)]
 pub struct CpuBackend {
     /// Default memory budget (bytes); `u64::MAX` when unset.

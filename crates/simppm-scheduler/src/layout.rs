@@ -1,6 +1,6 @@
 //! Flat `#[repr(C)]` layouts of one pass's query locations and photons.
 //!
-//! These are the exact byte layouts the GPU path will read (std430 with every
+//! These are the exact byte layouts the Vulkan search reads (std430 with every
 //! `vec3` padded to 16 bytes), so they carry no renderer types: a query holds
 //! the filter its radiance is multiplied by (path weight times the BRDF of its
 //! diffuse surface), a photon its position, direction of arrival, surface

@@ -5,7 +5,7 @@
 //! clipped to each query set's box grown by the radius, the set is split by a
 //! plane, photons within reach of both halves are replicated, and the leaves
 //! are brute-forced. Nothing in this crate knows about the renderer: it works
-//! on the flat [`Query`] and [`Photon`] arrays that the GPU path will read.
+//! on the flat [`Query`] and [`Photon`] arrays that the Vulkan search reads.
 //!
 //! - [`radiance`] / [`pairs`]: the recursive search (reference and fast CPU
 //!   path), parallel with rayon near the root.

@@ -1126,8 +1126,10 @@ fn bench_search(args: BenchSearchArgs) -> Result<()> {
         .methods
         .iter()
         .map(|m| {
-            Method::parse(m)
-                .with_context(|| format!("--methods: unknown method {m:?} (recursive, bfs-cpu, vulkan)"))
+            Method::parse(m).with_context(|| {
+                let all: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
+                format!("--methods: unknown method {m:?} (there are: {})", all.join(", "))
+            })
         })
         .collect::<Result<Vec<_>>>()?;
     if args.reps == 0 {

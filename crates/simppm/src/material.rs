@@ -103,18 +103,46 @@ pub struct SpecularEvent {
     pub radiance_scale: f32,
 }
 
-/// Scatters direction `d` off a specular surface with unit shading normal `n`
-/// on the front side; `front` tells which side the ray arrives on; `u` picks
-/// reflection or refraction by Fresnel.
-pub fn scatter_specular(m: &Material, d: Vec3, n: Vec3, front: bool, u: f32) -> SpecularEvent {
+/// The specular surfaces: what [`scatter_specular`] can scatter off.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Specular {
+    /// [`Surface::Mirror`].
+    Mirror,
+    /// [`Surface::Dielectric`].
+    Dielectric,
+}
+
+impl Surface {
+    /// The specular kind of this surface; `None` for a diffuse one.
+    pub fn specular(self) -> Option<Specular> {
+        match self {
+            Surface::Diffuse => None,
+            Surface::Mirror => Some(Specular::Mirror),
+            Surface::Dielectric => Some(Specular::Dielectric),
+        }
+    }
+}
+
+/// Scatters direction `d` off a specular surface of material `m` (of kind
+/// `kind`, from [`Surface::specular`]: a diffuse surface cannot be passed)
+/// with unit shading normal `n` on the front side; `front` tells which side
+/// the ray arrives on; `u` picks reflection or refraction by Fresnel.
+pub fn scatter_specular(
+    kind: Specular,
+    m: &Material,
+    d: Vec3,
+    n: Vec3,
+    front: bool,
+    u: f32,
+) -> SpecularEvent {
     let facing = if front { n } else { -n };
-    match m.surface {
-        Surface::Mirror | Surface::Diffuse => SpecularEvent {
+    match kind {
+        Specular::Mirror => SpecularEvent {
             direction: reflect(d, facing).normalize(),
             weight: m.ks,
             radiance_scale: 1.0,
         },
-        Surface::Dielectric => {
+        Specular::Dielectric => {
             let (eta_i, eta_t) = if front { (1.0, m.ior) } else { (m.ior, 1.0) };
             let cos_i = (-d.dot(facing)).clamp(0.0, 1.0);
             let (f, cos_t) = fresnel(cos_i, eta_i, eta_t);
@@ -167,7 +195,7 @@ mod tests {
         };
         let theta = 0.6f32;
         let d = Vec3::new(theta.sin(), -theta.cos(), 0.0);
-        let e = scatter_specular(&m, d, Vec3::Y, true, 0.999);
+        let e = scatter_specular(Specular::Dielectric, &m, d, Vec3::Y, true, 0.999);
         let sin_t = e.direction.x;
         assert!((sin_t * 1.5 - theta.sin()).abs() < 1e-5);
         assert!(e.direction.y < 0.0);

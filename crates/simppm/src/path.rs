@@ -75,8 +75,8 @@ fn radiance(scene: &Scene, mut origin: Vec3, mut dir: Vec3, s: &mut PathSampler,
             };
             dir = d;
             count_emission = false;
-        } else {
-            let e = scatter_specular(m, dir, hit.shading_normal, hit.front, s.next_1d());
+        } else if let Some(kind) = m.surface.specular() {
+            let e = scatter_specular(kind, m, dir, hit.shading_normal, hit.front, s.next_1d());
             weight *= e.weight * e.radiance_scale;
             dir = e.direction;
             count_emission = true;

@@ -153,7 +153,8 @@ fn trace_camera_path(
         if bounce == max_depth {
             break;
         }
-        if m.surface == Surface::Diffuse {
+        let Some(kind) = m.surface.specular() else {
+            // Diffuse: the query location.
             if !hit.front || m.kd.max_element() <= 0.0 {
                 return (None, emitted);
             }
@@ -180,8 +181,8 @@ fn trace_camera_path(
             )
             .with_depth_limit(max_depth - 1 - bounce);
             return (Some(q), emitted);
-        }
-        let e = crate::material::scatter_specular(m, dir, hit.shading_normal, hit.front, s.next_1d());
+        };
+        let e = crate::material::scatter_specular(kind, m, dir, hit.shading_normal, hit.front, s.next_1d());
         weight *= e.weight * e.radiance_scale;
         if weight.max_element() <= 0.0 {
             return (None, emitted);
@@ -417,8 +418,9 @@ fn trace_photon(
             }
             flux *= m.kd * (d.dot(hit.geometric_normal) / (g * survive));
             dir = d;
-        } else {
-            let e = crate::material::scatter_specular(m, dir, hit.shading_normal, hit.front, s.next_1d());
+        } else if let Some(kind) = m.surface.specular() {
+            let e =
+                crate::material::scatter_specular(kind, m, dir, hit.shading_normal, hit.front, s.next_1d());
             let survive = e.weight.max_element().min(1.0);
             if survive <= 0.0 || s.next_1d() >= survive {
                 return;

@@ -113,9 +113,9 @@ pub struct Scene {
     pub lights: Vec<u32>,
     /// Light choice, proportional to emitted power.
     pub light_distribution: Distribution,
-    /// Bounds of the geometry.
+    /// The lower corner of the geometry's bounding box.
     pub bounds_min: Vec3,
-    /// Bounds of the geometry.
+    /// The upper corner of the geometry's bounding box.
     pub bounds_max: Vec3,
     /// Warnings gathered while loading (ignored MTL keys, dropped triangles).
     pub warnings: Vec<String>,
@@ -202,7 +202,10 @@ impl Scene {
 
         let mut triangles = Vec::new();
         let mut degenerate = 0usize;
+        // Each object's name and triangle range.
+        let mut objects = Vec::with_capacity(mesh.models.len());
         for model in &mesh.models {
+            let first = triangles.len();
             let m = &model.mesh;
             let pos = &m.positions;
             if let Some(i) = pos.iter().position(|c| !c.is_finite()) {
@@ -251,6 +254,7 @@ impl Scene {
                     area: 0.5 * len,
                 });
             }
+            objects.push((model.name.as_str(), first..triangles.len()));
         }
         if degenerate > 0 {
             warnings.push(format!(
@@ -314,6 +318,9 @@ impl Scene {
                 ),
             });
         }
+        warnings.extend(facing_away(
+            &objects, &triangles, &materials, camera.eye, &mesh.path,
+        ));
         let bvh = Bvh::build(&triangles.iter().map(|t| t.vertices).collect::<Vec<_>>());
         Ok(Self {
             source: description_path.display().to_string(),
@@ -629,9 +636,16 @@ fn convert_material(m: &tobj::Material, path: &Path, warnings: &mut Vec<String>)
     if surface != Surface::Mirror && m.specular.is_some_and(|s| s.iter().any(|&c| c > 0.0)) {
         ignored.insert("Ks (glossy reflection is not modelled)".to_string());
     }
+    // The glossy exponent changes the look where there is a specular lobe:
+    // `Ks` on a diffuse surface (not modelled), or a mirror or glass (here
+    // perfectly sharp).
+    let has_lobe = surface != Surface::Diffuse || m.specular.is_some_and(|s| s.iter().any(|&c| c > 0.0));
+    if has_lobe && m.shininess.is_some() {
+        ignored.insert("Ns (glossy reflection is not modelled)".to_string());
+    }
     if surface != Surface::Dielectric {
-        if m.optical_density.is_some_and(|n| n != 1.0) && surface == Surface::Mirror {
-            ignored.insert("Ni".to_string());
+        if m.optical_density.is_some_and(|n| n != 1.0) {
+            ignored.insert("Ni (only glass, illum 7, refracts)".to_string());
         }
         if m.unknown_param.contains_key("Tf") {
             ignored.insert("Tf".to_string());
@@ -682,6 +696,38 @@ fn convert_material(m: &tobj::Material, path: &Path, warnings: &mut Vec<String>)
     })
 }
 
+/// A warning for each object whose diffuse faces all turn their backs to
+/// the eye: one-sided Lambertian surfaces are black from behind, so such an
+/// object is most likely wound (or its normals given) the wrong way round.
+fn facing_away(
+    objects: &[(&str, std::ops::Range<usize>)],
+    triangles: &[Triangle],
+    materials: &[Material],
+    eye: Vec3,
+    path: &Path,
+) -> Vec<String> {
+    let mut warnings = Vec::new();
+    for (name, range) in objects {
+        let diffuse: Vec<&Triangle> = triangles[range.clone()]
+            .iter()
+            .filter(|t| {
+                let m = &materials[t.material as usize];
+                // Lights face where they shine; black faces show nothing.
+                m.surface == Surface::Diffuse && m.kd.max_element() > 0.0 && !m.is_emissive()
+            })
+            .collect();
+        if !diffuse.is_empty() && diffuse.iter().all(|t| t.normal.dot(eye - t.vertices[0]) <= 0.0) {
+            warnings.push(format!(
+                "{}: object '{name}': all {} of its diffuse faces point away from the camera, and \
+                 diffuse surfaces are black from behind; is its winding (or are its normals) reversed?",
+                path.display(),
+                diffuse.len()
+            ));
+        }
+    }
+    warnings
+}
+
 fn build_camera(c: &CameraDescription, lo: Vec3, hi: Vec3, path: &Path) -> Result<Camera> {
     let err = |message: String| Error::SceneDescription {
         path: path.to_owned(),
@@ -707,7 +753,11 @@ fn build_camera(c: &CameraDescription, lo: Vec3, hi: Vec3, path: &Path) -> Resul
         None => {
             // Frame the bounding sphere from +z with a 10% margin.
             let radius = ((hi - lo).length() * 0.5).max(1e-3);
-            let half = (fov.to_radians() * 0.5).min((fov.to_radians() * 0.5 * w as f32 / h as f32).atan());
+            // Half the vertical and the horizontal field of view: the narrower
+            // one must hold the sphere.
+            let half_y = fov.to_radians() * 0.5;
+            let half_x = (half_y.tan() * w as f32 / h as f32).atan();
+            let half = half_y.min(half_x);
             let dist = radius / half.sin() * 1.1;
             look_at + Vec3::Z * dist
         }
@@ -727,4 +777,32 @@ fn build_camera(c: &CameraDescription, lo: Vec3, hi: Vec3, path: &Path) -> Resul
         ));
     }
     Ok(Camera::new(eye, look_at, up, fov, w, h))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The default framing holds the bounding sphere, with its 10% margin,
+    /// in the narrower of the two fields of view: for a tall image the
+    /// horizontal half-angle `atan(tan(θ/2) · w/h)`.
+    #[test]
+    fn default_framing_fits_the_narrower_field_of_view() {
+        let (lo, hi) = (Vec3::splat(-1.0), Vec3::splat(1.0));
+        let radius = (hi - lo).length() * 0.5;
+        for (w, h) in [(100, 1000), (1000, 100), (256, 256)] {
+            let desc = CameraDescription {
+                resolution: Some([w, h]),
+                ..CameraDescription::default()
+            };
+            let cam = build_camera(&desc, lo, hi, Path::new("t.toml")).expect("camera");
+            let half_y = 20f32.to_radians();
+            let half = half_y.min((half_y.tan() * w as f32 / h as f32).atan());
+            let seen = (radius / (cam.eye - cam.look_at).length()).asin();
+            assert!(
+                (seen.sin() * 1.1 - half.sin()).abs() < 1e-5 * half.sin(),
+                "{w}x{h}: sphere at {seen} rad in a half-angle of {half}"
+            );
+        }
+    }
 }
