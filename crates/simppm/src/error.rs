@@ -92,6 +92,15 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// The tev image viewer named by `--display-server` could not be
+    /// reached or stopped listening.
+    #[error("display server {address}: {message}")]
+    Display {
+        /// `HOST:PORT` as given.
+        address: String,
+        /// What went wrong.
+        message: String,
+    },
     /// The Vulkan search failed and the CPU fallback is not allowed.
     #[error("Vulkan search: {0}")]
     Vulkan(String),

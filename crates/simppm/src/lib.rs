@@ -12,6 +12,7 @@ pub mod bench_search;
 pub mod bvh;
 pub mod camera;
 pub mod compare;
+pub mod display;
 pub mod error;
 pub mod film;
 pub mod light;

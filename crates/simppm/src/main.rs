@@ -231,6 +231,10 @@ struct RenderArgs {
     /// Last pass to render (included; at most 4294967294).
     #[arg(long)]
     passes_to: Option<u32>,
+    /// Show the image live in the tev viewer listening at HOST:PORT (tev's default: 127.0.0.1:14158),
+    /// updated after the first pass and at each image write.
+    #[arg(long, value_name = "HOST:PORT")]
+    display_server: Option<String>,
 }
 
 #[derive(Args, Debug)]
@@ -447,8 +451,42 @@ fn last_pass(first: u32, passes: u32, what: &str) -> Result<u32> {
         })
 }
 
+/// The live view of `--display-server`: a tev that is not listening, or
+/// stops, is a warning (once, until it answers again); the render goes on.
+struct LiveView {
+    display: simppm::display::TevDisplay,
+    failing: bool,
+}
+
+impl LiveView {
+    fn show(&mut self, film: &simppm::film::Film, progress: &Progress) {
+        match self.display.show(&film.image()) {
+            Ok(()) => {
+                if self.failing {
+                    progress.println(&format!(
+                        "display server {}: connected again",
+                        self.display.address()
+                    ));
+                }
+                self.failing = false;
+            }
+            Err(e) => {
+                if !self.failing {
+                    progress.println(&format!(
+                        "warning: {e}; the render goes on (retrying at each image write)"
+                    ));
+                }
+                self.failing = true;
+            }
+        }
+    }
+}
+
 fn render(args: RenderArgs) -> Result<()> {
     check_output(&args.out)?;
+    if let Some(address) = &args.display_server {
+        simppm::display::check_address(address).context("--display-server")?;
+    }
     if args.time.is_some_and(|t| !(t > 0.0 && t.is_finite())) {
         bail!("--time must be a positive number of seconds");
     }
@@ -630,6 +668,20 @@ fn render(args: RenderArgs) -> Result<()> {
         Ok(())
     };
     let progress = Progress::new(passes, budget);
+    let mut live = match &args.display_server {
+        Some(address) => {
+            let (w, h) = (renderer.film().width, renderer.film().height);
+            let name = args
+                .out
+                .file_name()
+                .map_or("simppm".into(), |n| n.to_string_lossy().into_owned());
+            Some(LiveView {
+                display: simppm::display::TevDisplay::new(address, &name, w, h)?,
+                failing: false,
+            })
+        }
+        None => None,
+    };
     let start = Instant::now();
     let mut last_write = Instant::now();
     let mut photon_paths = 0usize;
@@ -662,10 +714,20 @@ fn render(args: RenderArgs) -> Result<()> {
         if last_write.elapsed().as_secs_f64() >= args.write_every {
             save(&renderer)?;
             last_write = Instant::now();
+            if let Some(live) = &mut live {
+                live.show(renderer.film(), &progress);
+            }
+        } else if done_here == 1 {
+            if let Some(live) = &mut live {
+                live.show(renderer.film(), &progress);
+            }
         }
     }
     progress.finish();
     save(&renderer)?;
+    if let Some(live) = &mut live {
+        live.show(renderer.film(), &progress);
+    }
     let film = renderer.film();
     let range = if film.passes() == 0 {
         "no passes".to_string()

@@ -278,6 +278,140 @@ fn warnings_name_what_is_left_out() {
     );
 }
 
+/// A stand-in for tev: reads its protocol's packets until the renderer
+/// closes the connection, and returns the packet types in order and the
+/// image they leave (width, height, interleaved RGB).
+fn fake_tev(listener: std::net::TcpListener) -> std::thread::JoinHandle<(Vec<u8>, u32, u32, Vec<f32>)> {
+    use std::io::Read;
+    std::thread::spawn(move || {
+        let (mut stream, _) = listener.accept().expect("accept");
+        let (mut types, mut w, mut h, mut image) = (Vec::new(), 0u32, 0u32, Vec::new());
+        loop {
+            let mut len = [0u8; 4];
+            if stream.read_exact(&mut len).is_err() {
+                break;
+            }
+            let mut body = vec![0u8; u32::from_le_bytes(len) as usize - 4];
+            stream.read_exact(&mut body).expect("a whole packet");
+            let mut at = 1;
+            let i32_at = |at: &mut usize| {
+                let v = i32::from_le_bytes(body[*at..*at + 4].try_into().expect("4 bytes"));
+                *at += 4;
+                v
+            };
+            let str_at = |at: &mut usize| {
+                let end = *at + body[*at..].iter().position(|&b| b == 0).expect("NUL");
+                let s = String::from_utf8(body[*at..end].to_vec()).expect("UTF-8");
+                *at = end + 1;
+                s
+            };
+            types.push(body[0]);
+            at += 1; // grab focus
+            assert_eq!(str_at(&mut at), "out.exr");
+            match body[0] {
+                4 => {
+                    w = i32_at(&mut at) as u32;
+                    h = i32_at(&mut at) as u32;
+                    image = vec![f32::NAN; 3 * (w * h) as usize];
+                    assert_eq!(i32_at(&mut at), 3);
+                    let names: Vec<String> = (0..3).map(|_| str_at(&mut at)).collect();
+                    assert_eq!(names, ["R", "G", "B"]);
+                }
+                6 => {
+                    assert_eq!(i32_at(&mut at), 3);
+                    let names: Vec<String> = (0..3).map(|_| str_at(&mut at)).collect();
+                    assert_eq!(names, ["R", "G", "B"]);
+                    let [x, y, rw, rh] = [0; 4].map(|_| i32_at(&mut at) as usize);
+                    let words: Vec<i64> = (0..6)
+                        .map(|k| {
+                            i64::from_le_bytes(body[at + 8 * k..at + 8 * k + 8].try_into().expect("8 bytes"))
+                        })
+                        .collect();
+                    at += 48;
+                    let data: Vec<f32> = body[at..]
+                        .chunks_exact(4)
+                        .map(|b| f32::from_le_bytes(b.try_into().expect("4 bytes")))
+                        .collect();
+                    for py in 0..rh {
+                        for px in 0..rw {
+                            for c in 0..3 {
+                                let v = data[(words[c] + (py * rw + px) as i64 * words[3 + c]) as usize];
+                                image[3 * ((y + py) * w as usize + x + px) + c] = v;
+                            }
+                        }
+                    }
+                }
+                t => panic!("unexpected packet type {t}"),
+            }
+        }
+        (types, w, h, image)
+    })
+}
+
+/// `--display-server` shows the render in tev (its protocol, checked by a
+/// stand-in that rebuilds the image: the last one shown is the EXR written);
+/// a tev that is not listening is a warning and the render goes on.
+#[test]
+fn display_server_shows_the_image_in_tev() {
+    let c = Case::new();
+    c.scene(GOOD_OBJ, GOOD_MTL, CAMERA);
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    let address = listener.local_addr().expect("address").to_string();
+    let tev = fake_tev(listener);
+    let mut args = RENDER.to_vec();
+    args.extend(["--display-server", &address]);
+    let out = simppm(&args, c.path());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("warning"), "{stderr}");
+    let (types, w, h, shown) = tev.join().expect("fake tev");
+    // Create, the first pass, the final image.
+    assert_eq!(types, [4, 6, 6], "packets");
+    let (ew, eh, written) = simppm::film::read_exr(&c.path().join("out.exr")).expect("out.exr");
+    assert_eq!((w, h), (ew, eh));
+    let written: Vec<f32> = written.into_iter().flatten().collect();
+    assert!(
+        shown
+            .iter()
+            .zip(&written)
+            .all(|(a, b)| a.to_bits() == b.to_bits()),
+        "the image shown is not the image written"
+    );
+
+    // Nobody listening: a warning, and the render goes on.
+    let closed = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    let address = closed.local_addr().expect("address").to_string();
+    drop(closed);
+    let mut args = RENDER.to_vec();
+    args.extend(["--display-server", &address]);
+    let out = simppm(&args, c.path());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let needle = format!("warning: display server {address}: cannot connect");
+    assert!(
+        stderr.contains(&needle) && stderr.contains("the render goes on"),
+        "{stderr}"
+    );
+    assert_eq!(
+        stderr.matches("warning: display server").count(),
+        1,
+        "warned more than once: {stderr}"
+    );
+    std::fs::remove_file(c.path().join("out.exr")).expect("remove");
+    std::fs::remove_file(c.path().join("out.png")).expect("remove");
+    c.fails(
+        &[
+            "render",
+            "s.toml",
+            "--display-server",
+            "14158",
+            "--out",
+            "out.exr",
+        ],
+        &["--display-server", "HOST:PORT"],
+    );
+}
+
 #[test]
 fn bad_resolution() {
     let c = Case::new();
