@@ -4,7 +4,7 @@
 //! loop. Throughput in elements per second.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use simppm_scheduler::twins;
+use simppm_search::twins;
 use simppm_vulkan::kernels::{Compact, Scan, SegmentedScan, SCAN_WORKGROUP};
 use simppm_vulkan::{Buffer, Context, ContextOptions};
 

@@ -7,7 +7,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use rand::{Rng, SeedableRng};
-use simppm_scheduler::{brute_force_radiance, radiance, Photon, Query, SearchParams};
+use simppm_search::{brute_force_radiance, radiance, Photon, Query, SearchParams};
 
 fn uniform(nq: usize, np: usize) -> (Vec<Query>, Vec<Photon>) {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
@@ -37,20 +37,20 @@ fn bench(c: &mut Criterion) {
     );
     g.bench_function("bfs_cpu_default_scene_pass1", |b| {
         b.iter(|| {
-            simppm_scheduler::bfs::search(
-                &mut simppm_scheduler::bfs::CpuBackend::default(),
+            simppm_scheduler::search(
+                &mut simppm_scheduler::CpuBackend::default(),
                 &pass.queries,
                 &pass.photons,
-                &simppm_scheduler::bfs::BfsParams::new(pass.radius),
+                &simppm_scheduler::BfsParams::new(pass.radius),
                 None,
             )
         })
     });
     g.bench_function("grid_default_scene_pass1", |b| {
-        b.iter(|| simppm_scheduler::peers::grid_radiance(&pass.queries, &pass.photons, pass.radius))
+        b.iter(|| simppm_search::peers::grid_radiance(&pass.queries, &pass.photons, pass.radius))
     });
     g.bench_function("kdtree_default_scene_pass1", |b| {
-        b.iter(|| simppm_scheduler::peers::kdtree_radiance(&pass.queries, &pass.photons, pass.radius))
+        b.iter(|| simppm_search::peers::kdtree_radiance(&pass.queries, &pass.photons, pass.radius))
     });
     let (q, p) = uniform(1 << 16, 1 << 18);
     g.throughput(Throughput::Elements(q.len() as u64));

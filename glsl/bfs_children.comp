@@ -7,7 +7,7 @@
 #include "bfs.glsl"
 
 layout(local_size_x_id = 0) in;
-// Queries per radiance work item (simppm_scheduler::bfs::RADIANCE_WORKGROUP).
+// Queries per radiance work item (simppm_search::twins::bfs::RADIANCE_WORKGROUP).
 layout(constant_id = 1) const uint RADIANCE_WG = 64;
 layout(std430, binding = 0) readonly buffer Nodes { uint nodes[]; };
 layout(std430, binding = 1) readonly buffer SplitCounts { uint split_counts[]; };

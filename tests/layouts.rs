@@ -3,7 +3,7 @@
 //! offsets and array strides that the SPIR-V declares are compared with the
 //! `#[repr(C)]` Rust structs' `offset_of!` and `size_of`.
 
-use simppm_scheduler::{Photon, Query};
+use simppm_search::{Photon, Query};
 use simppm_shaderc as shaderc;
 use std::collections::HashMap;
 use std::mem::{offset_of, size_of};

@@ -4,9 +4,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
-use simppm_scheduler::{
-    brute_force_pairs, brute_force_radiance, pairs, radiance, Photon, Query, SearchParams,
-};
+use simppm_search::{brute_force_pairs, brute_force_radiance, pairs, radiance, Photon, Query, SearchParams};
 
 fn random_point(rng: &mut Pcg64, lo: f32, hi: f32) -> [f32; 3] {
     [
@@ -240,7 +238,7 @@ fn same_answer_at_any_thread_count() {
 
 #[test]
 fn dumped_real_passes_of_the_default_scene() {
-    use simppm_scheduler::dump::PassDump;
+    use simppm_search::dump::PassDump;
     let mut scene = simppm::Scene::default_scene().expect("default scene");
     let c = scene.camera.clone();
     scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 64, 64);

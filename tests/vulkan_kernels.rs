@@ -6,7 +6,7 @@
 //! These tests fail, never skip, when no Vulkan device can be opened.
 
 use rand::{Rng, SeedableRng};
-use simppm_scheduler::twins;
+use simppm_search::twins;
 use simppm_vulkan::kernels::{self, Compact, Scan, SegmentedBoxes, SegmentedScan, SCAN_WORKGROUP};
 use simppm_vulkan::{grid, Buffer, Context, ContextOptions, Dispatch};
 
@@ -401,18 +401,18 @@ fn segmented_boxes_of_query_records_match_the_sequential_loop() {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
     let wg = kernels::SEGBOX_TILE;
     for n in sizes().into_iter().filter(|&n| n > 0) {
-        let queries: Vec<simppm_scheduler::Query> = (0..n)
+        let queries: Vec<simppm_search::Query> = (0..n)
             .map(|i| {
                 let p = [
                     rng.random_range(-5.0..5.0),
                     rng.random_range(-5.0..5.0),
                     rng.random_range(-5.0..5.0),
                 ];
-                simppm_scheduler::Query::new(p, [0.0, 1.0, 0.0], i, [1.0; 3])
+                simppm_search::Query::new(p, [0.0, 1.0, 0.0], i, [1.0; 3])
             })
             .collect();
         let words: Vec<u32> = bytemuck::cast_slice(&queries).to_vec();
-        let stride = (std::mem::size_of::<simppm_scheduler::Query>() / 4) as u32;
+        let stride = (std::mem::size_of::<simppm_search::Query>() / 4) as u32;
         let mut layouts: Vec<(&str, Vec<u32>)> = vec![
             ("one segment", (0..n).map(|i| u32::from(i == 0)).collect()),
             (

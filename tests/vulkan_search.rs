@@ -7,9 +7,9 @@
 
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
-use simppm_scheduler::bfs::{self, BfsOutput, BfsParams, CpuBackend, Snapshot};
-use simppm_scheduler::level::leaf;
-use simppm_scheduler::{Photon, Query, SearchParams};
+use simppm_scheduler::{self as bfs, BfsOutput, BfsParams, CpuBackend, Snapshot};
+use simppm_search::twins::bfs::leaf;
+use simppm_search::{Photon, Query, SearchParams};
 use simppm_vulkan::{Context, ContextOptions, VulkanSearch};
 
 fn context() -> VulkanSearch {
@@ -229,7 +229,7 @@ fn pairs_from_leaves(levels: &Levels, queries: &[Query], photons: &[Photon], r: 
                 pairs[qi].extend(
                     (p_off..p_off + p_cnt)
                         .map(|e| (pb + lpe.words[4 * e + 3] as usize) as u32)
-                        .filter(|&p| simppm_scheduler::in_range(q, &photons[p as usize], r * r)),
+                        .filter(|&p| simppm_search::in_range(q, &photons[p as usize], r * r)),
                 );
             }
         }
@@ -253,7 +253,7 @@ fn check_with(
     let r = params.search.radius;
     let (gpu, cpu_levels, gpu_levels) = run_both(ctx, queries, photons, params, max_binding);
     assert_levels_equal(&cpu_levels, &gpu_levels);
-    let want = simppm_scheduler::brute_force_pairs(queries, photons, r);
+    let want = simppm_search::brute_force_pairs(queries, photons, r);
     let counts: Vec<u32> = want.iter().map(|p| p.len() as u32).collect();
     assert!(
         gpu.hits == counts,
@@ -265,7 +265,7 @@ fn check_with(
     }
     // The recursive search sums the same photons in the same order and
     // multiplies the same way: bit for bit.
-    let (recursive, _) = simppm_scheduler::radiance(queries, photons, &params.search);
+    let (recursive, _) = simppm_search::radiance(queries, photons, &params.search);
     if let Some(i) = (0..queries.len()).find(|&i| gpu.radiance[i] != recursive[i]) {
         panic!(
             "query {i}: radiance {:?} differs from the recursive search's {:?}",
@@ -399,7 +399,7 @@ fn every_built_in_scene_renders_the_same_with_both_backends() {
     }
 }
 
-/// The acceptance rule (`simppm_scheduler::accepts`) in every search form: a
+/// The acceptance rule (`simppm_search::accepts`) in every search form: a
 /// query on the front face of a box gathers the photon beside it on the same
 /// face and one on a face tilted by 50°, but neither the photon on the
 /// perpendicular top face within the radius (which arrives on the query's
@@ -468,7 +468,7 @@ fn the_normal_rule_holds_in_every_search_form() {
             0,
         ));
     }
-    let want = 3.0 * simppm_scheduler::kernel_normalization(r);
+    let want = 3.0 * simppm_search::kernel_normalization(r);
     let close = |name: &str, got: &[[f32; 3]]| {
         assert_eq!(got.len(), queries.len(), "{name}");
         for (i, v) in got.iter().enumerate() {
@@ -481,7 +481,7 @@ fn the_normal_rule_holds_in_every_search_form() {
         }
     };
     let params = SearchParams::new(r);
-    let (recursive, stats) = simppm_scheduler::radiance(&queries, &photons, &params);
+    let (recursive, stats) = simppm_search::radiance(&queries, &photons, &params);
     assert_eq!(
         stats.pairs_in_range,
         6 * 2000,
@@ -490,7 +490,7 @@ fn the_normal_rule_holds_in_every_search_form() {
     close("recursive", &recursive);
     close(
         "brute force",
-        &simppm_scheduler::brute_force_radiance(&queries, &photons, r),
+        &simppm_search::brute_force_radiance(&queries, &photons, r),
     );
     let bfs_params = BfsParams::new(r);
     let cpu =
@@ -507,11 +507,11 @@ fn the_normal_rule_holds_in_every_search_form() {
     );
     close(
         "grid",
-        &simppm_scheduler::peers::grid_radiance(&queries, &photons, r).radiance,
+        &simppm_search::peers::grid_radiance(&queries, &photons, r).radiance,
     );
     close(
         "kd-tree",
-        &simppm_scheduler::peers::kdtree_radiance(&queries, &photons, r).radiance,
+        &simppm_search::peers::kdtree_radiance(&queries, &photons, r).radiance,
     );
 }
 
@@ -614,11 +614,11 @@ fn random_clustered_passes_agree_level_by_level() {
         let gpu = bfs::search(&mut ctx, &q, &p, &params, None).expect("vulkan");
         ctx.set_max_binding_bytes(None);
         assert_no_validation_messages(&ctx);
-        let counts: Vec<u32> = simppm_scheduler::brute_force_pairs(&q, &p, r)
+        let counts: Vec<u32> = simppm_search::brute_force_pairs(&q, &p, r)
             .iter()
             .map(|v| v.len() as u32)
             .collect();
-        let (recursive, _) = simppm_scheduler::radiance(&q, &p, &params.search);
+        let (recursive, _) = simppm_search::radiance(&q, &p, &params.search);
         let agree = gpu == cpu && gpu.hits == counts && gpu.radiance == recursive;
         let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             if !agree {
@@ -649,7 +649,7 @@ fn random_clustered_passes_agree_level_by_level() {
 fn dump_levels() {
     use std::hash::{Hash, Hasher};
     let path = std::env::var("SIMPPM_DUMP").expect("SIMPPM_DUMP names a pass dump");
-    let dump = simppm_scheduler::dump::PassDump::read(std::path::Path::new(&path)).expect("dump");
+    let dump = simppm_search::dump::PassDump::read(std::path::Path::new(&path)).expect("dump");
     let mut ctx = context();
     let device = u64::from(ctx.context().info().max_storage_buffer_range);
     let params = BfsParams::new(dump.radius);
@@ -713,7 +713,7 @@ fn dump_step() {
         .expect("SIMPPM_STEP")
         .parse()
         .expect("step");
-    let dump = simppm_scheduler::dump::PassDump::read(std::path::Path::new(&path)).expect("dump");
+    let dump = simppm_search::dump::PassDump::read(std::path::Path::new(&path)).expect("dump");
     let mut ctx = context();
     let device = u64::from(ctx.context().info().max_storage_buffer_range);
     let params = BfsParams::new(dump.radius);
@@ -789,7 +789,7 @@ fn dump_step() {
 #[test]
 fn leaves_of_more_photons_than_one_dispatch_sums() {
     let mut ctx = context();
-    let per = simppm_scheduler::bfs::RADIANCE_PHOTONS as usize;
+    let per = simppm_scheduler::RADIANCE_PHOTONS as usize;
     for np in [per - 1, per, per + 1, 2 * per + 7, 140_000] {
         let (q, p) = sets(3, 4, np, false);
         let q: Vec<Query> = q
@@ -896,7 +896,7 @@ fn full_size_passes_of_every_built_in_scene() {
                 .expect("vulkan");
                 assert_no_validation_messages(&ctx);
                 let (recursive, stats) =
-                    simppm_scheduler::radiance(&dump.queries, &dump.photons, &params.search);
+                    simppm_search::radiance(&dump.queries, &dump.photons, &params.search);
                 eprintln!(
                     "{name} ×{scale} pass {pass}: {} photons, {} queries, {} pairs (twins {}, recursive {}), \
                      levels {}, batches {}, groups {}",
@@ -959,11 +959,11 @@ fn million_scale_clouds() {
         let params = BfsParams::new(r);
         let gpu = bfs::search(&mut ctx, queries, photons, &params, None).expect("vulkan");
         assert_no_validation_messages(&ctx);
-        let counts: Vec<u32> = simppm_scheduler::brute_force_pairs(queries, photons, r)
+        let counts: Vec<u32> = simppm_search::brute_force_pairs(queries, photons, r)
             .iter()
             .map(|v| v.len() as u32)
             .collect();
-        let (recursive, _) = simppm_scheduler::radiance(queries, photons, &params.search);
+        let (recursive, _) = simppm_search::radiance(queries, photons, &params.search);
         eprintln!(
             "{name}: {} pairs, levels {}, groups {}",
             gpu.stats.pairs_in_range, gpu.levels, gpu.groups

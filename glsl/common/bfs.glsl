@@ -1,5 +1,5 @@
 // Shared layout of the breadth-first search's level kernels (bfs_*.comp). The record layouts,
-// push-constant words and constants mirror crates/simppm-scheduler/src/level.rs, whose CPU twins
+// push-constant words and constants mirror crates/simppm-search/src/twins/bfs.rs, whose CPU twins
 // perform the same float operations in the same order (`precise` forbids the fused or
 // reassociated forms that would round differently), so both backends agree bit for bit.
 #ifndef SIMPPM_BFS_GLSL
@@ -26,7 +26,7 @@ uint element_index() {
     return group_index() * WG + gl_LocalInvocationID.x;
 }
 
-// simppm_scheduler::bfs::RADIANCE_PHOTONS: leaf photons one radiance dispatch sums per query (lavapipe
+// simppm_search::twins::bfs::RADIANCE_PHOTONS: leaf photons one radiance dispatch sums per query (lavapipe
 // ends an invocation's loops after 65535 iterations in all).
 #define RADIANCE_PHOTONS 32768u
 

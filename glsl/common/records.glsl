@@ -1,4 +1,4 @@
-// The records of one pass, as the host lays them out (crates/simppm-scheduler/src/layout.rs:
+// The records of one pass, as the host lays them out (crates/simppm-search/src/layout.rs:
 // #[repr(C)] Query and Photon, 48 bytes each). std430: a vec3 takes 16-byte alignment and the
 // scalar after it fills its last 4 bytes. tests/layouts.rs checks these offsets in compiled
 // SPIR-V against the Rust structs.

@@ -1,329 +1,1128 @@
-//! Simultaneous hierarchical range search for progressive photon mapping.
+//! The breadth-first form of the simultaneous search, scheduled from the
+//! host: the node queue and the backend trait.
 //!
-//! All query locations of a pass are searched at once by divide and conquer
-//! over an implicit hierarchy (Algorithm 1 of the seed paper): photons are
-//! clipped to each query set's box grown by the radius, the set is split by a
-//! plane, photons within reach of both halves are replicated, and the leaves
-//! are brute-forced. Nothing in this crate knows about the renderer: it works
-//! on the flat [`Query`] and [`Photon`] arrays that the Vulkan search reads.
+//! Each level runs the kernels of [`simppm_search::twins::bfs`] over all active nodes at
+//! once. A node's queries and photons are contiguous ranges of flat element
+//! buffers, so the per-element kernels cut every node into tiles of WG
+//! elements: one huge node (the root) fills every workgroup, and segmented
+//! scans carry each node across the tiles it spans (this is the chunking of
+//! large nodes). Leaves are cut into chunks of WG queries (work items) for
+//! the radiance kernel.
 //!
-//! - [`radiance`] / [`pairs`]: the recursive search (reference and fast CPU
-//!   path), parallel with rayon near the root.
-//! - [`brute_force_radiance`] / [`brute_force_pairs`]: the oracle.
+//! Between levels the host reads back six counters ([`simppm_search::twins::bfs::column`]
+//! totals) and nothing else: they size the next level's buffers. When the
+//! next level would not fit the memory budget, the frontier is split into
+//! two batches of nodes that are searched one after the other (depth first
+//! over batches); a single node that alone cannot fit turns its children
+//! into leaves. Either way the answer is the same.
+//!
+//! The same schedule runs on every [`Backend`]: [`CpuBackend`] (the kernels'
+//! CPU twins) here, and the Vulkan backend in `simppm-vulkan`.
 
-pub mod bfs;
-pub mod dump;
-mod geometry;
-mod layout;
-pub mod level;
-pub mod peers;
-mod photons;
-mod recursive;
-pub mod twins;
-
-pub use geometry::Aabb;
-pub use layout::{
-    accepts, accepts_parts, decode_normal, distance_squared, encode_normal, in_range, Photon, Query,
-    NORMAL_COS2_MIN,
+use simppm_search::twins::bfs::{
+    self as level, column, mode, node, push, PHOTON_ELEMENT_WORDS, QUERY_ELEMENT_WORDS,
 };
+use simppm_search::{kernel_normalization, Photon, Query, SearchParams, SearchStats};
+use std::cell::RefCell;
+use std::convert::Infallible as Never;
 
-use photons::LeafPhotons;
-use recursive::Leaf;
-use std::f32::consts::PI;
-
-/// Tuning of the recursive search.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SearchParams {
-    /// Search radius in scene units: photons strictly closer than this count.
-    pub radius: f32,
-    /// Terminate: a node with at most this many queries is a leaf when its
-    /// query box is no wider than [`Self::leaf_extent`] radii...
-    pub leaf_queries: usize,
-    /// ...so that when the radius is small against the spacing of the
-    /// queries (late passes, many photons), splitting goes on: a leaf of
-    /// `leaf_queries` queries spread over many radii would test far more
-    /// pairs than it finds in range. A node of one query has no extent and
-    /// is always a leaf.
-    pub leaf_extent: f32,
-    /// Terminate: a node becomes a leaf once this many levels in a row have
-    /// shed no photon (splitting has stopped paying off).
-    pub stall_levels: u32,
-    /// Nodes with at least this many queries run their two halves in parallel.
-    pub parallel_min_queries: usize,
+/// The level kernels, by name (`glsl/<name>.comp`) and CPU twin.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum LevelKernel {
+    /// [`level::split`].
+    Split,
+    /// [`level::query_scatter`].
+    QueryScatter,
+    /// [`level::photon_flags`].
+    PhotonFlags,
+    /// [`level::children`].
+    Children,
+    /// [`level::totals`].
+    Totals,
+    /// [`level::photon_scatter`].
+    PhotonScatter,
+    /// [`level::query_compact`].
+    QueryCompact,
+    /// [`level::node_compact`].
+    NodeCompact,
+    /// [`level::radiance`].
+    Radiance,
+    /// [`level::rebase`].
+    Rebase,
 }
 
-impl SearchParams {
-    /// The widest query box of a leaf, in scene units: `leaf_extent · radius`
-    /// in f32, as every search form computes it.
-    pub fn leaf_extent_limit(&self) -> f32 {
-        self.leaf_extent * self.radius
+/// Invocations per workgroup of the element kernels.
+pub const ELEMENT_WORKGROUP: u32 = 256;
+pub use simppm_search::twins::bfs::{RADIANCE_PHOTONS, RADIANCE_WORKGROUP};
+
+impl LevelKernel {
+    /// Every level kernel.
+    pub const ALL: [LevelKernel; 10] = [
+        Self::Split,
+        Self::QueryScatter,
+        Self::PhotonFlags,
+        Self::Children,
+        Self::Totals,
+        Self::PhotonScatter,
+        Self::QueryCompact,
+        Self::NodeCompact,
+        Self::Radiance,
+        Self::Rebase,
+    ];
+
+    /// The shader's file stem.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Split => "bfs_split",
+            Self::QueryScatter => "bfs_query_scatter",
+            Self::PhotonFlags => "bfs_photon_flags",
+            Self::Children => "bfs_children",
+            Self::Totals => "bfs_totals",
+            Self::PhotonScatter => "bfs_photon_scatter",
+            Self::QueryCompact => "bfs_query_compact",
+            Self::NodeCompact => "bfs_node_compact",
+            Self::Radiance => "bfs_radiance",
+            Self::Rebase => "bfs_rebase",
+        }
     }
 
-    /// Default tuning for radius `radius`.
+    /// Storage buffers it binds.
+    pub fn bindings(self) -> u32 {
+        match self {
+            Self::Split => 5,
+            Self::QueryScatter => 9,
+            Self::PhotonFlags => 8,
+            Self::Children => 10,
+            Self::Totals => 2,
+            Self::PhotonScatter => 11,
+            Self::QueryCompact => 6,
+            Self::NodeCompact => 4,
+            Self::Radiance => 9,
+            Self::Rebase => 1,
+        }
+    }
+
+    /// Invocations per workgroup (specialization constant 0).
+    pub fn workgroup(self) -> u32 {
+        match self {
+            Self::Radiance => RADIANCE_WORKGROUP,
+            _ => ELEMENT_WORKGROUP,
+        }
+    }
+
+    /// The CPU twin.
+    pub fn twin(self) -> simppm_search::twins::Twin {
+        match self {
+            Self::Split => level::split,
+            Self::QueryScatter => level::query_scatter,
+            Self::PhotonFlags => level::photon_flags,
+            Self::Children => level::children,
+            Self::Totals => level::totals,
+            Self::PhotonScatter => level::photon_scatter,
+            Self::QueryCompact => level::query_compact,
+            Self::NodeCompact => level::node_compact,
+            Self::Radiance => level::radiance,
+            Self::Rebase => level::rebase,
+        }
+    }
+}
+
+/// What the schedule needs of a device: buffers of u32 words, the three
+/// scan-family drivers and the level kernels.
+pub trait Backend {
+    /// A device buffer of u32 words.
+    type Buffer;
+    /// The backend's error.
+    type Error: std::error::Error + Send + Sync + 'static;
+
+    /// One line naming the backend and its device.
+    fn description(&self) -> String;
+    /// A buffer holding `words`.
+    fn upload(&mut self, name: &'static str, words: &[u32]) -> Result<Self::Buffer, Self::Error>;
+    /// A buffer of `words` words (at least one) whose contents the kernels
+    /// will write before reading.
+    fn alloc(&mut self, name: &'static str, words: usize) -> Result<Self::Buffer, Self::Error>;
+    /// Words `offset .. offset + words` of `buffer`.
+    fn read(&mut self, buffer: &Self::Buffer, offset: usize, words: usize) -> Result<Vec<u32>, Self::Error>;
+    /// A new buffer with words `offset .. offset + words` of `buffer`.
+    fn copy(
+        &mut self,
+        name: &'static str,
+        buffer: &Self::Buffer,
+        offset: usize,
+        words: usize,
+    ) -> Result<Self::Buffer, Self::Error>;
+    /// Exclusive scan of the first `n` words.
+    fn scan(&mut self, values: &Self::Buffer, n: u32) -> Result<Self::Buffer, Self::Error>;
+    /// Exclusive segmented scan of the first `n` words (`heads`: 1 where a
+    /// segment starts).
+    fn segmented_scan(
+        &mut self,
+        values: &Self::Buffer,
+        heads: &Self::Buffer,
+        n: u32,
+    ) -> Result<Self::Buffer, Self::Error>;
+    /// Box (6 floats) of each of `segments` segments of the first `n` points
+    /// (4 words each, xyz first; `heads[0]` must be 1).
+    fn segment_boxes(
+        &mut self,
+        points: &Self::Buffer,
+        heads: &Self::Buffer,
+        n: u32,
+        segments: u32,
+    ) -> Result<Self::Buffer, Self::Error>;
+    /// Runs a level kernel on `groups` workgroups.
+    fn run(
+        &mut self,
+        kernel: LevelKernel,
+        groups: u32,
+        push: &[u32; 8],
+        buffers: &[&Self::Buffer],
+    ) -> Result<(), Self::Error>;
+    /// The memory the search may use when the caller sets no budget.
+    fn default_budget(&self) -> u64;
+    /// The largest buffer the device can bind.
+    fn max_buffer_bytes(&self) -> u64;
+}
+
+/// Parameters of a breadth-first search.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BfsParams {
+    /// Radius, leaf size and stall rule (the same terminate rule as the
+    /// recursive search; `parallel_min_queries` is not used).
+    pub search: SearchParams,
+    /// Bytes of device buffers the search may hold at once; `None` takes the
+    /// backend's default.
+    pub memory_budget: Option<u64>,
+}
+
+impl BfsParams {
+    /// Default tuning for `radius`.
     pub fn new(radius: f32) -> Self {
         Self {
-            radius,
-            leaf_queries: 16,
-            leaf_extent: 1.25,
-            stall_levels: 3,
-            parallel_min_queries: 1024,
+            search: SearchParams::new(radius),
+            memory_budget: None,
         }
     }
 }
 
-/// Statistics of one search.
+/// The result of a breadth-first search.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct SearchStats {
-    /// Query locations searched.
-    pub queries: u64,
-    /// Photons searched.
-    pub photons: u64,
-    /// (query, photon) pairs whose distance was computed.
-    pub pairs_tested: u64,
-    /// Pairs closer than the radius.
-    pub pairs_in_range: u64,
-    /// Nodes of the implicit hierarchy visited (with a non-empty photon set).
-    pub nodes: u64,
-    /// Leaves brute-forced.
-    pub leaves: u64,
-    /// Deepest level reached (the root is level 0).
-    pub max_depth: u32,
-    /// Photon references summed over all leaves.
-    pub leaf_photons: u64,
+pub struct BfsOutput {
+    /// Per-query radiance, in query order.
+    pub radiance: Vec<[f32; 3]>,
+    /// Per-query photons in range.
+    pub hits: Vec<u32>,
+    /// Counters (`nodes` counts active nodes and leaves over all levels).
+    pub stats: SearchStats,
+    /// Levels run (batches of one level count once each).
+    pub levels: u32,
+    /// Times a frontier was split into batches to fit the budget.
+    pub batches: u32,
+    /// Times a single node's children were made leaves to fit the budget.
+    pub forced_leaves: u32,
+    /// (query group, photon group) searches run because the inputs exceed
+    /// one binding of the device (0 when they fit).
+    pub groups: u32,
+    /// Most bytes of search buffers held at once (the schedule's own count).
+    pub peak_bytes: u64,
 }
 
-impl SearchStats {
-    /// Photon replication factor: photon references held by the leaves per
-    /// photon searched (can be below 1 when most photons lie out of reach of
-    /// every query).
-    pub fn replication(&self) -> f64 {
-        if self.photons == 0 {
-            0.0
-        } else {
-            self.leaf_photons as f64 / self.photons as f64
+/// One buffer of one level, handed to an observer (test mode).
+#[derive(Debug)]
+pub struct Snapshot<'a> {
+    /// Frontier sequence number (levels and batches in schedule order).
+    pub step: u32,
+    /// Depth of the children the step produced (the root is depth 0).
+    pub depth: u32,
+    /// Buffer name.
+    pub name: &'static str,
+    /// Its words.
+    pub words: &'a [u32],
+    /// The first query of the step's query group: element and node buffers
+    /// hold query indices within the group.
+    pub query_base: usize,
+    /// The first photon of the step's photon group (photon indices in the
+    /// element buffers are within the group).
+    pub photon_base: usize,
+}
+
+/// A frontier: the active nodes of one level (or of a batch of one).
+struct Frontier<B: Backend> {
+    nodes: B::Buffer,
+    qe: B::Buffer,
+    qn: B::Buffer,
+    pe: B::Buffer,
+    pn: B::Buffer,
+    n: u32,
+    q: u32,
+    p: u32,
+    depth: u32,
+    mode: u32,
+}
+
+impl<B: Backend> Frontier<B> {
+    fn bytes(&self) -> u64 {
+        frontier_bytes(self.n, self.q, self.p)
+    }
+}
+
+fn frontier_bytes(n: u32, q: u32, p: u32) -> u64 {
+    u64::from(n) * (node::WORDS as u64 * 4) + u64::from(q) * 20 + u64::from(p) * 20
+}
+
+/// Scratch bytes of one level's first phase.
+fn phase_a_bytes(n: u32, q: u32, p: u32) -> u64 {
+    let n = u64::from(n);
+    36 * u64::from(q) + 24 * u64::from(p) + n * (4 + 48 + 2 * 48 + 2 * 4 * (column::COUNT as u64 + 1))
+}
+
+fn groups_for(n: u32, wg: u32) -> u32 {
+    n.div_ceil(wg).max(1)
+}
+
+fn to_words(v: [f32; 3], w: u32) -> [u32; 4] {
+    [v[0].to_bits(), v[1].to_bits(), v[2].to_bits(), w]
+}
+
+/// The breadth-first search of every query against every photon on
+/// `backend`. `observer`, when given, receives every buffer of every level
+/// (read back; slow, for tests).
+pub fn search<B: Backend>(
+    backend: &mut B,
+    queries: &[Query],
+    photons: &[Photon],
+    params: &BfsParams,
+    mut observer: Option<&mut dyn FnMut(Snapshot<'_>)>,
+) -> Result<BfsOutput, B::Error> {
+    let r = params.search.radius;
+    let mut out = BfsOutput {
+        radiance: vec![[0.0; 3]; queries.len()],
+        hits: vec![0; queries.len()],
+        stats: SearchStats {
+            queries: queries.len() as u64,
+            photons: photons.len() as u64,
+            ..SearchStats::default()
+        },
+        ..BfsOutput::default()
+    };
+    if queries.is_empty() || photons.is_empty() || !(r > 0.0 && r.is_finite()) {
+        return Ok(out);
+    }
+    let max_words = (backend.max_buffer_bytes() / 4).max(64);
+    // Groups that keep every binding within the device's limit: queries
+    // (at most 4 words each in any buffer) and photons (a node's children
+    // hold at most twice its photons, 4 words each). Each query's answer is
+    // independent of the other queries, and a query sums its photons in
+    // ascending index order across photon groups as within one (its sum
+    // carries over), so groups change no bit of the result.
+    let q_group = usize::try_from(max_words / QUERY_ELEMENT_WORDS as u64).unwrap_or(usize::MAX);
+    let p_group = usize::try_from(max_words / (2 * PHOTON_ELEMENT_WORDS as u64)).unwrap_or(usize::MAX);
+    let mut sched = Schedule {
+        budget: params.memory_budget.unwrap_or_else(|| backend.default_budget()),
+        max_words,
+        r,
+        search: &params.search,
+        step: 0,
+        query_base: 0,
+        photon_base: 0,
+    };
+    let norm = kernel_normalization(r);
+    let flat = |f: &dyn Fn(usize) -> [u32; 4], n: usize| -> Vec<u32> { (0..n).flat_map(f).collect() };
+    for (g, qs) in queries.chunks(q_group).enumerate() {
+        let base = g * q_group;
+        let acc = Accumulators {
+            q_normal: backend.upload(
+                "query normals",
+                &flat(&|i| to_words(qs[i].normal, qs[i].depth_limit), qs.len()),
+            )?,
+            sums: backend.upload("flux sums", &vec![0u32; 4 * qs.len()])?,
+            hits: backend.upload("hits", &vec![0u32; qs.len()])?,
+            tested: backend.upload("pairs tested", &vec![0u32; qs.len()])?,
+        };
+        for (h, ps) in photons.chunks(p_group).enumerate() {
+            sched.query_base = base;
+            sched.photon_base = h * p_group;
+            if queries.len() > q_group || photons.len() > p_group {
+                out.groups += 1;
+            }
+            search_group(backend, qs, ps, &acc, &mut sched, &mut out, &mut observer)?;
+        }
+        let sums = backend.read(&acc.sums, 0, 4 * qs.len())?;
+        let hits = backend.read(&acc.hits, 0, qs.len())?;
+        let tested = backend.read(&acc.tested, 0, qs.len())?;
+        for (i, q) in qs.iter().enumerate() {
+            let f = |k: usize| f32::from_bits(sums[4 * i + k]);
+            out.radiance[base + i] = simppm_search::radiance_of(q, [f(0), f(1), f(2)], norm);
+            out.hits[base + i] = hits[i];
+            out.stats.pairs_in_range += u64::from(hits[i]);
+            out.stats.pairs_tested += u64::from(tested[i]);
         }
     }
+    Ok(out)
+}
 
-    /// Pairs tested per pair in range (1 is ideal).
-    pub fn tests_per_hit(&self) -> f64 {
-        if self.pairs_in_range == 0 {
-            0.0
+/// What the schedule carries from one group (and frontier) to the next.
+struct Schedule<'a> {
+    budget: u64,
+    max_words: u64,
+    r: f32,
+    search: &'a SearchParams,
+    step: u32,
+    query_base: usize,
+    photon_base: usize,
+}
+
+/// A query group's buffers that every photon group adds to.
+struct Accumulators<B: Backend> {
+    q_normal: B::Buffer,
+    sums: B::Buffer,
+    hits: B::Buffer,
+    tested: B::Buffer,
+}
+
+/// The search of one query group against one photon group, adding to the
+/// group's accumulators and to `out`'s counters.
+fn search_group<B: Backend>(
+    backend: &mut B,
+    queries: &[Query],
+    photons: &[Photon],
+    acc: &Accumulators<B>,
+    sched: &mut Schedule<'_>,
+    out: &mut BfsOutput,
+    observer: &mut Option<&mut dyn FnMut(Snapshot<'_>)>,
+) -> Result<(), B::Error> {
+    let r = sched.r;
+    let (nq, np) = (queries.len() as u32, photons.len() as u32);
+    let (budget, max_words) = (sched.budget, sched.max_words);
+
+    // Inputs, uploaded once: every binding holds at most 16 bytes per element.
+    let flat = |f: &dyn Fn(usize) -> [u32; 4], n: usize| -> Vec<u32> { (0..n).flat_map(f).collect() };
+    let p_dir = backend.upload(
+        "photon directions",
+        &flat(
+            &|i| to_words(photons[i].direction, photons[i].normal),
+            photons.len(),
+        ),
+    )?;
+    let p_flux = backend.upload(
+        "photon flux",
+        &flat(&|i| to_words(photons[i].flux, photons[i].depth), photons.len()),
+    )?;
+    let fixed_bytes = 16 * 2 * u64::from(np) + 16 * 2 * u64::from(nq) + 8 * u64::from(nq);
+
+    let mut root = vec![0u32; node::WORDS];
+    root[node::Q_CNT] = nq;
+    root[node::P_CNT] = np;
+    let first = Frontier::<B> {
+        nodes: backend.upload("nodes", &root)?,
+        qe: backend.upload(
+            "query elements",
+            &flat(&|i| to_words(queries[i].position, i as u32), queries.len()),
+        )?,
+        qn: backend.upload("query nodes", &vec![0u32; queries.len()])?,
+        pe: backend.upload(
+            "photon elements",
+            &flat(&|i| to_words(photons[i].position, i as u32), photons.len()),
+        )?,
+        pn: backend.upload("photon nodes", &vec![0u32; photons.len()])?,
+        n: 1,
+        q: nq,
+        p: np,
+        depth: 0,
+        mode: mode::ROOT,
+    };
+    let mut stack = vec![first];
+    let lp = sched.search;
+    let base_push = |n: u32, m: u32| -> [u32; 8] {
+        let mut p = [0u32; 8];
+        p[push::N] = n;
+        p[push::MODE] = m;
+        p[push::RADIUS] = r.to_bits();
+        p[push::LEAF_QUERIES] = lp.leaf_queries as u32;
+        p[push::STALL_LEVELS] = lp.stall_levels;
+        p
+    };
+    let mut held: u64 = fixed_bytes + stack.iter().map(Frontier::bytes).sum::<u64>();
+    out.peak_bytes = out.peak_bytes.max(held);
+    while let Some(mut fr) = stack.pop() {
+        held -= fr.bytes();
+        let (n, q, p) = (fr.n, fr.q, fr.p);
+        let children_n = 2 * n;
+        let a_bytes = phase_a_bytes(n, q, p);
+        let element_words = PHOTON_ELEMENT_WORDS as u64;
+        // The widest per-node buffers of the level: two children of
+        // node::WORDS, two boxes of 6 and two count entries per column.
+        let node_words = 2 * (node::WORDS.max(6).max(column::COUNT).max(level::leaf::WORDS)) as u64;
+        let too_wide =
+            u64::from(p) * 2 * element_words > max_words || u64::from(n) * node_words + 1 > max_words;
+        if n > 1 && (held + fr.bytes() + a_bytes > budget || too_wide) {
+            let (a, b) = split_frontier(backend, fr)?;
+            out.batches += 1;
+            held += a.bytes() + b.bytes();
+            out.peak_bytes = out.peak_bytes.max(held);
+            stack.push(b);
+            stack.push(a);
+            continue;
+        }
+        // Phase A: partition, child boxes, photon flags, child records, counts.
+        let flags = backend.alloc("left flags", q as usize)?;
+        let heads = backend.alloc("query heads", q as usize)?;
+        backend.run(
+            LevelKernel::Split,
+            groups_for(q, ELEMENT_WORKGROUP),
+            &base_push(q, fr.mode),
+            &[&fr.nodes, &fr.qe, &fr.qn, &flags, &heads],
+        )?;
+        let lrank = backend.segmented_scan(&flags, &heads, q)?;
+        let qp = backend.alloc("partitioned query elements", QUERY_ELEMENT_WORDS * q as usize)?;
+        let qc = backend.alloc("query children", q as usize)?;
+        let heads2 = backend.alloc("child heads", q as usize)?;
+        let split = backend.alloc("split counts", n as usize)?;
+        backend.run(
+            LevelKernel::QueryScatter,
+            groups_for(q, ELEMENT_WORKGROUP),
+            &base_push(q, fr.mode),
+            &[
+                &fr.nodes, &fr.qe, &fr.qn, &flags, &lrank, &qp, &qc, &heads2, &split,
+            ],
+        )?;
+        let segments = if fr.mode & mode::ROOT != 0 { 1 } else { children_n };
+        let boxes = backend.segment_boxes(&qp, &heads2, q, segments)?;
+        // The root level has one segment; give the kernels 2N boxes to bind.
+        let boxes = if segments < children_n {
+            let mut w = backend.read(&boxes, 0, 6)?;
+            w.extend(simppm_search::twins::EMPTY_BOX.iter().map(|v| v.to_bits()));
+            backend.upload("child boxes", &w)?
         } else {
-            self.pairs_tested as f64 / self.pairs_in_range as f64
+            boxes
+        };
+        let fl = backend.alloc("left photon flags", p as usize)?;
+        let frr = backend.alloc("right photon flags", p as usize)?;
+        let pheads = backend.alloc("photon heads", p as usize)?;
+        backend.run(
+            LevelKernel::PhotonFlags,
+            groups_for(p, ELEMENT_WORKGROUP),
+            &base_push(p, fr.mode),
+            &[&fr.nodes, &split, &fr.pe, &fr.pn, &boxes, &fl, &frr, &pheads],
+        )?;
+        let rl = backend.segmented_scan(&fl, &pheads, p)?;
+        let rr = backend.segmented_scan(&frr, &pheads, p)?;
+        let mut totals;
+        let mut largest_leaf;
+        let (children, scan) = loop {
+            let children = backend.alloc("children", node::WORDS * children_n as usize)?;
+            let counts_len = column::COUNT * children_n as usize + 1;
+            let counts = backend.alloc("child counts", counts_len)?;
+            let max_leaf = backend.upload("largest leaf", &[0])?;
+            let mut pc = base_push(children_n, fr.mode);
+            pc[push::CHILDREN] = children_n;
+            pc[push::LEAF_EXTENT] = lp.leaf_extent_limit().to_bits();
+            backend.run(
+                LevelKernel::Children,
+                groups_for(children_n, ELEMENT_WORKGROUP),
+                &pc,
+                &[
+                    &fr.nodes, &split, &boxes, &fl, &rl, &frr, &rr, &children, &counts, &max_leaf,
+                ],
+            )?;
+            let scan = backend.scan(&counts, counts_len as u32)?;
+            let t = backend.alloc("totals", column::COUNT)?;
+            let mut pt = base_push(1, fr.mode);
+            pt[push::CHILDREN] = children_n;
+            backend.run(LevelKernel::Totals, 1, &pt, &[&scan, &t])?;
+            totals = backend.read(&t, 0, column::COUNT)?;
+            largest_leaf = backend.read(&max_leaf, 0, 1)?[0];
+            let next = frontier_bytes(
+                totals[column::ACTIVE],
+                totals[column::ACTIVE_QUERIES],
+                totals[column::ACTIVE_PHOTONS],
+            );
+            let leaves =
+                u64::from(totals[column::LEAVES]) * 32 + u64::from(totals[column::LEAF_PHOTONS]) * 16;
+            let over = held + fr.bytes() + a_bytes + next + leaves > budget
+                || u64::from(totals[column::ACTIVE_PHOTONS]) * element_words > max_words
+                || u64::from(totals[column::LEAF_PHOTONS]) * element_words > max_words;
+            out.peak_bytes = out.peak_bytes.max(held + fr.bytes() + a_bytes + next + leaves);
+            if over && fr.mode & mode::FORCE_LEAVES == 0 && totals[column::ACTIVE] > 0 {
+                if n > 1 {
+                    break (None, None);
+                }
+                fr.mode |= mode::FORCE_LEAVES;
+                out.forced_leaves += 1;
+                continue;
+            }
+            break (Some(children), Some(scan));
+        };
+        let (Some(children), Some(scan)) = (children, scan) else {
+            let (a, b) = split_frontier(backend, fr)?;
+            out.batches += 1;
+            held += a.bytes() + b.bytes();
+            stack.push(b);
+            stack.push(a);
+            continue;
+        };
+        sched.step += 1;
+        let step = sched.step;
+        let depth = fr.depth;
+        if let Some(obs) = observer.as_deref_mut() {
+            let named: [(&'static str, &B::Buffer, usize); 13] = [
+                ("left flags", &flags, q as usize),
+                ("query heads", &heads, q as usize),
+                ("left ranks", &lrank, q as usize),
+                ("partitioned query elements", &qp, 4 * q as usize),
+                ("query children", &qc, q as usize),
+                ("child heads", &heads2, q as usize),
+                ("split counts", &split, n as usize),
+                ("left photon flags", &fl, p as usize),
+                ("right photon flags", &frr, p as usize),
+                ("left photon ranks", &rl, p as usize),
+                ("right photon ranks", &rr, p as usize),
+                ("children", &children, node::WORDS * children_n as usize),
+                ("child count scan", &scan, column::COUNT * children_n as usize + 1),
+            ];
+            for (name, buf, len) in named {
+                let words = backend.read(buf, 0, len)?;
+                obs(Snapshot {
+                    step,
+                    depth,
+                    name,
+                    words: &words,
+                    query_base: sched.query_base,
+                    photon_base: sched.photon_base,
+                });
+            }
+            let words = backend.read(&boxes, 0, 6 * children_n as usize)?;
+            // Boxes of empty children are not written by the reduction.
+            let mut words = words;
+            let cw = backend.read(&children, 0, node::WORDS * children_n as usize)?;
+            for c in 0..children_n as usize {
+                if cw[c * node::WORDS + node::Q_CNT] == 0 {
+                    words[c * 6..c * 6 + 6].fill(0);
+                }
+            }
+            obs(Snapshot {
+                step,
+                depth,
+                name: "child boxes",
+                words: &words,
+                query_base: sched.query_base,
+                photon_base: sched.photon_base,
+            });
+        }
+        drop((flags, heads, lrank, heads2, boxes));
+        out.levels += 1;
+
+        // Phase B: the next frontier, the leaves and their radiance.
+        let next_n = totals[column::ACTIVE];
+        let next_q = totals[column::ACTIVE_QUERIES];
+        let next_p = totals[column::ACTIVE_PHOTONS];
+        let leaves_n = totals[column::LEAVES];
+        let leaf_p = totals[column::LEAF_PHOTONS];
+        let work = totals[column::LEAF_WORK];
+        let next_pe = backend.alloc("photon elements", PHOTON_ELEMENT_WORDS * next_p as usize)?;
+        let next_pn = backend.alloc("photon nodes", next_p as usize)?;
+        let leaf_pe = backend.alloc("leaf photon elements", PHOTON_ELEMENT_WORDS * leaf_p as usize)?;
+        let mut ps = base_push(p, fr.mode);
+        ps[push::CHILDREN] = children_n;
+        backend.run(
+            LevelKernel::PhotonScatter,
+            groups_for(p, ELEMENT_WORKGROUP),
+            &ps,
+            &[
+                &fr.pe, &fr.pn, &fl, &rl, &frr, &rr, &children, &scan, &next_pe, &next_pn, &leaf_pe,
+            ],
+        )?;
+        drop((fl, rl, frr, rr));
+        let next_qe = backend.alloc("query elements", QUERY_ELEMENT_WORDS * next_q as usize)?;
+        let next_qn = backend.alloc("query nodes", next_q as usize)?;
+        let mut qs = base_push(q, fr.mode);
+        qs[push::CHILDREN] = children_n;
+        backend.run(
+            LevelKernel::QueryCompact,
+            groups_for(q, ELEMENT_WORKGROUP),
+            &qs,
+            &[&qp, &qc, &children, &scan, &next_qe, &next_qn],
+        )?;
+        let next_nodes = backend.alloc("nodes", node::WORDS * next_n as usize)?;
+        let leaves = backend.alloc("leaves", level::leaf::WORDS * leaves_n as usize)?;
+        backend.run(
+            LevelKernel::NodeCompact,
+            groups_for(children_n, ELEMENT_WORKGROUP),
+            &base_push(children_n, fr.mode),
+            &[&children, &scan, &next_nodes, &leaves],
+        )?;
+        // Leaves of many photons take several dispatches (RADIANCE_PHOTONS).
+        for start in (0..largest_leaf).step_by(RADIANCE_PHOTONS as usize) {
+            if work == 0 {
+                break;
+            }
+            let mut pr = base_push(work, fr.mode);
+            pr[push::LEAVES] = leaves_n;
+            pr[push::PHOTON_START] = start;
+            backend.run(
+                LevelKernel::Radiance,
+                work,
+                &pr,
+                &[
+                    &leaves,
+                    &qp,
+                    &leaf_pe,
+                    &acc.q_normal,
+                    &p_dir,
+                    &p_flux,
+                    &acc.sums,
+                    &acc.hits,
+                    &acc.tested,
+                ],
+            )?;
+        }
+        if let Some(obs) = observer.as_deref_mut() {
+            let nq = queries.len();
+            let named: [(&'static str, &B::Buffer, usize); 10] = [
+                (
+                    "next photon elements",
+                    &next_pe,
+                    PHOTON_ELEMENT_WORDS * next_p as usize,
+                ),
+                ("next photon nodes", &next_pn, next_p as usize),
+                (
+                    "leaf photon elements",
+                    &leaf_pe,
+                    PHOTON_ELEMENT_WORDS * leaf_p as usize,
+                ),
+                ("next query elements", &next_qe, 4 * next_q as usize),
+                ("next query nodes", &next_qn, next_q as usize),
+                ("next nodes", &next_nodes, node::WORDS * next_n as usize),
+                ("leaves", &leaves, level::leaf::WORDS * leaves_n as usize),
+                ("flux sums", &acc.sums, 4 * nq),
+                ("hits", &acc.hits, nq),
+                ("pairs tested", &acc.tested, nq),
+            ];
+            for (name, buf, len) in named {
+                let words = backend.read(buf, 0, len)?;
+                obs(Snapshot {
+                    step,
+                    depth,
+                    name,
+                    words: &words,
+                    query_base: sched.query_base,
+                    photon_base: sched.photon_base,
+                });
+            }
+        }
+        out.stats.nodes += u64::from(next_n) + u64::from(leaves_n);
+        out.stats.leaves += u64::from(leaves_n);
+        out.stats.leaf_photons += u64::from(leaf_p);
+        if next_n + leaves_n > 0 {
+            out.stats.max_depth = out.stats.max_depth.max(depth);
+        }
+        if next_n > 0 {
+            let next = Frontier {
+                nodes: next_nodes,
+                qe: next_qe,
+                qn: next_qn,
+                pe: next_pe,
+                pn: next_pn,
+                n: next_n,
+                q: next_q,
+                p: next_p,
+                depth: depth + 1,
+                mode: 0,
+            };
+            held += next.bytes();
+            stack.push(next);
         }
     }
+    Ok(())
+}
 
-    fn absorb(&mut self, s: &LeafStats) {
-        self.pairs_tested += s.pairs_tested;
-        self.pairs_in_range += s.pairs_in_range;
-        self.nodes += s.nodes;
-        self.leaves += s.leaves;
-        self.max_depth = self.max_depth.max(s.max_depth);
-        self.leaf_photons += s.leaf_photons;
+/// Splits a frontier of two or more nodes into two batches (first half of
+/// the nodes, second half), each with its own compact buffers.
+fn split_frontier<B: Backend>(
+    backend: &mut B,
+    fr: Frontier<B>,
+) -> Result<(Frontier<B>, Frontier<B>), B::Error> {
+    let half = fr.n / 2;
+    let mid = backend.read(&fr.nodes, half as usize * node::WORDS, node::WORDS)?;
+    let (q0, p0) = (mid[node::Q_OFF], mid[node::P_OFF]);
+    let part = |backend: &mut B, from: u32, to: u32, qa: u32, qb: u32, pa: u32, pb: u32| {
+        let nodes = backend.copy(
+            "nodes",
+            &fr.nodes,
+            from as usize * node::WORDS,
+            (to - from) as usize * node::WORDS,
+        )?;
+        let qe = backend.copy(
+            "query elements",
+            &fr.qe,
+            qa as usize * QUERY_ELEMENT_WORDS,
+            (qb - qa) as usize * QUERY_ELEMENT_WORDS,
+        )?;
+        let qn = backend.copy("query nodes", &fr.qn, qa as usize, (qb - qa) as usize)?;
+        let pe = backend.copy(
+            "photon elements",
+            &fr.pe,
+            pa as usize * PHOTON_ELEMENT_WORDS,
+            (pb - pa) as usize * PHOTON_ELEMENT_WORDS,
+        )?;
+        let pn = backend.copy("photon nodes", &fr.pn, pa as usize, (pb - pa) as usize)?;
+        if from > 0 {
+            let mut w = [0u32; 8];
+            w[push::N] = to - from;
+            w[3] = qa;
+            w[4] = pa;
+            backend.run(
+                LevelKernel::Rebase,
+                groups_for(to - from, ELEMENT_WORKGROUP),
+                &w,
+                &[&nodes],
+            )?;
+            for (ids, len) in [(&qn, qb - qa), (&pn, pb - pa)] {
+                let mut w = [0u32; 8];
+                w[push::N] = len;
+                w[push::MODE] = 1;
+                w[3] = from;
+                backend.run(
+                    LevelKernel::Rebase,
+                    groups_for(len, ELEMENT_WORKGROUP),
+                    &w,
+                    &[ids],
+                )?;
+            }
+        }
+        Ok::<_, B::Error>(Frontier {
+            nodes,
+            qe,
+            qn,
+            pe,
+            pn,
+            n: to - from,
+            q: qb - qa,
+            p: pb - pa,
+            depth: fr.depth,
+            mode: fr.mode,
+        })
+    };
+    let a = part(backend, 0, half, 0, q0, 0, p0)?;
+    let b = part(backend, half, fr.n, q0, fr.q, p0, fr.p)?;
+    Ok((a, b))
+}
+
+/// The breadth-first schedule on the CPU, over plain vectors: each `bfs_*`
+/// kernel runs as its CPU twin (the same per-invocation code, invocations
+/// in sequence); the scans and segment boxes run as the sequential loops
+/// that the device algorithms' twins are tested against (`twins`). The
+/// reference for the Vulkan backend, buffer by buffer.
+#[derive(Debug, Default)]
+pub struct CpuBackend {
+    /// Default memory budget (bytes); `u64::MAX` when unset.
+    pub budget: Option<u64>,
+    /// The largest buffer a kernel may bind (bytes); `u64::MAX` when unset.
+    /// Set, it makes the schedule work as on a device with that limit
+    /// (photon and query groups, batches), and every kernel run asserts
+    /// that no bound buffer exceeds it: what a Vulkan device would
+    /// silently cut short.
+    pub max_binding_bytes: Option<u64>,
+}
+
+impl Backend for CpuBackend {
+    type Buffer = RefCell<Vec<u32>>;
+    type Error = Never;
+
+    fn description(&self) -> String {
+        "CPU breadth-first (kernel twins)".to_string()
+    }
+
+    fn upload(&mut self, _name: &'static str, words: &[u32]) -> Result<Self::Buffer, Never> {
+        Ok(RefCell::new(words.to_vec()))
+    }
+
+    fn alloc(&mut self, _name: &'static str, words: usize) -> Result<Self::Buffer, Never> {
+        Ok(RefCell::new(vec![0; words.max(1)]))
+    }
+
+    fn read(&mut self, buffer: &Self::Buffer, offset: usize, words: usize) -> Result<Vec<u32>, Never> {
+        Ok(buffer.borrow()[offset..offset + words].to_vec())
+    }
+
+    fn copy(
+        &mut self,
+        _name: &'static str,
+        buffer: &Self::Buffer,
+        offset: usize,
+        words: usize,
+    ) -> Result<Self::Buffer, Never> {
+        let mut v = buffer.borrow()[offset..offset + words].to_vec();
+        if v.is_empty() {
+            v.push(0);
+        }
+        Ok(RefCell::new(v))
+    }
+
+    fn scan(&mut self, values: &Self::Buffer, n: u32) -> Result<Self::Buffer, Never> {
+        let v = values.borrow();
+        Ok(RefCell::new(pad(simppm_search::twins::scan_sequential(
+            &v[..n as usize],
+            false,
+        ))))
+    }
+
+    fn segmented_scan(
+        &mut self,
+        values: &Self::Buffer,
+        heads: &Self::Buffer,
+        n: u32,
+    ) -> Result<Self::Buffer, Never> {
+        let (v, h) = (values.borrow(), heads.borrow());
+        let n = n as usize;
+        Ok(RefCell::new(pad(simppm_search::twins::segscan_sequential(
+            &v[..n],
+            &h[..n],
+            false,
+        ))))
+    }
+
+    fn segment_boxes(
+        &mut self,
+        points: &Self::Buffer,
+        heads: &Self::Buffer,
+        n: u32,
+        segments: u32,
+    ) -> Result<Self::Buffer, Never> {
+        let (p, h) = (points.borrow(), heads.borrow());
+        let boxes = simppm_search::twins::segbox_sequential(&p, &h, n as usize, 4);
+        let mut words: Vec<u32> = boxes.iter().flatten().map(|v| v.to_bits()).collect();
+        words.resize(6 * segments.max(1) as usize, 0);
+        Ok(RefCell::new(words))
+    }
+
+    fn run(
+        &mut self,
+        kernel: LevelKernel,
+        groups: u32,
+        push: &[u32; 8],
+        buffers: &[&Self::Buffer],
+    ) -> Result<(), Never> {
+        if let Some(max) = self.max_binding_bytes {
+            for (i, b) in buffers.iter().enumerate() {
+                let bytes = 4 * b.borrow().len() as u64;
+                assert!(
+                    bytes <= max.max(256),
+                    "{}: binding {i} holds {bytes} bytes, more than the {max} a binding may",
+                    kernel.name()
+                );
+            }
+        }
+        // Move the vectors out for the twin and back: no copies. A buffer
+        // bound twice would be seen empty the second time: never done.
+        let mut taken: Vec<Vec<u32>> = buffers
+            .iter()
+            .map(|b| std::mem::take(&mut *b.borrow_mut()))
+            .collect();
+        (kernel.twin())(kernel.workgroup(), groups, push, &mut taken);
+        for (b, v) in buffers.iter().zip(taken) {
+            *b.borrow_mut() = v;
+        }
+        Ok(())
+    }
+
+    fn default_budget(&self) -> u64 {
+        self.budget.unwrap_or(u64::MAX)
+    }
+
+    fn max_buffer_bytes(&self) -> u64 {
+        self.max_binding_bytes.unwrap_or(u64::MAX)
     }
 }
 
-/// Counters gathered while recursing, merged up the tree.
-#[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct LeafStats {
-    pub pairs_tested: u64,
-    pub pairs_in_range: u64,
-    pub nodes: u64,
-    pub leaves: u64,
-    pub max_depth: u32,
-    pub leaf_photons: u64,
-}
-
-impl LeafStats {
-    fn merge(&mut self, o: &LeafStats) {
-        self.pairs_tested += o.pairs_tested;
-        self.pairs_in_range += o.pairs_in_range;
-        self.nodes += o.nodes;
-        self.leaves += o.leaves;
-        self.max_depth = self.max_depth.max(o.max_depth);
-        self.leaf_photons += o.leaf_photons;
+fn pad(mut v: Vec<u32>) -> Vec<u32> {
+    if v.is_empty() {
+        v.push(0);
     }
+    v
 }
 
-/// The density estimate's normalisation `1 / (π r²)` for radius `r`.
-pub fn kernel_normalization(radius: f32) -> f32 {
-    1.0 / (PI * radius * radius)
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
 
-/// Sums the flux of every photon in range of `q` that it accepts
-/// ([`accepts`]), in the order given, returning the sum and the number of
-/// photons in range.
-#[inline]
-fn gather(q: &Query, photons: &[Photon], order: impl Iterator<Item = u32>, r2: f32) -> ([f32; 3], u64) {
-    let mut sum = [0.0f32; 3];
-    let mut hits = 0u64;
-    for p in order {
-        let p = &photons[p as usize];
-        if in_range(q, p, r2) {
-            hits += 1;
-            if accepts(q, p) {
-                sum[0] += p.flux[0];
-                sum[1] += p.flux[1];
-                sum[2] += p.flux[2];
+    fn cloud(n: usize, seed: u64, clustered: bool) -> (Vec<Query>, Vec<Photon>) {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        let point = |rng: &mut rand_pcg::Pcg64| -> [f32; 3] {
+            if clustered {
+                let c = [0.2f32, 0.7, 0.4];
+                let s = if rng.random_bool(0.5) { 0.01 } else { 0.3 };
+                [
+                    c[0] + s * rng.random_range(-1.0..1.0f32),
+                    c[1] + s * rng.random_range(-1.0..1.0f32),
+                    c[2] + s * rng.random_range(-1.0..1.0f32),
+                ]
+            } else {
+                [rng.random(), rng.random(), rng.random()]
+            }
+        };
+        let queries = (0..n)
+            .map(|i| {
+                let p = point(&mut rng);
+                Query::new(p, [0.0, 0.0, 1.0], i as u32, [0.5, 0.25, 1.0])
+            })
+            .collect();
+        let photons = (0..4 * n)
+            .map(|_| {
+                let p = point(&mut rng);
+                let z = if rng.random_bool(0.8) { 1.0 } else { -1.0 };
+                Photon::facing(p, [0.0, 0.0, z], [rng.random(), rng.random(), rng.random()])
+            })
+            .collect();
+        (queries, photons)
+    }
+
+    fn check(queries: &[Query], photons: &[Photon], params: &BfsParams) -> BfsOutput {
+        check_on(&mut CpuBackend::default(), queries, photons, params)
+    }
+
+    fn check_on(
+        backend: &mut CpuBackend,
+        queries: &[Query],
+        photons: &[Photon],
+        params: &BfsParams,
+    ) -> BfsOutput {
+        let out = search(backend, queries, photons, params, None).expect("cpu");
+        let (want, stats) = simppm_search::radiance(queries, photons, &params.search);
+        // Same photons, same order, same arithmetic: bit-identical sums.
+        assert_eq!(out.radiance, want);
+        let pairs = simppm_search::brute_force_pairs(queries, photons, params.search.radius);
+        let counts: Vec<u32> = pairs.iter().map(|p| p.len() as u32).collect();
+        assert_eq!(out.hits, counts);
+        assert_eq!(out.stats.pairs_in_range, stats.pairs_in_range);
+        // The same tree as the recursive search (which splits two levels
+        // at a time where it can): the same nodes and leaves with the same
+        // photons, unless the memory budget forced leaves.
+        let tree = |s: &SearchStats| (s.pairs_tested, s.leaves, s.leaf_photons, s.nodes, s.max_depth);
+        if out.forced_leaves == 0 && out.groups == 0 {
+            assert_eq!(tree(&out.stats), tree(&stats));
+        }
+        out
+    }
+
+    /// On a device that binds little, the inputs are searched in query and
+    /// photon groups (each query's sum carrying over from one photon group
+    /// to the next) and wide frontiers in batches; every bound buffer stays
+    /// within the limit (the backend asserts it) and the answer is the
+    /// recursive search's, bit for bit. Dense spots make single nodes whose
+    /// children replicate most of their photons.
+    #[test]
+    fn a_small_binding_limit_groups_the_inputs_with_the_same_answer() {
+        let (q, p) = cloud(3000, 7, true);
+        let mut spot = p.clone();
+        for (i, ph) in spot.iter_mut().enumerate().take(5000) {
+            ph.position = [0.2 + 1e-5 * (i % 7) as f32, 0.7, 0.4];
+        }
+        for (photons, radius) in [(&p, 0.02f32), (&p, 0.2), (&spot, 0.01)] {
+            for bytes in [256 << 10, 64 << 10, 16 << 10] {
+                let mut backend = CpuBackend {
+                    budget: None,
+                    max_binding_bytes: Some(bytes),
+                };
+                let out = check_on(&mut backend, &q, photons, &BfsParams::new(radius));
+                let p_group = bytes as usize / 4 / 8;
+                assert!(
+                    photons.len() <= p_group || out.groups > 0,
+                    "{bytes} bytes: no groups"
+                );
+            }
+        }
+        // One query among many photons, many queries on one point.
+        let one = &q[..1];
+        let mut backend = CpuBackend {
+            budget: None,
+            max_binding_bytes: Some(16 << 10),
+        };
+        check_on(&mut backend, one, &p, &BfsParams::new(0.3));
+        let same: Vec<Query> = q
+            .iter()
+            .map(|x| Query {
+                position: [0.2, 0.7, 0.4],
+                ..*x
+            })
+            .collect();
+        check_on(&mut backend, &same, &spot, &BfsParams::new(0.01));
+    }
+
+    #[test]
+    fn breadth_first_equals_recursive_and_brute_force() {
+        for (seed, clustered) in [(1, false), (2, true), (3, true)] {
+            let (q, p) = cloud(3000, seed, clustered);
+            for radius in [0.003, 0.02, 0.1] {
+                let out = check(&q, &p, &BfsParams::new(radius));
+                assert!(out.levels > 1);
+                assert_eq!(out.batches, 0);
             }
         }
     }
-    (sum, hits)
-}
 
-/// The radiance estimate of `q` from its summed flux.
-#[inline]
-pub(crate) fn radiance_of(q: &Query, flux: [f32; 3], norm: f32) -> [f32; 3] {
-    [
-        q.filter[0] * flux[0] * norm,
-        q.filter[1] * flux[1] * norm,
-        q.filter[2] * flux[2] * norm,
-    ]
-}
-
-struct RadianceLeaf<'a> {
-    queries: &'a [Query],
-    photons: &'a [Photon],
-    r2: f32,
-    norm: f32,
-}
-
-impl Leaf for RadianceLeaf<'_> {
-    type Out = [f32; 3];
-    fn run(&self, queries: &[u32], out: &mut [[f32; 3]], leaf: &LeafPhotons, stats: &mut LeafStats) {
-        let photons = leaf.indices();
-        // Each leaf photon's direction, decoded normal, depth and flux,
-        // gathered once: a photon is typically in range of several of the
-        // leaf's queries, and the gather by index is a cache miss.
-        // (Measured alternatives: a spatial order of this data costs more
-        // per search than it saves late in a render; a branch-free lane loop
-        // is slower than visiting the hits.)
-        let shading: Vec<Shading> = photons
+    #[test]
+    fn degenerate_inputs() {
+        let (q, p) = cloud(500, 4, false);
+        // Radius covering everything: every photon in every node.
+        check(&q, &p, &BfsParams::new(10.0));
+        // All queries at one point.
+        let same: Vec<Query> = q
             .iter()
-            .map(|&i| {
-                let p = &self.photons[i as usize];
-                Shading {
-                    direction: p.direction,
-                    normal: decode_normal(p.normal),
-                    depth: p.depth,
-                    flux: p.flux,
-                }
+            .map(|x| Query {
+                position: [0.5; 3],
+                ..*x
             })
             .collect();
-        for (qi, o) in queries.iter().zip(out.iter_mut()) {
-            let q = &self.queries[*qi as usize];
-            let mut flux = [0.0f32; 3];
-            let mut hits = 0u64;
-            // Same order and arithmetic as `gather` (and `accepts`):
-            // bit-identical sums.
-            HITS.with(|list| {
-                let mut list = list.borrow_mut();
-                let count = leaf.hits_into(q.position, self.r2, &mut list);
-                hits = count as u64;
-                for &k in &list[..count] {
-                    let p = &shading[k as usize];
-                    if accepts_parts(q.normal, q.depth_limit, p.direction, p.normal, p.depth) {
-                        flux[0] += p.flux[0];
-                        flux[1] += p.flux[1];
-                        flux[2] += p.flux[2];
-                    }
-                }
-            });
-            stats.pairs_in_range += hits;
-            *o = radiance_of(q, flux, self.norm);
+        check(&same, &p, &BfsParams::new(0.1));
+        // No photons, no queries, zero radius.
+        let none = search(&mut CpuBackend::default(), &q, &[], &BfsParams::new(0.1), None).expect("cpu");
+        assert!(none.hits.iter().all(|&h| h == 0));
+        let none = search(&mut CpuBackend::default(), &[], &p, &BfsParams::new(0.1), None).expect("cpu");
+        assert!(none.hits.is_empty());
+        check(&q, &p, &BfsParams::new(0.0));
+    }
+
+    #[test]
+    fn a_small_budget_forces_batches_with_the_same_answer() {
+        let (q, p) = cloud(3000, 5, true);
+        let free = check(&q, &p, &BfsParams::new(0.05));
+        for budget in [2_000_000u64, 600_000, 1] {
+            let params = BfsParams {
+                memory_budget: Some(budget),
+                ..BfsParams::new(0.05)
+            };
+            let out = check(&q, &p, &params);
+            assert!(out.batches > 0 || out.forced_leaves > 0, "budget {budget}");
+            assert!(free.peak_bytes > budget);
         }
-        stats.pairs_tested += (queries.len() * photons.len()) as u64;
     }
-}
 
-/// What a leaf's queries need of one of its photons besides the position.
-struct Shading {
-    direction: [f32; 3],
-    normal: [f32; 3],
-    depth: u32,
-    flux: [f32; 3],
-}
-
-thread_local! {
-    /// One query's leaf photons in range (a leaf does not recurse: one list
-    /// per thread, reused).
-    static HITS: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
-}
-
-struct PairsLeaf<'a> {
-    queries: &'a [Query],
-    r2: f32,
-}
-
-impl Leaf for PairsLeaf<'_> {
-    type Out = Vec<u32>;
-    fn run(&self, queries: &[u32], out: &mut [Vec<u32>], leaf: &LeafPhotons, stats: &mut LeafStats) {
-        let photons = leaf.indices();
-        for (qi, o) in queries.iter().zip(out.iter_mut()) {
-            let q = &self.queries[*qi as usize];
-            leaf.for_each_in_range(q.position, self.r2, |k| o.push(photons[k]));
-            stats.pairs_in_range += o.len() as u64;
-        }
-        stats.pairs_tested += (queries.len() * photons.len()) as u64;
+    #[test]
+    fn the_schedule_is_deterministic() {
+        let (q, p) = cloud(2000, 6, true);
+        let mut a = Vec::new();
+        let mut b = Vec::new();
+        let params = BfsParams::new(0.04);
+        search(
+            &mut CpuBackend::default(),
+            &q,
+            &p,
+            &params,
+            Some(&mut |s: Snapshot<'_>| a.push((s.name, s.words.to_vec()))),
+        )
+        .expect("cpu");
+        search(
+            &mut CpuBackend::default(),
+            &q,
+            &p,
+            &params,
+            Some(&mut |s: Snapshot<'_>| b.push((s.name, s.words.to_vec()))),
+        )
+        .expect("cpu");
+        assert!(a.len() > 20);
+        assert!(a == b);
     }
-}
-
-/// Per-query radiance by the recursive simultaneous search:
-/// `filter · Σ φp / (π r²)` over the photons closer than `r` that the query
-/// accepts ([`accepts`]).
-pub fn radiance(
-    queries: &[Query],
-    photons: &[Photon],
-    params: &SearchParams,
-) -> (Vec<[f32; 3]>, SearchStats) {
-    let r = params.radius;
-    let leaf = RadianceLeaf {
-        queries,
-        photons,
-        r2: r * r,
-        norm: kernel_normalization(r),
-    };
-    recursive::search(queries, photons, params, leaf)
-}
-
-/// Per-query photon indices in range (ascending) by the recursive search: the
-/// canonical form that tests compare with [`brute_force_pairs`].
-pub fn pairs(queries: &[Query], photons: &[Photon], params: &SearchParams) -> (Vec<Vec<u32>>, SearchStats) {
-    let r = params.radius;
-    let leaf = PairsLeaf { queries, r2: r * r };
-    recursive::search(queries, photons, params, leaf)
-}
-
-/// Per-query radiance by testing every pair: the oracle.
-pub fn brute_force_radiance(queries: &[Query], photons: &[Photon], radius: f32) -> Vec<[f32; 3]> {
-    use rayon::prelude::*;
-    let r2 = radius * radius;
-    if !(r2 > 0.0 && r2.is_finite()) {
-        return vec![[0.0; 3]; queries.len()];
-    }
-    let norm = kernel_normalization(radius);
-    queries
-        .par_iter()
-        .map(|q| {
-            let (flux, _) = gather(q, photons, 0..photons.len() as u32, r2);
-            radiance_of(q, flux, norm)
-        })
-        .collect()
-}
-
-/// Per-query photon indices in range (ascending) by testing every pair.
-pub fn brute_force_pairs(queries: &[Query], photons: &[Photon], radius: f32) -> Vec<Vec<u32>> {
-    use rayon::prelude::*;
-    let r2 = radius * radius;
-    if !(r2 > 0.0 && r2.is_finite()) {
-        return vec![Vec::new(); queries.len()];
-    }
-    queries
-        .par_iter()
-        .map(|q| {
-            (0..photons.len() as u32)
-                .filter(|&p| in_range(q, &photons[p as usize], r2))
-                .collect()
-        })
-        .collect()
 }

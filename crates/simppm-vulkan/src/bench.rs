@@ -9,7 +9,7 @@ use crate::context::Context;
 use crate::error::{Error, Result};
 use crate::gpu::{copy, Bound, Recording};
 use crate::kernels::{self, Compact, Scan, SegmentedBoxes, SegmentedScan};
-use simppm_scheduler::twins;
+use simppm_search::twins;
 use std::time::{Duration, Instant};
 
 /// One measurement.

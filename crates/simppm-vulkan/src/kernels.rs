@@ -9,9 +9,9 @@ use crate::buffer::Buffer;
 use crate::context::Context;
 use crate::error::{Error, Result};
 use crate::gpu::{Bound, Kernel, Recording};
-use simppm_scheduler::bfs::{ELEMENT_WORKGROUP, RADIANCE_WORKGROUP};
-use simppm_scheduler::level;
-use simppm_scheduler::twins::{self, Launch, Twin};
+use simppm_scheduler::{ELEMENT_WORKGROUP, RADIANCE_WORKGROUP};
+use simppm_search::twins::bfs as level;
+use simppm_search::twins::{self, Launch, Twin};
 use std::rc::Rc;
 use std::sync::Arc;
 

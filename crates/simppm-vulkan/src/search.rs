@@ -1,5 +1,5 @@
 //! The breadth-first simultaneous search on Vulkan: the
-//! [`simppm_scheduler::bfs::Backend`] whose level kernels are the
+//! [`simppm_scheduler::Backend`] whose level kernels are the
 //! `glsl/bfs_*.comp` pipelines and whose scans are this crate's drivers.
 //! The schedule itself (the node queue, buffer sizing, batching) is the
 //! scheduler crate's, shared with the CPU breadth-first backend.
@@ -15,8 +15,8 @@ use crate::context::Context;
 use crate::error::{Error, Result};
 use crate::gpu::{copy_region, Kernel, Recording};
 use crate::kernels::{build, Scan, SegmentedBoxes, SegmentedScan};
-use simppm_scheduler::bfs::{Backend, LevelKernel};
-use simppm_scheduler::level::push;
+use simppm_scheduler::{Backend, LevelKernel};
+use simppm_search::twins::bfs::push;
 use std::rc::Rc;
 use std::sync::Arc;
 use std::time::{Duration, Instant};

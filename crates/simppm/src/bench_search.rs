@@ -11,8 +11,8 @@
 //! the first method's: a disagreement is an error, not a row.
 
 use crate::error::{Error, Result};
-use simppm_scheduler::bfs::{self, BfsParams, CpuBackend};
-use simppm_scheduler::{Photon, Query, SearchParams, SearchStats};
+use simppm_scheduler::{self as bfs, BfsParams, CpuBackend};
+use simppm_search::{Photon, Query, SearchParams, SearchStats};
 use std::time::Instant;
 
 /// A search method.
@@ -180,7 +180,7 @@ fn run_once(method: Method, case: &Case, vulkan: Option<&mut Vulkan>) -> Result<
 
 fn run_method(method: Method, case: &Case, vulkan: Option<&mut Vulkan>) -> Result<Result<Simultaneous, Run>> {
     let params = SearchParams::new(case.radius);
-    let peer = |out: simppm_scheduler::peers::PeerOutput, tested: bool| {
+    let peer = |out: simppm_search::peers::PeerOutput, tested: bool| {
         let mut stats = out.stats;
         if !tested {
             stats.pairs_tested = 0;
@@ -194,16 +194,16 @@ fn run_method(method: Method, case: &Case, vulkan: Option<&mut Vulkan>) -> Resul
     };
     Ok(match method {
         Method::Grid => peer(
-            simppm_scheduler::peers::grid_radiance(&case.queries, &case.photons, case.radius),
+            simppm_search::peers::grid_radiance(&case.queries, &case.photons, case.radius),
             true,
         ),
         Method::KdTree => peer(
-            simppm_scheduler::peers::kdtree_radiance(&case.queries, &case.photons, case.radius),
+            simppm_search::peers::kdtree_radiance(&case.queries, &case.photons, case.radius),
             false,
         ),
         Method::BruteForce => {
-            let pairs = simppm_scheduler::brute_force_pairs(&case.queries, &case.photons, case.radius);
-            let _ = simppm_scheduler::brute_force_radiance(&case.queries, &case.photons, case.radius);
+            let pairs = simppm_search::brute_force_pairs(&case.queries, &case.photons, case.radius);
+            let _ = simppm_search::brute_force_radiance(&case.queries, &case.photons, case.radius);
             let stats = SearchStats {
                 queries: case.queries.len() as u64,
                 photons: case.photons.len() as u64,
@@ -225,7 +225,7 @@ fn run_simultaneous(
 ) -> Result<Simultaneous> {
     match method {
         Method::Recursive => {
-            let (radiance, stats) = simppm_scheduler::radiance(&case.queries, &case.photons, params);
+            let (radiance, stats) = simppm_search::radiance(&case.queries, &case.photons, params);
             Ok((stats, 0, Some(digest(&radiance))))
         }
         Method::BfsCpu => {

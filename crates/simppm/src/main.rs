@@ -1250,7 +1250,7 @@ fn bench_search(args: BenchSearchArgs) -> Result<()> {
         }
     }
     for path in &args.dumps {
-        let dump = simppm_scheduler::dump::PassDump::read(path)
+        let dump = simppm_search::dump::PassDump::read(path)
             .with_context(|| format!("{}: cannot read the pass dump", path.display()))?;
         cases.push(Case {
             scene: path.display().to_string(),
@@ -1269,7 +1269,7 @@ fn bench_search(args: BenchSearchArgs) -> Result<()> {
     let mut rows = Vec::new();
     for (ci, case) in cases.iter().enumerate() {
         let dump_path = scratch.path().join(format!("case{ci}.dump"));
-        simppm_scheduler::dump::PassDump {
+        simppm_search::dump::PassDump {
             pass: 1,
             radius: case.radius,
             queries: case.queries.clone(),
@@ -1371,7 +1371,7 @@ fn bench_search(args: BenchSearchArgs) -> Result<()> {
 fn bench_search_one(args: BenchSearchOneArgs) -> Result<()> {
     use simppm::bench_search::{measure, Case, Method};
     let method = Method::parse(&args.method).with_context(|| format!("unknown method {:?}", args.method))?;
-    let dump = simppm_scheduler::dump::PassDump::read(&args.dump)?;
+    let dump = simppm_search::dump::PassDump::read(&args.dump)?;
     let case = Case {
         scene: args.scene_name,
         queries: dump.queries,

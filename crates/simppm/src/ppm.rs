@@ -8,7 +8,7 @@ use crate::sampling::{cosine_hemisphere, hash_words, uniform_triangle, PathSampl
 use crate::scene::Scene;
 use glam::Vec3;
 use rayon::prelude::*;
-use simppm_scheduler::{Photon, Query};
+use simppm_search::{Photon, Query};
 use std::f32::consts::PI;
 
 /// Photon paths traced per parallel task (fixed, so the photon order does not
@@ -230,7 +230,7 @@ fn lands_photons(scene: &Scene, hit: &crate::scene::SurfaceHit, n: Vec3) -> bool
         && m.surface == Surface::Diffuse
         && m.kd.max_element() > 0.0
         && c > 0.0
-        && c * c > simppm_scheduler::NORMAL_COS2_MIN
+        && c * c > simppm_search::NORMAL_COS2_MIN
 }
 
 /// The fraction of the disk of radius `r` about the query at `hit` that its

@@ -9,8 +9,8 @@ use crate::ppm::{
 };
 use crate::scene::Scene;
 use crate::search::{BackendChoice, SearchEngine, SearchForm};
-use simppm_scheduler::dump::PassDump;
-use simppm_scheduler::SearchStats;
+use simppm_search::dump::PassDump;
+use simppm_search::SearchStats;
 use std::time::{Duration, Instant};
 
 /// Light samples per query location and pass by default (see

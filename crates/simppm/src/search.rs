@@ -2,8 +2,8 @@
 //! breadth-first search on a Vulkan device.
 
 use crate::error::{Error, Result};
-use simppm_scheduler::bfs::{self, BfsParams};
-use simppm_scheduler::{Photon, Query, SearchParams, SearchStats};
+use simppm_scheduler::{self as bfs, BfsParams};
+use simppm_search::{Photon, Query, SearchParams, SearchStats};
 use simppm_vulkan::{Context, ContextOptions, VulkanSearch};
 
 /// Which search backend a render asks for.
@@ -127,7 +127,7 @@ impl SearchEngine {
                 Err(e) => self.fall_back(e)?,
             }
         }
-        let (radiance, stats) = simppm_scheduler::radiance(queries, photons, &SearchParams::new(radius));
+        let (radiance, stats) = simppm_search::radiance(queries, photons, &SearchParams::new(radius));
         Ok((radiance, stats, SearchForm::Cpu))
     }
 }

@@ -647,7 +647,7 @@ fn renders_writes_exr_and_png_and_dumps_a_pass() {
         c.path(),
     );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let dump = simppm_scheduler::dump::PassDump::read(&c.path().join("p.dump")).expect("dump");
+    let dump = simppm_search::dump::PassDump::read(&c.path().join("p.dump")).expect("dump");
     assert_eq!(dump.pass, 2);
     assert!(!dump.queries.is_empty() && !dump.photons.is_empty());
     assert!(dump.radius > 0.0);

@@ -37,6 +37,18 @@
 //!     children only), the leaves and their photon lists;
 //! 11. `bfs_radiance` (one workgroup per leaf chunk of WG queries).
 
+/// Queries per work item (and invocations per workgroup) of the radiance
+/// kernel; photons are staged through shared memory in tiles of as many.
+pub const RADIANCE_WORKGROUP: u32 = 64;
+/// Photons of a leaf that one radiance dispatch sums per query; a leaf
+/// with more is summed over several dispatches, each continuing the sums
+/// of the last, in order. Lavapipe (Mesa's gallivm) ends every loop of a
+/// shader invocation after 65 535 iterations in all
+/// (`LP_MAX_TGSI_LOOP_ITERATIONS`): a query of a leaf of 94 000 photons
+/// summed only about 63 500 of them, so dense spots lost photons. This
+/// keeps an invocation's loops under 34 000 iterations on any driver.
+pub const RADIANCE_PHOTONS: u32 = 32768;
+
 /// Words of the level kernels' push constants (`glsl/common/bfs.glsl`).
 pub mod push {
     /// Elements (or children, or work items) of the launch.
@@ -50,7 +62,7 @@ pub mod push {
     /// `bfs_children`: leaf threshold on queries.
     pub const LEAF_QUERIES: usize = 4;
     /// `bfs_radiance`: the first photon of each leaf this dispatch sums
-    /// (it sums at most [`crate::bfs::RADIANCE_PHOTONS`] from there).
+    /// (it sums at most [`RADIANCE_PHOTONS`](super::RADIANCE_PHOTONS) from there).
     pub const PHOTON_START: usize = 4;
     /// Stall threshold (levels without shedding a photon).
     pub const STALL_LEVELS: usize = 5;
@@ -294,7 +306,7 @@ pub fn photon_flags(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
 /// writes the trailing zero at `counts[6C]`, so that the exclusive scan
 /// ends in the grand total); a leaf raises `max_leaf[0]` (atomic maximum)
 /// to its photon count. Work items are chunks of
-/// [`crate::bfs::RADIANCE_WORKGROUP`] queries (specialization constant 1 of
+/// [`RADIANCE_WORKGROUP`] queries (specialization constant 1 of
 /// the shader).
 pub fn children(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
     let n = push[push::N] as usize;
@@ -381,7 +393,7 @@ pub fn children(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
             max_leaf[0] = max_leaf[0].max(cp_cnt);
         }
         counts[col(column::LEAF_WORK)] = if is_leaf {
-            cq_cnt.div_ceil(crate::bfs::RADIANCE_WORKGROUP)
+            cq_cnt.div_ceil(RADIANCE_WORKGROUP)
         } else {
             0
         };
@@ -506,11 +518,11 @@ pub fn node_compact(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
 /// queries of one leaf, found by binary search over the leaves' first work
 /// items). Each query continues its flux sum (`sums`, 4 words a query, the
 /// sum over earlier photon groups and dispatches; zero at first) with its
-/// leaf's photons `PHOTON_START ..` (at most [`crate::bfs::RADIANCE_PHOTONS`]
+/// leaf's photons `PHOTON_START ..` (at most [`RADIANCE_PHOTONS`]
 /// of them) in range that it accepts (`crate::accepts`), in leaf order
 /// (ascending photon index), and writes it back, adding its hit count and
 /// the photons it tested to `hits` and `tested`, all at its own index. The host multiplies each sum by the query's filter and the
-/// kernel normalisation at the end ([`crate::bfs::search`]), so a search
+/// kernel normalisation at the end (`simppm_scheduler::search`), so a search
 /// split into photon groups sums in the same order as one that is not.
 pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
     let _ = groups;
@@ -547,7 +559,7 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
         if start >= p_cnt {
             continue;
         }
-        let end = p_cnt.min(start + crate::bfs::RADIANCE_PHOTONS as usize);
+        let end = p_cnt.min(start + RADIANCE_PHOTONS as usize);
         for lane in 0..wg {
             let local = (w - l[leaf::W_OFF]) * wg + lane;
             if local >= q_cnt {

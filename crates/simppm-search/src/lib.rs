@@ -1,0 +1,330 @@
+//! Simultaneous hierarchical range search for progressive photon mapping.
+//!
+//! All query locations of a pass are searched at once by divide and conquer
+//! over an implicit hierarchy (Algorithm 1 of the seed paper): photons are
+//! clipped to each query set's box grown by the radius, the set is split by a
+//! plane, photons within reach of both halves are replicated, and the leaves
+//! are brute-forced. Nothing in this crate knows about the renderer: it works
+//! on the flat [`Query`] and [`Photon`] arrays that the Vulkan search reads.
+//!
+//! - [`radiance`] / [`pairs`]: the recursive search (reference and fast CPU
+//!   path), parallel with rayon near the root.
+//! - [`brute_force_radiance`] / [`brute_force_pairs`]: the oracle.
+
+pub mod dump;
+mod geometry;
+mod layout;
+#[cfg(feature = "peers")]
+pub mod peers;
+mod photons;
+mod recursive;
+pub mod twins;
+
+pub use geometry::Aabb;
+pub use layout::{
+    accepts, accepts_parts, decode_normal, distance_squared, encode_normal, in_range, Photon, Query,
+    NORMAL_COS2_MIN,
+};
+
+use photons::LeafPhotons;
+use recursive::Leaf;
+use std::f32::consts::PI;
+
+/// Tuning of the recursive search.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SearchParams {
+    /// Search radius in scene units: photons strictly closer than this count.
+    pub radius: f32,
+    /// Terminate: a node with at most this many queries is a leaf when its
+    /// query box is no wider than [`Self::leaf_extent`] radii...
+    pub leaf_queries: usize,
+    /// ...so that when the radius is small against the spacing of the
+    /// queries (late passes, many photons), splitting goes on: a leaf of
+    /// `leaf_queries` queries spread over many radii would test far more
+    /// pairs than it finds in range. A node of one query has no extent and
+    /// is always a leaf.
+    pub leaf_extent: f32,
+    /// Terminate: a node becomes a leaf once this many levels in a row have
+    /// shed no photon (splitting has stopped paying off).
+    pub stall_levels: u32,
+    /// Nodes with at least this many queries run their two halves in parallel.
+    pub parallel_min_queries: usize,
+}
+
+impl SearchParams {
+    /// The widest query box of a leaf, in scene units: `leaf_extent · radius`
+    /// in f32, as every search form computes it.
+    pub fn leaf_extent_limit(&self) -> f32 {
+        self.leaf_extent * self.radius
+    }
+
+    /// Default tuning for radius `radius`.
+    pub fn new(radius: f32) -> Self {
+        Self {
+            radius,
+            leaf_queries: 16,
+            leaf_extent: 1.25,
+            stall_levels: 3,
+            parallel_min_queries: 1024,
+        }
+    }
+}
+
+/// Statistics of one search.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SearchStats {
+    /// Query locations searched.
+    pub queries: u64,
+    /// Photons searched.
+    pub photons: u64,
+    /// (query, photon) pairs whose distance was computed.
+    pub pairs_tested: u64,
+    /// Pairs closer than the radius.
+    pub pairs_in_range: u64,
+    /// Nodes of the implicit hierarchy visited (with a non-empty photon set).
+    pub nodes: u64,
+    /// Leaves brute-forced.
+    pub leaves: u64,
+    /// Deepest level reached (the root is level 0).
+    pub max_depth: u32,
+    /// Photon references summed over all leaves.
+    pub leaf_photons: u64,
+}
+
+impl SearchStats {
+    /// Photon replication factor: photon references held by the leaves per
+    /// photon searched (can be below 1 when most photons lie out of reach of
+    /// every query).
+    pub fn replication(&self) -> f64 {
+        if self.photons == 0 {
+            0.0
+        } else {
+            self.leaf_photons as f64 / self.photons as f64
+        }
+    }
+
+    /// Pairs tested per pair in range (1 is ideal).
+    pub fn tests_per_hit(&self) -> f64 {
+        if self.pairs_in_range == 0 {
+            0.0
+        } else {
+            self.pairs_tested as f64 / self.pairs_in_range as f64
+        }
+    }
+
+    fn absorb(&mut self, s: &LeafStats) {
+        self.pairs_tested += s.pairs_tested;
+        self.pairs_in_range += s.pairs_in_range;
+        self.nodes += s.nodes;
+        self.leaves += s.leaves;
+        self.max_depth = self.max_depth.max(s.max_depth);
+        self.leaf_photons += s.leaf_photons;
+    }
+}
+
+/// Counters gathered while recursing, merged up the tree.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct LeafStats {
+    pub pairs_tested: u64,
+    pub pairs_in_range: u64,
+    pub nodes: u64,
+    pub leaves: u64,
+    pub max_depth: u32,
+    pub leaf_photons: u64,
+}
+
+impl LeafStats {
+    fn merge(&mut self, o: &LeafStats) {
+        self.pairs_tested += o.pairs_tested;
+        self.pairs_in_range += o.pairs_in_range;
+        self.nodes += o.nodes;
+        self.leaves += o.leaves;
+        self.max_depth = self.max_depth.max(o.max_depth);
+        self.leaf_photons += o.leaf_photons;
+    }
+}
+
+/// The density estimate's normalisation `1 / (π r²)` for radius `r`.
+pub fn kernel_normalization(radius: f32) -> f32 {
+    1.0 / (PI * radius * radius)
+}
+
+/// Sums the flux of every photon in range of `q` that it accepts
+/// ([`accepts`]), in the order given, returning the sum and the number of
+/// photons in range.
+#[inline]
+fn gather(q: &Query, photons: &[Photon], order: impl Iterator<Item = u32>, r2: f32) -> ([f32; 3], u64) {
+    let mut sum = [0.0f32; 3];
+    let mut hits = 0u64;
+    for p in order {
+        let p = &photons[p as usize];
+        if in_range(q, p, r2) {
+            hits += 1;
+            if accepts(q, p) {
+                sum[0] += p.flux[0];
+                sum[1] += p.flux[1];
+                sum[2] += p.flux[2];
+            }
+        }
+    }
+    (sum, hits)
+}
+
+/// The radiance estimate of `q` from its summed flux and the kernel
+/// normalisation `norm` ([`kernel_normalization`]): every search form ends
+/// with it, so they agree bit for bit.
+#[inline]
+pub fn radiance_of(q: &Query, flux: [f32; 3], norm: f32) -> [f32; 3] {
+    [
+        q.filter[0] * flux[0] * norm,
+        q.filter[1] * flux[1] * norm,
+        q.filter[2] * flux[2] * norm,
+    ]
+}
+
+struct RadianceLeaf<'a> {
+    queries: &'a [Query],
+    photons: &'a [Photon],
+    r2: f32,
+    norm: f32,
+}
+
+impl Leaf for RadianceLeaf<'_> {
+    type Out = [f32; 3];
+    fn run(&self, queries: &[u32], out: &mut [[f32; 3]], leaf: &LeafPhotons, stats: &mut LeafStats) {
+        let photons = leaf.indices();
+        // Each leaf photon's direction, decoded normal, depth and flux,
+        // gathered once: a photon is typically in range of several of the
+        // leaf's queries, and the gather by index is a cache miss.
+        // (Measured alternatives: a spatial order of this data costs more
+        // per search than it saves late in a render; a branch-free lane loop
+        // is slower than visiting the hits.)
+        let shading: Vec<Shading> = photons
+            .iter()
+            .map(|&i| {
+                let p = &self.photons[i as usize];
+                Shading {
+                    direction: p.direction,
+                    normal: decode_normal(p.normal),
+                    depth: p.depth,
+                    flux: p.flux,
+                }
+            })
+            .collect();
+        for (qi, o) in queries.iter().zip(out.iter_mut()) {
+            let q = &self.queries[*qi as usize];
+            let mut flux = [0.0f32; 3];
+            let mut hits = 0u64;
+            // Same order and arithmetic as `gather` (and `accepts`):
+            // bit-identical sums.
+            HITS.with(|list| {
+                let mut list = list.borrow_mut();
+                let count = leaf.hits_into(q.position, self.r2, &mut list);
+                hits = count as u64;
+                for &k in &list[..count] {
+                    let p = &shading[k as usize];
+                    if accepts_parts(q.normal, q.depth_limit, p.direction, p.normal, p.depth) {
+                        flux[0] += p.flux[0];
+                        flux[1] += p.flux[1];
+                        flux[2] += p.flux[2];
+                    }
+                }
+            });
+            stats.pairs_in_range += hits;
+            *o = radiance_of(q, flux, self.norm);
+        }
+        stats.pairs_tested += (queries.len() * photons.len()) as u64;
+    }
+}
+
+/// What a leaf's queries need of one of its photons besides the position.
+struct Shading {
+    direction: [f32; 3],
+    normal: [f32; 3],
+    depth: u32,
+    flux: [f32; 3],
+}
+
+thread_local! {
+    /// One query's leaf photons in range (a leaf does not recurse: one list
+    /// per thread, reused).
+    static HITS: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+struct PairsLeaf<'a> {
+    queries: &'a [Query],
+    r2: f32,
+}
+
+impl Leaf for PairsLeaf<'_> {
+    type Out = Vec<u32>;
+    fn run(&self, queries: &[u32], out: &mut [Vec<u32>], leaf: &LeafPhotons, stats: &mut LeafStats) {
+        let photons = leaf.indices();
+        for (qi, o) in queries.iter().zip(out.iter_mut()) {
+            let q = &self.queries[*qi as usize];
+            leaf.for_each_in_range(q.position, self.r2, |k| o.push(photons[k]));
+            stats.pairs_in_range += o.len() as u64;
+        }
+        stats.pairs_tested += (queries.len() * photons.len()) as u64;
+    }
+}
+
+/// Per-query radiance by the recursive simultaneous search:
+/// `filter · Σ φp / (π r²)` over the photons closer than `r` that the query
+/// accepts ([`accepts`]).
+pub fn radiance(
+    queries: &[Query],
+    photons: &[Photon],
+    params: &SearchParams,
+) -> (Vec<[f32; 3]>, SearchStats) {
+    let r = params.radius;
+    let leaf = RadianceLeaf {
+        queries,
+        photons,
+        r2: r * r,
+        norm: kernel_normalization(r),
+    };
+    recursive::search(queries, photons, params, leaf)
+}
+
+/// Per-query photon indices in range (ascending) by the recursive search: the
+/// canonical form that tests compare with [`brute_force_pairs`].
+pub fn pairs(queries: &[Query], photons: &[Photon], params: &SearchParams) -> (Vec<Vec<u32>>, SearchStats) {
+    let r = params.radius;
+    let leaf = PairsLeaf { queries, r2: r * r };
+    recursive::search(queries, photons, params, leaf)
+}
+
+/// Per-query radiance by testing every pair: the oracle.
+pub fn brute_force_radiance(queries: &[Query], photons: &[Photon], radius: f32) -> Vec<[f32; 3]> {
+    use rayon::prelude::*;
+    let r2 = radius * radius;
+    if !(r2 > 0.0 && r2.is_finite()) {
+        return vec![[0.0; 3]; queries.len()];
+    }
+    let norm = kernel_normalization(radius);
+    queries
+        .par_iter()
+        .map(|q| {
+            let (flux, _) = gather(q, photons, 0..photons.len() as u32, r2);
+            radiance_of(q, flux, norm)
+        })
+        .collect()
+}
+
+/// Per-query photon indices in range (ascending) by testing every pair.
+pub fn brute_force_pairs(queries: &[Query], photons: &[Photon], radius: f32) -> Vec<Vec<u32>> {
+    use rayon::prelude::*;
+    let r2 = radius * radius;
+    if !(r2 > 0.0 && r2.is_finite()) {
+        return vec![Vec::new(); queries.len()];
+    }
+    queries
+        .par_iter()
+        .map(|q| {
+            (0..photons.len() as u32)
+                .filter(|&p| in_range(q, &photons[p as usize], r2))
+                .collect()
+        })
+        .collect()
+}
