@@ -7,7 +7,9 @@
 //! ([`ppm::photon_pass`]), the range search, accumulation into the
 //! [`film::Film`]. A reference path tracer ([`path`]) shares the scene code.
 
+#[cfg(feature = "bench")]
 pub mod bench_quality;
+#[cfg(feature = "bench")]
 pub mod bench_search;
 pub mod bvh;
 pub mod camera;

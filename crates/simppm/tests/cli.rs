@@ -272,6 +272,9 @@ fn warnings_name_what_is_left_out() {
     c.scene(GOOD_OBJ, GOOD_MTL, CAMERA);
     let (stderr, _) = render_ok(&c);
     assert!(!stderr.contains("warning"), "{stderr}");
+    #[cfg(not(feature = "bench"))]
+    c.fails(&["bench-search"], &["bench-search", "--features bench"]);
+    #[cfg(feature = "bench")]
     c.fails(
         &["bench-search", "--methods", "octree"],
         &["unknown method \"octree\" (there are: recursive, bfs-cpu, vulkan, grid, kdtree, brute-force)"],
