@@ -381,8 +381,457 @@ struct Accumulators<B: Backend> {
     tested: B::Buffer,
 }
 
+/// The push-constant words every level kernel shares (`glsl/common/bfs.glsl`).
+#[derive(Clone, Copy)]
+struct PushBase {
+    r: f32,
+    leaf_queries: u32,
+    stall_levels: u32,
+}
+
+impl PushBase {
+    /// The words for a dispatch over `n` elements in frontier mode `m`.
+    fn words(self, n: u32, m: u32) -> [u32; 8] {
+        let mut p = [0u32; 8];
+        p[push::N] = n;
+        p[push::MODE] = m;
+        p[push::RADIUS] = self.r.to_bits();
+        p[push::LEAF_QUERIES] = self.leaf_queries;
+        p[push::STALL_LEVELS] = self.stall_levels;
+        p
+    }
+}
+
+/// A group's photon inputs that only the radiance kernel reads.
+struct PhotonInputs<B: Backend> {
+    p_dir: B::Buffer,
+    p_flux: B::Buffer,
+}
+
+/// Phase A of one level: every node's queries partitioned between its
+/// children, the children's boxes, each photon's flags and ranks in both
+/// children, the child records and the scan of their count columns, with
+/// the column totals read back (the only words the host reads). Its three
+/// parts are released at three moments, as early as they can be.
+struct Partition<B: Backend> {
+    /// Needed only within phase A (and by an observer).
+    scratch: PartitionScratch<B>,
+    /// Needed until the photons are scattered.
+    ranks: PhotonRanks<B>,
+    /// Needed until the leaves' radiance is summed.
+    records: LevelRecords<B>,
+}
+
+/// See [`Partition`].
+struct PartitionScratch<B: Backend> {
+    flags: B::Buffer,
+    heads: B::Buffer,
+    lrank: B::Buffer,
+    heads2: B::Buffer,
+    split: B::Buffer,
+    boxes: B::Buffer,
+}
+
+/// Each photon's flags and ranks in the left and right children.
+struct PhotonRanks<B: Backend> {
+    fl: B::Buffer,
+    frr: B::Buffer,
+    rl: B::Buffer,
+    rr: B::Buffer,
+}
+
+/// The partitioned queries, the child records and their count scan.
+struct LevelRecords<B: Backend> {
+    qp: B::Buffer,
+    qc: B::Buffer,
+    children: B::Buffer,
+    scan: B::Buffer,
+    totals: Vec<u32>,
+    largest_leaf: u32,
+}
+
+/// Phase B of one level: the next frontier's buffers (active children
+/// only), the leaves and their photon lists.
+struct NextLevel<B: Backend> {
+    pe: B::Buffer,
+    pn: B::Buffer,
+    leaf_pe: B::Buffer,
+    qe: B::Buffer,
+    qn: B::Buffer,
+    nodes: B::Buffer,
+    leaves: B::Buffer,
+    n: u32,
+    q: u32,
+    p: u32,
+    leaves_n: u32,
+    leaf_p: u32,
+    work: u32,
+}
+
+/// Whether a frontier must be cut into two batches before its level runs:
+/// the level would overrun the budget, or a buffer would exceed a binding.
+fn must_split<B: Backend>(fr: &Frontier<B>, held: u64, sched: &Schedule<'_>) -> bool {
+    let element_words = PHOTON_ELEMENT_WORDS as u64;
+    // The widest per-node buffers of the level: two children of
+    // node::WORDS, two boxes of 6 and two count entries per column.
+    let node_words = 2 * (node::WORDS.max(6).max(column::COUNT).max(level::leaf::WORDS)) as u64;
+    let too_wide = u64::from(fr.p) * 2 * element_words > sched.max_words
+        || u64::from(fr.n) * node_words + 1 > sched.max_words;
+    fr.n > 1 && (held + fr.bytes() + phase_a_bytes(fr.n, fr.q, fr.p) > sched.budget || too_wide)
+}
+
+/// Runs phase A of `fr`'s level. `None`: the next level would not fit and
+/// the frontier (of two or more nodes) must be split instead; a single node
+/// that cannot fit is rerun with its children forced to be leaves.
+fn partition<B: Backend>(
+    backend: &mut B,
+    fr: &mut Frontier<B>,
+    held: u64,
+    sched: &Schedule<'_>,
+    pb: PushBase,
+    out: &mut BfsOutput,
+) -> Result<Option<Partition<B>>, B::Error> {
+    let (n, q, p) = (fr.n, fr.q, fr.p);
+    let children_n = 2 * n;
+    let a_bytes = phase_a_bytes(n, q, p);
+    let element_words = PHOTON_ELEMENT_WORDS as u64;
+    let flags = backend.alloc("left flags", q as usize)?;
+    let heads = backend.alloc("query heads", q as usize)?;
+    backend.run(
+        LevelKernel::Split,
+        groups_for(q, ELEMENT_WORKGROUP),
+        &pb.words(q, fr.mode),
+        &[&fr.nodes, &fr.qe, &fr.qn, &flags, &heads],
+    )?;
+    let lrank = backend.segmented_scan(&flags, &heads, q)?;
+    let qp = backend.alloc("partitioned query elements", QUERY_ELEMENT_WORDS * q as usize)?;
+    let qc = backend.alloc("query children", q as usize)?;
+    let heads2 = backend.alloc("child heads", q as usize)?;
+    let split = backend.alloc("split counts", n as usize)?;
+    backend.run(
+        LevelKernel::QueryScatter,
+        groups_for(q, ELEMENT_WORKGROUP),
+        &pb.words(q, fr.mode),
+        &[
+            &fr.nodes, &fr.qe, &fr.qn, &flags, &lrank, &qp, &qc, &heads2, &split,
+        ],
+    )?;
+    let segments = if fr.mode & mode::ROOT != 0 { 1 } else { children_n };
+    let boxes = backend.segment_boxes(&qp, &heads2, q, segments)?;
+    // The root level has one segment; give the kernels 2N boxes to bind.
+    let boxes = if segments < children_n {
+        let mut w = backend.read(&boxes, 0, 6)?;
+        w.extend(simppm_search::twins::EMPTY_BOX.iter().map(|v| v.to_bits()));
+        backend.upload("child boxes", &w)?
+    } else {
+        boxes
+    };
+    let fl = backend.alloc("left photon flags", p as usize)?;
+    let frr = backend.alloc("right photon flags", p as usize)?;
+    let pheads = backend.alloc("photon heads", p as usize)?;
+    backend.run(
+        LevelKernel::PhotonFlags,
+        groups_for(p, ELEMENT_WORKGROUP),
+        &pb.words(p, fr.mode),
+        &[&fr.nodes, &split, &fr.pe, &fr.pn, &boxes, &fl, &frr, &pheads],
+    )?;
+    let rl = backend.segmented_scan(&fl, &pheads, p)?;
+    let rr = backend.segmented_scan(&frr, &pheads, p)?;
+    loop {
+        let children = backend.alloc("children", node::WORDS * children_n as usize)?;
+        let counts_len = column::COUNT * children_n as usize + 1;
+        let counts = backend.alloc("child counts", counts_len)?;
+        let max_leaf = backend.upload("largest leaf", &[0])?;
+        let mut pc = pb.words(children_n, fr.mode);
+        pc[push::CHILDREN] = children_n;
+        pc[push::LEAF_EXTENT] = sched.search.leaf_extent_limit().to_bits();
+        backend.run(
+            LevelKernel::Children,
+            groups_for(children_n, ELEMENT_WORKGROUP),
+            &pc,
+            &[
+                &fr.nodes, &split, &boxes, &fl, &rl, &frr, &rr, &children, &counts, &max_leaf,
+            ],
+        )?;
+        let scan = backend.scan(&counts, counts_len as u32)?;
+        let t = backend.alloc("totals", column::COUNT)?;
+        let mut pt = pb.words(1, fr.mode);
+        pt[push::CHILDREN] = children_n;
+        backend.run(LevelKernel::Totals, 1, &pt, &[&scan, &t])?;
+        let totals = backend.read(&t, 0, column::COUNT)?;
+        let largest_leaf = backend.read(&max_leaf, 0, 1)?[0];
+        let next = frontier_bytes(
+            totals[column::ACTIVE],
+            totals[column::ACTIVE_QUERIES],
+            totals[column::ACTIVE_PHOTONS],
+        );
+        let leaves = u64::from(totals[column::LEAVES]) * 32 + u64::from(totals[column::LEAF_PHOTONS]) * 16;
+        let over = held + fr.bytes() + a_bytes + next + leaves > sched.budget
+            || u64::from(totals[column::ACTIVE_PHOTONS]) * element_words > sched.max_words
+            || u64::from(totals[column::LEAF_PHOTONS]) * element_words > sched.max_words;
+        out.peak_bytes = out.peak_bytes.max(held + fr.bytes() + a_bytes + next + leaves);
+        if over && fr.mode & mode::FORCE_LEAVES == 0 && totals[column::ACTIVE] > 0 {
+            if n > 1 {
+                return Ok(None);
+            }
+            fr.mode |= mode::FORCE_LEAVES;
+            out.forced_leaves += 1;
+            continue;
+        }
+        return Ok(Some(Partition {
+            scratch: PartitionScratch {
+                flags,
+                heads,
+                lrank,
+                heads2,
+                split,
+                boxes,
+            },
+            ranks: PhotonRanks { fl, frr, rl, rr },
+            records: LevelRecords {
+                qp,
+                qc,
+                children,
+                scan,
+                totals,
+                largest_leaf,
+            },
+        }));
+    }
+}
+
+/// Runs phase B of `fr`'s level: photons scattered to the next frontier
+/// and the leaves, queries compacted, the active children and the leaves
+/// written.
+fn next_level<B: Backend>(
+    backend: &mut B,
+    fr: &Frontier<B>,
+    records: &LevelRecords<B>,
+    ranks: PhotonRanks<B>,
+    pb: PushBase,
+) -> Result<NextLevel<B>, B::Error> {
+    let (q, p) = (fr.q, fr.p);
+    let children_n = 2 * fr.n;
+    let t = &records.totals;
+    let (next_n, next_q, next_p) = (
+        t[column::ACTIVE],
+        t[column::ACTIVE_QUERIES],
+        t[column::ACTIVE_PHOTONS],
+    );
+    let (leaves_n, leaf_p, work) = (t[column::LEAVES], t[column::LEAF_PHOTONS], t[column::LEAF_WORK]);
+    let pe = backend.alloc("photon elements", PHOTON_ELEMENT_WORDS * next_p as usize)?;
+    let pn = backend.alloc("photon nodes", next_p as usize)?;
+    let leaf_pe = backend.alloc("leaf photon elements", PHOTON_ELEMENT_WORDS * leaf_p as usize)?;
+    let mut ps = pb.words(p, fr.mode);
+    ps[push::CHILDREN] = children_n;
+    backend.run(
+        LevelKernel::PhotonScatter,
+        groups_for(p, ELEMENT_WORKGROUP),
+        &ps,
+        &[
+            &fr.pe,
+            &fr.pn,
+            &ranks.fl,
+            &ranks.rl,
+            &ranks.frr,
+            &ranks.rr,
+            &records.children,
+            &records.scan,
+            &pe,
+            &pn,
+            &leaf_pe,
+        ],
+    )?;
+    drop(ranks);
+    let qe = backend.alloc("query elements", QUERY_ELEMENT_WORDS * next_q as usize)?;
+    let qn = backend.alloc("query nodes", next_q as usize)?;
+    let mut qs = pb.words(q, fr.mode);
+    qs[push::CHILDREN] = children_n;
+    backend.run(
+        LevelKernel::QueryCompact,
+        groups_for(q, ELEMENT_WORKGROUP),
+        &qs,
+        &[
+            &records.qp,
+            &records.qc,
+            &records.children,
+            &records.scan,
+            &qe,
+            &qn,
+        ],
+    )?;
+    let nodes = backend.alloc("nodes", node::WORDS * next_n as usize)?;
+    let leaves = backend.alloc("leaves", level::leaf::WORDS * leaves_n as usize)?;
+    backend.run(
+        LevelKernel::NodeCompact,
+        groups_for(children_n, ELEMENT_WORKGROUP),
+        &pb.words(children_n, fr.mode),
+        &[&records.children, &records.scan, &nodes, &leaves],
+    )?;
+    Ok(NextLevel {
+        pe,
+        pn,
+        leaf_pe,
+        qe,
+        qn,
+        nodes,
+        leaves,
+        n: next_n,
+        q: next_q,
+        p: next_p,
+        leaves_n,
+        leaf_p,
+        work,
+    })
+}
+
+/// Adds the leaves' photons to their queries' sums: one dispatch per
+/// [`RADIANCE_PHOTONS`] photons of the largest leaf, each continuing the
+/// sums of the last.
+fn leaf_radiance<B: Backend>(
+    backend: &mut B,
+    next: &NextLevel<B>,
+    records: &LevelRecords<B>,
+    acc: &Accumulators<B>,
+    inputs: &PhotonInputs<B>,
+    pb: PushBase,
+    mode: u32,
+) -> Result<(), B::Error> {
+    if next.work == 0 {
+        return Ok(());
+    }
+    for start in (0..records.largest_leaf).step_by(RADIANCE_PHOTONS as usize) {
+        let mut pr = pb.words(next.work, mode);
+        pr[push::LEAVES] = next.leaves_n;
+        pr[push::PHOTON_START] = start;
+        backend.run(
+            LevelKernel::Radiance,
+            next.work,
+            &pr,
+            &[
+                &next.leaves,
+                &records.qp,
+                &next.leaf_pe,
+                &acc.q_normal,
+                &inputs.p_dir,
+                &inputs.p_flux,
+                &acc.sums,
+                &acc.hits,
+                &acc.tested,
+            ],
+        )?;
+    }
+    Ok(())
+}
+
+/// Hands every buffer of a level's phase A to the observer.
+fn observe_partition<B: Backend>(
+    backend: &mut B,
+    fr: &Frontier<B>,
+    part: &Partition<B>,
+    sched: &Schedule<'_>,
+    obs: &mut dyn FnMut(Snapshot<'_>),
+) -> Result<(), B::Error> {
+    let (n, q, p) = (fr.n as usize, fr.q as usize, fr.p as usize);
+    let children_n = 2 * n;
+    let snapshot = |name, words: &[u32], obs: &mut dyn FnMut(Snapshot<'_>)| {
+        obs(Snapshot {
+            step: sched.step,
+            depth: fr.depth,
+            name,
+            words,
+            query_base: sched.query_base,
+            photon_base: sched.photon_base,
+        });
+    };
+    let named: [(&'static str, &B::Buffer, usize); 13] = [
+        ("left flags", &part.scratch.flags, q),
+        ("query heads", &part.scratch.heads, q),
+        ("left ranks", &part.scratch.lrank, q),
+        ("partitioned query elements", &part.records.qp, 4 * q),
+        ("query children", &part.records.qc, q),
+        ("child heads", &part.scratch.heads2, q),
+        ("split counts", &part.scratch.split, n),
+        ("left photon flags", &part.ranks.fl, p),
+        ("right photon flags", &part.ranks.frr, p),
+        ("left photon ranks", &part.ranks.rl, p),
+        ("right photon ranks", &part.ranks.rr, p),
+        ("children", &part.records.children, node::WORDS * children_n),
+        (
+            "child count scan",
+            &part.records.scan,
+            column::COUNT * children_n + 1,
+        ),
+    ];
+    for (name, buf, len) in named {
+        let words = backend.read(buf, 0, len)?;
+        snapshot(name, &words, obs);
+    }
+    // Boxes of empty children are not written by the reduction.
+    let mut words = backend.read(&part.scratch.boxes, 0, 6 * children_n)?;
+    let cw = backend.read(&part.records.children, 0, node::WORDS * children_n)?;
+    for c in 0..children_n {
+        if cw[c * node::WORDS + node::Q_CNT] == 0 {
+            words[c * 6..c * 6 + 6].fill(0);
+        }
+    }
+    snapshot("child boxes", &words, obs);
+    Ok(())
+}
+
+/// Hands every buffer of a level's phase B, and the sums so far, to the
+/// observer.
+fn observe_next<B: Backend>(
+    backend: &mut B,
+    fr: &Frontier<B>,
+    next: &NextLevel<B>,
+    acc: &Accumulators<B>,
+    nq: usize,
+    sched: &Schedule<'_>,
+    obs: &mut dyn FnMut(Snapshot<'_>),
+) -> Result<(), B::Error> {
+    let named: [(&'static str, &B::Buffer, usize); 10] = [
+        (
+            "next photon elements",
+            &next.pe,
+            PHOTON_ELEMENT_WORDS * next.p as usize,
+        ),
+        ("next photon nodes", &next.pn, next.p as usize),
+        (
+            "leaf photon elements",
+            &next.leaf_pe,
+            PHOTON_ELEMENT_WORDS * next.leaf_p as usize,
+        ),
+        ("next query elements", &next.qe, 4 * next.q as usize),
+        ("next query nodes", &next.qn, next.q as usize),
+        ("next nodes", &next.nodes, node::WORDS * next.n as usize),
+        (
+            "leaves",
+            &next.leaves,
+            level::leaf::WORDS * next.leaves_n as usize,
+        ),
+        ("flux sums", &acc.sums, 4 * nq),
+        ("hits", &acc.hits, nq),
+        ("pairs tested", &acc.tested, nq),
+    ];
+    for (name, buf, len) in named {
+        let words = backend.read(buf, 0, len)?;
+        obs(Snapshot {
+            step: sched.step,
+            depth: fr.depth,
+            name,
+            words: &words,
+            query_base: sched.query_base,
+            photon_base: sched.photon_base,
+        });
+    }
+    Ok(())
+}
+
 /// The search of one query group against one photon group, adding to the
-/// group's accumulators and to `out`'s counters.
+/// group's accumulators and to `out`'s counters: a stack of frontiers, each
+/// level in named steps (split the frontier if it cannot fit, partition,
+/// next level, leaf radiance), observed between steps when asked.
 fn search_group<B: Backend>(
     backend: &mut B,
     queries: &[Query],
@@ -392,23 +841,22 @@ fn search_group<B: Backend>(
     out: &mut BfsOutput,
     observer: &mut Option<&mut dyn FnMut(Snapshot<'_>)>,
 ) -> Result<(), B::Error> {
-    let r = sched.r;
     let (nq, np) = (queries.len() as u32, photons.len() as u32);
-    let (budget, max_words) = (sched.budget, sched.max_words);
-
     // Inputs, uploaded once: every binding holds at most 16 bytes per element.
     let flat = |f: &dyn Fn(usize) -> [u32; 4], n: usize| -> Vec<u32> { (0..n).flat_map(f).collect() };
-    let p_dir = backend.upload(
-        "photon directions",
-        &flat(
-            &|i| to_words(photons[i].direction, photons[i].normal),
-            photons.len(),
-        ),
-    )?;
-    let p_flux = backend.upload(
-        "photon flux",
-        &flat(&|i| to_words(photons[i].flux, photons[i].depth), photons.len()),
-    )?;
+    let inputs = PhotonInputs::<B> {
+        p_dir: backend.upload(
+            "photon directions",
+            &flat(
+                &|i| to_words(photons[i].direction, photons[i].normal),
+                photons.len(),
+            ),
+        )?,
+        p_flux: backend.upload(
+            "photon flux",
+            &flat(&|i| to_words(photons[i].flux, photons[i].depth), photons.len()),
+        )?,
+    };
     let fixed_bytes = 16 * 2 * u64::from(np) + 16 * 2 * u64::from(nq) + 8 * u64::from(nq);
 
     let mut root = vec![0u32; node::WORDS];
@@ -432,302 +880,70 @@ fn search_group<B: Backend>(
         depth: 0,
         mode: mode::ROOT,
     };
-    let mut stack = vec![first];
-    let lp = sched.search;
-    let base_push = |n: u32, m: u32| -> [u32; 8] {
-        let mut p = [0u32; 8];
-        p[push::N] = n;
-        p[push::MODE] = m;
-        p[push::RADIUS] = r.to_bits();
-        p[push::LEAF_QUERIES] = lp.leaf_queries as u32;
-        p[push::STALL_LEVELS] = lp.stall_levels;
-        p
+    let pb = PushBase {
+        r: sched.r,
+        leaf_queries: sched.search.leaf_queries as u32,
+        stall_levels: sched.search.stall_levels,
     };
+    let mut stack = vec![first];
     let mut held: u64 = fixed_bytes + stack.iter().map(Frontier::bytes).sum::<u64>();
     out.peak_bytes = out.peak_bytes.max(held);
     while let Some(mut fr) = stack.pop() {
         held -= fr.bytes();
-        let (n, q, p) = (fr.n, fr.q, fr.p);
-        let children_n = 2 * n;
-        let a_bytes = phase_a_bytes(n, q, p);
-        let element_words = PHOTON_ELEMENT_WORDS as u64;
-        // The widest per-node buffers of the level: two children of
-        // node::WORDS, two boxes of 6 and two count entries per column.
-        let node_words = 2 * (node::WORDS.max(6).max(column::COUNT).max(level::leaf::WORDS)) as u64;
-        let too_wide =
-            u64::from(p) * 2 * element_words > max_words || u64::from(n) * node_words + 1 > max_words;
-        if n > 1 && (held + fr.bytes() + a_bytes > budget || too_wide) {
-            let (a, b) = split_frontier(backend, fr)?;
-            out.batches += 1;
-            held += a.bytes() + b.bytes();
-            out.peak_bytes = out.peak_bytes.max(held);
-            stack.push(b);
-            stack.push(a);
-            continue;
-        }
-        // Phase A: partition, child boxes, photon flags, child records, counts.
-        let flags = backend.alloc("left flags", q as usize)?;
-        let heads = backend.alloc("query heads", q as usize)?;
-        backend.run(
-            LevelKernel::Split,
-            groups_for(q, ELEMENT_WORKGROUP),
-            &base_push(q, fr.mode),
-            &[&fr.nodes, &fr.qe, &fr.qn, &flags, &heads],
-        )?;
-        let lrank = backend.segmented_scan(&flags, &heads, q)?;
-        let qp = backend.alloc("partitioned query elements", QUERY_ELEMENT_WORDS * q as usize)?;
-        let qc = backend.alloc("query children", q as usize)?;
-        let heads2 = backend.alloc("child heads", q as usize)?;
-        let split = backend.alloc("split counts", n as usize)?;
-        backend.run(
-            LevelKernel::QueryScatter,
-            groups_for(q, ELEMENT_WORKGROUP),
-            &base_push(q, fr.mode),
-            &[
-                &fr.nodes, &fr.qe, &fr.qn, &flags, &lrank, &qp, &qc, &heads2, &split,
-            ],
-        )?;
-        let segments = if fr.mode & mode::ROOT != 0 { 1 } else { children_n };
-        let boxes = backend.segment_boxes(&qp, &heads2, q, segments)?;
-        // The root level has one segment; give the kernels 2N boxes to bind.
-        let boxes = if segments < children_n {
-            let mut w = backend.read(&boxes, 0, 6)?;
-            w.extend(simppm_search::twins::EMPTY_BOX.iter().map(|v| v.to_bits()));
-            backend.upload("child boxes", &w)?
+        // Too big for the budget or a binding before it starts, or once its
+        // next level's counts are known: two batches instead (only the
+        // first is a new peak: the second's bytes were counted in phase A).
+        let before = must_split(&fr, held, sched);
+        let part = if before {
+            None
         } else {
-            boxes
+            partition(backend, &mut fr, held, sched, pb, out)?
         };
-        let fl = backend.alloc("left photon flags", p as usize)?;
-        let frr = backend.alloc("right photon flags", p as usize)?;
-        let pheads = backend.alloc("photon heads", p as usize)?;
-        backend.run(
-            LevelKernel::PhotonFlags,
-            groups_for(p, ELEMENT_WORKGROUP),
-            &base_push(p, fr.mode),
-            &[&fr.nodes, &split, &fr.pe, &fr.pn, &boxes, &fl, &frr, &pheads],
-        )?;
-        let rl = backend.segmented_scan(&fl, &pheads, p)?;
-        let rr = backend.segmented_scan(&frr, &pheads, p)?;
-        let mut totals;
-        let mut largest_leaf;
-        let (children, scan) = loop {
-            let children = backend.alloc("children", node::WORDS * children_n as usize)?;
-            let counts_len = column::COUNT * children_n as usize + 1;
-            let counts = backend.alloc("child counts", counts_len)?;
-            let max_leaf = backend.upload("largest leaf", &[0])?;
-            let mut pc = base_push(children_n, fr.mode);
-            pc[push::CHILDREN] = children_n;
-            pc[push::LEAF_EXTENT] = lp.leaf_extent_limit().to_bits();
-            backend.run(
-                LevelKernel::Children,
-                groups_for(children_n, ELEMENT_WORKGROUP),
-                &pc,
-                &[
-                    &fr.nodes, &split, &boxes, &fl, &rl, &frr, &rr, &children, &counts, &max_leaf,
-                ],
-            )?;
-            let scan = backend.scan(&counts, counts_len as u32)?;
-            let t = backend.alloc("totals", column::COUNT)?;
-            let mut pt = base_push(1, fr.mode);
-            pt[push::CHILDREN] = children_n;
-            backend.run(LevelKernel::Totals, 1, &pt, &[&scan, &t])?;
-            totals = backend.read(&t, 0, column::COUNT)?;
-            largest_leaf = backend.read(&max_leaf, 0, 1)?[0];
-            let next = frontier_bytes(
-                totals[column::ACTIVE],
-                totals[column::ACTIVE_QUERIES],
-                totals[column::ACTIVE_PHOTONS],
-            );
-            let leaves =
-                u64::from(totals[column::LEAVES]) * 32 + u64::from(totals[column::LEAF_PHOTONS]) * 16;
-            let over = held + fr.bytes() + a_bytes + next + leaves > budget
-                || u64::from(totals[column::ACTIVE_PHOTONS]) * element_words > max_words
-                || u64::from(totals[column::LEAF_PHOTONS]) * element_words > max_words;
-            out.peak_bytes = out.peak_bytes.max(held + fr.bytes() + a_bytes + next + leaves);
-            if over && fr.mode & mode::FORCE_LEAVES == 0 && totals[column::ACTIVE] > 0 {
-                if n > 1 {
-                    break (None, None);
-                }
-                fr.mode |= mode::FORCE_LEAVES;
-                out.forced_leaves += 1;
-                continue;
-            }
-            break (Some(children), Some(scan));
-        };
-        let (Some(children), Some(scan)) = (children, scan) else {
+        let Some(part) = part else {
             let (a, b) = split_frontier(backend, fr)?;
             out.batches += 1;
             held += a.bytes() + b.bytes();
+            if before {
+                out.peak_bytes = out.peak_bytes.max(held);
+            }
             stack.push(b);
             stack.push(a);
             continue;
         };
         sched.step += 1;
-        let step = sched.step;
-        let depth = fr.depth;
         if let Some(obs) = observer.as_deref_mut() {
-            let named: [(&'static str, &B::Buffer, usize); 13] = [
-                ("left flags", &flags, q as usize),
-                ("query heads", &heads, q as usize),
-                ("left ranks", &lrank, q as usize),
-                ("partitioned query elements", &qp, 4 * q as usize),
-                ("query children", &qc, q as usize),
-                ("child heads", &heads2, q as usize),
-                ("split counts", &split, n as usize),
-                ("left photon flags", &fl, p as usize),
-                ("right photon flags", &frr, p as usize),
-                ("left photon ranks", &rl, p as usize),
-                ("right photon ranks", &rr, p as usize),
-                ("children", &children, node::WORDS * children_n as usize),
-                ("child count scan", &scan, column::COUNT * children_n as usize + 1),
-            ];
-            for (name, buf, len) in named {
-                let words = backend.read(buf, 0, len)?;
-                obs(Snapshot {
-                    step,
-                    depth,
-                    name,
-                    words: &words,
-                    query_base: sched.query_base,
-                    photon_base: sched.photon_base,
-                });
-            }
-            let words = backend.read(&boxes, 0, 6 * children_n as usize)?;
-            // Boxes of empty children are not written by the reduction.
-            let mut words = words;
-            let cw = backend.read(&children, 0, node::WORDS * children_n as usize)?;
-            for c in 0..children_n as usize {
-                if cw[c * node::WORDS + node::Q_CNT] == 0 {
-                    words[c * 6..c * 6 + 6].fill(0);
-                }
-            }
-            obs(Snapshot {
-                step,
-                depth,
-                name: "child boxes",
-                words: &words,
-                query_base: sched.query_base,
-                photon_base: sched.photon_base,
-            });
+            observe_partition(backend, &fr, &part, sched, obs)?;
         }
-        drop((flags, heads, lrank, heads2, boxes));
+        let Partition {
+            scratch,
+            ranks,
+            records,
+        } = part;
+        drop(scratch);
         out.levels += 1;
-
-        // Phase B: the next frontier, the leaves and their radiance.
-        let next_n = totals[column::ACTIVE];
-        let next_q = totals[column::ACTIVE_QUERIES];
-        let next_p = totals[column::ACTIVE_PHOTONS];
-        let leaves_n = totals[column::LEAVES];
-        let leaf_p = totals[column::LEAF_PHOTONS];
-        let work = totals[column::LEAF_WORK];
-        let next_pe = backend.alloc("photon elements", PHOTON_ELEMENT_WORDS * next_p as usize)?;
-        let next_pn = backend.alloc("photon nodes", next_p as usize)?;
-        let leaf_pe = backend.alloc("leaf photon elements", PHOTON_ELEMENT_WORDS * leaf_p as usize)?;
-        let mut ps = base_push(p, fr.mode);
-        ps[push::CHILDREN] = children_n;
-        backend.run(
-            LevelKernel::PhotonScatter,
-            groups_for(p, ELEMENT_WORKGROUP),
-            &ps,
-            &[
-                &fr.pe, &fr.pn, &fl, &rl, &frr, &rr, &children, &scan, &next_pe, &next_pn, &leaf_pe,
-            ],
-        )?;
-        drop((fl, rl, frr, rr));
-        let next_qe = backend.alloc("query elements", QUERY_ELEMENT_WORDS * next_q as usize)?;
-        let next_qn = backend.alloc("query nodes", next_q as usize)?;
-        let mut qs = base_push(q, fr.mode);
-        qs[push::CHILDREN] = children_n;
-        backend.run(
-            LevelKernel::QueryCompact,
-            groups_for(q, ELEMENT_WORKGROUP),
-            &qs,
-            &[&qp, &qc, &children, &scan, &next_qe, &next_qn],
-        )?;
-        let next_nodes = backend.alloc("nodes", node::WORDS * next_n as usize)?;
-        let leaves = backend.alloc("leaves", level::leaf::WORDS * leaves_n as usize)?;
-        backend.run(
-            LevelKernel::NodeCompact,
-            groups_for(children_n, ELEMENT_WORKGROUP),
-            &base_push(children_n, fr.mode),
-            &[&children, &scan, &next_nodes, &leaves],
-        )?;
-        // Leaves of many photons take several dispatches (RADIANCE_PHOTONS).
-        for start in (0..largest_leaf).step_by(RADIANCE_PHOTONS as usize) {
-            if work == 0 {
-                break;
-            }
-            let mut pr = base_push(work, fr.mode);
-            pr[push::LEAVES] = leaves_n;
-            pr[push::PHOTON_START] = start;
-            backend.run(
-                LevelKernel::Radiance,
-                work,
-                &pr,
-                &[
-                    &leaves,
-                    &qp,
-                    &leaf_pe,
-                    &acc.q_normal,
-                    &p_dir,
-                    &p_flux,
-                    &acc.sums,
-                    &acc.hits,
-                    &acc.tested,
-                ],
-            )?;
-        }
+        let next = next_level(backend, &fr, &records, ranks, pb)?;
+        leaf_radiance(backend, &next, &records, acc, &inputs, pb, fr.mode)?;
         if let Some(obs) = observer.as_deref_mut() {
-            let nq = queries.len();
-            let named: [(&'static str, &B::Buffer, usize); 10] = [
-                (
-                    "next photon elements",
-                    &next_pe,
-                    PHOTON_ELEMENT_WORDS * next_p as usize,
-                ),
-                ("next photon nodes", &next_pn, next_p as usize),
-                (
-                    "leaf photon elements",
-                    &leaf_pe,
-                    PHOTON_ELEMENT_WORDS * leaf_p as usize,
-                ),
-                ("next query elements", &next_qe, 4 * next_q as usize),
-                ("next query nodes", &next_qn, next_q as usize),
-                ("next nodes", &next_nodes, node::WORDS * next_n as usize),
-                ("leaves", &leaves, level::leaf::WORDS * leaves_n as usize),
-                ("flux sums", &acc.sums, 4 * nq),
-                ("hits", &acc.hits, nq),
-                ("pairs tested", &acc.tested, nq),
-            ];
-            for (name, buf, len) in named {
-                let words = backend.read(buf, 0, len)?;
-                obs(Snapshot {
-                    step,
-                    depth,
-                    name,
-                    words: &words,
-                    query_base: sched.query_base,
-                    photon_base: sched.photon_base,
-                });
-            }
+            observe_next(backend, &fr, &next, acc, queries.len(), sched, obs)?;
         }
-        out.stats.nodes += u64::from(next_n) + u64::from(leaves_n);
-        out.stats.leaves += u64::from(leaves_n);
-        out.stats.leaf_photons += u64::from(leaf_p);
-        if next_n + leaves_n > 0 {
-            out.stats.max_depth = out.stats.max_depth.max(depth);
+        drop(records);
+        out.stats.nodes += u64::from(next.n) + u64::from(next.leaves_n);
+        out.stats.leaves += u64::from(next.leaves_n);
+        out.stats.leaf_photons += u64::from(next.leaf_p);
+        if next.n + next.leaves_n > 0 {
+            out.stats.max_depth = out.stats.max_depth.max(fr.depth);
         }
-        if next_n > 0 {
+        if next.n > 0 {
             let next = Frontier {
-                nodes: next_nodes,
-                qe: next_qe,
-                qn: next_qn,
-                pe: next_pe,
-                pn: next_pn,
-                n: next_n,
-                q: next_q,
-                p: next_p,
-                depth: depth + 1,
+                nodes: next.nodes,
+                qe: next.qe,
+                qn: next.qn,
+                pe: next.pe,
+                pn: next.pn,
+                n: next.n,
+                q: next.q,
+                p: next.p,
+                depth: fr.depth + 1,
                 mode: 0,
             };
             held += next.bytes();
