@@ -135,7 +135,17 @@ impl Drivers {
             ("segmented_scan", _) => self.segmented.record(ctx, rec, v, f, n, false).map(drop),
             ("segmented_boxes", Some(p)) => self
                 .boxes
-                .record(ctx, rec, p.into(), f, n, 4, c.segments)
+                .record(
+                    ctx,
+                    rec,
+                    kernels::Points {
+                        buffer: p.into(),
+                        n,
+                        stride: 4,
+                    },
+                    f,
+                    c.segments,
+                )
                 .map(drop),
             _ => self.compact.record(ctx, rec, f, n).map(drop),
         }

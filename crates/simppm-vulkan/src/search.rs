@@ -14,7 +14,7 @@ use crate::buffer::Buffer;
 use crate::context::Context;
 use crate::error::{Error, Result};
 use crate::gpu::{copy_region, Kernel, Recording};
-use crate::kernels::{build, Scan, SegmentedBoxes, SegmentedScan};
+use crate::kernels::{build, Points, Scan, SegmentedBoxes, SegmentedScan};
 use simppm_scheduler::{Backend, LevelKernel};
 use simppm_search::twins::bfs::push;
 use std::rc::Rc;
@@ -210,13 +210,16 @@ impl Backend for VulkanSearch {
         n: u32,
         segments: u32,
     ) -> Result<Rc<Buffer>> {
+        let points = Points {
+            buffer: points.clone().into(),
+            n,
+            stride: 4,
+        };
         self.boxes.record(
             &self.ctx,
             &mut self.pending,
-            points.clone().into(),
+            points,
             heads.clone().into(),
-            n,
-            4,
             segments,
         )
     }

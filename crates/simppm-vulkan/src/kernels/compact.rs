@@ -81,8 +81,14 @@ impl Compact {
                 count: count.clone().into(),
                 base: 0,
             };
-            self.scan
-                .record_chunk(ctx, rec, flags, None, zero()?, n, false, Some(fused))?;
+            let io = ScanChunk {
+                input: flags,
+                output: None,
+                offset: zero()?,
+                n,
+                inclusive: false,
+            };
+            self.scan.record_chunk(ctx, rec, io, Some(fused))?;
             return Ok(Compacted { indices, count });
         }
         let Some(address) = indices.device_address() else {
@@ -112,16 +118,14 @@ impl Compact {
                 base: start,
             };
             let offset: Bound<'a> = carry.into();
-            self.scan.record_chunk(
-                ctx,
-                rec,
-                part.of(&flags),
-                None,
+            let io = ScanChunk {
+                input: part.of(&flags),
+                output: None,
                 offset,
-                part.len,
-                false,
-                Some(fused),
-            )?;
+                n: part.len,
+                inclusive: false,
+            };
+            self.scan.record_chunk(ctx, rec, io, Some(fused))?;
             carry = count;
             start += part.len;
         }

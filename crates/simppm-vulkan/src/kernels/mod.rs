@@ -240,22 +240,35 @@ impl ChunkRange {
     }
 }
 
-/// Records a scan of `n` elements longer than one binding, `chunk` at a
-/// time: `one` records a chunk (its top level opening with the device
-/// carry it is given), then `scan_carry` advances the carry from the
-/// chunk's last `input` and `output` words.
-#[allow(clippy::too_many_arguments)]
+/// A scan of `n` elements longer than one binding, cut into chunks of
+/// `chunk`, each chunk's carry advanced by `carry_kernel` from its last
+/// `input` and `output` words.
+struct ChunkedScan<'k, 'a> {
+    carry_kernel: &'k Arc<Kernel>,
+    n: u32,
+    chunk: u32,
+    input: &'k Bound<'a>,
+    output: &'k Bound<'a>,
+    inclusive: bool,
+}
+
+/// Records `plan` chunk by chunk: `one` records a chunk (its top level
+/// opening with the device carry it is given), then the carry kernel
+/// advances the carry.
 fn record_in_chunks<'a>(
     ctx: &Context,
     rec: &mut Recording<'a>,
-    carry_kernel: &Arc<Kernel>,
-    n: u32,
-    chunk: u32,
-    input: &Bound<'a>,
-    output: &Bound<'a>,
-    inclusive: bool,
+    plan: ChunkedScan<'_, 'a>,
     mut one: impl FnMut(&mut Recording<'a>, ChunkRange, Bound<'a>) -> Result<()>,
 ) -> Result<()> {
+    let ChunkedScan {
+        carry_kernel,
+        n,
+        chunk,
+        input,
+        output,
+        inclusive,
+    } = plan;
     let carry: Bound<'a> = Rc::new(Buffer::from_slice(ctx, "scan chunk carry", &[0u32])?).into();
     let mut start = 0u32;
     while start < n {

@@ -31,6 +31,17 @@ pub struct ScanBuffers {
     pub levels: Vec<u32>,
 }
 
+/// What one chunk of a scan reads and writes: `n` elements of `input`
+/// scanned into `output` (a new buffer when `None`), the top level
+/// starting from `offset[0]`.
+pub(super) struct ScanChunk<'a> {
+    pub(super) input: Bound<'a>,
+    pub(super) output: Option<Bound<'a>>,
+    pub(super) offset: Bound<'a>,
+    pub(super) n: u32,
+    pub(super) inclusive: bool,
+}
+
 impl Scan {
     /// Builds the pipelines.
     pub fn new(ctx: &Context) -> Result<Self> {
@@ -76,25 +87,35 @@ impl Scan {
     ) -> Result<ScanBuffers> {
         if n <= self.chunk {
             let zero: Bound<'a> = Rc::new(Buffer::from_slice(ctx, "scan zero offset", &[0u32])?).into();
-            return self.record_chunk(ctx, rec, input, None, zero, n, inclusive, None);
+            let io = ScanChunk {
+                input,
+                output: None,
+                offset: zero,
+                n,
+                inclusive,
+            };
+            return self.record_chunk(ctx, rec, io, None);
         }
         let output_buffer = scratch(ctx, "scan output".into(), u64::from(n))?;
         let output: Bound<'a> = output_buffer.clone().into();
-        record_in_chunks(
-            ctx,
-            rec,
-            &self.carry,
+        let plan = ChunkedScan {
+            carry_kernel: &self.carry,
             n,
-            self.chunk,
-            &input,
-            &output,
+            chunk: self.chunk,
+            input: &input,
+            output: &output,
             inclusive,
-            |rec, range, carry| {
-                let (i, o) = (range.of(&input), range.of(&output));
-                self.record_chunk(ctx, rec, i, Some(o), carry, range.len, inclusive, None)
-                    .map(drop)
-            },
-        )?;
+        };
+        record_in_chunks(ctx, rec, plan, |rec, range, carry| {
+            let io = ScanChunk {
+                input: range.of(&input),
+                output: Some(range.of(&output)),
+                offset: carry,
+                n: range.len,
+                inclusive,
+            };
+            self.record_chunk(ctx, rec, io, None).map(drop)
+        })?;
         Ok(ScanBuffers {
             sums: Vec::new(),
             scanned: vec![output_buffer],
@@ -106,18 +127,20 @@ impl Scan {
     /// buffer when `None`), the top level starting from `offset[0]`. With
     /// `compact`, level 0's downsweep is that fused compaction kernel
     /// instead, which consumes the offsets.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn record_chunk<'a>(
         &self,
         ctx: &Context,
         rec: &mut Recording<'a>,
-        input: Bound<'a>,
-        output: Option<Bound<'a>>,
-        offset: Bound<'a>,
-        n: u32,
-        inclusive: bool,
+        io: ScanChunk<'a>,
         compact: Option<Fused<'a>>,
     ) -> Result<ScanBuffers> {
+        let ScanChunk {
+            input,
+            output,
+            offset,
+            n,
+            inclusive,
+        } = io;
         let sched = Schedule::new(ctx, n, SCAN_TILE);
         let levels = sched.counts.clone();
         let sums = (1..levels.len())

@@ -36,6 +36,29 @@ struct BoxOutput<'a> {
     binding: Bound<'a>,
 }
 
+/// The points a box reduction reads: `n` records of `stride` words (a
+/// positive multiple of 4), each starting with its position's xyz as f32.
+#[derive(Clone, Debug)]
+pub struct Points<'a> {
+    /// The records.
+    pub buffer: Bound<'a>,
+    /// How many.
+    pub n: u32,
+    /// Words per record.
+    pub stride: u32,
+}
+
+/// One chunk of a box reduction: its points, flags and segment ids and the
+/// whole reduction's first flag, `n` points of `stride` words, and whether
+/// it continues the segment open at the previous chunk's end
+/// ([`box_continued`]).
+struct BoxChunk<'a> {
+    inputs: [Bound<'a>; 4],
+    n: u32,
+    stride: u32,
+    continued: u32,
+}
+
 impl SegmentedBoxes {
     /// Builds the pipelines.
     pub fn new(ctx: &Context) -> Result<Self> {
@@ -92,23 +115,31 @@ impl SegmentedBoxes {
         segments: u32,
     ) -> Result<Rc<Buffer>> {
         let mut rec = Recording::new();
-        let out = self.record(ctx, &mut rec, points.into(), flags.into(), n, stride, segments)?;
+        let points = Points {
+            buffer: points.into(),
+            n,
+            stride,
+        };
+        let out = self.record(ctx, &mut rec, points, flags.into(), segments)?;
         rec.submit(ctx)?;
         Ok(out)
     }
 
-    /// Records the box reduction into `rec`.
-    #[allow(clippy::too_many_arguments)]
+    /// Records the box reduction of `points` (segment heads in `flags`) into
+    /// `rec`: `segments` boxes.
     pub fn record<'a>(
         &self,
         ctx: &Context,
         rec: &mut Recording<'a>,
-        points: Bound<'a>,
+        points: Points<'a>,
         flags: Bound<'a>,
-        n: u32,
-        stride: u32,
         segments: u32,
     ) -> Result<Rc<Buffer>> {
+        let Points {
+            buffer: points,
+            n,
+            stride,
+        } = points;
         if stride < 4 || !stride.is_multiple_of(4) {
             return Err(Error::InvalidArgument(format!(
                 "point stride of {stride} words: the box kernels read points as 16-byte groups, \
@@ -160,16 +191,13 @@ impl SegmentedBoxes {
                 u64::from(len) * u64::from(stride),
             );
             let continued = box_continued(start > 0);
-            self.record_chunk(
-                ctx,
-                rec,
-                [chunk_points, part.of(&flags), part.of(&ids), origin.clone()],
-                carry.clone(),
-                &output,
-                len,
+            let chunk_in = BoxChunk {
+                inputs: [chunk_points, part.of(&flags), part.of(&ids), origin.clone()],
+                n: len,
                 stride,
                 continued,
-            )?;
+            };
+            self.record_chunk(ctx, rec, chunk_in, carry.clone(), &output)?;
             start += len;
             if start >= n {
                 break;
@@ -194,19 +222,20 @@ impl SegmentedBoxes {
     /// One chunk of `n` points: `inputs` are its points, flags and segment
     /// ids and the whole reduction's first flag; its top level opens with
     /// `carry`, its level 0 writes segment boxes to `out`.
-    #[allow(clippy::too_many_arguments)]
     fn record_chunk<'a>(
         &self,
         ctx: &Context,
         rec: &mut Recording<'a>,
-        inputs: [Bound<'a>; 4],
+        chunk: BoxChunk<'a>,
         carry: Rc<Buffer>,
         out: &BoxOutput<'a>,
-        n: u32,
-        stride: u32,
-        continued: u32,
     ) -> Result<()> {
-        let [points, flags, ids, origin] = inputs;
+        let BoxChunk {
+            inputs: [points, flags, ids, origin],
+            n,
+            stride,
+            continued,
+        } = chunk;
         let sched = Schedule::new(ctx, n, SEGBOX_TILE);
         let levels = sched.counts.clone();
         let sums = (1..levels.len())

@@ -40,6 +40,18 @@ pub struct SegmentedScanBuffers {
     pub levels: Vec<u32>,
 }
 
+/// What one chunk of a segmented scan reads and writes: `n` values and
+/// head flags scanned into `output` (a new buffer when `None`), the segment
+/// open at the chunk's start continued with `carry[0]` when given.
+struct SegScanChunk<'a> {
+    values: Bound<'a>,
+    flags: Bound<'a>,
+    output: Option<Bound<'a>>,
+    carry: Option<Bound<'a>>,
+    n: u32,
+    inclusive: bool,
+}
+
 impl SegmentedScan {
     /// Builds the pipelines.
     pub fn new(ctx: &Context) -> Result<Self> {
@@ -118,25 +130,37 @@ impl SegmentedScan {
         inclusive: bool,
     ) -> Result<SegmentedScanBuffers> {
         if n <= self.chunk {
-            return self.record_chunk(ctx, rec, values, flags, None, None, n, inclusive);
+            let io = SegScanChunk {
+                values,
+                flags,
+                output: None,
+                carry: None,
+                n,
+                inclusive,
+            };
+            return self.record_chunk(ctx, rec, io);
         }
         let output_buffer = scratch(ctx, "segscan output".into(), u64::from(n))?;
         let output: Bound<'a> = output_buffer.clone().into();
-        record_in_chunks(
-            ctx,
-            rec,
-            &self.carry,
+        let plan = ChunkedScan {
+            carry_kernel: &self.carry,
             n,
-            self.chunk,
-            &values,
-            &output,
+            chunk: self.chunk,
+            input: &values,
+            output: &output,
             inclusive,
-            |rec, range, carry| {
-                let (v, f, o) = (range.of(&values), range.of(&flags), range.of(&output));
-                self.record_chunk(ctx, rec, v, f, Some(o), Some(carry), range.len, inclusive)
-                    .map(drop)
-            },
-        )?;
+        };
+        record_in_chunks(ctx, rec, plan, |rec, range, carry| {
+            let io = SegScanChunk {
+                values: range.of(&values),
+                flags: range.of(&flags),
+                output: Some(range.of(&output)),
+                carry: Some(carry),
+                n: range.len,
+                inclusive,
+            };
+            self.record_chunk(ctx, rec, io).map(drop)
+        })?;
         Ok(SegmentedScanBuffers {
             sums: Vec::new(),
             carries: vec![output_buffer],
@@ -147,18 +171,20 @@ impl SegmentedScan {
     /// One chunk: the segmented scan of `n` elements into `output` (a new
     /// buffer when `None`), the segment open at its start continued with
     /// `carry[0]` when given.
-    #[allow(clippy::too_many_arguments)]
     fn record_chunk<'a>(
         &self,
         ctx: &Context,
         rec: &mut Recording<'a>,
-        values: Bound<'a>,
-        flags: Bound<'a>,
-        output: Option<Bound<'a>>,
-        carry: Option<Bound<'a>>,
-        n: u32,
-        inclusive: bool,
+        io: SegScanChunk<'a>,
     ) -> Result<SegmentedScanBuffers> {
+        let SegScanChunk {
+            values,
+            flags,
+            output,
+            carry,
+            n,
+            inclusive,
+        } = io;
         let levels = twins::scan_levels(n, self.tile);
         let tiles = |j: usize| levels[j].div_ceil(self.tile);
         let products = (0..levels.len())
