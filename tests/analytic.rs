@@ -387,3 +387,112 @@ fn glass_slab_under_a_uniform_sky_matches_the_fresnel_closed_form() {
         }
     }
 }
+
+/// The closed forms of the lights without area over a 4 × 4 plane of
+/// albedo 0.5 (its radiance a/π · E): a point light, E = I cosθ / d²; a spot
+/// light, the same times glTF's falloff (the view spans its inner cone and
+/// the falloff band); a directional light, E cosθ. PPM with next-event
+/// estimation, PPM with direct light from photons, and the path tracer.
+#[test]
+fn point_spot_and_directional_lights_match_their_closed_forms() {
+    use std::f32::consts::PI;
+    let plane = [[-2., 0., -2.], [-2., 0., 2.], [2., 0., 2.], [2., 0., -2.]];
+    let obj = quad(plane, 0, "floor");
+    let mtl = "newmtl floor\nKd 0.5 0.5 0.5\n";
+    // The view spans x from about -0.15 to 0.65: inside the spot's cone.
+    let camera = "eye = [3.0, 1.5, 0.0]\nlook_at = [0.3, 0.0, 0.0]\nfov_y_deg = 8\nresolution = [16, 16]";
+    let lamp = Vec3::new(0.0, 1.0, 0.0);
+    let (cos_i, cos_o) = (20f32.to_radians().cos(), 40f32.to_radians().cos());
+    let sun = Vec3::new(0.6, -0.8, 0.0);
+    type Irradiance = Box<dyn Fn(Vec3) -> f32>;
+    let cases: [(&str, &str, Irradiance); 3] = [
+        (
+            "point",
+            "type = \"point\"\nposition = [0.0, 1.0, 0.0]\ncolor = [1.0, 1.0, 1.0]\nintensity = 2.0",
+            Box::new(move |x: Vec3| {
+                let d = lamp - x;
+                2.0 * d.y / d.length().powi(3)
+            }),
+        ),
+        (
+            "spot",
+            "type = \"spot\"\nposition = [0.0, 1.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\nintensity = 5.0\n\
+             inner_cone_deg = 20.0\nouter_cone_deg = 40.0",
+            Box::new(move |x: Vec3| {
+                let d = lamp - x;
+                let c = d.y / d.length();
+                let t = ((c - cos_o) / (cos_i - cos_o)).clamp(0.0, 1.0);
+                5.0 * t * t * d.y / d.length().powi(3)
+            }),
+        ),
+        (
+            "directional",
+            "type = \"directional\"\ndirection = [0.6, -0.8, 0.0]\nintensity = 3.0",
+            Box::new(move |_| 3.0 * -sun.y),
+        ),
+    ];
+    for (kind, light, irradiance) in cases {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let toml = write_scene(
+            dir.path(),
+            kind,
+            &obj,
+            mtl,
+            &format!("{camera}\n[[light]]\n{light}"),
+        );
+        let scene = Scene::load(&toml).expect("scene");
+        let cam = &scene.camera;
+        let expected: Vec<f32> = (0..cam.pixels())
+            .map(|i| {
+                let (x, y) = ((i % 16) as f32 + 0.5, (i / 16) as f32 + 0.5);
+                let d = cam.direction(x, y);
+                let hit = cam.eye + d * (-cam.eye.y / d.y);
+                0.5 / PI * irradiance(hit)
+            })
+            .collect();
+        let expected_mean = expected.iter().map(|&e| f64::from(e)).sum::<f64>() / expected.len() as f64;
+        let ppm = |direct| {
+            render(
+                &scene,
+                RenderSettings {
+                    photons: 200_000,
+                    radius: Some(0.03),
+                    direct,
+                    ..RenderSettings::default()
+                },
+                32,
+            )
+        };
+        let ppm_nee = ppm(simppm::ppm::DirectLight::Nee);
+        let ppm_photons = ppm(simppm::ppm::DirectLight::Photons);
+        let path = render(
+            &scene,
+            RenderSettings {
+                integrator: Integrator::Path,
+                ..RenderSettings::default()
+            },
+            64,
+        );
+        for (name, image, tol_mean, tol_pixel) in [
+            ("ppm --direct nee", &ppm_nee, 0.015, 0.15),
+            ("ppm --direct photons", &ppm_photons, 0.015, 0.25),
+            ("path", &path, 0.01, 0.1),
+        ] {
+            let m = mean(image);
+            let worst = image
+                .iter()
+                .zip(&expected)
+                .map(|(p, e)| ((p[1] - e) / e).abs())
+                .fold(0.0f32, f32::max);
+            eprintln!("{kind} light: {name} mean {m}, closed form {expected_mean}, worst pixel {worst:.4}");
+            assert!(
+                (m - expected_mean).abs() < tol_mean * expected_mean,
+                "{kind} light, {name}: mean {m}, closed form {expected_mean}"
+            );
+            assert!(
+                worst < tol_pixel,
+                "{kind} light, {name}: worst pixel off by {worst}"
+            );
+        }
+    }
+}

@@ -50,7 +50,7 @@ pub enum Error {
         message: String,
     },
     /// The scene has no emissive triangle, so nothing can be lit.
-    #[error("{path}: no emissive triangle (give some material a positive `Ke`): the scene would be black")]
+    #[error("{path}: no light: no emissive triangle (give some material a positive `Ke`) and no [[light]] in the scene file: the scene would be black")]
     NoLights {
         /// The OBJ file.
         path: PathBuf,

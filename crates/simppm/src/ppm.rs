@@ -369,14 +369,25 @@ fn trace_photon(
 ) {
     // Emission: triangle by power, point uniform, direction cosine-weighted.
     let (li, pdf) = scene.light_distribution.sample(s.next_1d());
-    let tri = &scene.triangles[scene.lights[li] as usize];
-    let m = &scene.materials[tri.material as usize];
-    let (b1, b2) = uniform_triangle(s.next2());
-    let [v0, v1, v2] = tri.vertices;
-    let mut origin = v0 * (1.0 - b1 - b2) + v1 * b1 + v2 * b2;
-    let mut dir = cosine_hemisphere(tri.normal, s.next2());
-    // Le·cosθ / (pdf_tri · (1/A) · cosθ/π) / N
-    let mut flux = m.ke * (PI * tri.area / (pdf as f32 * count as f32));
+    let (u, v) = (s.next2(), s.next2());
+    let (mut origin, mut dir, mut flux) = match scene.lights.get(li) {
+        Some(&t) => {
+            let tri = &scene.triangles[t as usize];
+            let m = &scene.materials[tri.material as usize];
+            let (b1, b2) = uniform_triangle(u);
+            let [v0, v1, v2] = tri.vertices;
+            // Le·cosθ / (pdf_tri · (1/A) · cosθ/π) / N
+            (
+                v0 * (1.0 - b1 - b2) + v1 * b1 + v2 * b2,
+                cosine_hemisphere(tri.normal, v),
+                m.ke * (PI * tri.area / (pdf as f32 * count as f32)),
+            )
+        }
+        None => {
+            let e = scene.delta_lights[li - scene.lights.len()].emit(u);
+            (e.origin, e.direction, e.flux / (pdf as f32 * count as f32))
+        }
+    };
     // `depth`: scattering events so far. A photon stored after `depth`
     // bounces completes, at a query reached through `s` specular bounces, a
     // path of `depth + 1 + s` bounces; the query's depth limit keeps that

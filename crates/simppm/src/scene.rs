@@ -4,6 +4,7 @@
 use crate::bvh::{Bvh, Hit};
 use crate::camera::Camera;
 use crate::error::{Error, Result};
+use crate::light::DeltaLight;
 use crate::material::{Material, Surface};
 use crate::sampling::Distribution;
 use crate::wavefront;
@@ -61,6 +62,33 @@ struct SceneDescription {
     obj: PathBuf,
     #[serde(default)]
     camera: CameraDescription,
+    /// Lights without area (`[[light]]` tables).
+    #[serde(default)]
+    light: Vec<LightDescription>,
+}
+
+/// A `[[light]]` table: a point, spot or directional light.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LightDescription {
+    /// `point`, `spot` or `directional`.
+    #[serde(rename = "type")]
+    kind: String,
+    /// Where (point and spot).
+    position: Option<[f32; 3]>,
+    /// Where it shines (spot: the cone's axis; directional: the direction
+    /// the light travels).
+    direction: Option<[f32; 3]>,
+    /// Instead of `direction`: a point it shines at.
+    look_at: Option<[f32; 3]>,
+    /// Colour, multiplied by `intensity` (default white).
+    color: Option<[f32; 3]>,
+    /// W/sr (point, spot) or W/m² (directional).
+    intensity: f32,
+    /// Spot: half-angle of full intensity (default 0).
+    inner_cone_deg: Option<f32>,
+    /// Spot: half-angle beyond which nothing is emitted (default 45).
+    outer_cone_deg: Option<f32>,
 }
 
 /// One triangle's shading data.
@@ -111,7 +139,10 @@ pub struct Scene {
     pub background: Vec3,
     /// Emissive triangles.
     pub lights: Vec<u32>,
-    /// Light choice, proportional to emitted power.
+    /// Point, spot and directional lights (from the scene file).
+    pub delta_lights: Vec<DeltaLight>,
+    /// Light choice, proportional to emitted power: the emissive triangles
+    /// in [`Scene::lights`] order, then the [`Scene::delta_lights`].
     pub light_distribution: Distribution,
     /// The lower corner of the geometry's bounding box.
     pub bounds_min: Vec3,
@@ -142,10 +173,16 @@ impl Scene {
             let obj = path.parent().unwrap_or(Path::new(".")).join(&desc.obj);
             let mut mesh = load_obj_file(&obj)?;
             mesh.files.insert(0, path.to_owned());
-            Self::assemble(mesh, &desc.camera, path, fnv1a(FNV_OFFSET, text.as_bytes()))
+            Self::assemble(
+                mesh,
+                &desc.camera,
+                &desc.light,
+                path,
+                fnv1a(FNV_OFFSET, text.as_bytes()),
+            )
         } else {
             let mesh = load_obj_file(path)?;
-            Self::assemble(mesh, &CameraDescription::default(), path, 0)
+            Self::assemble(mesh, &CameraDescription::default(), &[], path, 0)
         }
     }
 
@@ -179,6 +216,7 @@ impl Scene {
                 ..mesh
             },
             &desc.camera,
+            &desc.light,
             &name,
             fnv1a(FNV_OFFSET, toml_text.as_bytes()),
         )
@@ -187,6 +225,7 @@ impl Scene {
     fn assemble(
         mesh: RawMesh,
         cam: &CameraDescription,
+        light_descriptions: &[LightDescription],
         description_path: &Path,
         description_hash: u64,
     ) -> Result<Self> {
@@ -269,19 +308,37 @@ impl Scene {
             });
         }
 
+        let mut bounds_min = Vec3::splat(f32::INFINITY);
+        let mut bounds_max = Vec3::splat(f32::NEG_INFINITY);
+        for t in &triangles {
+            for v in t.vertices {
+                bounds_min = bounds_min.min(v);
+                bounds_max = bounds_max.max(v);
+            }
+        }
         let lights: Vec<u32> = (0..triangles.len() as u32)
             .filter(|&t| materials[triangles[t as usize].material as usize].is_emissive())
             .collect();
-        if lights.is_empty() {
+        let delta_lights = light_descriptions
+            .iter()
+            .enumerate()
+            .map(|(i, d)| build_light(d, i, bounds_min, bounds_max, description_path))
+            .collect::<Result<Vec<_>>>()?;
+        if lights.is_empty() && delta_lights.is_empty() {
             return Err(Error::NoLights {
                 path: mesh.path.clone(),
             });
         }
-        let light_distribution = Distribution::new(lights.iter().map(|&t| {
-            let tri = &triangles[t as usize];
-            let ke = materials[tri.material as usize].ke;
-            f64::from(tri.area) * f64::from(ke.x + ke.y + ke.z) / 3.0
-        }));
+        let light_distribution = Distribution::new(
+            lights
+                .iter()
+                .map(|&t| {
+                    let tri = &triangles[t as usize];
+                    let ke = materials[tri.material as usize].ke;
+                    f64::from(tri.area) * f64::from(ke.x + ke.y + ke.z) / 3.0
+                })
+                .chain(delta_lights.iter().map(DeltaLight::weight)),
+        );
 
         // Photon flux is carried in 32-bit floats: the emitted power must
         // stay far from their range (area × radiance; radiance is bounded by
@@ -297,14 +354,6 @@ impl Scene {
             });
         }
 
-        let mut bounds_min = Vec3::splat(f32::INFINITY);
-        let mut bounds_max = Vec3::splat(f32::NEG_INFINITY);
-        for t in &triangles {
-            for v in t.vertices {
-                bounds_min = bounds_min.min(v);
-                bounds_max = bounds_max.max(v);
-            }
-        }
         let camera = build_camera(cam, bounds_min, bounds_max, description_path)?;
         let background = Vec3::from(cam.background.unwrap_or([0.0; 3]));
         if !background.is_finite()
@@ -329,6 +378,7 @@ impl Scene {
             camera,
             background,
             lights,
+            delta_lights,
             light_distribution,
             bounds_min,
             bounds_max,
@@ -694,6 +744,108 @@ fn convert_material(m: &tobj::Material, path: &Path, warnings: &mut Vec<String>)
         ior,
         tf,
     })
+}
+
+/// A point, spot or directional light from its `[[light]]` table (the
+/// `index`-th), checked.
+fn build_light(d: &LightDescription, index: usize, lo: Vec3, hi: Vec3, path: &Path) -> Result<DeltaLight> {
+    let err = |message: String| Error::SceneDescription {
+        path: path.to_owned(),
+        message: format!("light {} ({}): {message}", index + 1, d.kind),
+    };
+    let color = Vec3::from(d.color.unwrap_or([1.0; 3]));
+    if !color.is_finite() || color.min_element() < 0.0 {
+        return Err(err("color must be finite and non-negative".into()));
+    }
+    if !(d.intensity.is_finite() && d.intensity >= 0.0) {
+        return Err(err(format!(
+            "intensity must be a non-negative number, got {}",
+            d.intensity
+        )));
+    }
+    let power = color * d.intensity;
+    if power.max_element() > MAX_RADIANCE {
+        return Err(err(format!(
+            "color × intensity {:?} is above {MAX_RADIANCE:e}, beyond which the image's sums can overflow",
+            power.to_array()
+        )));
+    }
+    let position = || -> Result<Vec3> {
+        let p = Vec3::from(d.position.ok_or_else(|| err("needs a position".into()))?);
+        if p.is_finite() {
+            Ok(p)
+        } else {
+            Err(err("position must be finite".into()))
+        }
+    };
+    let direction = |from: Option<Vec3>| -> Result<Vec3> {
+        let v = match (d.direction, d.look_at, from) {
+            (Some(_), Some(_), _) => return Err(err("give direction or look_at, not both".into())),
+            (Some(v), None, _) => Vec3::from(v),
+            (None, Some(t), Some(p)) => Vec3::from(t) - p,
+            (None, Some(_), None) => return Err(err("look_at needs a position; give a direction".into())),
+            (None, None, _) => return Err(err("needs a direction (or look_at)".into())),
+        };
+        let n = v.normalize_or_zero();
+        if v.is_finite() && n != Vec3::ZERO {
+            Ok(n)
+        } else {
+            Err(err("direction must be finite and non-zero".into()))
+        }
+    };
+    let unused = |keys: &[(&str, bool)]| -> Result<()> {
+        match keys.iter().find(|(_, given)| *given) {
+            Some((key, _)) => Err(err(format!("{key} does not apply to a {} light", d.kind))),
+            None => Ok(()),
+        }
+    };
+    let cones = [
+        ("inner_cone_deg", d.inner_cone_deg.is_some()),
+        ("outer_cone_deg", d.outer_cone_deg.is_some()),
+    ];
+    match d.kind.as_str() {
+        "point" => {
+            unused(&[
+                ("direction", d.direction.is_some()),
+                ("look_at", d.look_at.is_some()),
+            ])?;
+            unused(&cones)?;
+            Ok(DeltaLight::Point {
+                position: position()?,
+                intensity: power,
+            })
+        }
+        "spot" => {
+            let p = position()?;
+            let inner = d.inner_cone_deg.unwrap_or(0.0);
+            let outer = d.outer_cone_deg.unwrap_or(45.0);
+            if !(0.0 <= inner && inner < outer && outer <= 90.0) {
+                return Err(err(format!(
+                    "the cone angles must satisfy 0 ≤ inner_cone_deg < outer_cone_deg ≤ 90, got {inner} and {outer}"
+                )));
+            }
+            Ok(DeltaLight::Spot {
+                position: p,
+                direction: direction(Some(p))?,
+                intensity: power,
+                cos_inner: inner.to_radians().cos(),
+                cos_outer: outer.to_radians().cos(),
+            })
+        }
+        "directional" => {
+            unused(&[("position", d.position.is_some())])?;
+            unused(&cones)?;
+            Ok(DeltaLight::Directional {
+                direction: direction(None)?,
+                irradiance: power,
+                centre: (lo + hi) * 0.5,
+                radius: ((hi - lo).length() * 0.5).max(1e-3),
+            })
+        }
+        other => Err(err(format!(
+            "unknown light type {other:?} (there are: point, spot, directional)"
+        ))),
+    }
 }
 
 /// A warning for each object whose diffuse faces all turn their backs to

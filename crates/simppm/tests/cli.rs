@@ -415,6 +415,32 @@ fn display_server_shows_the_image_in_tev() {
     );
 }
 
+/// A scene lit only by a `[[light]]` renders; a bad light table names the
+/// light and what is wrong.
+#[test]
+fn lights_of_the_scene_file() {
+    let c = Case::new();
+    let unlit = "newmtl white\nKd 0.7 0.7 0.7\nnewmtl lamp\nKd 0.5 0.5 0.5\n";
+    let point = "[[light]]\ntype = \"point\"\nposition = [0.0, 1.0, 0.0]\nintensity = 2.0\n";
+    c.scene(GOOD_OBJ, unlit, &format!("{CAMERA}{point}"));
+    let (_, exr) = render_ok(&c);
+    assert!(!exr.is_empty());
+    for (light, needle) in [
+        ("type = \"area\"\nintensity = 1.0", "light 1 (area): unknown light type \"area\" (there are: point, spot, directional)"),
+        ("type = \"point\"\nintensity = 1.0", "light 1 (point): needs a position"),
+        ("type = \"point\"\nposition = [0.0, 1.0, 0.0]\nintensity = -1.0", "intensity must be a non-negative number"),
+        ("type = \"point\"\nposition = [0.0, 1.0, 0.0]\nintensity = 1.0\nouter_cone_deg = 30.0", "outer_cone_deg does not apply to a point light"),
+        ("type = \"spot\"\nposition = [0.0, 1.0, 0.0]\ndirection = [0.0, -1.0, 0.0]\nintensity = 1.0\ninner_cone_deg = 40.0\nouter_cone_deg = 30.0", "0 ≤ inner_cone_deg < outer_cone_deg ≤ 90"),
+        ("type = \"spot\"\nposition = [0.0, 1.0, 0.0]\ndirection = [0.0, -1.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\nintensity = 1.0", "direction or look_at, not both"),
+        ("type = \"directional\"\ndirection = [0.0, 0.0, 0.0]\nintensity = 1.0", "direction must be finite and non-zero"),
+        ("type = \"directional\"\nintensity = 1e11\ndirection = [0.0, -1.0, 0.0]", "above 1e10"),
+        ("type = \"point\"\nposition = [0.0, 1.0, 0.0]\npower = 1.0", "unknown field `power`"),
+    ] {
+        c.scene(GOOD_OBJ, unlit, &format!("{CAMERA}[[light]]\n{light}\n"));
+        c.fails(&RENDER, &["s.toml", needle]);
+    }
+}
+
 #[test]
 fn bad_resolution() {
     let c = Case::new();

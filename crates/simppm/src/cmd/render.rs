@@ -183,10 +183,11 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
     }
     let passes = target_last.map(|b| b + 1 - first);
     eprintln!(
-        "simppm: {} — {} triangles, {} emissive, {}x{}, {} on {} threads",
+        "simppm: {} — {} triangles, {} emissive, {} other light(s), {}x{}, {} on {} threads",
         scene.source,
         scene.triangles.len(),
         scene.lights.len(),
+        scene.delta_lights.len(),
         cam.width,
         cam.height,
         match integrator {
@@ -200,6 +201,9 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
         },
         rayon::current_num_threads()
     );
+    if args.stats {
+        eprintln!("{}", light_shares(&scene));
+    }
     if renderer.film().passes() > 0 {
         eprintln!(
             "resuming after pass {} (passes {}..{} done)",
@@ -438,4 +442,25 @@ impl Progress {
             b.finish_and_clear();
         }
     }
+}
+
+/// How the photons (and light samples) are split among the lights: by
+/// emitted power, the emissive triangles together and each other light.
+pub(crate) fn light_shares(scene: &Scene) -> String {
+    let d = &scene.light_distribution;
+    let n = scene.lights.len();
+    let mut parts = Vec::new();
+    if n > 0 {
+        let share: f64 = (0..n).map(|i| d.pdf(i)).sum();
+        parts.push(format!("{n} emissive triangle(s) {:.1}%", 100.0 * share));
+    }
+    for (k, light) in scene.delta_lights.iter().enumerate() {
+        let kind = match light {
+            simppm::light::DeltaLight::Point { .. } => "point",
+            simppm::light::DeltaLight::Spot { .. } => "spot",
+            simppm::light::DeltaLight::Directional { .. } => "directional",
+        };
+        parts.push(format!("light {} ({kind}) {:.1}%", k + 1, 100.0 * d.pdf(n + k)));
+    }
+    format!("photons and light samples by power: {}", parts.join(", "))
 }
