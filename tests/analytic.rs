@@ -496,3 +496,68 @@ fn point_spot_and_directional_lights_match_their_closed_forms() {
         }
     }
 }
+
+/// An environment over a 4 × 4 plane of albedo 0.5 facing +y, with nothing
+/// else in the scene: E = π L from the upper hemisphere, so the plane's
+/// radiance is 0.5 L. A constant colour, and an equirectangular EXR map whose
+/// upper half (the sky the plane sees) is 3 and whose lower half is a
+/// brighter 5 that must not light it (rotated, which changes nothing here).
+#[test]
+fn an_environment_over_a_plane_gives_pi_l() {
+    let plane = [[-2., 0., -2.], [-2., 0., 2.], [2., 0., 2.], [2., 0., -2.]];
+    let obj = quad(plane, 0, "floor");
+    let mtl = "newmtl floor\nKd 0.5 0.5 0.5\n";
+    let camera = "eye = [3.0, 1.5, 0.0]\nlook_at = [0.3, 0.0, 0.0]\nfov_y_deg = 8\nresolution = [16, 16]";
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (w, h) = (64u32, 32u32);
+    let map: Vec<[f32; 3]> = (0..w * h)
+        .map(|i| if i / w < h / 2 { [3.0; 3] } else { [5.0; 3] })
+        .collect();
+    simppm::film::write_exr(&dir.path().join("sky.exr"), w, h, &map).expect("write sky.exr");
+    for (name, environment, radiance) in [
+        ("constant", "color = [2.0, 2.0, 2.0]", 2.0f64),
+        ("map", "map = \"sky.exr\"\nrotation_deg = 30.0", 3.0),
+    ] {
+        let toml = write_scene(
+            dir.path(),
+            name,
+            &obj,
+            mtl,
+            &format!("{camera}\n[environment]\n{environment}"),
+        );
+        let scene = Scene::load(&toml).expect("scene");
+        let expected = 0.5 * radiance;
+        let ppm = |direct| {
+            render(
+                &scene,
+                RenderSettings {
+                    photons: 200_000,
+                    radius: Some(0.06),
+                    direct,
+                    ..RenderSettings::default()
+                },
+                32,
+            )
+        };
+        let path = render(
+            &scene,
+            RenderSettings {
+                integrator: Integrator::Path,
+                ..RenderSettings::default()
+            },
+            64,
+        );
+        for (integrator, image) in [
+            ("ppm --direct nee", ppm(simppm::ppm::DirectLight::Nee)),
+            ("ppm --direct photons", ppm(simppm::ppm::DirectLight::Photons)),
+            ("path", path),
+        ] {
+            let m = mean(&image);
+            eprintln!("{name} environment: {integrator} mean {m}, closed form {expected}");
+            assert!(
+                (m - expected).abs() < 0.02 * expected,
+                "{name}, {integrator}: mean {m}, closed form {expected}"
+            );
+        }
+    }
+}

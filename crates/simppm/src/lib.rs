@@ -15,6 +15,7 @@ pub mod bvh;
 pub mod camera;
 pub mod compare;
 pub mod display;
+pub mod environment;
 pub mod error;
 pub mod film;
 pub mod light;

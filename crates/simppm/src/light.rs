@@ -198,10 +198,17 @@ pub fn direct_light(scene: &Scene, hit: &SurfaceHit, s: &mut PathSampler) -> Vec
     let (li, pdf) = scene.light_distribution.sample(s.next_1d());
     let (b1, b2) = uniform_triangle(s.next2());
     let Some(&t) = scene.lights.get(li) else {
-        // A point, spot or directional light: E · cosθx, no area to sample.
-        let light = &scene.delta_lights[li - scene.lights.len()];
+        // A point, spot or directional light (E · cosθx, no area to
+        // sample), or the environment (L/pdf · cosθx).
         let x = hit.position;
-        let Some((w, e, far)) = light.incident(x) else {
+        let incident = match scene.delta_lights.get(li - scene.lights.len()) {
+            Some(light) => light.incident(x),
+            None => scene
+                .environment
+                .as_ref()
+                .and_then(|env| env.incident(x, hit.shading_normal, s)),
+        };
+        let Some((w, e, far)) = incident else {
             return Vec3::ZERO;
         };
         let cos_x = hit.shading_normal.dot(w);

@@ -43,7 +43,7 @@ fn radiance(scene: &Scene, mut origin: Vec3, mut dir: Vec3, s: &mut PathSampler,
     for bounce in 0..=max_depth {
         let Some(hit) = scene.intersect(origin, dir) else {
             if count_emission {
-                l += weight * scene.background;
+                l += weight * scene.escaped(dir);
             }
             break;
         };

@@ -143,7 +143,7 @@ fn trace_camera_path(
     // `bounce` bounces; a query here one of `bounce + 1` plus the photon's.
     for bounce in 0..=max_depth {
         let Some(hit) = scene.intersect(origin, dir) else {
-            emitted += weight * scene.background;
+            emitted += weight * scene.escaped(dir);
             return (None, emitted);
         };
         let m = &scene.materials[hit.material as usize];
@@ -384,7 +384,14 @@ fn trace_photon(
             )
         }
         None => {
-            let e = scene.delta_lights[li - scene.lights.len()].emit(u);
+            let k = li - scene.lights.len();
+            let e = match scene.delta_lights.get(k) {
+                Some(light) => light.emit(u),
+                None => match scene.environment.as_ref().and_then(|env| env.emit(s)) {
+                    Some(e) => e,
+                    None => return,
+                },
+            };
             (e.origin, e.direction, e.flux / (pdf as f32 * count as f32))
         }
     };

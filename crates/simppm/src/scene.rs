@@ -3,6 +3,7 @@
 
 use crate::bvh::{Bvh, Hit};
 use crate::camera::Camera;
+use crate::environment::Environment;
 use crate::error::{Error, Result};
 use crate::light::DeltaLight;
 use crate::material::{Material, Surface};
@@ -65,6 +66,22 @@ struct SceneDescription {
     /// Lights without area (`[[light]]` tables).
     #[serde(default)]
     light: Vec<LightDescription>,
+    /// Light from infinitely far away.
+    environment: Option<EnvironmentDescription>,
+}
+
+/// The `[environment]` table: a constant colour or an equirectangular map.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EnvironmentDescription {
+    /// Constant radiance.
+    color: Option<[f32; 3]>,
+    /// An equirectangular EXR (relative to the scene file).
+    map: Option<PathBuf>,
+    /// Multiplies the colour or the map (default 1).
+    scale: Option<f32>,
+    /// Turns the map about +y (degrees, default 0).
+    rotation_deg: Option<f32>,
 }
 
 /// A `[[light]]` table: a point, spot or directional light.
@@ -141,8 +158,11 @@ pub struct Scene {
     pub lights: Vec<u32>,
     /// Point, spot and directional lights (from the scene file).
     pub delta_lights: Vec<DeltaLight>,
+    /// Light from infinitely far away (from the scene file).
+    pub environment: Option<Environment>,
     /// Light choice, proportional to emitted power: the emissive triangles
-    /// in [`Scene::lights`] order, then the [`Scene::delta_lights`].
+    /// in [`Scene::lights`] order, then the [`Scene::delta_lights`], then
+    /// the [`Scene::environment`].
     pub light_distribution: Distribution,
     /// The lower corner of the geometry's bounding box.
     pub bounds_min: Vec3,
@@ -173,16 +193,20 @@ impl Scene {
             let obj = path.parent().unwrap_or(Path::new(".")).join(&desc.obj);
             let mut mesh = load_obj_file(&obj)?;
             mesh.files.insert(0, path.to_owned());
-            Self::assemble(
-                mesh,
-                &desc.camera,
-                &desc.light,
-                path,
-                fnv1a(FNV_OFFSET, text.as_bytes()),
-            )
+            let dir = path.parent().unwrap_or(Path::new("."));
+            let (env, env_hash) = match &desc.environment {
+                Some(e) => {
+                    let (pixels, w, h, file, hash) = read_environment(e, dir, path)?;
+                    mesh.files.extend(file);
+                    (Some((e, pixels, w, h)), hash)
+                }
+                None => (None, 0),
+            };
+            let hash = fnv1a(FNV_OFFSET, text.as_bytes()) ^ env_hash;
+            Self::assemble(mesh, &desc.camera, &desc.light, env, path, hash)
         } else {
             let mesh = load_obj_file(path)?;
-            Self::assemble(mesh, &CameraDescription::default(), &[], path, 0)
+            Self::assemble(mesh, &CameraDescription::default(), &[], None, path, 0)
         }
     }
 
@@ -217,6 +241,7 @@ impl Scene {
             },
             &desc.camera,
             &desc.light,
+            None,
             &name,
             fnv1a(FNV_OFFSET, toml_text.as_bytes()),
         )
@@ -226,6 +251,7 @@ impl Scene {
         mesh: RawMesh,
         cam: &CameraDescription,
         light_descriptions: &[LightDescription],
+        environment: Option<(&EnvironmentDescription, Vec<Vec3>, usize, usize)>,
         description_path: &Path,
         description_hash: u64,
     ) -> Result<Self> {
@@ -324,7 +350,21 @@ impl Scene {
             .enumerate()
             .map(|(i, d)| build_light(d, i, bounds_min, bounds_max, description_path))
             .collect::<Result<Vec<_>>>()?;
-        if lights.is_empty() && delta_lights.is_empty() {
+        let environment = environment.map(|(e, pixels, w, h)| {
+            let rotation = e.rotation_deg.unwrap_or(0.0).to_radians();
+            let centre = (bounds_min + bounds_max) * 0.5;
+            let radius = ((bounds_max - bounds_min).length() * 0.5).max(1e-3);
+            Environment::new(pixels, w, h, rotation, centre, radius)
+        });
+        if environment.is_some() && cam.background.is_some() {
+            return Err(Error::SceneDescription {
+                path: description_path.to_owned(),
+                message: "camera.background and [environment] both say what rays leaving the scene see: \
+                          give one (the environment also lights the scene; the background does not)"
+                    .into(),
+            });
+        }
+        if lights.is_empty() && delta_lights.is_empty() && environment.is_none() {
             return Err(Error::NoLights {
                 path: mesh.path.clone(),
             });
@@ -337,7 +377,8 @@ impl Scene {
                     let ke = materials[tri.material as usize].ke;
                     f64::from(tri.area) * f64::from(ke.x + ke.y + ke.z) / 3.0
                 })
-                .chain(delta_lights.iter().map(DeltaLight::weight)),
+                .chain(delta_lights.iter().map(DeltaLight::weight))
+                .chain(environment.iter().map(Environment::weight)),
         );
 
         // Photon flux is carried in 32-bit floats: the emitted power must
@@ -379,6 +420,7 @@ impl Scene {
             background,
             lights,
             delta_lights,
+            environment,
             light_distribution,
             bounds_min,
             bounds_max,
@@ -388,6 +430,15 @@ impl Scene {
             epsilon: 1e-5 * (bounds_max - bounds_min).length(),
             bvh,
         })
+    }
+
+    /// Radiance seen along a ray leaving the scene in direction `d`: the
+    /// background or the environment.
+    pub fn escaped(&self, d: Vec3) -> Vec3 {
+        match &self.environment {
+            Some(e) => e.radiance(d),
+            None => self.background,
+        }
     }
 
     /// Length of the bounding box diagonal.
@@ -744,6 +795,78 @@ fn convert_material(m: &tobj::Material, path: &Path, warnings: &mut Vec<String>)
         ior,
         tf,
     })
+}
+
+/// The pixels of an `[environment]` (scaled, row 0 at the top), their
+/// size, the map file if any and the hash of its bytes.
+type EnvironmentPixels = (Vec<Vec3>, usize, usize, Option<PathBuf>, u64);
+
+/// Reads and checks an `[environment]` table's colour or map.
+fn read_environment(e: &EnvironmentDescription, dir: &Path, path: &Path) -> Result<EnvironmentPixels> {
+    let err = |message: String| Error::SceneDescription {
+        path: path.to_owned(),
+        message: format!("environment: {message}"),
+    };
+    let scale = e.scale.unwrap_or(1.0);
+    if !(scale.is_finite() && scale >= 0.0) {
+        return Err(err(format!("scale must be a non-negative number, got {scale}")));
+    }
+    if e.rotation_deg.is_some_and(|r| !r.is_finite()) {
+        return Err(err("rotation_deg must be finite".into()));
+    }
+    let (pixels, w, h, file, hash) = match (&e.color, &e.map) {
+        (Some(_), Some(_)) => return Err(err("give color or map, not both".into())),
+        (None, None) => return Err(err("needs a color or a map".into())),
+        (Some(c), None) => (vec![Vec3::from(*c) * scale], 1, 1, None, 0),
+        (None, Some(map)) => {
+            let file = dir.join(map);
+            let is_exr = file.extension().is_some_and(|x| x.eq_ignore_ascii_case("exr"));
+            if !is_exr {
+                return Err(Error::SceneDescription {
+                    path: file.clone(),
+                    message: "environment maps are read from EXR files (an equirectangular .exr)".into(),
+                });
+            }
+            let bytes = std::fs::read(&file).map_err(|e| Error::io(&file, e))?;
+            let (w, h, px) = crate::film::read_exr(&file)?;
+            if w < 2 || h < 1 {
+                return Err(Error::SceneDescription {
+                    path: file.clone(),
+                    message: format!("an environment map of {w}x{h} pixels: it needs at least 2x1"),
+                });
+            }
+            let pixels = px.into_iter().map(|p| Vec3::from(p) * scale).collect();
+            (
+                pixels,
+                w as usize,
+                h as usize,
+                Some(file),
+                fnv1a(FNV_OFFSET, &bytes),
+            )
+        }
+    };
+    let place = file.as_deref().unwrap_or(path).to_owned();
+    if let Some(i) = pixels
+        .iter()
+        .position(|p: &Vec3| !p.is_finite() || p.min_element() < 0.0)
+    {
+        return Err(Error::SceneDescription {
+            path: place,
+            message: format!(
+                "environment pixel ({}, {}) is {:?}: radiance must be finite and non-negative",
+                i % w,
+                i / w,
+                pixels[i].to_array()
+            ),
+        });
+    }
+    if pixels.iter().any(|p| p.max_element() > MAX_RADIANCE) {
+        return Err(Error::SceneDescription {
+            path: place,
+            message: format!("environment radiance (× scale) above {MAX_RADIANCE:e}, beyond which the image's sums can overflow"),
+        });
+    }
+    Ok((pixels, w, h, file, hash))
 }
 
 /// A point, spot or directional light from its `[[light]]` table (the

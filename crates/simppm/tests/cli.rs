@@ -439,6 +439,40 @@ fn lights_of_the_scene_file() {
         c.scene(GOOD_OBJ, unlit, &format!("{CAMERA}[[light]]\n{light}\n"));
         c.fails(&RENDER, &["s.toml", needle]);
     }
+    // An environment alone lights the scene; bad ones name the problem.
+    c.scene(
+        GOOD_OBJ,
+        unlit,
+        &format!("{CAMERA}[environment]\ncolor = [0.5, 0.5, 0.5]\n"),
+    );
+    render_ok(&c);
+    c.write("sky.png", "not an image");
+    c.write("sky.exr", "not an image either");
+    for (environment, needles) in [
+        ("map = \"missing.exr\"", ["missing.exr", "No such file"]),
+        ("map = \"sky.png\"", ["sky.png", "EXR"]),
+        ("map = \"sky.exr\"", ["sky.exr", "cannot"]),
+        (
+            "color = [1.0, 1.0, 1.0]\nmap = \"sky.exr\"",
+            ["s.toml", "color or map, not both"],
+        ),
+        ("scale = 2.0", ["s.toml", "needs a color or a map"]),
+        ("color = [1.0, -1.0, 1.0]", ["s.toml", "finite and non-negative"]),
+    ] {
+        c.scene(
+            GOOD_OBJ,
+            unlit,
+            &format!("{CAMERA}[environment]\n{environment}\n"),
+        );
+        c.fails(&RENDER, &needles);
+    }
+    let camera = CAMERA.replace("resolution", "background = [1.0, 1.0, 1.0]\nresolution");
+    c.scene(
+        GOOD_OBJ,
+        unlit,
+        &format!("{camera}[environment]\ncolor = [0.5, 0.5, 0.5]\n"),
+    );
+    c.fails(&RENDER, &["s.toml", "camera.background and [environment]"]);
 }
 
 #[test]
