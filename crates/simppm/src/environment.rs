@@ -141,7 +141,7 @@ impl Environment {
 
     /// A direction to look in (towards the light) and its density in solid
     /// angle.
-    fn sample_direction(&self, s: &mut PathSampler) -> Option<(Vec3, f32)> {
+    pub fn sample_direction(&self, s: &mut PathSampler) -> Option<(Vec3, f32)> {
         let [a, b] = s.next2();
         let [c, e] = s.next2();
         if self.constant() {

@@ -33,6 +33,14 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// A glTF file could not be read or is malformed.
+    #[error("{path}: cannot load glTF: {message}")]
+    Gltf {
+        /// The glTF file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// The MTL file named by the OBJ's `mtllib` is missing or malformed.
     #[error("{path}: cannot load its material library: {message}")]
     Mtl {

@@ -18,6 +18,7 @@ pub mod display;
 pub mod environment;
 pub mod error;
 pub mod film;
+mod gltf_scene;
 pub mod light;
 pub mod material;
 pub mod output;

@@ -163,7 +163,7 @@ enum IntegratorArg {
 
 #[derive(Args, Debug)]
 struct SceneArgs {
-    /// Scene: a .toml description or a bare .obj (framed by a default camera).
+    /// Scene: a .toml description, a .gltf/.glb (its own camera and lights) or a bare .obj (framed by a default camera).
     scene: Option<PathBuf>,
     /// Photon paths per pass.
     #[arg(long, default_value_t = 200_000)]

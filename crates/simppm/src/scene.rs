@@ -56,6 +56,20 @@ struct CameraDescription {
     background: Option<[f32; 3]>,
 }
 
+impl CameraDescription {
+    /// These keys, and `other`'s where these are missing.
+    fn or(self, other: Self) -> Self {
+        Self {
+            eye: self.eye.or(other.eye),
+            look_at: self.look_at.or(other.look_at),
+            up: self.up.or(other.up),
+            fov_y_deg: self.fov_y_deg.or(other.fov_y_deg),
+            resolution: self.resolution.or(other.resolution),
+            background: self.background.or(other.background),
+        }
+    }
+}
+
 /// A scene file.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -84,28 +98,29 @@ struct EnvironmentDescription {
     rotation_deg: Option<f32>,
 }
 
-/// A `[[light]]` table: a point, spot or directional light.
+/// A `[[light]]` table: a point, spot or directional light (also what a
+/// glTF's `KHR_lights_punctual` lights become).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct LightDescription {
+pub(crate) struct LightDescription {
     /// `point`, `spot` or `directional`.
     #[serde(rename = "type")]
-    kind: String,
+    pub(crate) kind: String,
     /// Where (point and spot).
-    position: Option<[f32; 3]>,
+    pub(crate) position: Option<[f32; 3]>,
     /// Where it shines (spot: the cone's axis; directional: the direction
     /// the light travels).
-    direction: Option<[f32; 3]>,
+    pub(crate) direction: Option<[f32; 3]>,
     /// Instead of `direction`: a point it shines at.
-    look_at: Option<[f32; 3]>,
+    pub(crate) look_at: Option<[f32; 3]>,
     /// Colour, multiplied by `intensity` (default white).
-    color: Option<[f32; 3]>,
+    pub(crate) color: Option<[f32; 3]>,
     /// W/sr (point, spot) or W/m² (directional).
-    intensity: f32,
+    pub(crate) intensity: f32,
     /// Spot: half-angle of full intensity (default 0).
-    inner_cone_deg: Option<f32>,
+    pub(crate) inner_cone_deg: Option<f32>,
     /// Spot: half-angle beyond which nothing is emitted (default 45).
-    outer_cone_deg: Option<f32>,
+    pub(crate) outer_cone_deg: Option<f32>,
 }
 
 /// One triangle's shading data.
@@ -181,7 +196,8 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// Loads a TOML scene description (`.toml`) or a bare OBJ (anything else).
+    /// Loads a TOML scene description (`.toml`), a glTF 2.0 scene (`.gltf`,
+    /// `.glb`) or a bare OBJ (anything else).
     pub fn load(path: &Path) -> Result<Self> {
         let is_toml = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml"));
         if is_toml {
@@ -191,8 +207,20 @@ impl Scene {
                 message: e.to_string(),
             })?;
             let obj = path.parent().unwrap_or(Path::new(".")).join(&desc.obj);
-            let mut mesh = load_obj_file(&obj)?;
+            let (mut mesh, gltf) = if is_gltf(&obj) {
+                let (mesh, camera, lights) = load_gltf_file(&obj)?;
+                (mesh, Some((camera, lights)))
+            } else {
+                (load_obj_file(&obj)?, None)
+            };
             mesh.files.insert(0, path.to_owned());
+            // The glTF's camera, key by key where the TOML is silent; its
+            // lights before the TOML's.
+            let mut desc = desc;
+            if let Some((gltf_camera, gltf_lights)) = gltf {
+                desc.camera = std::mem::take(&mut desc.camera).or(gltf_camera);
+                desc.light.splice(0..0, gltf_lights);
+            }
             let dir = path.parent().unwrap_or(Path::new("."));
             let (env, env_hash) = match &desc.environment {
                 Some(e) => {
@@ -204,6 +232,9 @@ impl Scene {
             };
             let hash = fnv1a(FNV_OFFSET, text.as_bytes()) ^ env_hash;
             Self::assemble(mesh, &desc.camera, &desc.light, env, path, hash)
+        } else if is_gltf(path) {
+            let (mesh, camera, lights) = load_gltf_file(path)?;
+            Self::assemble(mesh, &camera, &lights, None, path, 0)
         } else {
             let mesh = load_obj_file(path)?;
             Self::assemble(mesh, &CameraDescription::default(), &[], None, path, 0)
@@ -562,6 +593,43 @@ fn load_options() -> tobj::LoadOptions {
         single_index: true,
         ..Default::default()
     }
+}
+
+fn is_gltf(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"))
+}
+
+/// A glTF's meshes and materials, its first perspective camera as camera
+/// keys, and its lights.
+fn load_gltf_file(path: &Path) -> Result<(RawMesh, CameraDescription, Vec<LightDescription>)> {
+    let g = crate::gltf_scene::load(path)?;
+    let camera = match g.camera {
+        Some(c) => CameraDescription {
+            eye: Some(c.eye),
+            look_at: Some(c.look_at),
+            up: Some(c.up),
+            fov_y_deg: Some(c.fov_y_deg),
+            resolution: c
+                .aspect
+                .filter(|a| a.is_finite() && *a > 0.0)
+                .map(|a| [((512.0 * a).round() as u32).clamp(1, MAX_RESOLUTION), 512]),
+            background: None,
+        },
+        None => CameraDescription::default(),
+    };
+    Ok((
+        RawMesh {
+            path: path.to_owned(),
+            files: g.files,
+            models: g.models,
+            materials: g.materials,
+            hash: g.hash,
+            warnings: g.warnings,
+        },
+        camera,
+        g.lights,
+    ))
 }
 
 fn load_obj_file(path: &Path) -> Result<RawMesh> {
