@@ -191,3 +191,25 @@ fn bad_gltf_files_name_the_file_and_the_problem() {
         .unwrap_or_default();
     assert!(e.contains("broken.gltf") && e.contains("cannot load glTF"), "{e}");
 }
+
+/// The shipped glTF example loads as written: its camera (with the TOML's
+/// resolution), its spot light, glass and floor, and the TOML's sky, without
+/// a warning.
+#[test]
+fn the_glass_spot_example_loads_without_warnings() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glass-spot/glass-spot.toml");
+    let scene = Scene::load(&path).expect("glass-spot");
+    assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
+    assert_eq!((scene.camera.width, scene.camera.height), (384, 256));
+    assert!((scene.camera.eye - Vec3::new(0.0, 1.6, 4.2)).length() < 1e-4);
+    assert_eq!(scene.delta_lights.len(), 1);
+    assert!(scene.environment.is_some());
+    assert!(scene.lights.is_empty(), "no emissive triangles");
+    let glass = scene
+        .materials
+        .iter()
+        .find(|m| m.name == "glass")
+        .expect("the glass material");
+    assert_eq!(glass.surface, simppm::material::Surface::Dielectric);
+    assert!((glass.ior - 1.5).abs() < 1e-6);
+}

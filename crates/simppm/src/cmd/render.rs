@@ -183,11 +183,16 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
     }
     let passes = target_last.map(|b| b + 1 - first);
     eprintln!(
-        "simppm: {} — {} triangles, {} emissive, {} other light(s), {}x{}, {} on {} threads",
+        "simppm: {} — {} triangles, {} emissive, {} other light(s){}, {}x{}, {} on {} threads",
         scene.source,
         scene.triangles.len(),
         scene.lights.len(),
         scene.delta_lights.len(),
+        if scene.environment.is_some() {
+            " and an environment"
+        } else {
+            ""
+        },
         cam.width,
         cam.height,
         match integrator {
@@ -461,6 +466,10 @@ pub(crate) fn light_shares(scene: &Scene) -> String {
             simppm::light::DeltaLight::Directional { .. } => "directional",
         };
         parts.push(format!("light {} ({kind}) {:.1}%", k + 1, 100.0 * d.pdf(n + k)));
+    }
+    if scene.environment.is_some() {
+        let k = n + scene.delta_lights.len();
+        parts.push(format!("environment {:.1}%", 100.0 * d.pdf(k)));
     }
     format!("photons and light samples by power: {}", parts.join(", "))
 }
