@@ -213,3 +213,76 @@ fn the_glass_spot_example_loads_without_warnings() {
     assert_eq!(glass.surface, simppm::material::Surface::Dielectric);
     assert!((glass.ior - 1.5).abs() < 1e-6);
 }
+
+/// The same scene as a binary `.glb` (JSON and buffer in one file), with the
+/// floor instanced twice (a second node shifted below the first, out of the
+/// camera's view, and a mirrored third): the triangles of every instance,
+/// and the same image as the `.gltf`.
+#[test]
+fn a_glb_with_instances_loads_like_the_gltf() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut bin = Vec::new();
+    let gltf = write_gltf(dir.path(), |json, b| {
+        *json = json.replacen(
+            r#"{"name": "floor", "mesh": 0, "scale": [2.0, 1.0, 2.0]},"#,
+            r#"{"name": "floor", "mesh": 0, "scale": [2.0, 1.0, 2.0], "children": [3, 4]},"#,
+            1,
+        );
+        *json = json.replacen(
+            "\n  ],\n  \"cameras\"",
+            ",\n    {\"name\": \"below\", \"mesh\": 0, \"translation\": [0.0, -5.0, 0.0]},\n    {\"name\": \"mirrored\", \"mesh\": 0, \"translation\": [0.0, -9.0, 0.0], \"scale\": [-1.0, 1.0, 1.0]}\n  ],\n  \"cameras\"",
+            1,
+        );
+        bin.clone_from(b);
+    });
+    let text = std::fs::read_to_string(&gltf).expect("read gltf");
+    let scene = Scene::load(&gltf).expect("instanced glTF");
+    assert_eq!(scene.triangles.len(), 6, "three instances of two triangles");
+    // Every instance faces +y (the mirrored one too: its winding was turned).
+    assert!(
+        scene.triangles.iter().all(|t| t.normal.y > 0.99),
+        "a flipped instance"
+    );
+    // The .glb: the JSON without the buffer's URI, then the buffer.
+    let mut json = text.replace(r#""uri": "scene.bin", "#, "").into_bytes();
+    while json.len() % 4 != 0 {
+        json.push(b' ');
+    }
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let mut glb = Vec::new();
+    glb.extend_from_slice(b"glTF");
+    glb.extend_from_slice(&2u32.to_le_bytes());
+    glb.extend_from_slice(&((12 + 8 + json.len() + 8 + bin.len()) as u32).to_le_bytes());
+    glb.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"JSON");
+    glb.extend_from_slice(&json);
+    glb.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"BIN\0");
+    glb.extend_from_slice(&bin);
+    let glb_path = dir.path().join("scene.glb");
+    std::fs::write(&glb_path, glb).expect("write glb");
+    let from_glb = Scene::load(&glb_path).expect("glb");
+    assert_eq!(from_glb.triangles.len(), 6);
+    let settings = || RenderSettings {
+        photons: 20_000,
+        ..RenderSettings::default()
+    };
+    let mut a = scene;
+    let mut b = from_glb;
+    for s in [&mut a, &mut b] {
+        s.camera = simppm::camera::Camera::new(
+            s.camera.eye,
+            s.camera.look_at,
+            Vec3::Y,
+            s.camera.fov_y_deg,
+            16,
+            16,
+        );
+    }
+    assert!(
+        render(&a, settings(), 2) == render(&b, settings(), 2),
+        "the .glb renders differently"
+    );
+}
