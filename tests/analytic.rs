@@ -514,9 +514,16 @@ fn an_environment_over_a_plane_gives_pi_l() {
         .map(|i| if i / w < h / 2 { [3.0; 3] } else { [5.0; 3] })
         .collect();
     simppm::film::write_exr(&dir.path().join("sky.exr"), w, h, &map).expect("write sky.exr");
+    // The same map as Radiance HDR (3 and 5 are exact in RGBE).
+    let rgb: Vec<image::Rgb<f32>> = map.iter().map(|p| image::Rgb(*p)).collect();
+    let hdr = std::fs::File::create(dir.path().join("sky.hdr")).expect("create sky.hdr");
+    image::codecs::hdr::HdrEncoder::new(std::io::BufWriter::new(hdr))
+        .encode(&rgb, w as usize, h as usize)
+        .expect("write sky.hdr");
     for (name, environment, radiance) in [
         ("constant", "color = [2.0, 2.0, 2.0]", 2.0f64),
         ("map", "map = \"sky.exr\"\nrotation_deg = 30.0", 3.0),
+        ("hdr map", "map = \"sky.hdr\"\nrotation_deg = 30.0", 3.0),
     ] {
         let toml = write_scene(
             dir.path(),

@@ -1,5 +1,6 @@
 //! The environment light: radiance arriving from infinitely far away in
-//! every direction, a constant colour or an equirectangular map (EXR),
+//! every direction, a constant colour or an equirectangular map (EXR or
+//! Radiance HDR),
 //! seen by camera rays that leave the scene and lighting it through
 //! next-event estimation and photons.
 //!

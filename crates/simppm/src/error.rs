@@ -76,8 +76,8 @@ pub enum Error {
     /// A render setting is out of range.
     #[error("invalid setting: {0}")]
     Settings(String),
-    /// An image could not be encoded.
-    #[error("{path}: cannot write image: {message}")]
+    /// An image could not be read or written.
+    #[error("{path}: {message}")]
     Image {
         /// The image file.
         path: PathBuf,

@@ -199,7 +199,7 @@ pub fn write_exr(path: &Path, width: u32, height: u32, image: &[[f32; 3]]) -> Re
             let _ = std::fs::remove_file(&tmp);
             SimError::Image {
                 path: path.to_owned(),
-                message: e.to_string(),
+                message: format!("cannot write image: {e}"),
             }
         })?;
     finish(out, &tmp, path)
@@ -246,7 +246,7 @@ pub fn write_png(path: &Path, width: u32, height: u32, image: &[[f32; 3]]) -> Re
         let _ = std::fs::remove_file(&tmp);
         SimError::Image {
             path: path.to_owned(),
-            message: e.to_string(),
+            message: format!("cannot write image: {e}"),
         }
     };
     let mut buffered = BufWriter::new(file);
@@ -274,7 +274,7 @@ pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>)> {
     )
     .map_err(|e| SimError::Image {
         path: path.to_owned(),
-        message: e.to_string(),
+        message: format!("cannot read it as an EXR image: {e}"),
     })?;
     let (res, px) = image.layer_data.channel_data.pixels;
     Ok((res.width() as u32, res.height() as u32, px))

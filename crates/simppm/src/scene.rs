@@ -888,15 +888,19 @@ fn read_environment(e: &EnvironmentDescription, dir: &Path, path: &Path) -> Resu
         (Some(c), None) => (vec![Vec3::from(*c) * scale], 1, 1, None, 0),
         (None, Some(map)) => {
             let file = dir.join(map);
-            let is_exr = file.extension().is_some_and(|x| x.eq_ignore_ascii_case("exr"));
-            if !is_exr {
-                return Err(Error::SceneDescription {
-                    path: file.clone(),
-                    message: "environment maps are read from EXR files (an equirectangular .exr)".into(),
-                });
-            }
+            let ext = file.extension().map(|x| x.to_ascii_lowercase());
             let bytes = std::fs::read(&file).map_err(|e| Error::io(&file, e))?;
-            let (w, h, px) = crate::film::read_exr(&file)?;
+            let (w, h, px) = match ext.as_ref().and_then(|x| x.to_str()) {
+                Some("exr") => crate::film::read_exr(&file)?,
+                Some("hdr") => read_hdr(&file, &bytes)?,
+                _ => {
+                    return Err(Error::SceneDescription {
+                        path: file.clone(),
+                        message: "environment maps are equirectangular .exr or .hdr (Radiance RGBE) files"
+                            .into(),
+                    })
+                }
+            };
             if w < 2 || h < 1 {
                 return Err(Error::SceneDescription {
                     path: file.clone(),
@@ -935,6 +939,18 @@ fn read_environment(e: &EnvironmentDescription, dir: &Path, path: &Path) -> Resu
         });
     }
     Ok((pixels, w, h, file, hash))
+}
+
+/// A Radiance HDR (RGBE) image's pixels, row 0 at the top.
+fn read_hdr(path: &Path, bytes: &[u8]) -> Result<(u32, u32, Vec<[f32; 3]>)> {
+    let image =
+        image::load_from_memory_with_format(bytes, image::ImageFormat::Hdr).map_err(|e| Error::Image {
+            path: path.to_owned(),
+            message: format!("cannot read it as a Radiance HDR image: {e}"),
+        })?;
+    let rgb = image.to_rgb32f();
+    let (w, h) = rgb.dimensions();
+    Ok((w, h, rgb.pixels().map(|p| p.0).collect()))
 }
 
 /// A point, spot or directional light from its `[[light]]` table (the

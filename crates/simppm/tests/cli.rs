@@ -448,10 +448,15 @@ fn lights_of_the_scene_file() {
     render_ok(&c);
     c.write("sky.png", "not an image");
     c.write("sky.exr", "not an image either");
+    c.write("sky.hdr", "#?RADIANCE\nnot really\n");
     for (environment, needles) in [
         ("map = \"missing.exr\"", ["missing.exr", "No such file"]),
-        ("map = \"sky.png\"", ["sky.png", "EXR"]),
-        ("map = \"sky.exr\"", ["sky.exr", "cannot"]),
+        ("map = \"sky.png\"", ["sky.png", ".exr or .hdr"]),
+        ("map = \"sky.exr\"", ["sky.exr", "cannot read it as an EXR image"]),
+        (
+            "map = \"sky.hdr\"",
+            ["sky.hdr", "cannot read it as a Radiance HDR image"],
+        ),
         (
             "color = [1.0, 1.0, 1.0]\nmap = \"sky.exr\"",
             ["s.toml", "color or map, not both"],
