@@ -235,9 +235,12 @@ struct RenderArgs {
     #[arg(long)]
     passes_to: Option<u32>,
     /// Show the image live in the tev viewer listening at HOST:PORT (tev's default: 127.0.0.1:14158),
-    /// updated after the first pass and at each image write.
+    /// updated after the first pass, every --display-every seconds and at each image write.
     #[arg(long, value_name = "HOST:PORT")]
     display_server: Option<String>,
+    /// Seconds between live-view updates with --display-server.
+    #[arg(long, default_value_t = 2.0)]
+    display_every: f64,
 }
 
 #[derive(Args, Debug)]

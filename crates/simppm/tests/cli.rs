@@ -362,7 +362,7 @@ fn display_server_shows_the_image_in_tev() {
     let address = listener.local_addr().expect("address").to_string();
     let tev = fake_tev(listener);
     let mut args = RENDER.to_vec();
-    args.extend(["--display-server", &address]);
+    args.extend(["--display-server", &address, "--display-every", "1000"]);
     let out = simppm(&args, c.path());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
@@ -380,6 +380,32 @@ fn display_server_shows_the_image_in_tev() {
             .all(|(a, b)| a.to_bits() == b.to_bits()),
         "the image shown is not the image written"
     );
+
+    // --display-every: an update after every pass when the interval is tiny.
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    let address = listener.local_addr().expect("address").to_string();
+    let tev = fake_tev(listener);
+    let out = simppm(
+        &[
+            "render",
+            "s.toml",
+            "--passes",
+            "3",
+            "--out",
+            "out.exr",
+            "--display-server",
+            &address,
+            "--display-every",
+            "1e-9",
+        ],
+        c.path(),
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (types, ..) = tev.join().expect("fake tev");
+    assert_eq!(types, [4, 6, 6, 6, 6], "create, three passes, the final image");
+    for f in ["out.exr", "out.png"] {
+        std::fs::remove_file(c.path().join(f)).expect("remove");
+    }
 
     // Nobody listening: a warning, and the render goes on.
     let closed = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");

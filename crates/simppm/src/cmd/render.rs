@@ -46,6 +46,9 @@ impl LiveView {
 
 pub(crate) fn render(args: RenderArgs) -> Result<()> {
     check_output(&args.out)?;
+    if !(args.display_every > 0.0 && args.display_every.is_finite()) {
+        bail!("--display-every must be a positive number of seconds");
+    }
     if let Some(address) = &args.display_server {
         simppm::display::check_address(address).context("--display-server")?;
     }
@@ -255,6 +258,7 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
     };
     let start = Instant::now();
     let mut last_write = Instant::now();
+    let mut last_shown = Instant::now();
     let mut photon_paths = 0usize;
     let mut done_here = 0u32;
     loop {
@@ -282,15 +286,15 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
             progress.println(&stats_line(&report));
         }
         progress.update(report.pass + 1 - first, photon_paths, start.elapsed());
-        if last_write.elapsed().as_secs_f64() >= args.write_every {
+        let wrote = last_write.elapsed().as_secs_f64() >= args.write_every;
+        if wrote {
             save(&renderer)?;
             last_write = Instant::now();
-            if let Some(live) = &mut live {
+        }
+        if let Some(live) = &mut live {
+            if done_here == 1 || wrote || last_shown.elapsed().as_secs_f64() >= args.display_every {
                 live.show(renderer.film(), &progress);
-            }
-        } else if done_here == 1 {
-            if let Some(live) = &mut live {
-                live.show(renderer.film(), &progress);
+                last_shown = Instant::now();
             }
         }
     }
