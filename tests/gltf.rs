@@ -131,7 +131,38 @@ fn a_gltf_scene_renders_its_light_camera_and_transforms_to_the_closed_form() {
 #[test]
 fn bad_gltf_files_name_the_file_and_the_problem() {
     type Edit = Box<dyn Fn(&mut String, &mut Vec<u8>)>;
-    let cases: [(&str, Edit, &str); 6] = [
+    let cases: [(&str, Edit, &str); 9] = [
+        (
+            "node cycle",
+            Box::new(|j, _| {
+                *j = j.replacen(
+                    r#""mesh": 0, "scale": [2.0, 1.0, 2.0]}"#,
+                    r#""mesh": 0, "scale": [2.0, 1.0, 2.0], "children": [0]}"#,
+                    1,
+                )
+            }),
+            "node 0 is its own ancestor",
+        ),
+        (
+            "float indices",
+            Box::new(|j, _| {
+                *j = j.replace(
+                    r#""componentType": 5123, "count": 6"#,
+                    r#""componentType": 5126, "count": 3"#,
+                )
+            }),
+            "indices are Scalar of F32",
+        ),
+        (
+            "quantized positions",
+            Box::new(|j, _| {
+                *j = j.replace(
+                    r#""componentType": 5126, "count": 4"#,
+                    r#""componentType": 5123, "count": 4"#,
+                )
+            }),
+            "Positions is Vec3 of U16",
+        ),
         (
             "missing buffer",
             Box::new(|j, _| *j = j.replace("scene.bin", "gone.bin")),

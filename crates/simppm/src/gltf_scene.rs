@@ -116,8 +116,9 @@ pub(crate) fn load(path: &Path) -> Result<GltfScene> {
         .default_scene()
         .or_else(|| document.scenes().next())
         .ok_or_else(|| err("it has no scene".into()))?;
+    let mut ancestors = vec![false; document.nodes().len()];
     for node in scene.nodes() {
-        visit(&node, Mat4::IDENTITY, &buffers, &mut out, path)?;
+        visit(&node, Mat4::IDENTITY, &buffers, &mut out, path, &mut ancestors)?;
     }
     if out.models.is_empty() {
         return Err(err("no triangles in its scene".into()));
@@ -246,17 +247,33 @@ fn material(m: &gltf::Material<'_>, path: &Path, warnings: &mut Vec<String>) -> 
     out
 }
 
+/// Whether `accessor` holds elements of `dimensions` with one of `types`.
+fn accessor_is(
+    accessor: &gltf::Accessor<'_>,
+    dimensions: gltf::accessor::Dimensions,
+    types: &[gltf::accessor::DataType],
+) -> bool {
+    accessor.dimensions() == dimensions && types.contains(&accessor.data_type()) && !accessor.normalized()
+}
+
 fn visit(
     node: &gltf::Node<'_>,
     parent: Mat4,
     buffers: &[gltf::buffer::Data],
     out: &mut GltfScene,
     path: &Path,
+    ancestors: &mut [bool],
 ) -> Result<()> {
     let err = |message: String| Error::Gltf {
         path: path.to_owned(),
         message,
     };
+    if std::mem::replace(&mut ancestors[node.index()], true) {
+        return Err(err(format!(
+            "node {} is its own ancestor: the node hierarchy must be a tree",
+            node.index()
+        )));
+    }
     let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
     if !world.is_finite() {
         return Err(err(format!("node {} has a non-finite transform", node.index())));
@@ -273,6 +290,36 @@ fn visit(
                     prim.mode()
                 ));
                 continue;
+            }
+            use gltf::accessor::{DataType, Dimensions};
+            for (semantic, accessor) in prim.attributes() {
+                let ok = match semantic {
+                    gltf::Semantic::Positions | gltf::Semantic::Normals => {
+                        accessor_is(&accessor, Dimensions::Vec3, &[DataType::F32])
+                    }
+                    _ => true,
+                };
+                if !ok {
+                    return Err(err(format!(
+                        "{name}: {semantic:?} is {:?} of {:?}; simppm reads VEC3 of 32-bit floats \
+                         (quantized meshes are not supported)",
+                        accessor.dimensions(),
+                        accessor.data_type()
+                    )));
+                }
+            }
+            if let Some(indices) = prim.indices() {
+                if !accessor_is(
+                    &indices,
+                    Dimensions::Scalar,
+                    &[DataType::U8, DataType::U16, DataType::U32],
+                ) {
+                    return Err(err(format!(
+                        "{name}: indices are {:?} of {:?}; glTF indices are unsigned integer scalars",
+                        indices.dimensions(),
+                        indices.data_type()
+                    )));
+                }
             }
             let reader = prim.reader(|b| buffers.get(b.index()).map(|d| d.0.as_slice()));
             let Some(positions) = reader.read_positions() else {
@@ -382,7 +429,8 @@ fn visit(
         out.lights.push(spec);
     }
     for child in node.children() {
-        visit(&child, world, buffers, out, path)?;
+        visit(&child, world, buffers, out, path, ancestors)?;
     }
+    ancestors[node.index()] = false;
     Ok(())
 }
