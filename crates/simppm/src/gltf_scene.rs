@@ -8,11 +8,15 @@
 //! (rough metals as perfect mirrors, with a warning); `KHR_materials_transmission`
 //! (> 0) → smooth glass of `KHR_materials_ior` (default 1.5) filtered by the
 //! base colour; emissive factor × `KHR_materials_emissive_strength` → an area
-//! light of that radiance. Numbers are radiometric in the renderer's units
-//! (no 683 lm/W). Textures are not read yet: their factors are used, with a
-//! warning per material.
+//! light of that radiance; a diffuse material's `baseColorTexture` (sRGB,
+//! PNG or JPEG, in a buffer view, a data URI or a file; its sampler's wrap
+//! modes; its `texCoord` set) times the factor → textured reflectance.
+//! Numbers are radiometric in the renderer's units (no 683 lm/W). Other
+//! textures are not read: their factors are used, with a warning per
+//! material.
 
 use crate::error::{Error, Result};
+use crate::texture::{Texture, Wrap};
 use glam::{Mat3, Mat4, Vec3};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -40,6 +44,10 @@ pub(crate) struct GltfScene {
     pub files: Vec<PathBuf>,
     /// FNV-1a of every byte read.
     pub hash: u64,
+    /// Decoded base colour textures.
+    pub textures: Vec<Texture>,
+    /// Each material's base colour texture (an index into `textures`).
+    pub kd_maps: Vec<Option<u32>>,
 }
 
 /// Extensions whose absence would change the look, that simppm reads.
@@ -103,6 +111,23 @@ pub(crate) fn load(path: &Path) -> Result<GltfScene> {
         .materials()
         .map(|m| material(&m, path, &mut warnings))
         .collect::<Vec<_>>();
+    let mut textures = Textures::default();
+    let mut kd_maps = Vec::with_capacity(materials.len());
+    for (m, converted) in document.materials().zip(&materials) {
+        let diffuse = converted.illumination_model == Some(2);
+        kd_maps.push(match m.pbr_metallic_roughness().base_color_texture() {
+            Some(info) if diffuse => {
+                let index = textures.get(&info.texture(), &buffers, base, path, &mut files, &mut hash)?;
+                crate::scene::check_reflectance_texture(
+                    &mut textures.decoded[index as usize],
+                    &converted.name,
+                    &mut warnings,
+                );
+                Some(index)
+            }
+            _ => None,
+        });
+    }
     let mut out = GltfScene {
         models: Vec::new(),
         materials,
@@ -111,6 +136,8 @@ pub(crate) fn load(path: &Path) -> Result<GltfScene> {
         warnings,
         files,
         hash,
+        textures: textures.decoded,
+        kd_maps,
     };
     let scene = document
         .default_scene()
@@ -222,8 +249,8 @@ fn material(m: &gltf::Material<'_>, path: &Path, warnings: &mut Vec<String>) -> 
             ignored.insert(format!("metallic {} (diffuse here)", pbr.metallic_factor()));
         }
     }
-    if pbr.base_color_texture().is_some() {
-        ignored.insert("baseColorTexture (its factor is used)".to_string());
+    if pbr.base_color_texture().is_some() && out.illumination_model != Some(2) {
+        ignored.insert("baseColorTexture of a metal or glass (its factor is used)".to_string());
     }
     if pbr.metallic_roughness_texture().is_some() {
         ignored.insert("metallicRoughnessTexture".to_string());
@@ -245,6 +272,102 @@ fn material(m: &gltf::Material<'_>, path: &Path, warnings: &mut Vec<String>) -> 
         ));
     }
     out
+}
+
+/// The textures decoded so far: each glTF texture (image and sampler) once.
+#[derive(Default)]
+struct Textures {
+    decoded: Vec<Texture>,
+    /// glTF texture index of each of `decoded`.
+    of: Vec<usize>,
+}
+
+impl Textures {
+    /// The index (in `decoded`) of glTF texture `t`, decoding its image.
+    fn get(
+        &mut self,
+        t: &gltf::Texture<'_>,
+        buffers: &[gltf::buffer::Data],
+        base: &Path,
+        path: &Path,
+        files: &mut Vec<PathBuf>,
+        hash: &mut u64,
+    ) -> Result<u32> {
+        if let Some(k) = self.of.iter().position(|&i| i == t.index()) {
+            return Ok(k as u32);
+        }
+        let err = |message: String| Error::Gltf {
+            path: path.to_owned(),
+            message,
+        };
+        let image = t.source();
+        let what = format!("image {}", image.index());
+        let embedded = || PathBuf::from(format!("{} ({what})", path.display()));
+        let (bytes, named) = match image.source() {
+            gltf::image::Source::View { view, .. } => {
+                // check_accessors has checked every view against its buffer.
+                let data = &buffers[view.buffer().index()].0;
+                (
+                    data[view.offset()..view.offset() + view.length()].to_vec(),
+                    embedded(),
+                )
+            }
+            gltf::image::Source::Uri { uri, .. } => match uri.strip_prefix("data:") {
+                Some(rest) => {
+                    let Some((_, encoded)) = rest.split_once(";base64,") else {
+                        return Err(err(format!("{what}: a data URI that is not base64")));
+                    };
+                    let bytes = base64::decode(encoded).map_err(|e| err(format!("{what}: {e}")))?;
+                    (bytes, embedded())
+                }
+                None => {
+                    let file = base.join(percent_decode(uri));
+                    let bytes = std::fs::read(&file)
+                        .map_err(|e| err(format!("{what} names {}: {e}", file.display())))?;
+                    files.push(file.clone());
+                    (bytes, file)
+                }
+            },
+        };
+        *hash = crate::scene::fnv1a(*hash, &bytes);
+        let mut texture = Texture::decode(&named, &bytes)?;
+        let wrap = |w: gltf::texture::WrappingMode| match w {
+            gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
+            gltf::texture::WrappingMode::ClampToEdge => Wrap::Clamp,
+            gltf::texture::WrappingMode::MirroredRepeat => Wrap::Mirror,
+        };
+        let sampler = t.sampler();
+        texture.wrap = [wrap(sampler.wrap_s()), wrap(sampler.wrap_t())];
+        self.decoded.push(texture);
+        self.of.push(t.index());
+        Ok(self.decoded.len() as u32 - 1)
+    }
+}
+
+/// A relative URI's `%XX` escapes decoded (`my%20wood.png`); anything
+/// malformed is kept as it is.
+fn percent_decode(uri: &str) -> String {
+    let b = uri.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        let hex = |c: u8| (c as char).to_digit(16);
+        match (
+            b[i],
+            b.get(i + 1).and_then(|&c| hex(c)),
+            b.get(i + 2).and_then(|&c| hex(c)),
+        ) {
+            (b'%', Some(h), Some(l)) => {
+                out.push((h * 16 + l) as u8);
+                i += 3;
+            }
+            (c, _, _) => {
+                out.push(c);
+                i += 1;
+            }
+        }
+    }
+    String::from_utf8(out).unwrap_or_else(|_| uri.to_string())
 }
 
 /// Whether `accessor` holds elements of `dimensions` with one of `types`.
@@ -297,12 +420,22 @@ fn visit(
                     gltf::Semantic::Positions | gltf::Semantic::Normals => {
                         accessor_is(&accessor, Dimensions::Vec3, &[DataType::F32])
                     }
+                    gltf::Semantic::TexCoords(_) => {
+                        accessor_is(&accessor, Dimensions::Vec2, &[DataType::F32])
+                            || (accessor.dimensions() == Dimensions::Vec2
+                                && accessor.normalized()
+                                && [DataType::U8, DataType::U16].contains(&accessor.data_type()))
+                    }
                     _ => true,
                 };
                 if !ok {
+                    let wanted = if matches!(semantic, gltf::Semantic::TexCoords(_)) {
+                        "VEC2 of 32-bit floats or of normalized 8- or 16-bit integers"
+                    } else {
+                        "VEC3 of 32-bit floats (quantized meshes are not supported)"
+                    };
                     return Err(err(format!(
-                        "{name}: {semantic:?} is {:?} of {:?}; simppm reads VEC3 of 32-bit floats \
-                         (quantized meshes are not supported)",
+                        "{name}: {semantic:?} is {:?} of {:?}; simppm reads {wanted}",
                         accessor.dimensions(),
                         accessor.data_type()
                     )));
@@ -360,10 +493,25 @@ fn visit(
                     t.swap(1, 2);
                 }
             }
+            // The base colour texture's coordinate set, flipped to OBJ's
+            // convention (v up) as the rest of the mesh path expects.
+            let set = prim
+                .material()
+                .pbr_metallic_roughness()
+                .base_color_texture()
+                .map(|info| info.tex_coord());
+            let texcoords: Vec<f32> = match set.and_then(|set| reader.read_tex_coords(set)) {
+                Some(t) => t.into_f32().flat_map(|[u, v]| [u, 1.0 - v]).collect(),
+                None => Vec::new(),
+            };
+            if !texcoords.is_empty() && texcoords.len() != positions.len() * 2 {
+                return Err(err(format!("{name}: TEXCOORD and POSITION differ in count")));
+            }
             out.models.push(tobj::Model {
                 mesh: tobj::Mesh {
                     positions: positions.iter().flat_map(|p| p.to_array()).collect(),
                     normals,
+                    texcoords,
                     indices,
                     material_id: prim.material().index(),
                     ..Default::default()

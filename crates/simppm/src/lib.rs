@@ -30,6 +30,7 @@ pub mod sampling;
 pub mod scene;
 pub mod search;
 pub mod state;
+pub mod texture;
 mod wavefront;
 
 pub use error::{Error, Result};

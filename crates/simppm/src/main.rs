@@ -205,7 +205,7 @@ struct RenderArgs {
     #[arg(long)]
     time: Option<f64>,
     /// Output EXR (linear RGB float32); a PNG preview is written beside it.
-    #[arg(long, default_value = "simppm.exr")]
+    #[arg(short, long, default_value = "simppm.exr")]
     out: PathBuf,
     /// Estimator.
     #[arg(long, value_enum, default_value_t = IntegratorArg::Ppm)]
@@ -249,7 +249,7 @@ struct MergeArgs {
     #[arg(required = true)]
     states: Vec<PathBuf>,
     /// Output EXR of the merged image (a PNG preview and a merged state are written beside it).
-    #[arg(long)]
+    #[arg(short, long)]
     out: PathBuf,
 }
 
@@ -306,7 +306,7 @@ struct DumpArgs {
     #[arg(long, default_value_t = 1)]
     pass: u32,
     /// Output file.
-    #[arg(long)]
+    #[arg(short, long)]
     out: PathBuf,
 }
 

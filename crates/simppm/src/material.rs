@@ -6,6 +6,7 @@
 //! | `Ke r g b`     | emitted radiance, front side, cosine-weighted: an area light |
 //! | `illum 5`      | perfect mirror with reflectance `Ks` (default 1 1 1)         |
 //! | `illum 7`      | smooth dielectric: index `Ni` (default 1.5), filter `Tf`     |
+//! | `map_Kd file`  | reflectance texture of a diffuse surface, in place of `Kd`   |
 //!
 //! `Tf` filters light once per passage through the object (on entering).
 //!
@@ -42,6 +43,10 @@ pub struct Material {
     pub ior: f32,
     /// Transmission filter of a dielectric.
     pub tf: Vec3,
+    /// A texture (index into [`crate::scene::Scene::textures`]) that
+    /// multiplies `kd`: the reflectance at a hit is
+    /// [`crate::scene::Scene::reflectance`].
+    pub kd_map: Option<u32>,
 }
 
 impl Material {
@@ -55,6 +60,7 @@ impl Material {
             ks: Vec3::ONE,
             ior: 1.5,
             tf: Vec3::ONE,
+            kd_map: None,
         }
     }
 

@@ -55,10 +55,11 @@ fn radiance(scene: &Scene, mut origin: Vec3, mut dir: Vec3, s: &mut PathSampler,
             break;
         }
         if m.surface == Surface::Diffuse {
-            if !hit.front || m.kd.max_element() <= 0.0 {
+            let kd = scene.reflectance(&hit);
+            if !hit.front || kd.max_element() <= 0.0 {
                 break;
             }
-            let f = m.kd / PI;
+            let f = kd / PI;
             l += weight * f * direct_light(scene, &hit, s);
             // Continue with a cosine-weighted bounce: f·cos/pdf = kd.
             diffuse_bounces += 1;
@@ -69,7 +70,7 @@ fn radiance(scene: &Scene, mut origin: Vec3, mut dir: Vec3, s: &mut PathSampler,
                 }
                 weight /= survive;
             }
-            weight *= m.kd;
+            weight *= kd;
             let Some(d) = diffuse_bounce(&hit, s) else {
                 break;
             };

@@ -155,10 +155,11 @@ fn trace_camera_path(
         }
         let Some(kind) = m.surface.specular() else {
             // Diffuse: the query location.
-            if !hit.front || m.kd.max_element() <= 0.0 {
+            let kd = scene.reflectance(&hit);
+            if !hit.front || kd.max_element() <= 0.0 {
                 return (None, emitted);
             }
-            let filter = weight * m.kd / PI;
+            let filter = weight * kd / PI;
             if direct == DirectLight::Nee {
                 let mut e = Vec3::ZERO;
                 for _ in 0..light_samples {
@@ -405,7 +406,8 @@ fn trace_photon(
         };
         let m = &scene.materials[hit.material as usize];
         if m.surface == Surface::Diffuse {
-            if !hit.front || m.kd.max_element() <= 0.0 {
+            let kd = scene.reflectance(&hit);
+            if !hit.front || kd.max_element() <= 0.0 {
                 return;
             }
             // Flux per geometric area, seen by the shading normal.
@@ -421,7 +423,7 @@ fn trace_photon(
                 ));
             }
             // Diffuse bounce, Russian roulette on the reflectance.
-            let survive = m.kd.max_element().min(1.0);
+            let survive = kd.max_element().min(1.0);
             if s.next_1d() >= survive {
                 return;
             }
@@ -434,7 +436,7 @@ fn trace_photon(
             if g.is_nan() || g <= 0.0 {
                 return;
             }
-            flux *= m.kd * (d.dot(hit.geometric_normal) / (g * survive));
+            flux *= kd * (d.dot(hit.geometric_normal) / (g * survive));
             dir = d;
         } else if let Some(kind) = m.surface.specular() {
             let e =

@@ -8,8 +8,9 @@ use crate::error::{Error, Result};
 use crate::light::DeltaLight;
 use crate::material::{Material, Surface};
 use crate::sampling::Distribution;
+use crate::texture::{Texture, Wrap};
 use crate::wavefront;
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use serde::Deserialize;
 use std::collections::BTreeSet;
 use std::io::BufReader;
@@ -132,6 +133,9 @@ pub struct Triangle {
     pub normal: Vec3,
     /// Unit vertex normals, if the OBJ has them.
     pub vertex_normals: Option<[Vec3; 3]>,
+    /// Image-space texture coordinates of the vertices ([`crate::texture`]),
+    /// if the mesh has them.
+    pub uvs: Option<[Vec2; 3]>,
     /// Index into [`Scene::materials`].
     pub material: u32,
     /// Area.
@@ -151,6 +155,8 @@ pub struct SurfaceHit {
     pub front: bool,
     /// Material index.
     pub material: u32,
+    /// Image-space texture coordinates (zero where the mesh has none).
+    pub uv: Vec2,
     /// Ray distance.
     pub t: f32,
 }
@@ -164,6 +170,8 @@ pub struct Scene {
     pub triangles: Vec<Triangle>,
     /// Materials.
     pub materials: Vec<Material>,
+    /// Textures, indexed by [`Material::kd_map`].
+    pub textures: Vec<Texture>,
     /// The camera.
     pub camera: Camera,
     /// Radiance of rays that leave the scene (seen directly or through
@@ -290,7 +298,8 @@ impl Scene {
         let materials: Vec<Material> = mesh
             .materials
             .iter()
-            .map(|m| convert_material(m, &mesh.path, &mut warnings))
+            .zip(&mesh.kd_maps)
+            .map(|(m, &map)| convert_material(m, map, &mesh.path, &mut warnings))
             .collect::<Result<_>>()?;
         let mut materials = materials;
         let default_material = materials.len() as u32;
@@ -322,6 +331,11 @@ impl Scene {
                 let i = i as usize * 3;
                 m.normals.get(i..i + 3).map(|n| Vec3::new(n[0], n[1], n[2]))
             };
+            // OBJ's `v` points up the image; image space's down.
+            let uv_at = |i: u32| {
+                let i = i as usize * 2;
+                m.texcoords.get(i..i + 2).map(|t| Vec2::new(t[0], 1.0 - t[1]))
+            };
             let material = m
                 .material_id
                 .filter(|&id| id < mesh.materials.len())
@@ -342,13 +356,30 @@ impl Scene {
                     }
                     _ => None,
                 };
+                let uvs = match (uv_at(f[0]), uv_at(f[1]), uv_at(f[2])) {
+                    (Some(a), Some(b), Some(c)) if a.is_finite() && b.is_finite() && c.is_finite() => {
+                        Some([a, b, c])
+                    }
+                    _ => None,
+                };
                 triangles.push(Triangle {
                     vertices: v,
                     normal,
                     vertex_normals,
+                    uvs,
                     material,
                     area: 0.5 * len,
                 });
+            }
+            let textured = materials[material as usize].kd_map.is_some();
+            if textured && triangles[first..].iter().any(|t| t.uvs.is_none()) {
+                warnings.push(format!(
+                    "{}: object '{}': material '{}' has a texture but the object has no texture \
+                     coordinates (vt / TEXCOORD): it reads the texture's top left corner",
+                    mesh.path.display(),
+                    model.name,
+                    materials[material as usize].name
+                ));
             }
             objects.push((model.name.as_str(), first..triangles.len()));
         }
@@ -447,6 +478,7 @@ impl Scene {
             source: description_path.display().to_string(),
             triangles,
             materials,
+            textures: mesh.textures,
             camera,
             background,
             lights,
@@ -522,13 +554,29 @@ impl Scene {
             }
             None => ng,
         };
+        let uv = match tri.uvs {
+            Some(uv) => uv[0] * (1.0 - hit.u - hit.v) + uv[1] * hit.u + uv[2] * hit.v,
+            None => Vec2::ZERO,
+        };
         SurfaceHit {
             position: origin + dir * hit.t,
             geometric_normal: ng,
             shading_normal: ns,
             front,
             material: tri.material,
+            uv,
             t: hit.t,
+        }
+    }
+
+    /// The diffuse reflectance at a hit: the material's `kd`, or its
+    /// texture looked up at the hit's coordinates.
+    #[inline]
+    pub fn reflectance(&self, hit: &SurfaceHit) -> Vec3 {
+        let m = &self.materials[hit.material as usize];
+        match m.kd_map {
+            Some(t) => m.kd * self.textures[t as usize].sample(hit.uv),
+            None => m.kd,
         }
     }
 
@@ -560,6 +608,10 @@ struct RawMesh {
     hash: u64,
     /// What the checks of the text found ([`wavefront`]).
     warnings: Vec<String>,
+    /// Decoded textures.
+    textures: Vec<Texture>,
+    /// Each material's diffuse texture (an index into `textures`).
+    kd_maps: Vec<Option<u32>>,
 }
 
 /// The largest emitted radiance (per channel of `Ke`, and of the
@@ -626,6 +678,8 @@ fn load_gltf_file(path: &Path) -> Result<(RawMesh, CameraDescription, Vec<LightD
             materials: g.materials,
             hash: g.hash,
             warnings: g.warnings,
+            textures: g.textures,
+            kd_maps: g.kd_maps,
         },
         camera,
         g.lights,
@@ -635,13 +689,83 @@ fn load_gltf_file(path: &Path) -> Result<(RawMesh, CameraDescription, Vec<LightD
 fn load_obj_file(path: &Path) -> Result<RawMesh> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let dir = path.parent().unwrap_or(Path::new(".")).to_owned();
-    parse_obj(&bytes, path, |mtl| {
+    let mut mesh = parse_obj(&bytes, path, |mtl| {
         let full = dir.join(mtl);
         match std::fs::read(&full) {
             Ok(b) => Ok((full, b)),
             Err(e) => Err(format!("{}: {e}", full.display())),
         }
-    })
+    })?;
+    load_mtl_textures(&mut mesh, &dir)?;
+    Ok(mesh)
+}
+
+/// Reads the `map_Kd` textures of a mesh's MTL materials (image files
+/// relative to `dir`, the OBJ's directory; each file and set of options
+/// decoded once). A textured material's reflectance is its texture alone:
+/// `Kd` is then taken as 1, the way Blender reads `map_Kd` (and writes it,
+/// with the unused colour of its Base Color socket as `Kd`), not the MTL
+/// specification's product.
+fn load_mtl_textures(mesh: &mut RawMesh, dir: &Path) -> Result<()> {
+    let mut seen: Vec<(PathBuf, bool, [f32; 2], [f32; 2])> = Vec::new();
+    for (i, m) in mesh.materials.iter_mut().enumerate() {
+        let Some(text) = &m.diffuse_texture else {
+            continue;
+        };
+        let map = wavefront::parse_map(text).map_err(|message| Error::Mtl {
+            path: mesh.path.clone(),
+            message: format!("material '{}': map_Kd {text}: {message}", m.name),
+        })?;
+        if !map.ignored.is_empty() {
+            mesh.warnings.push(format!(
+                "{}: material '{}': map_Kd options not modelled: {}",
+                mesh.path.display(),
+                m.name,
+                map.ignored.join(", ")
+            ));
+        }
+        let file = dir.join(map.file.replace('\\', "/"));
+        let key = (file.clone(), map.clamp, map.scale, map.offset);
+        let index = match seen.iter().position(|k| *k == key) {
+            Some(k) => k,
+            None => {
+                let bytes = std::fs::read(&file).map_err(|e| Error::Mtl {
+                    path: mesh.path.clone(),
+                    message: format!("material '{}': map_Kd {}: {e}", m.name, file.display()),
+                })?;
+                mesh.hash = fnv1a(mesh.hash, &bytes);
+                let mut t = Texture::decode(&file, &bytes)?;
+                t.wrap = [if map.clamp { Wrap::Clamp } else { Wrap::Repeat }; 2];
+                t.scale = Vec2::from(map.scale);
+                // OBJ's offset moves `v` up the image: down in image space.
+                t.offset = Vec2::new(map.offset[0], -map.offset[1]);
+                check_reflectance_texture(&mut t, &m.name, &mut mesh.warnings);
+                if !mesh.files.contains(&file) {
+                    mesh.files.push(file.clone());
+                }
+                mesh.textures.push(t);
+                seen.push(key);
+                seen.len() - 1
+            }
+        };
+        mesh.kd_maps[i] = Some(index as u32);
+        m.diffuse = Some([1.0; 3]);
+    }
+    Ok(())
+}
+
+/// Clamps a reflectance texture's texels to 1 (with a warning).
+pub(crate) fn check_reflectance_texture(t: &mut Texture, material: &str, warnings: &mut Vec<String>) {
+    if t.max_element() > 1.0 {
+        warnings.push(format!(
+            "material '{material}': texture {} has texels above 1 (it would reflect more than it \
+             receives); clamped to 1",
+            t.name
+        ));
+        for x in &mut t.texels {
+            *x = x.min(Vec3::ONE);
+        }
+    }
 }
 
 /// Parses OBJ bytes (checked first by [`wavefront`]) with the material
@@ -711,9 +835,11 @@ fn parse_obj(
         path: path.to_owned(),
         files: files.into_inner(),
         models,
+        kd_maps: vec![None; materials.len()],
         materials,
         hash: hash.get(),
         warnings,
+        textures: Vec::new(),
     })
 }
 
@@ -732,7 +858,15 @@ fn color(v: Option<[f32; 3]>, default: [f32; 3], key: &str, m: &tobj::Material, 
     Ok(c)
 }
 
-fn convert_material(m: &tobj::Material, path: &Path, warnings: &mut Vec<String>) -> Result<Material> {
+/// A material from its MTL terms; `kd_map` is its decoded diffuse texture,
+/// if it has one (which then gives the reflectance, times `Kd` for glTF's
+/// factor but in place of `Kd` for an MTL file: see [`load_mtl_textures`]).
+fn convert_material(
+    m: &tobj::Material,
+    kd_map: Option<u32>,
+    path: &Path,
+    warnings: &mut Vec<String>,
+) -> Result<Material> {
     let illum = m.illumination_model.unwrap_or(2);
     let surface = match illum {
         5 => Surface::Mirror,
@@ -831,7 +965,6 @@ fn convert_material(m: &tobj::Material, path: &Path, warnings: &mut Vec<String>)
     }
     for (key, tex) in [
         ("map_Ka", &m.ambient_texture),
-        ("map_Kd", &m.diffuse_texture),
         ("map_Ks", &m.specular_texture),
         ("map_Bump/norm", &m.normal_texture),
         ("map_Ns", &m.shininess_texture),
@@ -840,6 +973,9 @@ fn convert_material(m: &tobj::Material, path: &Path, warnings: &mut Vec<String>)
         if tex.is_some() {
             ignored.insert(key.to_string());
         }
+    }
+    if m.diffuse_texture.is_some() && (kd_map.is_none() || surface != Surface::Diffuse) {
+        ignored.insert("map_Kd (only diffuse surfaces are textured)".to_string());
     }
     for key in m.unknown_param.keys() {
         if key != "Tf" {
@@ -862,6 +998,7 @@ fn convert_material(m: &tobj::Material, path: &Path, warnings: &mut Vec<String>)
         ks,
         ior,
         tf,
+        kd_map: kd_map.filter(|_| surface == Surface::Diffuse),
     })
 }
 

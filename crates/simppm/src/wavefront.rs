@@ -375,6 +375,113 @@ fn is_map(key: &str) -> bool {
     key.starts_with("map_") || matches!(key, "bump" | "disp" | "decal" | "refl")
 }
 
+/// A texture statement of an MTL file (`map_Kd [options] file`), read.
+#[derive(Debug, PartialEq)]
+pub(crate) struct MapStatement {
+    /// The image file, relative to the OBJ's directory.
+    pub file: String,
+    /// `-clamp on`.
+    pub clamp: bool,
+    /// `-s u v`: coordinate scale.
+    pub scale: [f32; 2],
+    /// `-o u v`: coordinate offset.
+    pub offset: [f32; 2],
+    /// Options read but not modelled.
+    pub ignored: Vec<String>,
+}
+
+/// Reads the text after `map_Kd`: options (`-clamp on|off`, `-s u [v [w]]`,
+/// `-o u [v [w]]`; `-blendu`, `-blendv`, `-bm`, `-boost`, `-cc`,
+/// `-imfchan`, `-mm`, `-t`, `-texres`, `-type` are skipped with their
+/// arguments and reported), then the file name, which may hold spaces.
+pub(crate) fn parse_map(text: &str) -> std::result::Result<MapStatement, String> {
+    let mut out = MapStatement {
+        file: String::new(),
+        clamp: false,
+        scale: [1.0; 2],
+        offset: [0.0; 2],
+        ignored: Vec::new(),
+    };
+    let mut rest = text.trim();
+    // Splits off the next word.
+    fn word(s: &str) -> (&str, &str) {
+        let s = s.trim_start();
+        let end = s.find(char::is_whitespace).unwrap_or(s.len());
+        (&s[..end], &s[end..])
+    }
+    loop {
+        let (w, after) = word(rest);
+        if !w.starts_with('-') || w.len() < 2 || w[1..].starts_with(|c: char| c.is_ascii_digit()) {
+            break;
+        }
+        rest = after;
+        // Up to `max` numbers follow (at least `min`).
+        let mut numbers = |min: usize, max: usize| -> std::result::Result<Vec<f32>, String> {
+            let mut v = Vec::new();
+            while v.len() < max {
+                let (n, after) = word(rest);
+                match n.parse::<f32>() {
+                    Ok(x) if x.is_finite() => {
+                        v.push(x);
+                        rest = after;
+                    }
+                    _ => break,
+                }
+            }
+            if v.len() < min {
+                return Err(format!("option {w} takes a number"));
+            }
+            Ok(v)
+        };
+        match w {
+            "-clamp" => {
+                let (v, after) = word(rest);
+                rest = after;
+                out.clamp = match v {
+                    "on" => true,
+                    "off" => false,
+                    _ => return Err(format!("-clamp takes on or off, found '{v}'")),
+                };
+            }
+            "-s" | "-o" => {
+                let v = numbers(1, 3)?;
+                let uv = [
+                    v[0],
+                    v.get(1).copied().unwrap_or(if w == "-s" { 1.0 } else { 0.0 }),
+                ];
+                if w == "-s" {
+                    out.scale = uv;
+                } else {
+                    out.offset = uv;
+                }
+            }
+            "-blendu" | "-blendv" | "-cc" | "-imfchan" | "-type" => {
+                let (v, after) = word(rest);
+                rest = after;
+                out.ignored.push(format!("{w} {v}"));
+            }
+            "-bm" | "-boost" | "-texres" => {
+                numbers(1, 1)?;
+                out.ignored.push(w.to_string());
+            }
+            "-mm" => {
+                numbers(2, 2)?;
+                out.ignored.push(w.to_string());
+            }
+            "-t" => {
+                numbers(1, 3)?;
+                out.ignored.push(w.to_string());
+            }
+            _ => return Err(format!("unknown option {w}")),
+        }
+    }
+    out.file = rest.trim().to_string();
+    if out.file.is_empty() {
+        return Err("names no image file".into());
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -504,5 +611,24 @@ mod tests {
             let e = check_mtl(text.as_bytes()).err().unwrap_or_default();
             assert!(e.contains(want), "{text:?}: {e}");
         }
+    }
+
+    #[test]
+    fn map_statements_read_their_options_and_file() {
+        let m = parse_map("-clamp on -s 2 3 1 -o 0.5 -bm 0.3 wood grain.png").expect("test input");
+        assert_eq!(m.file, "wood grain.png");
+        assert!(m.clamp);
+        assert_eq!(m.scale, [2.0, 3.0]);
+        assert_eq!(m.offset, [0.5, 0.0]);
+        assert_eq!(m.ignored, vec!["-bm".to_string()]);
+        assert_eq!(parse_map("  tex.png ").expect("test input").file, "tex.png");
+        assert!(parse_map("-clamp maybe a.png")
+            .expect_err("an error")
+            .contains("-clamp"));
+        assert!(parse_map("-s a.png").expect_err("an error").contains("-s"));
+        assert!(parse_map("-clamp on").expect_err("an error").contains("no image"));
+        assert!(parse_map("-frobnicate a.png")
+            .expect_err("an error")
+            .contains("-frobnicate"));
     }
 }
