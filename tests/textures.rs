@@ -358,8 +358,30 @@ fn bad_textures_name_their_file_and_the_problem() {
         "{:?}",
         scene.warnings
     );
-    // glTF: a corrupt embedded image, an image file that is not there.
+    // glTF: a corrupt embedded image, an image file that is not there, a
+    // data URI that is not base64.
     write_glb(&d.join("bad.glb"), "{}", b"not a png at all");
     let e = Scene::load(&d.join("bad.glb")).expect_err("bad glb").to_string();
     assert!(e.contains("bad.glb") && e.contains("image 0"), "{e}");
+    for (name, uri, expect) in [
+        ("missing-image", "gone.png", "gone.png"),
+        ("bad-data", "data:image/png;base64,!!!!", "image 0"),
+    ] {
+        let gltf = d.join(format!("{name}.gltf"));
+        std::fs::write(
+            &gltf,
+            format!(
+                r#"{{"asset": {{"version": "2.0"}}, "scenes": [{{"nodes": []}}],
+  "materials": [{{"pbrMetallicRoughness": {{"baseColorTexture": {{"index": 0}}, "metallicFactor": 0.0}}}}],
+  "textures": [{{"source": 0}}], "images": [{{"uri": "{uri}"}}]}}"#
+            ),
+        )
+        .expect("gltf");
+        let e = Scene::load(&gltf).expect_err(name).to_string();
+        eprintln!("{name}: {e}");
+        assert!(
+            e.contains(&format!("{name}.gltf")) && e.contains(expect),
+            "{name}: {e}"
+        );
+    }
 }

@@ -254,4 +254,27 @@ mod tests {
         let bad = Texture::decode(Path::new("t.png"), b"not an image").expect_err("an error");
         assert!(bad.to_string().contains("t.png"), "{bad}");
     }
+
+    #[test]
+    fn sixteen_bit_pngs_are_srgb_and_radiance_hdr_is_linear() {
+        let mut png = Vec::new();
+        let img: image::ImageBuffer<image::Rgb<u16>, Vec<u16>> =
+            image::ImageBuffer::from_raw(1, 1, vec![65535, 32768, 0]).expect("1x1");
+        image::DynamicImage::ImageRgb16(img)
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .expect("encode");
+        let t = Texture::decode(Path::new("t16.png"), &png).expect("16-bit png");
+        assert!((t.texels[0] - Vec3::new(1.0, srgb_to_linear(32768.0 / 65535.0), 0.0)).length() < 1e-5);
+
+        let mut hdr = Vec::new();
+        image::codecs::hdr::HdrEncoder::new(&mut hdr)
+            .encode(&[image::Rgb([0.25f32, 0.5, 0.75])], 1, 1)
+            .expect("encode hdr");
+        let t = Texture::decode(Path::new("t.hdr"), &hdr).expect("hdr");
+        assert!(
+            (t.texels[0] - Vec3::new(0.25, 0.5, 0.75)).length() < 1e-2,
+            "{:?}",
+            t.texels[0]
+        );
+    }
 }
