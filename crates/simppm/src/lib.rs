@@ -22,6 +22,7 @@ pub mod film;
 mod gltf_scene;
 pub mod light;
 pub mod material;
+pub mod microfacet;
 pub mod output;
 pub mod path;
 pub mod ppm;

@@ -691,7 +691,7 @@ fn renders_writes_exr_and_png_and_dumps_a_pass() {
     let c = Case::new();
     c.scene(
         GOOD_OBJ,
-        &format!("{GOOD_MTL}newmtl odd\nKd 1 1 1\nNs 50\nmap_Kd wood.png\n"),
+        &format!("{GOOD_MTL}newmtl odd\nKd 1 1 1\nNs 50\nmap_Ks wood.png\n"),
         CAMERA,
     );
     let out = simppm(
