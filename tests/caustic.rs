@@ -34,45 +34,13 @@ const KD: f32 = 0.5;
 const WIDTH: usize = 48;
 const HEIGHT: usize = 32;
 
-/// OBJ text of a UV sphere (vertex normals, outward) of radius `r` about `c`.
-fn sphere(c: Vec3, r: f32, base: usize) -> String {
-    let (rings, segments) = (24usize, 48usize);
-    let mut s = String::new();
-    for i in 0..=rings {
-        let theta = std::f32::consts::PI * i as f32 / rings as f32;
-        for j in 0..segments {
-            let phi = std::f32::consts::TAU * j as f32 / segments as f32;
-            let n = Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin());
-            let p = c + n * r;
-            s += &format!("v {} {} {}\nvn {} {} {}\n", p.x, p.y, p.z, n.x, n.y, n.z);
-        }
-    }
-    s += "usemtl glass\n";
-    let at = |i: usize, j: usize| base + i * segments + j % segments + 1;
-    for i in 0..rings {
-        for j in 0..segments {
-            let (a, b, c, d) = (at(i, j), at(i, j + 1), at(i + 1, j + 1), at(i + 1, j));
-            // Counter-clockwise seen from outside.
-            // Normals are numbered from this sphere's first.
-            let [na, nb, nc, nd] = [a, b, c, d].map(|v| v - base);
-            if i > 0 {
-                s += &format!("f {a}//{na} {b}//{nb} {c}//{nc}\n");
-            }
-            if i + 1 < rings {
-                s += &format!("f {a}//{na} {c}//{nc} {d}//{nd}\n");
-            }
-        }
-    }
-    s
-}
-
 fn scene(dir: &std::path::Path) -> Scene {
     let floor = quad(
         [[-3., 0., -3.], [-3., 0., 3.], [3., 0., 3.], [3., 0., -3.]],
         0,
         "floor",
     );
-    let obj = format!("{floor}{}", sphere(Vec3::new(0.0, 0.7, 0.0), 0.5, 4));
+    let obj = format!("{floor}{}", sphere(Vec3::new(0.0, 0.7, 0.0), 0.5, 4, 0, "glass"));
     let toml = write_scene(
         dir,
         "caustic",

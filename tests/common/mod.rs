@@ -53,6 +53,39 @@ pub fn closed_cube(material: &str) -> String {
         .collect()
 }
 
+/// OBJ text of a UV sphere (vertex normals, outward) of radius `r` about
+/// `c`, after `base` vertices and `normal_base` normals: 25 × 48 of each.
+pub fn sphere(c: glam::Vec3, r: f32, base: usize, normal_base: usize, material: &str) -> String {
+    let (rings, segments) = (24usize, 48usize);
+    let mut s = String::new();
+    for i in 0..=rings {
+        let theta = std::f32::consts::PI * i as f32 / rings as f32;
+        for j in 0..segments {
+            let phi = std::f32::consts::TAU * j as f32 / segments as f32;
+            let n = glam::Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin());
+            let p = c + n * r;
+            s += &format!("v {} {} {}\nvn {} {} {}\n", p.x, p.y, p.z, n.x, n.y, n.z);
+        }
+    }
+    s += &format!("usemtl {material}\n");
+    let at = |i: usize, j: usize| base + i * segments + j % segments + 1;
+    for i in 0..rings {
+        for j in 0..segments {
+            let (a, b, c, d) = (at(i, j), at(i, j + 1), at(i + 1, j + 1), at(i + 1, j));
+            // Counter-clockwise seen from outside.
+            // Normals are numbered on from those before.
+            let [na, nb, nc, nd] = [a, b, c, d].map(|v| v - base + normal_base);
+            if i > 0 {
+                s += &format!("f {a}//{na} {b}//{nb} {c}//{nc}\n");
+            }
+            if i + 1 < rings {
+                s += &format!("f {a}//{na} {c}//{nc} {d}//{nd}\n");
+            }
+        }
+    }
+    s
+}
+
 /// Renders `passes` passes and returns the image.
 pub fn render(scene: &Scene, settings: RenderSettings, passes: u32) -> Vec<[f32; 3]> {
     let mut r = Renderer::new(scene, settings).expect("settings");

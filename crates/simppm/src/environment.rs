@@ -183,6 +183,16 @@ impl Environment {
         p as f32 * (self.width * self.height) as f32 / (2.0 * PI * PI * sin_t)
     }
 
+    /// The density in solid angle with which [`Environment::incident`] about
+    /// normal `n` draws direction `d`.
+    pub fn sampling_pdf(&self, d: Vec3, n: Vec3) -> f32 {
+        if self.constant() {
+            d.dot(n).max(0.0) / PI
+        } else {
+            self.pdf(d)
+        }
+    }
+
     /// A light sample for a point `x` with unit shading normal `n`: the
     /// direction towards the light, `L · (1/pdf)` (to be multiplied by the
     /// cosine), and the far end of the shadow ray. A constant environment

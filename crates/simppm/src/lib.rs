@@ -28,6 +28,7 @@ pub mod path;
 pub mod ppm;
 pub mod render;
 pub mod sampling;
+pub mod scatter;
 pub mod scene;
 pub mod search;
 pub mod state;

@@ -24,6 +24,10 @@ pub enum Surface {
     /// Smooth dielectric with index `ior` inside (1.0 outside), transmission
     /// filter `tf`.
     Dielectric,
+    /// A rough metal, rough glass or plastic ([`crate::microfacet`]); a
+    /// plastic's base reflectance is the material's `kd` (or its texture),
+    /// which replaces the one stored here at each hit.
+    Glossy(crate::microfacet::Glossy),
 }
 
 /// A material.
@@ -71,7 +75,17 @@ impl Material {
 
     /// Whether paths continue deterministically (mirror, glass).
     pub fn is_specular(&self) -> bool {
-        !matches!(self.surface, Surface::Diffuse)
+        matches!(self.surface, Surface::Mirror | Surface::Dielectric)
+    }
+
+    /// Whether photons are stored on it and camera paths gather them there:
+    /// Lambertian surfaces and the base of a plastic, when they reflect.
+    pub fn stores_photons(&self) -> bool {
+        let diffuse = matches!(
+            self.surface,
+            Surface::Diffuse | Surface::Glossy(crate::microfacet::Glossy::Plastic { .. })
+        );
+        diffuse && self.kd.max_element() > 0.0
     }
 }
 
@@ -122,7 +136,7 @@ impl Surface {
     /// The specular kind of this surface; `None` for a diffuse one.
     pub fn specular(self) -> Option<Specular> {
         match self {
-            Surface::Diffuse => None,
+            Surface::Diffuse | Surface::Glossy(_) => None,
             Surface::Mirror => Some(Specular::Mirror),
             Surface::Dielectric => Some(Specular::Dielectric),
         }

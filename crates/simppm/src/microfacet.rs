@@ -149,6 +149,8 @@ pub enum ConductorFresnel {
         /// Extinction per channel.
         k: Vec3,
     },
+    /// A dielectric's reflectance from outside (a plastic's coat on its own).
+    Dielectric(f32),
 }
 
 impl ConductorFresnel {
@@ -162,6 +164,7 @@ impl ConductorFresnel {
                 fresnel_complex(c, eta.y, k.y),
                 fresnel_complex(c, eta.z, k.z),
             ),
+            ConductorFresnel::Dielectric(ior) => Vec3::splat(fresnel_dielectric(c, 1.0, ior)),
         }
     }
 }
@@ -432,6 +435,25 @@ impl Glossy {
             }
         }
     }
+}
+
+impl Glossy {
+    /// A plastic's coat alone: its microfacet reflection (used with
+    /// [`Glossy::sample`], [`Glossy::eval`] and [`Glossy::pdf`] for `wo`
+    /// above the surface).
+    pub fn plastic_coat(ggx: Ggx, ior: f32) -> Glossy {
+        Glossy::Conductor {
+            ggx,
+            fresnel: ConductorFresnel::Dielectric(ior),
+        }
+    }
+}
+
+/// The share of light crossing a plastic's coat at cosine `c` (> 0) to the
+/// normal: `1 − F(c)`; the base's part of the BSDF is
+/// `kd/π · coat_transmission(cosθo) · coat_transmission(cosθi)`.
+pub fn coat_transmission(c: f32, ior: f32) -> f32 {
+    1.0 - fresnel_dielectric(c, 1.0, ior)
 }
 
 /// The probability with which a plastic's sampling picks its coat's lobe,

@@ -1,12 +1,13 @@
 //! The reference path tracer: unbiased, next-event estimation on the area
 //! lights, on the same scene code. Emission is counted where the camera sees
 //! it directly or through specular bounces, and by next-event estimation at
-//! diffuse vertices (never both, so nothing is counted twice). The background
-//! does not light the scene, as in the photon mapper.
+//! diffuse vertices (never both, so nothing is counted twice); at glossy
+//! vertices both count, weighted by multiple importance sampling.
 
 use crate::light::{diffuse_bounce, direct_light};
 use crate::material::{scatter_specular, Surface};
 use crate::sampling::{hash_words, PathSampler};
+use crate::scatter::{bsdf_at, direct_glossy, sample_glossy, sampling_normal, EmissionWeight};
 use crate::scene::Scene;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -36,51 +37,66 @@ pub fn path_pass(scene: &Scene, pass: u32, seed: u32, max_depth: u32) -> Vec<[f3
 fn radiance(scene: &Scene, mut origin: Vec3, mut dir: Vec3, s: &mut PathSampler, max_depth: u32) -> Vec3 {
     let mut l = Vec3::ZERO;
     let mut weight = Vec3::ONE;
-    let mut count_emission = true;
+    let mut emission = EmissionWeight::Full;
     let mut diffuse_bounces = 0;
     // `bounce` scattering events so far: emission seen now closes a path of
     // `bounce` bounces, a light sample here one of `bounce + 1`.
     for bounce in 0..=max_depth {
         let Some(hit) = scene.intersect(origin, dir) else {
-            if count_emission {
-                l += weight * scene.escaped(dir);
-            }
+            l += weight * scene.escaped(dir) * emission.weight(scene, dir, None);
             break;
         };
         let m = &scene.materials[hit.material as usize];
-        if count_emission && hit.front && m.is_emissive() {
-            l += weight * m.ke;
+        if hit.front && m.is_emissive() {
+            l += weight * m.ke * emission.weight(scene, dir, Some(&hit));
         }
         if bounce == max_depth {
             break;
         }
-        if m.surface == Surface::Diffuse {
-            let kd = scene.reflectance(&hit);
-            if !hit.front || kd.max_element() <= 0.0 {
-                break;
-            }
-            let f = kd / PI;
-            l += weight * f * direct_light(scene, &hit, s);
-            // Continue with a cosine-weighted bounce: f·cos/pdf = kd.
-            diffuse_bounces += 1;
-            if diffuse_bounces > ROULETTE_AFTER {
-                let survive = weight.max_element().min(0.95);
-                if s.next_1d() >= survive {
+        match m.surface {
+            Surface::Diffuse => {
+                let kd = scene.reflectance(&hit);
+                if !hit.front || kd.max_element() <= 0.0 {
                     break;
                 }
-                weight /= survive;
+                let f = kd / PI;
+                l += weight * f * direct_light(scene, &hit, s);
+                // Continue with a cosine-weighted bounce: f·cos/pdf = kd.
+                if !roulette(&mut weight, &mut diffuse_bounces, s) {
+                    break;
+                }
+                weight *= kd;
+                let Some(d) = diffuse_bounce(&hit, s) else {
+                    break;
+                };
+                dir = d;
+                emission = EmissionWeight::Skip;
             }
-            weight *= kd;
-            let Some(d) = diffuse_bounce(&hit, s) else {
-                break;
-            };
-            dir = d;
-            count_emission = false;
-        } else if let Some(kind) = m.surface.specular() {
-            let e = scatter_specular(kind, m, dir, hit.shading_normal, hit.front, s.next_1d());
-            weight *= e.weight * e.radiance_scale;
-            dir = e.direction;
-            count_emission = true;
+            Surface::Glossy(g) => {
+                let bsdf = bsdf_at(scene, &hit, g);
+                let wo = -dir;
+                l += weight * direct_glossy(scene, &hit, &bsdf, 1.0, wo, s);
+                if !roulette(&mut weight, &mut diffuse_bounces, s) {
+                    break;
+                }
+                let Some(b) = sample_glossy(&hit, &bsdf, wo, m.tf, s) else {
+                    break;
+                };
+                weight *= b.weight * b.radiance_scale;
+                dir = b.direction;
+                emission = EmissionWeight::Mis {
+                    position: hit.position,
+                    normal: sampling_normal(&hit, wo),
+                    pdf: b.pdf,
+                };
+            }
+            Surface::Mirror | Surface::Dielectric => {
+                let kind = m.surface.specular().expect("a specular surface");
+                let e = scatter_specular(kind, m, dir, hit.shading_normal, hit.front, s.next_1d());
+                weight *= e.weight * e.radiance_scale;
+                dir = e.direction;
+                emission = EmissionWeight::Full;
+            }
         }
         if weight.max_element() <= 0.0 {
             break;
@@ -88,4 +104,18 @@ fn radiance(scene: &Scene, mut origin: Vec3, mut dir: Vec3, s: &mut PathSampler,
         origin = hit.position;
     }
     l
+}
+
+/// Russian roulette after [`ROULETTE_AFTER`] non-specular bounces: `false`
+/// ends the path, else `weight` is divided by the survival probability.
+fn roulette(weight: &mut Vec3, bounces: &mut u32, s: &mut PathSampler) -> bool {
+    *bounces += 1;
+    if *bounces > ROULETTE_AFTER {
+        let survive = weight.max_element().min(0.95);
+        if s.next_1d() >= survive {
+            return false;
+        }
+        *weight /= survive;
+    }
+    true
 }

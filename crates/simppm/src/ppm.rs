@@ -2,9 +2,11 @@
 //! photons from the lights, the simultaneous range search, and the radius
 //! schedule.
 
-use crate::light::{deposit_correction, diffuse_bounce, direct_light};
+use crate::light::{adjoint_correction, deposit_correction, diffuse_bounce, direct_light_coated};
 use crate::material::Surface;
+use crate::microfacet::{self, Glossy};
 use crate::sampling::{cosine_hemisphere, hash_words, uniform_triangle, PathSampler};
+use crate::scatter::{bsdf_at, direct_glossy, sample_glossy, sampling_normal, EmissionWeight};
 use crate::scene::Scene;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -139,33 +141,31 @@ fn trace_camera_path(
 ) -> (Option<Query>, Vec3) {
     let mut weight = Vec3::ONE;
     let mut emitted = Vec3::ZERO;
+    let mut emission = EmissionWeight::Full;
     // `bounce` scattering events so far: emission seen now closes a path of
     // `bounce` bounces; a query here one of `bounce + 1` plus the photon's.
     for bounce in 0..=max_depth {
         let Some(hit) = scene.intersect(origin, dir) else {
-            emitted += weight * scene.escaped(dir);
+            emitted += weight * scene.escaped(dir) * emission.weight(scene, dir, None);
             return (None, emitted);
         };
         let m = &scene.materials[hit.material as usize];
         if hit.front && m.is_emissive() {
-            emitted += weight * m.ke;
+            emitted += weight * m.ke * emission.weight(scene, dir, Some(&hit));
         }
         if bounce == max_depth {
             break;
         }
-        let Some(kind) = m.surface.specular() else {
-            // Diffuse: the query location.
-            let kd = scene.reflectance(&hit);
-            if !hit.front || kd.max_element() <= 0.0 {
-                return (None, emitted);
-            }
+        // The query location on a diffuse surface (or a plastic's base) of
+        // reflectance `kd`, seen through a coat of index `coat`.
+        let query = |weight: Vec3, kd: Vec3, coat: Option<f32>, s: &mut PathSampler, emitted: &mut Vec3| {
             let filter = weight * kd / PI;
             if direct == DirectLight::Nee {
                 let mut e = Vec3::ZERO;
                 for _ in 0..light_samples {
-                    e += direct_light(scene, &hit, s);
+                    e += direct_light_coated(scene, &hit, coat, s);
                 }
-                emitted += filter * e / light_samples.max(1) as f32;
+                *emitted += filter * e / light_samples.max(1) as f32;
             }
             // The photons' share: divided by the part of the disk on this surface.
             let filter = match boundary_radius {
@@ -174,24 +174,102 @@ fn trace_camera_path(
                 }
                 _ => filter,
             };
-            let q = Query::new(
+            Query::new(
                 hit.position.to_array(),
                 hit.shading_normal.to_array(),
                 pixel,
                 filter.to_array(),
             )
-            .with_depth_limit(max_depth - 1 - bounce);
-            return (Some(q), emitted);
+            .with_depth_limit(max_depth - 1 - bounce)
         };
-        let e = crate::material::scatter_specular(kind, m, dir, hit.shading_normal, hit.front, s.next_1d());
-        weight *= e.weight * e.radiance_scale;
+        let wo = -dir;
+        let next = match m.surface {
+            Surface::Diffuse => {
+                let kd = scene.reflectance(&hit);
+                if !hit.front || kd.max_element() <= 0.0 {
+                    return (None, emitted);
+                }
+                let q = query(weight, kd, None, s, &mut emitted);
+                return (Some(q), emitted);
+            }
+            Surface::Glossy(Glossy::Plastic { ggx, ior, .. }) => {
+                // One lobe per path: the coat's reflection, continued, or
+                // the base, where photons are gathered (their flux already
+                // carries the coat's transmission on the way in).
+                let kd = scene.reflectance(&hit);
+                let cos_o = wo.dot(hit.shading_normal);
+                if !hit.front || cos_o <= 0.0 {
+                    return (None, emitted);
+                }
+                let p = microfacet::plastic_spec_probability(cos_o, ior, kd);
+                if s.next_1d() >= p {
+                    let kd = kd * microfacet::coat_transmission(cos_o, ior);
+                    let q = query(weight / (1.0 - p), kd, Some(ior), s, &mut emitted);
+                    return (Some(q), emitted);
+                }
+                let coat = Glossy::plastic_coat(ggx, ior);
+                weight /= p;
+                let (direct, next) = glossy_vertex(scene, &hit, &coat, wo, Vec3::ONE, s);
+                emitted += weight * direct;
+                next
+            }
+            Surface::Glossy(g) => {
+                let (direct, next) = glossy_vertex(scene, &hit, &g, wo, m.tf, s);
+                emitted += weight * direct;
+                next
+            }
+            Surface::Mirror | Surface::Dielectric => {
+                let kind = m.surface.specular().expect("a specular surface");
+                let e = crate::material::scatter_specular(
+                    kind,
+                    m,
+                    dir,
+                    hit.shading_normal,
+                    hit.front,
+                    s.next_1d(),
+                );
+                Some((e.direction, e.weight * e.radiance_scale, EmissionWeight::Full))
+            }
+        };
+        let Some((d, w, e)) = next else {
+            return (None, emitted);
+        };
+        weight *= w;
         if weight.max_element() <= 0.0 {
             return (None, emitted);
         }
+        emission = e;
         origin = hit.position;
-        dir = e.direction;
+        dir = d;
     }
     (None, emitted)
+}
+
+/// A camera path's glossy vertex: the light sample (weighted against the
+/// BSDF's), and the next direction with its weight and how emission found
+/// along it counts.
+fn glossy_vertex(
+    scene: &Scene,
+    hit: &crate::scene::SurfaceHit,
+    bsdf: &Glossy,
+    wo: Vec3,
+    tf: Vec3,
+    s: &mut PathSampler,
+) -> (Vec3, Option<(Vec3, Vec3, EmissionWeight)>) {
+    let direct = direct_glossy(scene, hit, bsdf, 1.0, wo, s);
+    let Some(b) = sample_glossy(hit, bsdf, wo, tf, s) else {
+        return (direct, None);
+    };
+    let next = Some((
+        b.direction,
+        b.weight * b.radiance_scale,
+        EmissionWeight::Mis {
+            position: hit.position,
+            normal: sampling_normal(hit, wo),
+            pdf: b.pdf,
+        },
+    ));
+    (direct, next)
 }
 
 /// What shapes a pass's camera paths besides the scene.
@@ -227,11 +305,7 @@ const BOUNDARY_EDGE_STEPS: u32 = 3;
 fn lands_photons(scene: &Scene, hit: &crate::scene::SurfaceHit, n: Vec3) -> bool {
     let m = &scene.materials[hit.material as usize];
     let c = hit.shading_normal.dot(n);
-    hit.front
-        && m.surface == Surface::Diffuse
-        && m.kd.max_element() > 0.0
-        && c > 0.0
-        && c * c > simppm_search::NORMAL_COS2_MIN
+    hit.front && m.stores_photons() && c > 0.0 && c * c > simppm_search::NORMAL_COS2_MIN
 }
 
 /// The fraction of the disk of radius `r` about the query at `hit` that its
@@ -405,48 +479,92 @@ fn trace_photon(
             return;
         };
         let m = &scene.materials[hit.material as usize];
-        if m.surface == Surface::Diffuse {
-            let kd = scene.reflectance(&hit);
-            if !hit.front || kd.max_element() <= 0.0 {
-                return;
+        let wp = -dir;
+        match m.surface {
+            Surface::Diffuse => {
+                let kd = scene.reflectance(&hit);
+                if !hit.front || kd.max_element() <= 0.0 {
+                    return;
+                }
+                // Flux per geometric area, seen by the shading normal.
+                flux *= deposit_correction(&hit, wp);
+                if depth > 0 || direct == DirectLight::Photons {
+                    out.push(Photon::new(
+                        hit.position.to_array(),
+                        hit.shading_normal.to_array(),
+                        wp.to_array(),
+                        flux.to_array(),
+                        depth,
+                    ));
+                }
+                // Diffuse bounce, Russian roulette on the reflectance.
+                let survive = kd.max_element().min(1.0);
+                if s.next_1d() >= survive {
+                    return;
+                }
+                let Some(d) = diffuse_bounce(&hit, s) else {
+                    return;
+                };
+                // With the deposit's factor above, the adjoint shading-normal
+                // correction |wo·ns| |wi·ng| / (|wo·ng| |wi·ns|).
+                let g = d.dot(hit.shading_normal);
+                if g.is_nan() || g <= 0.0 {
+                    return;
+                }
+                flux *= kd * (d.dot(hit.geometric_normal) / (g * survive));
+                dir = d;
             }
-            // Flux per geometric area, seen by the shading normal.
-            let wp = -dir;
-            flux *= deposit_correction(&hit, wp);
-            if depth > 0 || direct == DirectLight::Photons {
-                out.push(Photon::new(
-                    hit.position.to_array(),
-                    hit.shading_normal.to_array(),
-                    wp.to_array(),
-                    flux.to_array(),
-                    depth,
-                ));
+            Surface::Glossy(g) => {
+                let bsdf = bsdf_at(scene, &hit, g);
+                if let Glossy::Plastic { ior, kd, .. } = bsdf {
+                    // The base stores the photon, with the share that
+                    // crosses the coat on the way in.
+                    let cos = wp.dot(hit.shading_normal);
+                    if !hit.front || cos <= 0.0 {
+                        return;
+                    }
+                    if kd.max_element() > 0.0 && (depth > 0 || direct == DirectLight::Photons) {
+                        let deposit =
+                            flux * (deposit_correction(&hit, wp) * microfacet::coat_transmission(cos, ior));
+                        out.push(Photon::new(
+                            hit.position.to_array(),
+                            hit.shading_normal.to_array(),
+                            wp.to_array(),
+                            deposit.to_array(),
+                            depth,
+                        ));
+                    }
+                }
+                let Some(b) = sample_glossy(&hit, &bsdf, wp, m.tf, s) else {
+                    return;
+                };
+                // Flux: no (η_o/η_i)² on refraction; the adjoint
+                // shading-normal correction; Russian roulette on the weight.
+                let w = b.weight * adjoint_correction(&hit, wp, b.direction);
+                let survive = w.max_element().min(1.0);
+                if survive.is_nan() || survive <= 0.0 || s.next_1d() >= survive {
+                    return;
+                }
+                flux *= w / survive;
+                dir = b.direction;
             }
-            // Diffuse bounce, Russian roulette on the reflectance.
-            let survive = kd.max_element().min(1.0);
-            if s.next_1d() >= survive {
-                return;
+            Surface::Mirror | Surface::Dielectric => {
+                let kind = m.surface.specular().expect("a specular surface");
+                let e = crate::material::scatter_specular(
+                    kind,
+                    m,
+                    dir,
+                    hit.shading_normal,
+                    hit.front,
+                    s.next_1d(),
+                );
+                let survive = e.weight.max_element().min(1.0);
+                if survive <= 0.0 || s.next_1d() >= survive {
+                    return;
+                }
+                flux *= e.weight / survive;
+                dir = e.direction;
             }
-            let Some(d) = diffuse_bounce(&hit, s) else {
-                return;
-            };
-            // With the deposit's factor above, the adjoint shading-normal
-            // correction |wo·ns| |wi·ng| / (|wo·ng| |wi·ns|).
-            let g = d.dot(hit.shading_normal);
-            if g.is_nan() || g <= 0.0 {
-                return;
-            }
-            flux *= kd * (d.dot(hit.geometric_normal) / (g * survive));
-            dir = d;
-        } else if let Some(kind) = m.surface.specular() {
-            let e =
-                crate::material::scatter_specular(kind, m, dir, hit.shading_normal, hit.front, s.next_1d());
-            let survive = e.weight.max_element().min(1.0);
-            if survive <= 0.0 || s.next_1d() >= survive {
-                return;
-            }
-            flux *= e.weight / survive;
-            dir = e.direction;
         }
         origin = hit.position;
     }

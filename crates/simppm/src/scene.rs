@@ -7,6 +7,7 @@ use crate::environment::Environment;
 use crate::error::{Error, Result};
 use crate::light::DeltaLight;
 use crate::material::{Material, Surface};
+use crate::microfacet::{ConductorFresnel, Glossy};
 use crate::sampling::Distribution;
 use crate::texture::{Texture, Wrap};
 use crate::wavefront;
@@ -155,6 +156,8 @@ pub struct SurfaceHit {
     pub front: bool,
     /// Material index.
     pub material: u32,
+    /// Triangle index (into [`Scene::triangles`]).
+    pub triangle: u32,
     /// Image-space texture coordinates (zero where the mesh has none).
     pub uv: Vec2,
     /// Ray distance.
@@ -564,6 +567,7 @@ impl Scene {
             shading_normal: ns,
             front,
             material: tri.material,
+            triangle: hit.triangle,
             uv,
             t: hit.t,
         }
@@ -586,7 +590,7 @@ impl Scene {
             .iter()
             .filter(|t| {
                 let m = &self.materials[t.material as usize];
-                m.surface == Surface::Diffuse && m.kd.max_element() > 0.0
+                m.stores_photons()
             })
             .map(|t| t.area)
             .sum()
@@ -936,19 +940,100 @@ fn convert_material(
             message: format!("material '{}': Ni must be a positive number, got {ior}", m.name),
         });
     }
-    if surface != Surface::Mirror && m.specular.is_some_and(|s| s.iter().any(|&c| c > 0.0)) {
-        ignored.insert("Ks (glossy reflection is not modelled)".to_string());
+    // Roughness: `Pr` (the PBR extension's roughness, α = Pr²) for metals,
+    // glass and plastic; for a plastic also the Phong exponent `Ns`, by
+    // Walter et al.'s (2007) match α = √(2 / (Ns + 2)).
+    let pr = match m.unknown_param.get("Pr") {
+        Some(text) => Some(
+            text.trim()
+                .parse::<f32>()
+                .ok()
+                .filter(|r| r.is_finite() && *r >= 0.0)
+                .ok_or_else(|| Error::Mtl {
+                    path: path.to_owned(),
+                    message: format!(
+                        "material '{}': Pr must be a number from 0 to 1, got '{text}'",
+                        m.name
+                    ),
+                })?,
+        ),
+        None => None,
+    };
+    let alpha_pr = pr.map(|r| r.min(1.0) * r.min(1.0));
+    // `Pm` ≥ ½ (the PBR extension's metallic): a metal of the colour `Kd`.
+    let metallic = match m.unknown_param.get("Pm") {
+        Some(text) => {
+            text.trim()
+                .parse::<f32>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| Error::Mtl {
+                    path: path.to_owned(),
+                    message: format!(
+                        "material '{}': Pm must be a number from 0 to 1, got '{text}'",
+                        m.name
+                    ),
+                })?
+                >= 0.5
+        }
+        None => false,
+    };
+    let surface = if metallic && surface == Surface::Diffuse {
+        ks = kd;
+        Surface::Mirror
+    } else {
+        surface
+    };
+    let has_ks = m.specular.is_some_and(|s| s.iter().any(|&c| c > 0.0));
+    let ggx = |alpha: f32| crate::microfacet::Ggx {
+        alpha: alpha.max(crate::microfacet::MIN_ALPHA),
+    };
+    let surface = match surface {
+        Surface::Mirror => match alpha_pr {
+            Some(a) if a >= crate::microfacet::MIN_ALPHA => Surface::Glossy(Glossy::Conductor {
+                ggx: ggx(a),
+                fresnel: ConductorFresnel::Schlick(ks),
+            }),
+            _ => Surface::Mirror,
+        },
+        Surface::Dielectric => match alpha_pr {
+            Some(a) if a >= crate::microfacet::MIN_ALPHA => {
+                Surface::Glossy(Glossy::Dielectric { ggx: ggx(a), ior })
+            }
+            _ => Surface::Dielectric,
+        },
+        _ if has_ks && illum >= 2 => {
+            let alpha = alpha_pr.or(m.shininess.map(|n| (2.0 / (n.max(0.0) + 2.0)).sqrt()));
+            match alpha {
+                Some(a) => Surface::Glossy(Glossy::Plastic {
+                    ggx: ggx(a),
+                    ior: if ior.is_finite() && ior > 1.0 { ior } else { 1.5 },
+                    kd,
+                }),
+                None => {
+                    ignored.insert("Ks without Ns or Pr (diffuse here)".to_string());
+                    Surface::Diffuse
+                }
+            }
+        }
+        other => other,
+    };
+    if has_ks && illum < 2 {
+        ignored.insert(format!("Ks (illum {illum} has no highlight)"));
     }
-    // The glossy exponent changes the look where there is a specular lobe:
-    // `Ks` on a diffuse surface (not modelled), or a mirror or glass (here
-    // perfectly sharp).
-    let has_lobe = surface != Surface::Diffuse || m.specular.is_some_and(|s| s.iter().any(|&c| c > 0.0));
-    if has_lobe && m.shininess.is_some() {
-        ignored.insert("Ns (glossy reflection is not modelled)".to_string());
+    if matches!(surface, Surface::Mirror | Surface::Dielectric) && m.shininess.is_some() {
+        ignored.insert("Ns (a perfectly smooth mirror or glass; Pr makes it rough)".to_string());
     }
-    if surface != Surface::Dielectric {
-        if m.optical_density.is_some_and(|n| n != 1.0) {
-            ignored.insert("Ni (only glass, illum 7, refracts)".to_string());
+    if matches!(surface, Surface::Diffuse) && alpha_pr.is_some() {
+        ignored.insert("Pr (no specular lobe: Ks)".to_string());
+    }
+    if !matches!(
+        surface,
+        Surface::Dielectric | Surface::Glossy(Glossy::Dielectric { .. })
+    ) {
+        let coated = matches!(surface, Surface::Glossy(Glossy::Plastic { .. }));
+        if !coated && m.optical_density.is_some_and(|n| n != 1.0) {
+            ignored.insert("Ni (only glass, illum 7, refracts, and a plastic's coat)".to_string());
         }
         if m.unknown_param.contains_key("Tf") {
             ignored.insert("Tf".to_string());
@@ -974,11 +1059,17 @@ fn convert_material(
             ignored.insert(key.to_string());
         }
     }
-    if m.diffuse_texture.is_some() && (kd_map.is_none() || surface != Surface::Diffuse) {
+    if m.diffuse_texture.is_some()
+        && (kd_map.is_none()
+            || !matches!(
+                surface,
+                Surface::Diffuse | Surface::Glossy(Glossy::Plastic { .. })
+            ))
+    {
         ignored.insert("map_Kd (only diffuse surfaces are textured)".to_string());
     }
     for key in m.unknown_param.keys() {
-        if key != "Tf" {
+        if !matches!(key.as_str(), "Tf" | "Pr" | "Pm") {
             ignored.insert(key.clone());
         }
     }
@@ -998,7 +1089,12 @@ fn convert_material(
         ks,
         ior,
         tf,
-        kd_map: kd_map.filter(|_| surface == Surface::Diffuse),
+        kd_map: kd_map.filter(|_| {
+            matches!(
+                surface,
+                Surface::Diffuse | Surface::Glossy(Glossy::Plastic { .. })
+            )
+        }),
     })
 }
 
@@ -1209,7 +1305,7 @@ fn facing_away(
             .filter(|t| {
                 let m = &materials[t.material as usize];
                 // Lights face where they shine; black faces show nothing.
-                m.surface == Surface::Diffuse && m.kd.max_element() > 0.0 && !m.is_emissive()
+                m.stores_photons() && !m.is_emissive()
             })
             .collect();
         if !diffuse.is_empty() && diffuse.iter().all(|t| t.normal.dot(eye - t.vertices[0]) <= 0.0) {

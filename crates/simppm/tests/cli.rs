@@ -250,20 +250,22 @@ fn obj_and_mtl_problems_name_their_file_and_line() {
     assert!(clamped == one, "Tf 5 was not clamped to 1");
 }
 
-/// What changes the look and is left out gets one warning: `Ns` with a
-/// specular lobe, `Ni` on a diffuse surface, an object whose diffuse faces
-/// all turn their backs to the camera (reversed winding renders black).
+/// What changes the look and is left out gets one warning: `Ks` without a
+/// roughness, `Ni` on a diffuse surface, `Ns` on a mirror, an object whose
+/// diffuse faces all turn their backs to the camera (reversed winding
+/// renders black).
 #[test]
 fn warnings_name_what_is_left_out() {
     let c = Case::new();
-    let mtl = "newmtl white\nKd 0.7 0.7 0.7\nKs 0.5 0.5 0.5\nNs 200\nNi 1.45\nnewmtl lamp\nKe 5 5 5\n";
+    let mtl = "newmtl white\nKd 0.7 0.7 0.7\nKs 0.5 0.5 0.5\nNi 1.45\nnewmtl lamp\nKe 5 5 5\nillum 5\nNs 200\n";
     // The floor wound clockwise seen from above: it faces down, away from
     // the camera above it.
     let reversed = GOOD_OBJ.replacen("f 1 2 3 4", "o floor\nf 4 3 2 1", 1);
     c.scene(&reversed, mtl, CAMERA);
     let (stderr, _) = render_ok(&c);
     for needle in [
-        "material 'white': ignored Ks (glossy reflection is not modelled), Ni (only glass, illum 7, refracts), Ns (glossy reflection is not modelled)",
+        "material 'white': ignored Ks without Ns or Pr (diffuse here), Ni (only glass, illum 7, refracts, and a plastic's coat)",
+        "material 'lamp': ignored Ns (a perfectly smooth mirror or glass; Pr makes it rough)",
         "object 'floor': all 2 of its diffuse faces point away from the camera",
     ] {
         assert!(stderr.contains(needle), "lacks {needle:?}: {stderr}");

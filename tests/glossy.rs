@@ -1,0 +1,176 @@
+//! Glossy surfaces (rough metal, rough glass, plastic) in a closed box lit
+//! by an area light: the photon mapper converges to the path tracer.
+//!
+//! Camera paths continue through glossy surfaces (with light samples
+//! weighted against BSDF samples) and gather photons on diffuse surfaces
+//! and plastic bases; the path tracer samples the same BSDFs with its own
+//! light samples. The tolerance is derived from the path tracer's own noise
+//! (two independent halves of its reference) plus the photon mapper's
+//! density-estimation bias at this pass count, bounded at 3% of a region's
+//! mean.
+
+mod common;
+
+use common::*;
+use glam::Vec3;
+use simppm::{Integrator, RenderSettings, Scene};
+
+const SIZE: u32 = 32;
+
+/// A box [-1, 1]³ open towards the camera, a ceiling lamp, a metal sphere
+/// on the left and a glass sphere on the right; `metal`, `glass` and
+/// `floor` are MTL bodies.
+fn scene(dir: &std::path::Path, name: &str, metal: &str, glass: &str, floor: &str) -> Scene {
+    let faces = [
+        (
+            [[-1., -1., -1.], [-1., -1., 1.], [1., -1., 1.], [1., -1., -1.]],
+            "floor",
+        ),
+        (
+            [[-1., 1., -1.], [1., 1., -1.], [1., 1., 1.], [-1., 1., 1.]],
+            "white",
+        ),
+        (
+            [[-1., -1., -1.], [1., -1., -1.], [1., 1., -1.], [-1., 1., -1.]],
+            "white",
+        ),
+        (
+            [[-1., -1., -1.], [-1., 1., -1.], [-1., 1., 1.], [-1., -1., 1.]],
+            "red",
+        ),
+        (
+            [[1., -1., -1.], [1., -1., 1.], [1., 1., 1.], [1., 1., -1.]],
+            "green",
+        ),
+        (
+            [
+                [-0.3, 0.99, -0.3],
+                [0.3, 0.99, -0.3],
+                [0.3, 0.99, 0.3],
+                [-0.3, 0.99, 0.3],
+            ],
+            "lamp",
+        ),
+    ];
+    let mut obj = String::new();
+    for (k, (f, m)) in faces.iter().enumerate() {
+        obj += &quad(*f, 4 * k, m);
+    }
+    let per_sphere = 25 * 48;
+    obj += &sphere(Vec3::new(-0.45, -0.6, -0.2), 0.4, 24, 0, "metal");
+    obj += &sphere(
+        Vec3::new(0.45, -0.6, 0.2),
+        0.4,
+        24 + per_sphere,
+        per_sphere,
+        "glass",
+    );
+    let mtl = format!(
+        "newmtl floor\n{floor}\nnewmtl white\nKd 0.7 0.7 0.7\nnewmtl red\nKd 0.6 0.1 0.1\n\
+         newmtl green\nKd 0.1 0.6 0.1\nnewmtl lamp\nKd 0 0 0\nKe 15 15 15\n\
+         newmtl metal\n{metal}\nnewmtl glass\n{glass}\n"
+    );
+    let toml = write_scene(
+        dir,
+        name,
+        &obj,
+        &mtl,
+        &format!(
+            "eye = [0.0, 0.0, 3.4]\nlook_at = [0.0, 0.0, 0.0]\nfov_y_deg = 40\nresolution = [{SIZE}, {SIZE}]"
+        ),
+    );
+    let scene = Scene::load(&toml).expect("glossy scene");
+    assert!(scene.warnings.is_empty(), "{name}: {:?}", scene.warnings);
+    scene
+}
+
+/// Pixels whose camera ray first hits the material named `name`.
+fn seen(scene: &Scene, name: &str) -> Vec<usize> {
+    let k = scene
+        .materials
+        .iter()
+        .position(|m| m.name == name)
+        .expect("material") as u32;
+    let cam = &scene.camera;
+    (0..cam.pixels())
+        .filter(|&i| {
+            let (x, y) = ((i % SIZE as usize) as f32 + 0.5, (i / SIZE as usize) as f32 + 0.5);
+            scene
+                .intersect(cam.eye, cam.direction(x, y))
+                .is_some_and(|h| h.material == k)
+        })
+        .collect()
+}
+
+fn lum(p: [f32; 3]) -> f64 {
+    f64::from(p[0] + p[1] + p[2]) / 3.0
+}
+
+fn check(scene: &Scene, what: &str) {
+    let path = |seed: u32| {
+        render(
+            scene,
+            RenderSettings {
+                integrator: Integrator::Path,
+                seed,
+                ..RenderSettings::default()
+            },
+            1024,
+        )
+    };
+    let (a, b) = (path(1), path(2));
+    let ppm = render(
+        scene,
+        RenderSettings {
+            photons: 100_000,
+            ..RenderSettings::default()
+        },
+        64,
+    );
+    for region in ["metal", "glass", "floor", "white"] {
+        let px = seen(scene, region);
+        assert!(px.len() >= 20, "{what}: {region} covers {} pixels", px.len());
+        let mean = |img: &[[f32; 3]]| px.iter().map(|&i| lum(img[i])).sum::<f64>() / px.len() as f64;
+        let (ma, mb, mp) = (mean(&a), mean(&b), mean(&ppm));
+        let reference = 0.5 * (ma + mb);
+        // The reference's standard error from its halves' difference.
+        let sigma = 0.5 * (ma - mb).abs();
+        let tolerance = 3.0 * sigma + 0.03 * reference;
+        eprintln!(
+            "{what}, {region} ({} px): ppm {mp:.4}, path {reference:.4} (halves {ma:.4}, {mb:.4}), off {:+.2}%, tolerance {:.2}%",
+            px.len(),
+            (mp / reference - 1.0) * 100.0,
+            tolerance / reference * 100.0
+        );
+        assert!(
+            (mp - reference).abs() < tolerance,
+            "{what}, {region}: ppm {mp}, path {reference} ± {tolerance}"
+        );
+    }
+}
+
+#[test]
+fn ppm_converges_to_the_path_tracer_on_smooth_ish_glossy_surfaces() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = scene(
+        dir.path(),
+        "smooth",
+        "illum 5\nKs 0.9 0.7 0.3\nPr 0.15",
+        "illum 7\nNi 1.5\nPr 0.1",
+        "Kd 0.5 0.5 0.5",
+    );
+    check(&scene, "metal Pr 0.15, glass Pr 0.1");
+}
+
+#[test]
+fn ppm_converges_to_the_path_tracer_on_rough_glossy_surfaces_and_plastic() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = scene(
+        dir.path(),
+        "rough",
+        "illum 5\nKs 0.9 0.7 0.3\nPr 0.6",
+        "illum 7\nNi 1.5\nPr 0.5",
+        "Kd 0.5 0.5 0.5\nKs 0.5 0.5 0.5\nNs 100",
+    );
+    check(&scene, "metal Pr 0.6, glass Pr 0.5, plastic floor Ns 100");
+}
