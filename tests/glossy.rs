@@ -174,3 +174,79 @@ fn ppm_converges_to_the_path_tracer_on_rough_glossy_surfaces_and_plastic() {
     );
     check(&scene, "metal Pr 0.6, glass Pr 0.5, plastic floor Ns 100");
 }
+
+#[test]
+fn material_tables_make_named_materials_glossy_and_bad_ones_name_the_problem() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let obj = quad(
+        [[-1., 0., -1.], [-1., 0., 1.], [1., 0., 1.], [1., 0., -1.]],
+        0,
+        "floor",
+    );
+    let mtl = "newmtl floor\nKd 0.5 0.5 0.5\nKe 1 1 1\n";
+    let camera = "eye = [0.0, 2.0, 2.0]\nlook_at = [0.0, 0.0, 0.0]";
+    let toml = write_scene(d, "m", &obj, mtl, camera);
+    let base = std::fs::read_to_string(&toml).expect("toml");
+    let with = |table: &str| {
+        std::fs::write(&toml, format!("{base}\n[[material]]\n{table}\n")).expect("toml");
+        Scene::load(&toml)
+    };
+    let scene = with("name = \"floor\"\ntype = \"metal\"\nmetal = \"gold\"\nroughness = 0.3").expect("gold");
+    let floor = scene.materials.iter().find(|m| m.name == "floor").expect("floor");
+    match floor.surface {
+        simppm::material::Surface::Glossy(simppm::microfacet::Glossy::Conductor { ggx, fresnel }) => {
+            assert!((ggx.alpha - 0.09).abs() < 1e-6);
+            // Gold: red reflects more than blue at normal incidence.
+            let r = fresnel.eval(1.0);
+            assert!(r.x > 0.9 && r.z < 0.5, "{r}");
+        }
+        other => panic!("gold is {other:?}"),
+    }
+    for (table, expect) in [
+        (
+            "name = \"roof\"\ntype = \"metal\"",
+            "no material of this name (it has: floor)",
+        ),
+        (
+            "name = \"floor\"\ntype = \"velvet\"",
+            "type 'velvet' is not one of",
+        ),
+        (
+            "name = \"floor\"\ntype = \"metal\"\nroughness = 1.5",
+            "roughness must be from 0 to 1",
+        ),
+        (
+            "name = \"floor\"\ntype = \"metal\"\nmetal = \"mithril\"",
+            "no metal preset 'mithril' (there are: gold",
+        ),
+        (
+            "name = \"floor\"\ntype = \"glass\"\nior = 0.5",
+            "ior must be a number above 1",
+        ),
+        (
+            "name = \"floor\"\ntype = \"plastic\"\ncolor = [2.0, 0.0, 0.0]",
+            "color must be from 0 to 1",
+        ),
+        (
+            "name = \"floor\"\ntype = \"glass\"\nmetal = \"gold\"",
+            "metal = … is for type = \"metal\"",
+        ),
+    ] {
+        let e = with(table).expect_err(table).to_string();
+        assert!(e.contains("m.toml") && e.contains(expect), "{table}: {e}");
+    }
+}
+
+#[test]
+fn the_glossy_ring_example_loads_without_warnings() {
+    let toml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glossy-ring/glossy-ring.toml");
+    let scene = Scene::load(&toml).expect("glossy-ring");
+    assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
+    let glossy = scene
+        .materials
+        .iter()
+        .filter(|m| matches!(m.surface, simppm::material::Surface::Glossy(_)))
+        .count();
+    assert_eq!(glossy, 3, "ring, ball and tile are glossy");
+}

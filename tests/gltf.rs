@@ -275,23 +275,8 @@ fn a_glb_with_instances_loads_like_the_gltf() {
         "a flipped instance"
     );
     // The .glb: the JSON without the buffer's URI, then the buffer.
-    let mut json = text.replace(r#""uri": "scene.bin", "#, "").into_bytes();
-    while json.len() % 4 != 0 {
-        json.push(b' ');
-    }
-    while bin.len() % 4 != 0 {
-        bin.push(0);
-    }
-    let mut glb = Vec::new();
-    glb.extend_from_slice(b"glTF");
-    glb.extend_from_slice(&2u32.to_le_bytes());
-    glb.extend_from_slice(&((12 + 8 + json.len() + 8 + bin.len()) as u32).to_le_bytes());
-    glb.extend_from_slice(&(json.len() as u32).to_le_bytes());
-    glb.extend_from_slice(b"JSON");
-    glb.extend_from_slice(&json);
-    glb.extend_from_slice(&(bin.len() as u32).to_le_bytes());
-    glb.extend_from_slice(b"BIN\0");
-    glb.extend_from_slice(&bin);
+    let json = text.replace(r#""uri": "scene.bin", "#, "");
+    let glb = glb(json.as_bytes(), &bin);
     let glb_path = dir.path().join("scene.glb");
     std::fs::write(&glb_path, glb).expect("write glb");
     let from_glb = Scene::load(&glb_path).expect("glb");

@@ -243,7 +243,7 @@ fn write_glb(path: &Path, sampler: &str, png: &[u8]) {
     }
     let image_offset = bin.len();
     bin.extend_from_slice(png);
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let json = format!(
@@ -275,20 +275,7 @@ fn write_glb(path: &Path, sampler: &str, png: &[u8]) {
         png.len(),
         bin.len()
     );
-    let mut json = json.into_bytes();
-    while json.len() % 4 != 0 {
-        json.push(b' ');
-    }
-    let mut glb = Vec::new();
-    glb.extend_from_slice(b"glTF");
-    glb.extend_from_slice(&2u32.to_le_bytes());
-    glb.extend_from_slice(&((12 + 8 + json.len() + 8 + bin.len()) as u32).to_le_bytes());
-    glb.extend_from_slice(&(json.len() as u32).to_le_bytes());
-    glb.extend_from_slice(b"JSON");
-    glb.extend_from_slice(&json);
-    glb.extend_from_slice(&(bin.len() as u32).to_le_bytes());
-    glb.extend_from_slice(b"BIN\0");
-    glb.extend_from_slice(&bin);
+    let glb = glb(json.as_bytes(), &bin);
     std::fs::write(path, glb).expect("write glb");
 }
 

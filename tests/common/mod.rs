@@ -86,6 +86,30 @@ pub fn sphere(c: glam::Vec3, r: f32, base: usize, normal_base: usize, material: 
     s
 }
 
+/// A binary glTF (`.glb`): the JSON chunk (padded with spaces) and the
+/// binary chunk (padded with zeros) in the 12-byte container.
+pub fn glb(json: &[u8], bin: &[u8]) -> Vec<u8> {
+    let mut json = json.to_vec();
+    while !json.len().is_multiple_of(4) {
+        json.push(b' ');
+    }
+    let mut bin = bin.to_vec();
+    while !bin.len().is_multiple_of(4) {
+        bin.push(0);
+    }
+    let mut glb = Vec::new();
+    glb.extend_from_slice(b"glTF");
+    glb.extend_from_slice(&2u32.to_le_bytes());
+    glb.extend_from_slice(&((12 + 8 + json.len() + 8 + bin.len()) as u32).to_le_bytes());
+    glb.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"JSON");
+    glb.extend_from_slice(&json);
+    glb.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"BIN\0");
+    glb.extend_from_slice(&bin);
+    glb
+}
+
 /// Renders `passes` passes and returns the image.
 pub fn render(scene: &Scene, settings: RenderSettings, passes: u32) -> Vec<[f32; 3]> {
     let mut r = Renderer::new(scene, settings).expect("settings");

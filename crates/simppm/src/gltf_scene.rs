@@ -4,10 +4,10 @@
 //! camera and the `KHR_lights_punctual` lights.
 //!
 //! Mapping (documented in the README): `pbrMetallicRoughness` base colour
-//! factor → diffuse reflectance; metallic ≥ ½ → a mirror of the base colour
-//! (rough metals as perfect mirrors, with a warning); `KHR_materials_transmission`
-//! (> 0) → smooth glass of `KHR_materials_ior` (default 1.5) filtered by the
-//! base colour; emissive factor × `KHR_materials_emissive_strength` → an area
+//! factor → diffuse reflectance; metallic ≥ ½ → a metal of the base colour
+//! and the roughness (a mirror when 0); `KHR_materials_transmission` (> 0)
+//! → glass of `KHR_materials_ior` (default 1.5) and the roughness, filtered
+//! by the base colour; emissive factor × `KHR_materials_emissive_strength` → an area
 //! light of that radiance; a diffuse material's `baseColorTexture` (sRGB,
 //! PNG or JPEG, in a buffer view, a data URI or a file; its sampler's wrap
 //! modes; its `texCoord` set) times the factor → textured reflectance.
@@ -227,18 +227,15 @@ fn material(m: &gltf::Material<'_>, path: &Path, warnings: &mut Vec<String>) -> 
         if transmission < 1.0 {
             ignored.insert(format!("transmission {transmission} (treated as 1)"));
         }
-        if pbr.roughness_factor() > 0.0 {
-            ignored.insert("roughness (glass is smooth here)".to_string());
-        }
+        // Rough glass (GGX α = roughness²), as MTL's Pr says it.
+        out.unknown_param
+            .insert("Pr".into(), pbr.roughness_factor().to_string());
     } else if pbr.metallic_factor() >= 0.5 {
         out.illumination_model = Some(5);
         out.specular = Some(base);
-        if pbr.roughness_factor() > 0.0 {
-            ignored.insert(format!(
-                "roughness {} (a perfect mirror here)",
-                pbr.roughness_factor()
-            ));
-        }
+        // A rough metal of the base colour (Schlick's Fresnel from it).
+        out.unknown_param
+            .insert("Pr".into(), pbr.roughness_factor().to_string());
         if pbr.metallic_factor() < 1.0 {
             ignored.insert(format!("metallic {} (a mirror here)", pbr.metallic_factor()));
         }

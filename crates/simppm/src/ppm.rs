@@ -219,15 +219,7 @@ fn trace_camera_path(
                 next
             }
             Surface::Mirror | Surface::Dielectric => {
-                let kind = m.surface.specular().expect("a specular surface");
-                let e = crate::material::scatter_specular(
-                    kind,
-                    m,
-                    dir,
-                    hit.shading_normal,
-                    hit.front,
-                    s.next_1d(),
-                );
+                let e = specular_event(m, &hit, dir, s);
                 Some((e.direction, e.weight * e.radiance_scale, EmissionWeight::Full))
             }
         };
@@ -243,6 +235,17 @@ fn trace_camera_path(
         dir = d;
     }
     (None, emitted)
+}
+
+/// The scattering of direction `dir` at a mirror or glass `hit` of `m`.
+fn specular_event(
+    m: &crate::material::Material,
+    hit: &crate::scene::SurfaceHit,
+    dir: Vec3,
+    s: &mut PathSampler,
+) -> crate::material::SpecularEvent {
+    let kind = m.surface.specular().expect("a specular surface");
+    crate::material::scatter_specular(kind, m, dir, hit.shading_normal, hit.front, s.next_1d())
 }
 
 /// A camera path's glossy vertex: the light sample (weighted against the
@@ -549,15 +552,7 @@ fn trace_photon(
                 dir = b.direction;
             }
             Surface::Mirror | Surface::Dielectric => {
-                let kind = m.surface.specular().expect("a specular surface");
-                let e = crate::material::scatter_specular(
-                    kind,
-                    m,
-                    dir,
-                    hit.shading_normal,
-                    hit.front,
-                    s.next_1d(),
-                );
+                let e = specular_event(m, &hit, dir, s);
                 let survive = e.weight.max_element().min(1.0);
                 if survive <= 0.0 || s.next_1d() >= survive {
                     return;

@@ -84,6 +84,31 @@ struct SceneDescription {
     light: Vec<LightDescription>,
     /// Light from infinitely far away.
     environment: Option<EnvironmentDescription>,
+    /// Materials of the OBJ/MTL or glTF made glossy (`[[material]]`).
+    #[serde(default)]
+    material: Vec<MaterialDescription>,
+}
+
+/// A `[[material]]` table: replaces how a named material of the mesh
+/// scatters.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MaterialDescription {
+    /// The material's name in the MTL or glTF.
+    name: String,
+    /// `diffuse`, `plastic`, `metal`, `mirror` or `glass`.
+    #[serde(rename = "type")]
+    kind: String,
+    /// Reflectance (diffuse, plastic), reflectance at normal incidence
+    /// (metal, mirror) or transmission filter (glass).
+    color: Option<[f32; 3]>,
+    /// A metal's complex index preset (`gold`, `silver`, `copper`,
+    /// `aluminium`), instead of `color`.
+    metal: Option<String>,
+    /// glTF-style roughness in [0, 1] (GGX α = roughness²).
+    roughness: Option<f32>,
+    /// Index of refraction (glass; a plastic's coat).
+    ior: Option<f32>,
 }
 
 /// The `[environment]` table: a constant colour or an equirectangular map.
@@ -242,7 +267,11 @@ impl Scene {
                 None => (None, 0),
             };
             let hash = fnv1a(FNV_OFFSET, text.as_bytes()) ^ env_hash;
-            Self::assemble(mesh, &desc.camera, &desc.light, env, path, hash)
+            let mut scene = Self::assemble(mesh, &desc.camera, &desc.light, env, path, hash)?;
+            for d in &desc.material {
+                apply_material(&mut scene.materials, d, path)?;
+            }
+            Ok(scene)
         } else if is_gltf(path) {
             let (mesh, camera, lights) = load_gltf_file(path)?;
             Self::assemble(mesh, &camera, &lights, None, path, 0)
@@ -1096,6 +1125,119 @@ fn convert_material(
             )
         }),
     })
+}
+
+/// Applies a `[[material]]` table to the scene's material of its name.
+fn apply_material(materials: &mut [Material], d: &MaterialDescription, path: &Path) -> Result<()> {
+    let err = |message: String| Error::SceneDescription {
+        path: path.to_owned(),
+        message: format!("material '{}': {message}", d.name),
+    };
+    let Some(m) = materials.iter_mut().find(|m| m.name == d.name) else {
+        let names: Vec<&str> = materials
+            .iter()
+            .map(|m| m.name.as_str())
+            .filter(|n| *n != "(default)")
+            .collect();
+        return Err(err(format!(
+            "the mesh has no material of this name (it has: {})",
+            names.join(", ")
+        )));
+    };
+    let roughness = d.roughness.unwrap_or(0.0);
+    if !(0.0..=1.0).contains(&roughness) {
+        return Err(err(format!("roughness must be from 0 to 1, got {roughness}")));
+    }
+    let ior = d.ior.unwrap_or(1.5);
+    if !(ior.is_finite() && ior > 1.0 && ior < 10.0) {
+        return Err(err(format!(
+            "ior must be a number above 1 (and below 10), got {ior}"
+        )));
+    }
+    let color = match d.color {
+        Some(c) => {
+            let c = Vec3::from(c);
+            if !c.is_finite() || c.min_element() < 0.0 || c.max_element() > 1.0 {
+                return Err(err(format!(
+                    "color must be from 0 to 1 per channel, got {:?}",
+                    c.to_array()
+                )));
+            }
+            Some(c)
+        }
+        None => None,
+    };
+    let alpha = roughness * roughness;
+    let ggx = crate::microfacet::Ggx {
+        alpha: alpha.max(crate::microfacet::MIN_ALPHA),
+    };
+    let rough = alpha >= crate::microfacet::MIN_ALPHA;
+    if d.metal.is_some() && d.kind != "metal" {
+        return Err(err("metal = … is for type = \"metal\"".into()));
+    }
+    m.surface = match d.kind.as_str() {
+        "diffuse" => {
+            m.kd = color.unwrap_or(m.kd);
+            Surface::Diffuse
+        }
+        "plastic" => {
+            m.kd = color.unwrap_or(m.kd);
+            Surface::Glossy(Glossy::Plastic { ggx, ior, kd: m.kd })
+        }
+        "mirror" => {
+            m.ks = color.unwrap_or(Vec3::ONE);
+            m.kd_map = None;
+            Surface::Mirror
+        }
+        "metal" => {
+            let fresnel = match (&d.metal, color) {
+                (Some(_), Some(_)) => return Err(err("give color or metal, not both".into())),
+                (Some(name), None) => {
+                    let Some(&(_, preset)) = crate::microfacet::Metal::ALL.iter().find(|(n, _)| n == name)
+                    else {
+                        let names: Vec<&str> =
+                            crate::microfacet::Metal::ALL.iter().map(|(n, _)| *n).collect();
+                        return Err(err(format!(
+                            "no metal preset '{name}' (there are: {})",
+                            names.join(", ")
+                        )));
+                    };
+                    let (eta, k) = preset.index();
+                    ConductorFresnel::Complex { eta, k }
+                }
+                (None, c) => ConductorFresnel::Schlick(c.unwrap_or(m.ks)),
+            };
+            m.kd_map = None;
+            m.ks = match fresnel {
+                ConductorFresnel::Schlick(c) => c,
+                _ => fresnel.eval(1.0),
+            };
+            if rough {
+                Surface::Glossy(Glossy::Conductor { ggx, fresnel })
+            } else if let ConductorFresnel::Schlick(_) = fresnel {
+                Surface::Mirror
+            } else {
+                // A smooth metal of a complex index: the narrowest lobe.
+                Surface::Glossy(Glossy::Conductor { ggx, fresnel })
+            }
+        }
+        "glass" => {
+            m.tf = color.unwrap_or(Vec3::ONE);
+            m.ior = ior;
+            m.kd_map = None;
+            if rough {
+                Surface::Glossy(Glossy::Dielectric { ggx, ior })
+            } else {
+                Surface::Dielectric
+            }
+        }
+        other => {
+            return Err(err(format!(
+                "type '{other}' is not one of diffuse, plastic, metal, mirror, glass"
+            )))
+        }
+    };
+    Ok(())
 }
 
 /// The pixels of an `[environment]` (scaled, row 0 at the top), their

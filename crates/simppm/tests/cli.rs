@@ -257,7 +257,8 @@ fn obj_and_mtl_problems_name_their_file_and_line() {
 #[test]
 fn warnings_name_what_is_left_out() {
     let c = Case::new();
-    let mtl = "newmtl white\nKd 0.7 0.7 0.7\nKs 0.5 0.5 0.5\nNi 1.45\nnewmtl lamp\nKe 5 5 5\nillum 5\nNs 200\n";
+    let mtl =
+        "newmtl white\nKd 0.7 0.7 0.7\nKs 0.5 0.5 0.5\nNi 1.45\nnewmtl lamp\nKe 5 5 5\nillum 5\nNs 200\n";
     // The floor wound clockwise seen from above: it faces down, away from
     // the camera above it.
     let reversed = GOOD_OBJ.replacen("f 1 2 3 4", "o floor\nf 4 3 2 1", 1);
