@@ -250,3 +250,59 @@ fn the_glossy_ring_example_loads_without_warnings() {
         .count();
     assert_eq!(glossy, 3, "ring, ball and tile are glossy");
 }
+
+/// Multiple importance sampling at glossy vertices weighs emission found by
+/// a BSDF sample with `light_pdf`: it must be the density with which
+/// `sample_light` draws that direction, for area lights and environment
+/// maps alike.
+#[test]
+fn light_pdf_is_the_density_light_samples_are_drawn_with() {
+    use simppm::light::{light_pdf, sample_light};
+    use simppm::sampling::PathSampler;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (w, h) = (16u32, 8u32);
+    let map: Vec<[f32; 3]> = (0..w * h).map(|i| [1.0 + (i % 7) as f32, 2.0, 1.0]).collect();
+    simppm::film::write_exr(&dir.path().join("sky.exr"), w, h, &map).expect("sky");
+    let plane = quad(
+        [[-1., 0., -1.], [-1., 0., 1.], [1., 0., 1.], [1., 0., -1.]],
+        0,
+        "floor",
+    );
+    let lamp = quad(
+        [[-0.2, 1., -0.2], [0.2, 1., -0.2], [0.2, 1., 0.2], [-0.2, 1., 0.2]],
+        4,
+        "lamp",
+    );
+    let toml = write_scene(
+        dir.path(),
+        "sky",
+        &format!("{plane}{lamp}"),
+        "newmtl floor\nKd 0.5 0.5 0.5\nnewmtl lamp\nKd 0 0 0\nKe 300 300 300\n",
+        "eye = [0.0, 2.0, 2.0]\nlook_at = [0.0, 0.0, 0.0]\n[environment]\nmap = \"sky.exr\"",
+    );
+    // (The lamp's winding faces it down, towards the floor.)
+    let scene = Scene::load(&toml).expect("scene");
+    let x = Vec3::new(0.1, 0.0, 0.2);
+    let n = Vec3::Y;
+    let (mut area, mut sky) = (0, 0);
+    for i in 0..2000u64 {
+        let mut s = PathSampler::new(i, 3);
+        let Some(l) = sample_light(&scene, x, n, |_| true, &mut s) else {
+            continue;
+        };
+        let hit = scene.intersect(x, l.w);
+        let expected = light_pdf(&scene, x, n, l.w, hit.as_ref());
+        assert!(
+            (expected - l.pdf).abs() <= 1e-3 * l.pdf,
+            "direction {}: drawn with {}, light_pdf says {expected}",
+            l.w,
+            l.pdf
+        );
+        if hit.is_some() {
+            area += 1;
+        } else {
+            sky += 1;
+        }
+    }
+    assert!(area > 50 && sky > 50, "{area} lamp and {sky} sky samples");
+}

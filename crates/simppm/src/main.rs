@@ -255,7 +255,7 @@ struct MergeArgs {
 
 #[derive(Args, Debug)]
 struct BenchQualityArgs {
-    /// Built-in scenes.
+    /// Built-in scenes by name, or scene files (.toml, .gltf/.glb, .obj).
     #[arg(long, value_delimiter = ',', default_values_t = ["cornell-box".to_string(), "cornell-glass".to_string(), "spot-room".to_string()])]
     scenes: Vec<String>,
     /// Configurations: ppm or path, optionally with :key=value,... (alpha, radius, rscale, direct, lights, boundary, photons).

@@ -29,10 +29,21 @@ pub(crate) fn bench_quality(args: BenchQualityArgs) -> Result<()> {
     if !(args.reference_time > 0.0 && args.reference_time.is_finite()) {
         bail!("--reference-time must be positive seconds");
     }
+    // Built-in scenes by name, others by their file (named by its stem).
     let scenes = args
         .scenes
         .iter()
-        .map(|n| Scene::builtin(n).map(|s| (n.clone(), s)))
+        .map(|n| {
+            if simppm::scene::BUILTIN_SCENES.contains(&n.as_str()) {
+                Scene::builtin(n).map(|s| (n.clone(), s))
+            } else {
+                let path = Path::new(n);
+                let stem = path
+                    .file_stem()
+                    .map_or_else(|| n.clone(), |s| s.to_string_lossy().into_owned());
+                Scene::load(path).map(|s| (stem, s))
+            }
+        })
         .collect::<simppm::Result<Vec<_>>>()?;
     let mut points = Vec::new();
     let mut floors = Vec::new();
