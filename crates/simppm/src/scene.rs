@@ -1075,7 +1075,12 @@ fn convert_material(
         ignored.insert("d (transparency)".to_string());
     }
     if !matches!(illum, 0..=2 | 5 | 7) {
-        ignored.insert(format!("illum {illum} (treated as diffuse)"));
+        let as_what = if matches!(surface, Surface::Glossy(Glossy::Plastic { .. })) {
+            "treated as illum 2: a plastic"
+        } else {
+            "treated as diffuse"
+        };
+        ignored.insert(format!("illum {illum} ({as_what})"));
     }
     for (key, tex) in [
         ("map_Ka", &m.ambient_texture),
