@@ -215,7 +215,7 @@ fn photon_bounces_read_the_texture_a_textured_furnace() {
 /// The same plane as a `.glb`: the PNG in the binary chunk, a sampler that
 /// clamps, coordinates in TEXCOORD_1 as the material's `texCoord` says
 /// (TEXCOORD_0 holds nonsense), a base colour factor of ½ on top.
-fn write_glb(path: &Path, sampler: &str, png: &[u8]) {
+fn write_glb(path: &Path, sampler: &str, png: &[u8], metallic: f32) {
     let mut bin = Vec::new();
     for p in [
         [-1.0f32, 0.0, -1.0],
@@ -253,7 +253,7 @@ fn write_glb(path: &Path, sampler: &str, png: &[u8]) {
   "scenes": [{{"nodes": [0]}}],
   "nodes": [{{"name": "plane", "mesh": 0}}],
   "meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0, "TEXCOORD_1": 1, "TEXCOORD_0": 2}}, "indices": 3, "material": 0}}]}}],
-  "materials": [{{"name": "tex", "pbrMetallicRoughness": {{"baseColorFactor": [0.5, 0.5, 0.5, 1.0], "baseColorTexture": {{"index": 0, "texCoord": 1}}, "metallicFactor": 0.0, "roughnessFactor": 1.0}}}}],
+  "materials": [{{"name": "tex", "pbrMetallicRoughness": {{"baseColorFactor": [0.5, 0.5, 0.5, 1.0], "baseColorTexture": {{"index": 0, "texCoord": 1}}, "metallicFactor": {metallic}, "roughnessFactor": {roughness}}}}}],
   "textures": [{{"source": 0, "sampler": 0}}],
   "samplers": [{sampler}],
   "images": [{{"bufferView": 4, "mimeType": "image/png"}}],
@@ -273,7 +273,8 @@ fn write_glb(path: &Path, sampler: &str, png: &[u8]) {
   "buffers": [{{"byteLength": {}}}]
 }}"#,
         png.len(),
-        bin.len()
+        bin.len(),
+        roughness = if metallic > 0.0 { 0.0 } else { 1.0 },
     );
     let glb = glb(json.as_bytes(), &bin);
     std::fs::write(path, glb).expect("write glb");
@@ -286,6 +287,7 @@ fn a_glb_base_colour_texture_shows_in_place_times_its_factor() {
         &dir.path().join("plane.glb"),
         r#"{"wrapS": 33071, "wrapT": 33071}"#,
         &quadrant_png(),
+        0.0,
     );
     let toml = dir.path().join("plane.toml");
     std::fs::write(
@@ -297,6 +299,18 @@ fn a_glb_base_colour_texture_shows_in_place_times_its_factor() {
     assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
     // Factor ½ × sky 4.
     assert_all_integrators_show_quadrants(&scene, 2.0, "glb baseColorTexture");
+
+    // A smooth metal of that base colour mirrors the sky tinted by it: the
+    // same picture.
+    write_glb(
+        &dir.path().join("plane.glb"),
+        r#"{"wrapS": 33071, "wrapT": 33071}"#,
+        &quadrant_png(),
+        1.0,
+    );
+    let scene = Scene::load(&toml).expect("metal glb scene");
+    assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
+    assert_all_integrators_show_quadrants(&scene, 2.0, "glb metal baseColorTexture");
 }
 
 #[test]
@@ -347,7 +361,7 @@ fn bad_textures_name_their_file_and_the_problem() {
     );
     // glTF: a corrupt embedded image, an image file that is not there, a
     // data URI that is not base64.
-    write_glb(&d.join("bad.glb"), "{}", b"not a png at all");
+    write_glb(&d.join("bad.glb"), "{}", b"not a png at all", 0.0);
     let e = Scene::load(&d.join("bad.glb")).expect_err("bad glb").to_string();
     assert!(e.contains("bad.glb") && e.contains("image 0"), "{e}");
     for (name, uri, expect) in [

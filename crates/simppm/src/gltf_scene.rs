@@ -8,7 +8,7 @@
 //! and the roughness (a mirror when 0); `KHR_materials_transmission` (> 0)
 //! → glass of `KHR_materials_ior` (default 1.5) and the roughness, filtered
 //! by the base colour; emissive factor × `KHR_materials_emissive_strength` → an area
-//! light of that radiance; a diffuse material's `baseColorTexture` (sRGB,
+//! light of that radiance; a diffuse material's or a metal's `baseColorTexture` (sRGB,
 //! PNG or JPEG, in a buffer view, a data URI or a file; its sampler's wrap
 //! modes; its `texCoord` set) times the factor → textured reflectance.
 //! Numbers are radiometric in the renderer's units (no 683 lm/W). Other
@@ -114,9 +114,10 @@ pub(crate) fn load(path: &Path) -> Result<GltfScene> {
     let mut textures = Textures::default();
     let mut kd_maps = Vec::with_capacity(materials.len());
     for (m, converted) in document.materials().zip(&materials) {
-        let diffuse = converted.illumination_model == Some(2);
+        // Diffuse surfaces and metals take the base colour texture.
+        let textured = matches!(converted.illumination_model, Some(2 | 5));
         kd_maps.push(match m.pbr_metallic_roughness().base_color_texture() {
-            Some(info) if diffuse => {
+            Some(info) if textured => {
                 let index = textures.get(&info.texture(), &buffers, base, path, &mut files, &mut hash)?;
                 crate::scene::check_reflectance_texture(
                     &mut textures.decoded[index as usize],
@@ -246,8 +247,8 @@ fn material(m: &gltf::Material<'_>, path: &Path, warnings: &mut Vec<String>) -> 
             ignored.insert(format!("metallic {} (diffuse here)", pbr.metallic_factor()));
         }
     }
-    if pbr.base_color_texture().is_some() && out.illumination_model != Some(2) {
-        ignored.insert("baseColorTexture of a metal or glass (its factor is used)".to_string());
+    if pbr.base_color_texture().is_some() && out.illumination_model == Some(7) {
+        ignored.insert("baseColorTexture of glass (its factor is used)".to_string());
     }
     if pbr.metallic_roughness_texture().is_some() {
         ignored.insert("metallicRoughnessTexture".to_string());

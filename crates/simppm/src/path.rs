@@ -94,6 +94,9 @@ fn radiance(scene: &Scene, mut origin: Vec3, mut dir: Vec3, s: &mut PathSampler,
                 let kind = m.surface.specular().expect("a specular surface");
                 let e = scatter_specular(kind, m, dir, hit.shading_normal, hit.front, s.next_1d());
                 weight *= e.weight * e.radiance_scale;
+                if kind == crate::material::Specular::Mirror {
+                    weight *= scene.specular_tint(&hit);
+                }
                 dir = e.direction;
                 emission = EmissionWeight::Full;
             }

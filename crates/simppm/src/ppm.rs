@@ -219,7 +219,7 @@ fn trace_camera_path(
                 next
             }
             Surface::Mirror | Surface::Dielectric => {
-                let e = specular_event(m, &hit, dir, s);
+                let e = specular_event(scene, m, &hit, dir, s);
                 Some((e.direction, e.weight * e.radiance_scale, EmissionWeight::Full))
             }
         };
@@ -239,13 +239,18 @@ fn trace_camera_path(
 
 /// The scattering of direction `dir` at a mirror or glass `hit` of `m`.
 fn specular_event(
+    scene: &Scene,
     m: &crate::material::Material,
     hit: &crate::scene::SurfaceHit,
     dir: Vec3,
     s: &mut PathSampler,
 ) -> crate::material::SpecularEvent {
     let kind = m.surface.specular().expect("a specular surface");
-    crate::material::scatter_specular(kind, m, dir, hit.shading_normal, hit.front, s.next_1d())
+    let mut e = crate::material::scatter_specular(kind, m, dir, hit.shading_normal, hit.front, s.next_1d());
+    if kind == crate::material::Specular::Mirror {
+        e.weight *= scene.specular_tint(hit);
+    }
+    e
 }
 
 /// A camera path's glossy vertex: the light sample (weighted against the
@@ -552,7 +557,7 @@ fn trace_photon(
                 dir = b.direction;
             }
             Surface::Mirror | Surface::Dielectric => {
-                let e = specular_event(m, &hit, dir, s);
+                let e = specular_event(scene, m, &hit, dir, s);
                 let survive = e.weight.max_element().min(1.0);
                 if survive <= 0.0 || s.next_1d() >= survive {
                     return;

@@ -39,14 +39,21 @@ impl Frame {
     }
 }
 
-/// A glossy material's BSDF at `hit`: a plastic's base reflectance looked
-/// up there (its texture).
+/// A glossy material's BSDF at `hit`: a plastic's base reflectance and a
+/// metal's colour looked up there (their textures).
 pub fn bsdf_at(scene: &Scene, hit: &SurfaceHit, g: Glossy) -> Glossy {
     match g {
         Glossy::Plastic { ggx, ior, .. } => Glossy::Plastic {
             ggx,
             ior,
             kd: scene.reflectance(hit),
+        },
+        Glossy::Conductor {
+            ggx,
+            fresnel: crate::microfacet::ConductorFresnel::Schlick(f0),
+        } => Glossy::Conductor {
+            ggx,
+            fresnel: crate::microfacet::ConductorFresnel::Schlick(f0 * scene.specular_tint(hit)),
         },
         other => other,
     }

@@ -602,6 +602,19 @@ impl Scene {
         }
     }
 
+    /// A metal's colour at a hit: its texture there (a glTF base colour
+    /// texture on a metal), else white; it multiplies `ks`.
+    #[inline]
+    pub fn specular_tint(&self, hit: &SurfaceHit) -> Vec3 {
+        let m = &self.materials[hit.material as usize];
+        match (m.kd_map, m.surface) {
+            (Some(t), Surface::Mirror | Surface::Glossy(Glossy::Conductor { .. })) => {
+                self.textures[t as usize].sample(hit.uv)
+            }
+            _ => Vec3::ONE,
+        }
+    }
+
     /// The diffuse reflectance at a hit: the material's `kd`, or its
     /// texture looked up at the hit's coordinates.
     #[inline]
@@ -1093,13 +1106,18 @@ fn convert_material(
             ignored.insert(key.to_string());
         }
     }
-    if m.diffuse_texture.is_some()
-        && (kd_map.is_none()
-            || !matches!(
-                surface,
-                Surface::Diffuse | Surface::Glossy(Glossy::Plastic { .. })
-            ))
-    {
+    // Textured: diffuse surfaces and plastic bases; a glTF metal's base
+    // colour too (MTL's map_Kd is not a mirror's colour).
+    let textured = match surface {
+        Surface::Diffuse | Surface::Glossy(Glossy::Plastic { .. }) => true,
+        Surface::Mirror
+        | Surface::Glossy(Glossy::Conductor {
+            fresnel: ConductorFresnel::Schlick(_),
+            ..
+        }) => m.diffuse_texture.is_none(),
+        _ => false,
+    };
+    if m.diffuse_texture.is_some() && (kd_map.is_none() || !textured) {
         ignored.insert("map_Kd (only diffuse surfaces are textured)".to_string());
     }
     for key in m.unknown_param.keys() {
@@ -1123,12 +1141,7 @@ fn convert_material(
         ks,
         ior,
         tf,
-        kd_map: kd_map.filter(|_| {
-            matches!(
-                surface,
-                Surface::Diffuse | Surface::Glossy(Glossy::Plastic { .. })
-            )
-        }),
+        kd_map: kd_map.filter(|_| textured),
     })
 }
 
