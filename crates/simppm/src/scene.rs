@@ -808,9 +808,7 @@ pub(crate) fn check_reflectance_texture(t: &mut Texture, material: &str, warning
              receives); clamped to 1",
             t.name
         ));
-        for x in &mut t.texels {
-            *x = x.min(Vec3::ONE);
-        }
+        t.clamp_to_one();
     }
 }
 

@@ -1,8 +1,10 @@
 //! Image textures: diffuse reflectance that varies over a surface.
 //!
-//! A texture is decoded once, at load, to linear RGB: 8- and 16-bit images
-//! (PNG, JPEG) through the sRGB curve, floating-point ones (EXR, Radiance
-//! HDR) as they are. Look-ups are bilinear between texel centres, with a
+//! A texture is decoded once, at load: 8-bit images (PNG, JPEG) are kept
+//! as their sRGB bytes (3 bytes a texel, decoded through a 256-entry table
+//! at each look-up: a 4096² texture takes 48 MiB, not 192), 16-bit ones
+//! decoded through the sRGB curve to linear floats, floating-point ones (EXR,
+//! Radiance HDR) as they are. Look-ups are bilinear between texel centres, with a
 //! wrap mode per axis; coordinates are image-space `(u, v)`: `(0, 0)` the top
 //! left corner of the image, `(1, 1)` the bottom right (glTF's convention;
 //! OBJ's `vt`, whose `v` points up, is flipped when a mesh is read).
@@ -57,6 +59,21 @@ impl Wrap {
     }
 }
 
+/// A texture's texels, row 0 at the top.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Texels {
+    /// Linear RGB.
+    Linear(Vec<Vec3>),
+    /// sRGB-encoded 8-bit RGB.
+    Srgb8(Vec<[u8; 3]>),
+}
+
+/// The linear value of each sRGB-encoded byte.
+fn srgb8_table() -> &'static [f32; 256] {
+    static TABLE: std::sync::OnceLock<[f32; 256]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| std::array::from_fn(|i| srgb_to_linear(i as f32 / 255.0)))
+}
+
 /// A decoded image texture.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Texture {
@@ -66,8 +83,8 @@ pub struct Texture {
     pub width: usize,
     /// Height in texels.
     pub height: usize,
-    /// Linear RGB texels, row 0 at the top.
-    pub texels: Vec<Vec3>,
+    /// The texels.
+    pub texels: Texels,
     /// Wrap mode along `u` and along `v`.
     pub wrap: [Wrap; 2],
     /// Scale, then offset, applied to the coordinates before the look-up
@@ -95,7 +112,7 @@ impl Texture {
             name,
             width,
             height,
-            texels,
+            texels: Texels::Linear(texels),
             wrap: [Wrap::Repeat; 2],
             scale: Vec2::ONE,
             offset: Vec2::ZERO,
@@ -121,6 +138,21 @@ impl Texture {
                 message: format!("cannot read it as a texture (PNG, JPEG, Radiance HDR or EXR): {e}"),
             })?;
             use image::ColorType as C;
+            if matches!(image.color(), C::L8 | C::La8 | C::Rgb8 | C::Rgba8) {
+                let rgb = image.to_rgb8();
+                let (w, h) = rgb.dimensions();
+                if w == 0 || h == 0 {
+                    return Err(Error::Image {
+                        path: path.to_owned(),
+                        message: "the texture has no pixels".into(),
+                    });
+                }
+                let mut t = Self::from_texels(path.display().to_string(), 1, 1, vec![Vec3::ZERO]);
+                t.width = w as usize;
+                t.height = h as usize;
+                t.texels = Texels::Srgb8(rgb.pixels().map(|p| p.0).collect());
+                return Ok(t);
+            }
             let float = matches!(image.color(), C::Rgb32F | C::Rgba32F);
             let rgb = image.to_rgb32f();
             let (w, h) = rgb.dimensions();
@@ -173,15 +205,41 @@ impl Texture {
         let (xi, yi) = (x0 as i64, y0 as i64);
         let c = [self.wrap[0].texel(xi, w), self.wrap[0].texel(xi + 1, w)];
         let r = [self.wrap[1].texel(yi, h), self.wrap[1].texel(yi + 1, h)];
-        let t = |row: usize, col: usize| self.texels[row * self.width + col];
+        let t = |row: usize, col: usize| self.texel(row * self.width + col);
         let top = t(r[0], c[0]) * (1.0 - fx) + t(r[0], c[1]) * fx;
         let bottom = t(r[1], c[0]) * (1.0 - fx) + t(r[1], c[1]) * fx;
         top * (1.0 - fy) + bottom * fy
     }
 
+    /// Texel `i` (row-major), linear.
+    #[inline]
+    pub fn texel(&self, i: usize) -> Vec3 {
+        match &self.texels {
+            Texels::Linear(v) => v[i],
+            Texels::Srgb8(v) => {
+                let table = srgb8_table();
+                let [r, g, b] = v[i];
+                Vec3::new(table[r as usize], table[g as usize], table[b as usize])
+            }
+        }
+    }
+
     /// The largest texel in any channel.
     pub fn max_element(&self) -> f32 {
-        self.texels.iter().fold(0.0f32, |m, t| m.max(t.max_element()))
+        match &self.texels {
+            Texels::Linear(v) => v.iter().fold(0.0f32, |m, t| m.max(t.max_element())),
+            // At most 1 by construction.
+            Texels::Srgb8(_) => 1.0,
+        }
+    }
+
+    /// Clamps every channel of every texel to at most 1.
+    pub fn clamp_to_one(&mut self) {
+        if let Texels::Linear(v) = &mut self.texels {
+            for x in v {
+                *x = x.min(Vec3::ONE);
+            }
+        }
     }
 }
 
@@ -249,8 +307,9 @@ mod tests {
             .expect("test input");
         let t = Texture::decode(Path::new("t.png"), &png).expect("test input");
         assert_eq!((t.width, t.height), (2, 1));
-        assert!((t.texels[0] - Vec3::new(1.0, srgb_to_linear(128.0 / 255.0), 0.0)).length() < 1e-6);
-        assert!((t.texels[1].z - srgb_to_linear(64.0 / 255.0)).abs() < 1e-6);
+        assert!(matches!(t.texels, Texels::Srgb8(_)), "8-bit texels stay bytes");
+        assert!((t.texel(0) - Vec3::new(1.0, srgb_to_linear(128.0 / 255.0), 0.0)).length() < 1e-6);
+        assert!((t.texel(1).z - srgb_to_linear(64.0 / 255.0)).abs() < 1e-6);
         let bad = Texture::decode(Path::new("t.png"), b"not an image").expect_err("an error");
         assert!(bad.to_string().contains("t.png"), "{bad}");
     }
@@ -264,7 +323,7 @@ mod tests {
             .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
             .expect("encode");
         let t = Texture::decode(Path::new("t16.png"), &png).expect("16-bit png");
-        assert!((t.texels[0] - Vec3::new(1.0, srgb_to_linear(32768.0 / 65535.0), 0.0)).length() < 1e-5);
+        assert!((t.texel(0) - Vec3::new(1.0, srgb_to_linear(32768.0 / 65535.0), 0.0)).length() < 1e-5);
 
         let mut hdr = Vec::new();
         image::codecs::hdr::HdrEncoder::new(&mut hdr)
@@ -272,9 +331,9 @@ mod tests {
             .expect("encode hdr");
         let t = Texture::decode(Path::new("t.hdr"), &hdr).expect("hdr");
         assert!(
-            (t.texels[0] - Vec3::new(0.25, 0.5, 0.75)).length() < 1e-2,
+            (t.texel(0) - Vec3::new(0.25, 0.5, 0.75)).length() < 1e-2,
             "{:?}",
-            t.texels[0]
+            t.texel(0)
         );
     }
 }
