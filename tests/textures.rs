@@ -51,7 +51,7 @@ const TOP_CAMERA: &str = "eye = [0.0, 5.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\nup =
 /// Checks that each pixel of `image` away from the quadrant borders (where
 /// the bilinear filter blends neighbours over half a texel, a pixel here)
 /// shows its quadrant's reflectance times the sky's radiance `sky`.
-fn assert_shows_quadrants(image: &[[f32; 3]], sky: f32, what: &str) {
+fn assert_shows_quadrants(image: &[[f32; 3]], sky: f32, what: &str, quadrant_of: fn(usize) -> usize) {
     let mut worst = 0.0f32;
     let mut sums = [[0.0f64; 3]; 4];
     let mut counts = [0usize; 4];
@@ -60,7 +60,7 @@ fn assert_shows_quadrants(image: &[[f32; 3]], sky: f32, what: &str) {
             if matches!(i, 7 | 8) || matches!(j, 7 | 8) {
                 continue;
             }
-            let q = (j / 8) * 2 + i / 8;
+            let q = quadrant_of((j / 8) * 2 + i / 8);
             let p = image[j * 16 + i];
             for c in 0..3 {
                 let expected = linear(QUADRANTS[q][c]) * sky;
@@ -85,7 +85,12 @@ fn assert_shows_quadrants(image: &[[f32; 3]], sky: f32, what: &str) {
 }
 
 /// Renders with the three integrators and checks each shows the quadrants.
-fn assert_all_integrators_show_quadrants(scene: &Scene, sky: f32, what: &str) {
+fn assert_all_integrators_show_quadrants(
+    scene: &Scene,
+    sky: f32,
+    what: &str,
+    quadrant_of: fn(usize) -> usize,
+) {
     for (name, settings, passes) in [
         (
             "ppm --direct nee",
@@ -116,7 +121,7 @@ fn assert_all_integrators_show_quadrants(scene: &Scene, sky: f32, what: &str) {
         ),
     ] {
         let image = render(scene, settings, passes);
-        assert_shows_quadrants(&image, sky, &format!("{what}, {name}"));
+        assert_shows_quadrants(&image, sky, &format!("{what}, {name}"), quadrant_of);
     }
 }
 
@@ -140,7 +145,7 @@ fn a_map_kd_texture_shows_in_place_under_a_uniform_sky() {
     let scene = Scene::load(&toml).expect("textured scene");
     assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
     assert!(scene.files.iter().any(|f| f.ends_with("quadrants.png")));
-    assert_all_integrators_show_quadrants(&scene, 2.0, "map_Kd");
+    assert_all_integrators_show_quadrants(&scene, 2.0, "map_Kd", |q| q);
 
     // The texture's bytes are part of the scene's identity (resume checks).
     let before = scene.content_hash;
@@ -215,7 +220,7 @@ fn photon_bounces_read_the_texture_a_textured_furnace() {
 /// The same plane as a `.glb`: the PNG in the binary chunk, a sampler that
 /// clamps, coordinates in TEXCOORD_1 as the material's `texCoord` says
 /// (TEXCOORD_0 holds nonsense), a base colour factor of ½ on top.
-fn write_glb(path: &Path, sampler: &str, png: &[u8], metallic: f32) {
+fn write_glb(path: &Path, sampler: &str, png: &[u8], metallic: f32, info_extra: &str) {
     let mut bin = Vec::new();
     for p in [
         [-1.0f32, 0.0, -1.0],
@@ -253,7 +258,7 @@ fn write_glb(path: &Path, sampler: &str, png: &[u8], metallic: f32) {
   "scenes": [{{"nodes": [0]}}],
   "nodes": [{{"name": "plane", "mesh": 0}}],
   "meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0, "TEXCOORD_1": 1, "TEXCOORD_0": 2}}, "indices": 3, "material": 0}}]}}],
-  "materials": [{{"name": "tex", "pbrMetallicRoughness": {{"baseColorFactor": [0.5, 0.5, 0.5, 1.0], "baseColorTexture": {{"index": 0, "texCoord": 1}}, "metallicFactor": {metallic}, "roughnessFactor": {roughness}}}}}],
+  "materials": [{{"name": "tex", "pbrMetallicRoughness": {{"baseColorFactor": [0.5, 0.5, 0.5, 1.0], "baseColorTexture": {{"index": 0, "texCoord": 1{info_extra}}}, "metallicFactor": {metallic}, "roughnessFactor": {roughness}}}}}],
   "textures": [{{"source": 0, "sampler": 0}}],
   "samplers": [{sampler}],
   "images": [{{"bufferView": 4, "mimeType": "image/png"}}],
@@ -288,6 +293,7 @@ fn a_glb_base_colour_texture_shows_in_place_times_its_factor() {
         r#"{"wrapS": 33071, "wrapT": 33071}"#,
         &quadrant_png(),
         0.0,
+        "",
     );
     let toml = dir.path().join("plane.toml");
     std::fs::write(
@@ -298,7 +304,7 @@ fn a_glb_base_colour_texture_shows_in_place_times_its_factor() {
     let scene = Scene::load(&toml).expect("glb scene");
     assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
     // Factor ½ × sky 4.
-    assert_all_integrators_show_quadrants(&scene, 2.0, "glb baseColorTexture");
+    assert_all_integrators_show_quadrants(&scene, 2.0, "glb baseColorTexture", |q| q);
 
     // A smooth metal of that base colour mirrors the sky tinted by it: the
     // same picture.
@@ -307,10 +313,25 @@ fn a_glb_base_colour_texture_shows_in_place_times_its_factor() {
         r#"{"wrapS": 33071, "wrapT": 33071}"#,
         &quadrant_png(),
         1.0,
+        "",
     );
     let scene = Scene::load(&toml).expect("metal glb scene");
     assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
-    assert_all_integrators_show_quadrants(&scene, 2.0, "glb metal baseColorTexture");
+    assert_all_integrators_show_quadrants(&scene, 2.0, "glb metal baseColorTexture", |q| q);
+
+    // KHR_texture_transform: turned half a turn about (0, 0) and moved
+    // back by (1, 1), the image shows upside down: each quadrant shows the
+    // opposite one.
+    write_glb(
+        &dir.path().join("plane.glb"),
+        r#"{"wrapS": 33071, "wrapT": 33071}"#,
+        &quadrant_png(),
+        0.0,
+        r#", "extensions": {"KHR_texture_transform": {"rotation": 3.14159265, "offset": [1.0, 1.0]}}"#,
+    );
+    let scene = Scene::load(&toml).expect("transformed glb scene");
+    assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
+    assert_all_integrators_show_quadrants(&scene, 2.0, "glb KHR_texture_transform", |q| 3 - q);
 }
 
 #[test]
@@ -361,7 +382,7 @@ fn bad_textures_name_their_file_and_the_problem() {
     );
     // glTF: a corrupt embedded image, an image file that is not there, a
     // data URI that is not base64.
-    write_glb(&d.join("bad.glb"), "{}", b"not a png at all", 0.0);
+    write_glb(&d.join("bad.glb"), "{}", b"not a png at all", 0.0, "");
     let e = Scene::load(&d.join("bad.glb")).expect_err("bad glb").to_string();
     assert!(e.contains("bad.glb") && e.contains("image 0"), "{e}");
     for (name, uri, expect) in [

@@ -51,8 +51,9 @@ pub(crate) struct GltfScene {
 }
 
 /// Extensions whose absence would change the look, that simppm reads.
-const SUPPORTED_REQUIRED: [&str; 4] = [
+const SUPPORTED_REQUIRED: [&str; 5] = [
     "KHR_lights_punctual",
+    "KHR_texture_transform",
     "KHR_materials_transmission",
     "KHR_materials_ior",
     "KHR_materials_emissive_strength",
@@ -118,7 +119,7 @@ pub(crate) fn load(path: &Path) -> Result<GltfScene> {
         let textured = matches!(converted.illumination_model, Some(2 | 5));
         kd_maps.push(match m.pbr_metallic_roughness().base_color_texture() {
             Some(info) if textured => {
-                let index = textures.get(&info.texture(), &buffers, base, path, &mut files, &mut hash)?;
+                let index = textures.get(&info, &buffers, base, path, &mut files, &mut hash)?;
                 crate::scene::check_reflectance_texture(
                     &mut textures.decoded[index as usize],
                     &converted.name,
@@ -272,27 +273,59 @@ fn material(m: &gltf::Material<'_>, path: &Path, warnings: &mut Vec<String>) -> 
     out
 }
 
-/// The textures decoded so far: each glTF texture (image and sampler) once.
+/// The textures decoded so far: each glTF texture (image and sampler) with
+/// each `KHR_texture_transform` once.
 #[derive(Default)]
 struct Textures {
     decoded: Vec<Texture>,
-    /// glTF texture index of each of `decoded`.
-    of: Vec<usize>,
+    /// glTF texture index and transform (offset, rotation, scale bits) of
+    /// each of `decoded`.
+    of: Vec<(usize, [u32; 5])>,
 }
 
 impl Textures {
-    /// The index (in `decoded`) of glTF texture `t`, decoding its image.
+    /// The index (in `decoded`) of the texture `info` names, with its
+    /// transform, decoding its image.
     fn get(
         &mut self,
-        t: &gltf::Texture<'_>,
+        info: &gltf::texture::Info<'_>,
         buffers: &[gltf::buffer::Data],
         base: &Path,
         path: &Path,
         files: &mut Vec<PathBuf>,
         hash: &mut u64,
     ) -> Result<u32> {
-        if let Some(k) = self.of.iter().position(|&i| i == t.index()) {
+        let t = info.texture();
+        let (offset, rotation, scale) = match info.texture_transform() {
+            Some(x) => (x.offset(), x.rotation(), x.scale()),
+            None => ([0.0; 2], 0.0, [1.0; 2]),
+        };
+        let key = (
+            t.index(),
+            [offset[0], offset[1], rotation, scale[0], scale[1]].map(f32::to_bits),
+        );
+        if ![offset[0], offset[1], rotation, scale[0], scale[1]]
+            .iter()
+            .all(|v| v.is_finite())
+        {
+            return Err(Error::Gltf {
+                path: path.to_owned(),
+                message: format!(
+                    "texture {}: KHR_texture_transform has a non-finite value",
+                    t.index()
+                ),
+            });
+        }
+        if let Some(k) = self.of.iter().position(|k| *k == key) {
             return Ok(k as u32);
+        }
+        if let Some(k) = self.of.iter().position(|k| k.0 == t.index()) {
+            // The same image under another transform.
+            let mut texture = self.decoded[k].clone();
+            (texture.offset, texture.rotation, texture.scale) = (offset.into(), rotation, scale.into());
+            self.decoded.push(texture);
+            self.of.push(key);
+            return Ok(self.decoded.len() as u32 - 1);
         }
         let err = |message: String| Error::Gltf {
             path: path.to_owned(),
@@ -336,8 +369,9 @@ impl Textures {
         };
         let sampler = t.sampler();
         texture.wrap = [wrap(sampler.wrap_s()), wrap(sampler.wrap_t())];
+        (texture.offset, texture.rotation, texture.scale) = (offset.into(), rotation, scale.into());
         self.decoded.push(texture);
-        self.of.push(t.index());
+        self.of.push(key);
         Ok(self.decoded.len() as u32 - 1)
     }
 }
@@ -497,7 +531,11 @@ fn visit(
                 .material()
                 .pbr_metallic_roughness()
                 .base_color_texture()
-                .map(|info| info.tex_coord());
+                .map(|info| {
+                    info.texture_transform()
+                        .and_then(|x| x.tex_coord())
+                        .unwrap_or(info.tex_coord())
+                });
             let texcoords: Vec<f32> = match set.and_then(|set| reader.read_tex_coords(set)) {
                 Some(t) => t.into_f32().flat_map(|[u, v]| [u, 1.0 - v]).collect(),
                 None => Vec::new(),

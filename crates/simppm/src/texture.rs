@@ -87,9 +87,12 @@ pub struct Texture {
     pub texels: Texels,
     /// Wrap mode along `u` and along `v`.
     pub wrap: [Wrap; 2],
-    /// Scale, then offset, applied to the coordinates before the look-up
-    /// (OBJ's `-s` and `-o`).
+    /// Scale, then rotation, then offset, applied to the coordinates before
+    /// the look-up (OBJ's `-s` and `-o`; glTF's `KHR_texture_transform`).
     pub scale: Vec2,
+    /// See [`Texture::scale`]: radians, glTF's sense (`u' = cos·u + sin·v`,
+    /// `v' = −sin·u + cos·v`).
+    pub rotation: f32,
     /// See [`Texture::scale`].
     pub offset: Vec2,
 }
@@ -115,6 +118,7 @@ impl Texture {
             texels: Texels::Linear(texels),
             wrap: [Wrap::Repeat; 2],
             scale: Vec2::ONE,
+            rotation: 0.0,
             offset: Vec2::ZERO,
         }
     }
@@ -195,7 +199,14 @@ impl Texture {
     /// [`Texture::scale`] and [`Texture::offset`]); a non-finite coordinate
     /// reads `(0, 0)`.
     pub fn sample(&self, uv: Vec2) -> Vec3 {
-        let uv = uv * self.scale + self.offset;
+        let uv = uv * self.scale;
+        let uv = if self.rotation == 0.0 {
+            uv
+        } else {
+            let (sin, cos) = self.rotation.sin_cos();
+            Vec2::new(cos * uv.x + sin * uv.y, -sin * uv.x + cos * uv.y)
+        };
+        let uv = uv + self.offset;
         let uv = if uv.is_finite() { uv } else { Vec2::ZERO };
         let x = self.wrap[0].reduce(uv.x) * self.width as f32 - 0.5;
         let y = self.wrap[1].reduce(uv.y) * self.height as f32 - 0.5;
