@@ -306,3 +306,10 @@ fn light_pdf_is_the_density_light_samples_are_drawn_with() {
     }
     assert!(area > 50 && sky > 50, "{area} lamp and {sky} sky samples");
 }
+
+#[test]
+fn the_glossy_box_example_loads_without_warnings() {
+    let toml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glossy-box/glossy-box.toml");
+    let scene = Scene::load(&toml).expect("glossy-box");
+    assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
+}

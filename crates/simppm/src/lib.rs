@@ -1,7 +1,9 @@
 //! simppm: a progressive photon mapping renderer for OBJ/MTL and glTF 2.0
 //! scenes lit by emissive triangles, point, spot and directional lights and
-//! an environment, built around the simultaneous hierarchical range
-//! search of [`simppm_search`] (breadth-first by [`simppm_scheduler`]).
+//! an environment, with Lambertian, plastic, mirror, rough metal and
+//! (rough) glass surfaces ([`material`], [`microfacet`]) and image textures
+//! ([`texture`]), built around the simultaneous hierarchical range search
+//! of [`simppm_search`] (breadth-first by [`simppm_scheduler`]).
 //!
 //! One pass ([`render::Renderer::render_pass`]): query locations from the
 //! camera ([`ppm::camera_pass`]), photons from the lights
