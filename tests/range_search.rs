@@ -4,7 +4,10 @@
 
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
-use simppm_search::{brute_force_pairs, brute_force_radiance, pairs, radiance, Photon, Query, SearchParams};
+use simppm_search::{
+    brute_force_pairs, brute_force_radiance, pairs, radiance, whole_pass_pairs, whole_pass_radiance, Photon,
+    Query, SearchParams,
+};
 
 fn random_point(rng: &mut Pcg64, lo: f32, hi: f32) -> [f32; 3] {
     [
@@ -70,6 +73,30 @@ fn check(queries: &[Query], photons: &[Photon], params: &SearchParams) {
     let oracle = brute_force_radiance(queries, photons, params.radius);
     assert_eq!(rad, oracle, "recursive radiance differs from brute force");
     assert_eq!(rstats.pairs_in_range, total);
+
+    // Small blocks: each query's sum carries over many blocks.
+    let small = SearchParams {
+        block_photons: 97,
+        ..params.clone()
+    };
+    let (got, stats) = pairs(queries, photons, &small);
+    assert_eq!(
+        got, expected,
+        "pairs with blocks of 97 photons differ from brute force"
+    );
+    assert_eq!(stats.pairs_in_range, total);
+    let (rad, _) = radiance(queries, photons, &small);
+    assert_eq!(
+        rad, oracle,
+        "radiance with blocks of 97 photons differs from brute force"
+    );
+
+    // The whole-pass form.
+    let (got, stats) = whole_pass_pairs(queries, photons, params);
+    assert_eq!(got, expected, "whole-pass pairs differ from brute force");
+    assert_eq!(stats.pairs_in_range, total);
+    let (rad, _) = whole_pass_radiance(queries, photons, params);
+    assert_eq!(rad, oracle, "whole-pass radiance differs from brute force");
 }
 
 #[test]

@@ -1206,7 +1206,7 @@ mod tests {
         params: &BfsParams,
     ) -> BfsOutput {
         let out = search(backend, queries, photons, params, None).expect("cpu");
-        let (want, stats) = simppm_search::radiance(queries, photons, &params.search);
+        let (want, stats) = simppm_search::whole_pass_radiance(queries, photons, &params.search);
         // Same photons, same order, same arithmetic: bit-identical sums.
         assert_eq!(out.radiance, want);
         let pairs = simppm_search::brute_force_pairs(queries, photons, params.search.radius);

@@ -18,6 +18,7 @@ mod layout;
 pub mod peers;
 mod photons;
 mod recursive;
+mod streamed;
 pub mod twins;
 
 pub use geometry::Aabb;
@@ -29,6 +30,7 @@ pub use layout::{
 use photons::LeafPhotons;
 use recursive::Leaf;
 use std::f32::consts::PI;
+use streamed::Accumulate;
 
 /// Tuning of the recursive search.
 #[derive(Clone, Debug, PartialEq)]
@@ -47,8 +49,12 @@ pub struct SearchParams {
     /// Terminate: a node becomes a leaf once this many levels in a row have
     /// shed no photon (splitting has stopped paying off).
     pub stall_levels: u32,
-    /// Nodes with at least this many queries run their two halves in parallel.
+    /// Nodes with at least this many queries run their two halves in
+    /// parallel (the whole-pass form).
     pub parallel_min_queries: usize,
+    /// Photons per block of the streamed form ([`radiance`]): its memory is
+    /// about this many 16-byte records per level of the current path.
+    pub block_photons: usize,
 }
 
 impl SearchParams {
@@ -66,6 +72,7 @@ impl SearchParams {
             leaf_extent: 1.25,
             stall_levels: 3,
             parallel_min_queries: 1024,
+            block_photons: streamed::BLOCK,
         }
     }
 }
@@ -189,19 +196,40 @@ struct RadianceLeaf<'a> {
     norm: f32,
 }
 
-impl Leaf for RadianceLeaf<'_> {
-    type Out = [f32; 3];
-    fn run(&self, queries: &[u32], out: &mut [[f32; 3]], leaf: &LeafPhotons, stats: &mut LeafStats) {
+impl<'a> RadianceLeaf<'a> {
+    fn new(queries: &'a [Query], photons: &'a [Photon], r: f32) -> Self {
+        Self {
+            queries,
+            photons,
+            r2: r * r,
+            norm: kernel_normalization(r),
+        }
+    }
+}
+
+impl RadianceLeaf<'_> {
+    /// Adds to each of the leaf's queries' flux sums (`sums`, at the
+    /// positions of `queries`) the flux of the leaf photons in range that it
+    /// accepts, in photon order.
+    fn add_flux<'q>(
+        &self,
+        queries: impl ExactSizeIterator<Item = &'q Query>,
+        sums: &mut [[f32; 3]],
+        leaf: &LeafPhotons,
+        stats: &mut LeafStats,
+    ) {
         let photons = leaf.indices();
+        let n = queries.len();
         // Each leaf photon's direction, decoded normal, depth and flux,
         // gathered once: a photon is typically in range of several of the
         // leaf's queries, and the gather by index is a cache miss.
         // (Measured alternatives: a spatial order of this data costs more
         // per search than it saves late in a render; a branch-free lane loop
         // is slower than visiting the hits.)
-        let shading: Vec<Shading> = photons
-            .iter()
-            .map(|&i| {
+        SHADING.with(|shading| {
+            let mut shading = shading.borrow_mut();
+            shading.clear();
+            shading.extend(photons.iter().map(|&i| {
                 let p = &self.photons[i as usize];
                 Shading {
                     direction: p.direction,
@@ -209,11 +237,22 @@ impl Leaf for RadianceLeaf<'_> {
                     depth: p.depth,
                     flux: p.flux,
                 }
-            })
-            .collect();
-        for (qi, o) in queries.iter().zip(out.iter_mut()) {
-            let q = &self.queries[*qi as usize];
-            let mut flux = [0.0f32; 3];
+            }));
+            self.add_shaded(queries, sums, leaf, &shading, stats);
+        });
+        stats.pairs_tested += (n * photons.len()) as u64;
+    }
+
+    /// [`Self::add_flux`] with the leaf photons' shading gathered.
+    fn add_shaded<'q>(
+        &self,
+        queries: impl Iterator<Item = &'q Query>,
+        sums: &mut [[f32; 3]],
+        leaf: &LeafPhotons,
+        shading: &[Shading],
+        stats: &mut LeafStats,
+    ) {
+        for (q, flux) in queries.zip(sums.iter_mut()) {
             let mut hits = 0u64;
             // Same order and arithmetic as `gather` (and `accepts`):
             // bit-identical sums.
@@ -231,9 +270,26 @@ impl Leaf for RadianceLeaf<'_> {
                 }
             });
             stats.pairs_in_range += hits;
-            *o = radiance_of(q, flux, self.norm);
         }
-        stats.pairs_tested += (queries.len() * photons.len()) as u64;
+    }
+}
+
+impl Leaf for RadianceLeaf<'_> {
+    type Out = [f32; 3];
+    fn run(&self, queries: &[u32], out: &mut [[f32; 3]], leaf: &LeafPhotons, stats: &mut LeafStats) {
+        out.fill([0.0; 3]);
+        let qs = queries.iter().map(|&i| &self.queries[i as usize]);
+        self.add_flux(qs, out, leaf, stats);
+        for (qi, o) in queries.iter().zip(out.iter_mut()) {
+            *o = radiance_of(&self.queries[*qi as usize], *o, self.norm);
+        }
+    }
+}
+
+impl Accumulate for RadianceLeaf<'_> {
+    type Acc = [f32; 3];
+    fn run(&self, queries: &[Query], acc: &mut [[f32; 3]], leaf: &LeafPhotons, stats: &mut LeafStats) {
+        self.add_flux(queries.iter(), acc, leaf, stats);
     }
 }
 
@@ -246,6 +302,8 @@ struct Shading {
 }
 
 thread_local! {
+    /// The current leaf's photons' shading (a leaf does not recurse).
+    static SHADING: std::cell::RefCell<Vec<Shading>> = const { std::cell::RefCell::new(Vec::new()) };
     /// One query's leaf photons in range (a leaf does not recurse: one list
     /// per thread, reused).
     static HITS: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
@@ -256,40 +314,96 @@ struct PairsLeaf<'a> {
     r2: f32,
 }
 
-impl Leaf for PairsLeaf<'_> {
-    type Out = Vec<u32>;
-    fn run(&self, queries: &[u32], out: &mut [Vec<u32>], leaf: &LeafPhotons, stats: &mut LeafStats) {
+impl PairsLeaf<'_> {
+    /// Appends to each query's list the leaf photons in range, ascending.
+    fn add_pairs<'q>(
+        &self,
+        queries: impl ExactSizeIterator<Item = &'q Query>,
+        lists: &mut [Vec<u32>],
+        leaf: &LeafPhotons,
+        stats: &mut LeafStats,
+    ) {
         let photons = leaf.indices();
-        for (qi, o) in queries.iter().zip(out.iter_mut()) {
-            let q = &self.queries[*qi as usize];
+        let n = queries.len();
+        for (q, o) in queries.zip(lists.iter_mut()) {
+            let before = o.len();
             leaf.for_each_in_range(q.position, self.r2, |k| o.push(photons[k]));
-            stats.pairs_in_range += o.len() as u64;
+            stats.pairs_in_range += (o.len() - before) as u64;
         }
-        stats.pairs_tested += (queries.len() * photons.len()) as u64;
+        stats.pairs_tested += (n * photons.len()) as u64;
     }
 }
 
-/// Per-query radiance by the recursive simultaneous search:
+impl Leaf for PairsLeaf<'_> {
+    type Out = Vec<u32>;
+    fn run(&self, queries: &[u32], out: &mut [Vec<u32>], leaf: &LeafPhotons, stats: &mut LeafStats) {
+        let qs = queries.iter().map(|&i| &self.queries[i as usize]);
+        self.add_pairs(qs, out, leaf, stats);
+    }
+}
+
+impl Accumulate for PairsLeaf<'_> {
+    type Acc = Vec<u32>;
+    fn run(&self, queries: &[Query], acc: &mut [Vec<u32>], leaf: &LeafPhotons, stats: &mut LeafStats) {
+        self.add_pairs(queries.iter(), acc, leaf, stats);
+    }
+}
+
+/// Per-query radiance by the recursive simultaneous search with photons
+/// streamed through it in blocks (the renderer's CPU path):
 /// `filter · Σ φp / (π r²)` over the photons closer than `r` that the query
-/// accepts ([`accepts`]).
+/// accepts ([`accepts`]), summed in photon order (bit for bit
+/// [`brute_force_radiance`]). Memory is bounded by the block, not the pass.
 pub fn radiance(
     queries: &[Query],
     photons: &[Photon],
     params: &SearchParams,
 ) -> (Vec<[f32; 3]>, SearchStats) {
-    let r = params.radius;
-    let leaf = RadianceLeaf {
-        queries,
-        photons,
-        r2: r * r,
-        norm: kernel_normalization(r),
-    };
-    recursive::search(queries, photons, params, leaf)
+    let leaf = RadianceLeaf::new(queries, photons, params.radius);
+    let (sums, stats) = streamed::search(queries, photons, params, &leaf);
+    if stats.pairs_in_range == 0 {
+        // Nothing gathered (also: no radius, where the normalisation is
+        // not finite).
+        return (vec![[0.0; 3]; queries.len()], stats);
+    }
+    let radiance = queries
+        .iter()
+        .zip(sums)
+        .map(|(q, flux)| radiance_of(q, flux, leaf.norm))
+        .collect();
+    (radiance, stats)
 }
 
-/// Per-query photon indices in range (ascending) by the recursive search: the
-/// canonical form that tests compare with [`brute_force_pairs`].
+/// Per-query photon indices in range (ascending) by the streamed recursive
+/// search: the canonical form that tests compare with [`brute_force_pairs`].
 pub fn pairs(queries: &[Query], photons: &[Photon], params: &SearchParams) -> (Vec<Vec<u32>>, SearchStats) {
+    let r = params.radius;
+    let leaf = PairsLeaf { queries, r2: r * r };
+    streamed::search(queries, photons, params, &leaf)
+}
+
+/// [`radiance`] by the recursive search over the whole pass at once: every
+/// level clips all the photons the level holds (the tree, stall rule
+/// included, that the breadth-first form mirrors node for node).
+pub fn whole_pass_radiance(
+    queries: &[Query],
+    photons: &[Photon],
+    params: &SearchParams,
+) -> (Vec<[f32; 3]>, SearchStats) {
+    recursive::search(
+        queries,
+        photons,
+        params,
+        RadianceLeaf::new(queries, photons, params.radius),
+    )
+}
+
+/// [`pairs`] by the whole-pass recursive search ([`whole_pass_radiance`]).
+pub fn whole_pass_pairs(
+    queries: &[Query],
+    photons: &[Photon],
+    params: &SearchParams,
+) -> (Vec<Vec<u32>>, SearchStats) {
     let r = params.radius;
     let leaf = PairsLeaf { queries, r2: r * r };
     recursive::search(queries, photons, params, leaf)

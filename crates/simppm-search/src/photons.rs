@@ -106,14 +106,17 @@ impl Appender {
 }
 
 /// A box as two SIMD corners, for [`Aabb::contains`] on records.
-#[derive(Clone, Copy)]
-struct Bounds {
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Bounds {
     min: Vec4,
     max: Vec4,
 }
 
+/// A node's reach (its query box grown by r) as the clipping tests it.
+pub(crate) type Reach = Bounds;
+
 impl Bounds {
-    fn of(b: &Aabb) -> Self {
+    pub(crate) fn of(b: &Aabb) -> Self {
         // The fourth lane (the index) is masked off in `contains`.
         Self {
             min: Vec4::new(b.min[0], b.min[1], b.min[2], 0.0),
@@ -123,7 +126,7 @@ impl Bounds {
 
     /// Exactly [`Aabb::contains`] of the record's position (closed box).
     #[inline(always)]
-    fn contains(&self, r: Vec4) -> bool {
+    pub(crate) fn contains(&self, r: Vec4) -> bool {
         (r.cmpge(self.min) & r.cmple(self.max)).bitmask() & 0b111 == 0b111
     }
 }
@@ -207,6 +210,16 @@ impl NodePhotons {
             f(&leaf)
         })
     }
+}
+
+/// Runs `f` on the photons of `records` as a leaf list (the thread's leaf
+/// scratch).
+pub(crate) fn with_leaf<T>(records: &[[f32; 4]], f: impl FnOnce(&LeafPhotons) -> T) -> T {
+    LEAF.with(|leaf| {
+        let mut leaf = leaf.borrow_mut();
+        leaf.fill(std::iter::once(records), records.len());
+        f(&leaf)
+    })
 }
 
 /// Lanes of the leaf's distance loop (a multiple of every SIMD width in use).

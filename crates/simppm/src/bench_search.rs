@@ -18,8 +18,12 @@ use std::time::Instant;
 /// A search method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
-    /// The recursive simultaneous search (the renderer's CPU path).
+    /// The recursive simultaneous search, photons streamed in blocks (the
+    /// renderer's CPU path).
     Recursive,
+    /// The recursive simultaneous search over the whole pass at once (the
+    /// tree the breadth-first form mirrors).
+    WholePass,
     /// The breadth-first simultaneous search on the CPU (the kernels' twins).
     BfsCpu,
     /// The breadth-first simultaneous search on Vulkan.
@@ -34,8 +38,9 @@ pub enum Method {
 
 impl Method {
     /// Every method, in table order.
-    pub const ALL: [Method; 6] = [
+    pub const ALL: [Method; 7] = [
         Method::Recursive,
+        Method::WholePass,
         Method::BfsCpu,
         Method::Vulkan,
         Method::Grid,
@@ -47,6 +52,7 @@ impl Method {
     pub fn name(self) -> &'static str {
         match self {
             Method::Recursive => "recursive",
+            Method::WholePass => "whole-pass",
             Method::BfsCpu => "bfs-cpu",
             Method::Vulkan => "vulkan",
             Method::Grid => "grid",
@@ -226,6 +232,10 @@ fn run_simultaneous(
     match method {
         Method::Recursive => {
             let (radiance, stats) = simppm_search::radiance(&case.queries, &case.photons, params);
+            Ok((stats, 0, Some(digest(&radiance))))
+        }
+        Method::WholePass => {
+            let (radiance, stats) = simppm_search::whole_pass_radiance(&case.queries, &case.photons, params);
             Ok((stats, 0, Some(digest(&radiance))))
         }
         Method::BfsCpu => {

@@ -95,7 +95,7 @@ struct BenchSearchArgs {
     /// Query counts of the synthetic cases.
     #[arg(long, value_delimiter = ',', default_values_t = [65536usize])]
     synthetic_queries: Vec<usize>,
-    /// Methods: recursive, bfs-cpu, vulkan, grid, kdtree, brute-force (the last only where
+    /// Methods: recursive, whole-pass, bfs-cpu, vulkan, grid, kdtree, brute-force (the last only where
     /// queries x photons is at most 2e10).
     #[arg(long, value_delimiter = ',', default_values_t = ["recursive".to_string(), "bfs-cpu".to_string(),
         "vulkan".to_string(), "grid".to_string(), "kdtree".to_string()])]

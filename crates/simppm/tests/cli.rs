@@ -280,7 +280,7 @@ fn warnings_name_what_is_left_out() {
     #[cfg(feature = "bench")]
     c.fails(
         &["bench-search", "--methods", "octree"],
-        &["unknown method \"octree\" (there are: recursive, bfs-cpu, vulkan, grid, kdtree, brute-force)"],
+        &["unknown method \"octree\" (there are: recursive, whole-pass, bfs-cpu, vulkan, grid, kdtree, brute-force)"],
     );
 }
 

@@ -1,0 +1,516 @@
+//! The recursive search with photons streamed through it in blocks: the
+//! renderer's CPU path.
+//!
+//! Algorithm 1 of the seed as [`crate::recursive`] runs it, with its two
+//! halves separated in time. The query half (partition the set by a plane,
+//! recurse) depends on the queries alone, so it runs **once per pass**: it
+//! builds the hierarchy (each node its query range and its query box grown
+//! by r). The photon half (clip the node's photons to each child's reach,
+//! replicating where reaches overlap; brute-force the leaves) then runs
+//! **per block** of [`BLOCK`] photons, depth-first down that hierarchy.
+//!
+//! - **Bounded memory.** What is alive at any time is one block's lists
+//!   along the current path (and the waiting siblings'), a few MiB per
+//!   thread whatever the photon count; the whole-pass form holds every
+//!   photon once per level survived.
+//! - **Cache-resident levels.** A block's lists fit in the core's L2/L3, so
+//!   the levels below the root move records within the cache instead of
+//!   streaming the whole pass through memory once per level.
+//! - **Fewer passes.** A node's children are its descendants
+//!   [`FANOUT_LEVELS`] binary levels down (up to four): one pass over a
+//!   list writes the lists of all of them.
+//! - **The same sums.** Blocks run in photon order and each leaf receives a
+//!   block's photons in ascending order, so every query's running sum adds
+//!   its photons in index order, exactly as the brute-force oracle does:
+//!   the result is bit for bit the oracle's whatever the tree, the block
+//!   size or the thread count.
+//! - **Threads share each block.** The block's top levels are split on the
+//!   calling thread down to subtrees holding at most a
+//!   [`JOBS_PER_THREAD`]-th of a thread's share (jobs); rayon runs the jobs,
+//!   each depth-first on its thread's scratch. Jobs own disjoint query
+//!   ranges, so no accumulator is shared.
+//!
+//! Terminate depends on queries only (the whole-pass form also stops a node
+//! whose clipping shed no photon three levels in a row; here no photon is
+//! known when the tree is built): a node is a leaf when it has few queries
+//! within the leaf extent (as in every form), or when splitting it could not
+//! pay — its query box so small against r that its children's reaches would
+//! keep nearly all its photons (see [`split_pays`]).
+
+use crate::geometry::Aabb;
+use crate::photons::{with_leaf, LeafPhotons, Reach};
+use crate::{LeafStats, SearchParams, SearchStats};
+use crate::{Photon, Query};
+use glam::Vec4;
+use std::cell::RefCell;
+
+/// What a leaf does with its queries and one block's photons: adds, in
+/// photon order, what each photon in range contributes to each query's
+/// accumulator.
+pub(crate) trait Accumulate: Sync {
+    /// One query's running state (a flux sum, a photon list).
+    type Acc: Send + Default + Clone;
+    /// Handles one leaf's share of one block. `queries` are the leaf's
+    /// queries (copies in tree order), `acc` their accumulators at the same
+    /// positions, `photons` the block's photons within the leaf's reach
+    /// (indices ascending).
+    fn run(&self, queries: &[Query], acc: &mut [Self::Acc], photons: &LeafPhotons, stats: &mut LeafStats);
+}
+
+/// Photons per block by default (128K photons: 2 MiB of records at the
+/// root; [`SearchParams::block_photons`]).
+pub const BLOCK: usize = 1 << 17;
+
+/// Binary levels of the query partition collapsed into one node: a node's
+/// children are its descendants this many levels down, so one pass over a
+/// node's photons writes the lists of up to 2^FANOUT_LEVELS children.
+pub const FANOUT_LEVELS: u32 = 2;
+
+/// Cost of moving one photon record one level down, in pair tests (the
+/// unit of a leaf's brute force), for [`split_pays`].
+const MOVE_COST: f32 = 4.0;
+
+/// Deepest node (a guard: midpoint splits halve a box, so only degenerate
+/// floating-point inputs come near it).
+const MAX_DEPTH: u32 = 96;
+
+/// Jobs per thread per block: a block's work is cut into subtrees of at
+/// most `block / (JOBS_PER_THREAD · threads)` photons, shared out by rayon.
+const JOBS_PER_THREAD: usize = 8;
+
+/// A node whose photons in this block times its queries are at most this
+/// many is brute-forced as a leaf for the block.
+const EARLY_LEAF_PAIRS: usize = 256;
+
+/// Most children of a node.
+const MAX_CHILDREN: usize = 1 << 3;
+
+/// One node of the query hierarchy.
+#[derive(Clone, Debug)]
+struct Node {
+    /// Its query box grown by r: the photons it keeps.
+    reach: Reach,
+    /// Its children, `nodes[children]` (empty for a leaf).
+    children: std::ops::Range<u32>,
+    /// Its queries, `order[queries]`.
+    queries: std::ops::Range<u32>,
+    /// Levels below the root (in collapsed levels).
+    depth: u32,
+}
+
+impl Node {
+    fn is_leaf(&self) -> bool {
+        self.children.is_empty()
+    }
+
+    fn query_count(&self) -> usize {
+        (self.queries.end - self.queries.start) as usize
+    }
+}
+
+/// The query hierarchy of one pass.
+struct Tree {
+    nodes: Vec<Node>,
+    /// Query indices, each node's a contiguous range.
+    order: Vec<u32>,
+    /// The queries in that order: a leaf reads its queries once per block,
+    /// from consecutive memory instead of a cache miss each.
+    queries: Vec<Query>,
+}
+
+/// Whether splitting a node of `n` queries whose query box has longest
+/// extent `e` can pay for itself with photons spread evenly over its reach
+/// (radius `r`): each child keeps the fraction `f = (e/2 + 2r) / (e + 2r)`
+/// of them, so the split trades `n·(1 − f)` fewer pair tests per photon for
+/// `2f` record moves.
+fn split_pays(n: usize, e: f32, r: f32) -> bool {
+    let f = (0.5 * e + 2.0 * r) / (e + 2.0 * r);
+    n as f32 * (1.0 - f) > 2.0 * f * MOVE_COST
+}
+
+struct Builder<'a> {
+    positions: &'a [[f32; 3]],
+    params: &'a SearchParams,
+    nodes: Vec<Node>,
+}
+
+impl Builder<'_> {
+    /// Whether a node of these queries (box `bounds`) is a leaf.
+    fn is_leaf(&self, n: usize, bounds: &Aabb, depth: u32) -> bool {
+        let (_, e) = bounds.longest_axis();
+        let p = self.params;
+        n <= 1
+            || e <= 0.0
+            || depth >= MAX_DEPTH
+            || (n <= p.leaf_queries && e <= p.leaf_extent_limit())
+            || !split_pays(n, e, p.radius)
+    }
+
+    fn bounds_of(&self, qs: &[u32]) -> Aabb {
+        Aabb::of_points(qs.iter().map(|&q| self.positions[q as usize]))
+    }
+
+    /// Builds the node of queries `order` (positions `base..` of the whole
+    /// order), box `bounds`, with its subtree.
+    fn build(&mut self, order: &mut [u32], base: u32, bounds: Aabb, depth: u32) -> Node {
+        let n = order.len() as u32;
+        let mut node = Node {
+            reach: Reach::of(&bounds.grown_conservatively(self.params.radius)),
+            children: 0..0,
+            queries: base..base + n,
+            depth,
+        };
+        if self.is_leaf(order.len(), &bounds, depth) {
+            return node;
+        }
+        // The pieces FANOUT_LEVELS binary levels down (a piece that is a
+        // leaf stops splitting): (start, length, box).
+        let mut pieces = vec![(0usize, order.len(), bounds)];
+        for level in 0..FANOUT_LEVELS {
+            let mut next = Vec::with_capacity(2 * pieces.len());
+            for (s, len, b) in pieces {
+                if level > 0 && self.is_leaf(len, &b, depth) {
+                    next.push((s, len, b));
+                    continue;
+                }
+                let slice = &mut order[s..s + len];
+                let (axis, _) = b.longest_axis();
+                let k = partition(self.positions, slice, axis, b.midpoint(axis));
+                let (lo, hi) = slice.split_at(k);
+                let (blo, bhi) = (self.bounds_of(lo), self.bounds_of(hi));
+                next.push((s, k, blo));
+                next.push((s + k, len - k, bhi));
+            }
+            pieces = next;
+        }
+        let first = self.nodes.len();
+        let count = pieces.len();
+        self.nodes.extend(std::iter::repeat_n(node.clone(), count));
+        for (i, (s, len, b)) in pieces.into_iter().enumerate() {
+            let child = self.build(&mut order[s..s + len], base + s as u32, b, depth + 1);
+            self.nodes[first + i] = child;
+        }
+        node.children = first as u32..(first + count) as u32;
+        node
+    }
+}
+
+impl Tree {
+    fn build(queries: &[Query], params: &SearchParams) -> Self {
+        let positions: Vec<[f32; 3]> = queries.iter().map(|q| q.position).collect();
+        let mut order: Vec<u32> = (0..queries.len() as u32).collect();
+        let mut b = Builder {
+            positions: &positions,
+            params,
+            nodes: Vec::new(),
+        };
+        let bounds = Aabb::of_points(positions.iter().copied());
+        // The root first.
+        b.nodes.push(Node {
+            reach: Reach::of(&Aabb::EMPTY),
+            children: 0..0,
+            queries: 0..0,
+            depth: 0,
+        });
+        let root = b.build(&mut order, 0, bounds, 0);
+        b.nodes[0] = root;
+        let queries = order.iter().map(|&q| queries[q as usize]).collect();
+        Tree {
+            nodes: b.nodes,
+            order,
+            queries,
+        }
+    }
+}
+
+/// Reorders `queries` so that those with coordinate `< plane` on `axis` come
+/// first and returns how many they are; never 0 or `len` for two or more
+/// queries (a plane that leaves a side empty falls back to the median).
+fn partition(positions: &[[f32; 3]], queries: &mut [u32], axis: usize, plane: f32) -> usize {
+    let coord = |q: u32| positions[q as usize][axis];
+    let mut left = 0;
+    for i in 0..queries.len() {
+        if coord(queries[i]) < plane {
+            queries.swap(i, left);
+            left += 1;
+        }
+    }
+    if left == 0 || left == queries.len() {
+        let mid = queries.len() / 2;
+        queries.select_nth_unstable_by(mid, |&a, &b| coord(a).total_cmp(&coord(b)).then(a.cmp(&b)));
+        return mid;
+    }
+    left
+}
+
+/// Read-only state of one search.
+struct Context<'a, L> {
+    tree: &'a Tree,
+    leaf: &'a L,
+}
+
+/// One record per photon: `[x, y, z, index as f32 bits]`.
+type Record = [f32; 4];
+
+/// A task's lists, per level of its current path: `levels[d][c]` holds
+/// child `c`'s list of the node being split at depth `d`. Reused from node
+/// to node and block to block (a list's memory is reserved, not touched,
+/// beyond what it holds).
+#[derive(Default)]
+struct Scratch {
+    levels: Vec<Vec<Vec<Record>>>,
+}
+
+thread_local! {
+    /// The scratch of the job this thread runs (a job does not nest).
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+/// A subtree's share of one block, run as one task: `nodes[node]` with the
+/// records `arena[records]`.
+struct Job {
+    node: u32,
+    records: std::ops::Range<usize>,
+}
+
+/// Runs the streamed search; returns each query's accumulator (query order)
+/// and the statistics. `nodes`, `leaves` and `leaf_photons` count visits
+/// summed over the blocks.
+pub(crate) fn search<L: Accumulate>(
+    queries: &[Query],
+    photons: &[Photon],
+    params: &SearchParams,
+    leaf: &L,
+) -> (Vec<L::Acc>, SearchStats) {
+    let mut stats = SearchStats {
+        queries: queries.len() as u64,
+        photons: photons.len() as u64,
+        ..SearchStats::default()
+    };
+    let mut result = vec![L::Acc::default(); queries.len()];
+    if queries.is_empty() || photons.is_empty() || params.radius <= 0.0 || !params.radius.is_finite() {
+        return (result, stats);
+    }
+    let tree = Tree::build(queries, params);
+    let ctx = Context { tree: &tree, leaf };
+    let root = &tree.nodes[0];
+    let mut acc = vec![L::Acc::default(); queries.len()];
+    let mut total = LeafStats::default();
+    let block = params.block_photons.max(1);
+    let threads = rayon::current_num_threads();
+    // Jobs small enough for the threads to share a block's work evenly.
+    let job_photons = if threads > 1 {
+        (block / (JOBS_PER_THREAD * threads)).max(1)
+    } else {
+        usize::MAX
+    };
+    let mut top = Scratch::default();
+    let mut list: Vec<Record> = Vec::with_capacity(block.min(photons.len()) + 1);
+    let mut arena: Vec<Record> = Vec::new();
+    let mut jobs: Vec<Job> = Vec::new();
+    for (b, photon_block) in photons.chunks(block).enumerate() {
+        list.clear();
+        let base = (b * block) as u32;
+        for (i, p) in photon_block.iter().enumerate() {
+            let [x, y, z] = p.position;
+            let r = [x, y, z, f32::from_bits(base + i as u32)];
+            offer(&mut list, r, root.reach.contains(Vec4::from_array(r)));
+        }
+        arena.clear();
+        jobs.clear();
+        frontier(
+            &ctx,
+            0,
+            &list,
+            job_photons,
+            &mut top,
+            &mut total,
+            &mut jobs,
+            &mut arena,
+        );
+        total.merge(&run_jobs(&ctx, &jobs, &arena, &mut acc));
+    }
+    for (q, a) in tree.order.iter().zip(acc) {
+        result[*q as usize] = a;
+    }
+    stats.absorb(&total);
+    (result, stats)
+}
+
+/// Splits a block's photons within `nodes[index]`'s reach (`list`) down to
+/// the jobs: subtrees whose share is at most `job_photons` records (or
+/// that stop there), appended in tree order (their query ranges ascending).
+#[allow(clippy::too_many_arguments)]
+fn frontier<L: Accumulate>(
+    ctx: &Context<'_, L>,
+    index: u32,
+    list: &[Record],
+    job_photons: usize,
+    scratch: &mut Scratch,
+    stats: &mut LeafStats,
+    jobs: &mut Vec<Job>,
+    arena: &mut Vec<Record>,
+) {
+    if list.is_empty() {
+        return;
+    }
+    let node = &ctx.tree.nodes[index as usize];
+    if list.len() <= job_photons || stops(node, list) {
+        let start = arena.len();
+        arena.extend_from_slice(list);
+        jobs.push(Job {
+            node: index,
+            records: start..arena.len(),
+        });
+        return;
+    }
+    stats.nodes += 1;
+    stats.max_depth = stats.max_depth.max(node.depth);
+    let d = node.depth as usize;
+    let lists = split_children(ctx.tree, node, list, scratch);
+    for (c, l) in node.children.clone().zip(&lists) {
+        frontier(ctx, c, l, job_photons, scratch, stats, jobs, arena);
+    }
+    scratch.levels[d] = lists;
+}
+
+/// Runs one block's jobs in parallel; `acc` holds every query's
+/// accumulator in tree order.
+fn run_jobs<L: Accumulate>(
+    ctx: &Context<'_, L>,
+    jobs: &[Job],
+    arena: &[Record],
+    acc: &mut [L::Acc],
+) -> LeafStats {
+    use rayon::prelude::*;
+    // Each job's accumulators: disjoint ranges, in order.
+    let mut parts = Vec::with_capacity(jobs.len());
+    let mut rest = acc;
+    let mut at = 0usize;
+    for job in jobs {
+        let q = &ctx.tree.nodes[job.node as usize].queries;
+        let (_, r) = rest.split_at_mut(q.start as usize - at);
+        let (mine, r) = r.split_at_mut((q.end - q.start) as usize);
+        rest = r;
+        at = q.end as usize;
+        parts.push((job, mine));
+    }
+    let run = |(job, mine): (&Job, &mut [L::Acc])| {
+        SCRATCH.with(|s| {
+            let node = &ctx.tree.nodes[job.node as usize];
+            descend(ctx, node, &arena[job.records.clone()], mine, &mut s.borrow_mut())
+        })
+    };
+    if parts.len() == 1 {
+        return parts.into_iter().map(run).next().unwrap_or_default();
+    }
+    parts
+        .into_par_iter()
+        .map(run)
+        .reduce(LeafStats::default, |mut a, b| {
+            a.merge(&b);
+            a
+        })
+}
+
+/// Whether a node's share of a block stops at it: a leaf, or a node whose
+/// share is so small that testing it against all the node's queries costs
+/// less than pushing it down.
+fn stops(node: &Node, list: &[Record]) -> bool {
+    node.is_leaf() || list.len() * node.query_count() <= EARLY_LEAF_PAIRS
+}
+
+/// Appends `r` to `list` if `keep`, without a data-dependent branch (the
+/// record is pushed, then the length set back unless it is kept).
+#[inline(always)]
+fn offer(list: &mut Vec<Record>, r: Record, keep: bool) {
+    let len = list.len() + usize::from(keep);
+    list.push(r);
+    list.truncate(len);
+}
+
+/// Writes to `out[k]` the records of `list` inside `boxes[k]`, in order.
+fn split<const K: usize>(list: &[Record], boxes: &[Reach], out: &mut [Vec<Record>]) {
+    let boxes: &[Reach; K] = boxes.try_into().expect("K boxes");
+    let out: &mut [Vec<Record>; K] = out.try_into().expect("K lists");
+    for o in out.iter_mut() {
+        o.clear();
+        o.reserve(list.len() + 1);
+    }
+    for r in list {
+        let v = Vec4::from_array(*r);
+        for k in 0..K {
+            offer(&mut out[k], *r, boxes[k].contains(v));
+        }
+    }
+}
+
+/// Splits `list` (a share of `node`, not a leaf) into its children's
+/// lists, taken from `scratch` at the node's depth: the caller puts them
+/// back when done.
+fn split_children(tree: &Tree, node: &Node, list: &[Record], scratch: &mut Scratch) -> Vec<Vec<Record>> {
+    let children = &tree.nodes[node.children.start as usize..node.children.end as usize];
+    let k = children.len();
+    let mut reaches = [Reach::of(&Aabb::EMPTY); MAX_CHILDREN];
+    for (r, c) in reaches.iter_mut().zip(children) {
+        *r = c.reach;
+    }
+    let d = node.depth as usize;
+    if scratch.levels.len() <= d {
+        scratch.levels.resize_with(d + 1, Vec::new);
+    }
+    let mut lists = std::mem::take(&mut scratch.levels[d]);
+    if lists.len() < k {
+        lists.resize_with(k, Vec::new);
+    }
+    match k {
+        2 => split::<2>(list, &reaches[..2], &mut lists[..2]),
+        3 => split::<3>(list, &reaches[..3], &mut lists[..3]),
+        4 => split::<4>(list, &reaches[..4], &mut lists[..4]),
+        5 => split::<5>(list, &reaches[..5], &mut lists[..5]),
+        6 => split::<6>(list, &reaches[..6], &mut lists[..6]),
+        7 => split::<7>(list, &reaches[..7], &mut lists[..7]),
+        8 => split::<8>(list, &reaches[..8], &mut lists[..8]),
+        _ => unreachable!("a node has at most {MAX_CHILDREN} children"),
+    }
+    lists
+}
+
+/// Pushes one block's photons within `node`'s reach (`list`) down its
+/// subtree, sequentially; `acc` are the accumulators of the node's queries.
+fn descend<L: Accumulate>(
+    ctx: &Context<'_, L>,
+    node: &Node,
+    list: &[Record],
+    acc: &mut [L::Acc],
+    scratch: &mut Scratch,
+) -> LeafStats {
+    if list.is_empty() {
+        return LeafStats::default();
+    }
+    let mut stats = LeafStats {
+        nodes: 1,
+        max_depth: node.depth,
+        ..LeafStats::default()
+    };
+    let tree = ctx.tree;
+    if stops(node, list) {
+        stats.leaves = 1;
+        stats.leaf_photons = list.len() as u64;
+        let queries = &tree.queries[node.queries.start as usize..node.queries.end as usize];
+        with_leaf(list, |photons| ctx.leaf.run(queries, acc, photons, &mut stats));
+        return stats;
+    }
+    let d = node.depth as usize;
+    let lists = split_children(tree, node, list, scratch);
+    let children = &tree.nodes[node.children.start as usize..node.children.end as usize];
+    // Each child's accumulators: consecutive ranges of the node's.
+    let mut rest = acc;
+    for (c, l) in children.iter().zip(&lists) {
+        let (mine, r) = rest.split_at_mut(c.query_count());
+        rest = r;
+        stats.merge(&descend(ctx, c, l, mine, scratch));
+    }
+    scratch.levels[d] = lists;
+    stats
+}
