@@ -220,57 +220,47 @@ impl RadianceLeaf<'_> {
     ) {
         let photons = leaf.indices();
         let n = queries.len();
-        // Each leaf photon's direction, decoded normal, depth and flux,
-        // gathered once: a photon is typically in range of several of the
-        // leaf's queries, and the gather by index is a cache miss.
+        // Each leaf photon's direction, decoded normal, depth and flux are
+        // gathered once, when a query first finds it in range: a photon is
+        // typically in range of several of the leaf's queries, the gather
+        // by index is a cache miss, and most of a sparse leaf's photons are
+        // in range of none (late passes: 1 hit per 10-60 photons tested).
         // (Measured alternatives: a spatial order of this data costs more
         // per search than it saves late in a render; a branch-free lane loop
         // is slower than visiting the hits.)
-        SHADING.with(|shading| {
-            let mut shading = shading.borrow_mut();
+        LEAF_SCRATCH.with(|scratch| {
+            let scratch = &mut *scratch.borrow_mut();
+            let LeafScratch { shading, slot, hits } = scratch;
             shading.clear();
-            shading.extend(photons.iter().map(|&i| {
-                let p = &self.photons[i as usize];
-                Shading {
-                    direction: p.direction,
-                    normal: decode_normal(p.normal),
-                    depth: p.depth,
-                    flux: p.flux,
-                }
-            }));
-            self.add_shaded(queries, sums, leaf, &shading, stats);
-        });
-        stats.pairs_tested += (n * photons.len()) as u64;
-    }
-
-    /// [`Self::add_flux`] with the leaf photons' shading gathered.
-    fn add_shaded<'q>(
-        &self,
-        queries: impl Iterator<Item = &'q Query>,
-        sums: &mut [[f32; 3]],
-        leaf: &LeafPhotons,
-        shading: &[Shading],
-        stats: &mut LeafStats,
-    ) {
-        for (q, flux) in queries.zip(sums.iter_mut()) {
-            let mut hits = 0u64;
-            // Same order and arithmetic as `gather` (and `accepts`):
-            // bit-identical sums.
-            HITS.with(|list| {
-                let mut list = list.borrow_mut();
-                let count = leaf.hits_into(q.position, self.r2, &mut list);
-                hits = count as u64;
-                for &k in &list[..count] {
-                    let p = &shading[k as usize];
+            slot.clear();
+            slot.resize(photons.len(), u32::MAX);
+            for (q, flux) in queries.zip(sums.iter_mut()) {
+                // Same order and arithmetic as `gather` (and `accepts`):
+                // bit-identical sums.
+                let count = leaf.hits_into(q.position, self.r2, hits);
+                for &k in &hits[..count] {
+                    let k = k as usize;
+                    if slot[k] == u32::MAX {
+                        slot[k] = shading.len() as u32;
+                        let p = &self.photons[photons[k] as usize];
+                        shading.push(Shading {
+                            direction: p.direction,
+                            normal: decode_normal(p.normal),
+                            depth: p.depth,
+                            flux: p.flux,
+                        });
+                    }
+                    let p = &shading[slot[k] as usize];
                     if accepts_parts(q.normal, q.depth_limit, p.direction, p.normal, p.depth) {
                         flux[0] += p.flux[0];
                         flux[1] += p.flux[1];
                         flux[2] += p.flux[2];
                     }
                 }
-            });
-            stats.pairs_in_range += hits;
-        }
+                stats.pairs_in_range += count as u64;
+            }
+        });
+        stats.pairs_tested += (n * photons.len()) as u64;
     }
 }
 
@@ -293,6 +283,16 @@ impl Accumulate for RadianceLeaf<'_> {
     }
 }
 
+/// A leaf's working lists.
+struct LeafScratch {
+    /// Shading of the leaf photons found in range so far.
+    shading: Vec<Shading>,
+    /// Per leaf photon, its entry in `shading` (`u32::MAX`: not yet).
+    slot: Vec<u32>,
+    /// One query's leaf photons in range.
+    hits: Vec<u32>,
+}
+
 /// What a leaf's queries need of one of its photons besides the position.
 struct Shading {
     direction: [f32; 3],
@@ -302,11 +302,15 @@ struct Shading {
 }
 
 thread_local! {
-    /// The current leaf's photons' shading (a leaf does not recurse).
-    static SHADING: std::cell::RefCell<Vec<Shading>> = const { std::cell::RefCell::new(Vec::new()) };
-    /// One query's leaf photons in range (a leaf does not recurse: one list
-    /// per thread, reused).
-    static HITS: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
+    /// The current leaf's scratch (a leaf does not recurse: one per thread,
+    /// reused).
+    static LEAF_SCRATCH: std::cell::RefCell<LeafScratch> = const {
+        std::cell::RefCell::new(LeafScratch {
+            shading: Vec::new(),
+            slot: Vec::new(),
+            hits: Vec::new(),
+        })
+    };
 }
 
 struct PairsLeaf<'a> {

@@ -116,6 +116,11 @@ pub(crate) struct Bounds {
 pub(crate) type Reach = Bounds;
 
 impl Bounds {
+    /// Its corners (the fourth lanes unused).
+    pub(crate) fn corners(&self) -> (Vec4, Vec4) {
+        (self.min, self.max)
+    }
+
     pub(crate) fn of(b: &Aabb) -> Self {
         // The fourth lane (the index) is masked off in `contains`.
         Self {

@@ -82,8 +82,9 @@ const JOBS_PER_THREAD: usize = 8;
 /// many is brute-forced as a leaf for the block.
 const EARLY_LEAF_PAIRS: usize = 256;
 
-/// Most children of a node.
-const MAX_CHILDREN: usize = 1 << 3;
+/// Most children of a node (four: one SIMD lane each in the split).
+const MAX_CHILDREN: usize = 1 << FANOUT_LEVELS;
+const _: () = assert!(MAX_CHILDREN <= 4);
 
 /// One node of the query hierarchy.
 #[derive(Clone, Debug)]
@@ -429,18 +430,57 @@ fn offer(list: &mut Vec<Record>, r: Record, keep: bool) {
     list.truncate(len);
 }
 
+/// Up to four boxes as the lanes of SIMD vectors (lane `k` box `k`; lanes
+/// past the boxes empty), to test a record against all of them at once.
+struct Lanes {
+    lo: [Vec4; 3],
+    hi: [Vec4; 3],
+}
+
+impl Lanes {
+    fn of(boxes: &[Reach]) -> Self {
+        let mut lo = [[f32::INFINITY; 4]; 3];
+        let mut hi = [[f32::NEG_INFINITY; 4]; 3];
+        for (k, b) in boxes.iter().enumerate() {
+            let (min, max) = b.corners();
+            for a in 0..3 {
+                lo[a][k] = min[a];
+                hi[a][k] = max[a];
+            }
+        }
+        Self {
+            lo: lo.map(Vec4::from_array),
+            hi: hi.map(Vec4::from_array),
+        }
+    }
+
+    /// Bit `k`: whether the record lies in box `k` (closed, as
+    /// [`Reach::contains`]).
+    #[inline(always)]
+    fn mask(&self, r: &Record) -> u32 {
+        let (x, y, z) = (Vec4::splat(r[0]), Vec4::splat(r[1]), Vec4::splat(r[2]));
+        let m = x.cmpge(self.lo[0])
+            & x.cmple(self.hi[0])
+            & y.cmpge(self.lo[1])
+            & y.cmple(self.hi[1])
+            & z.cmpge(self.lo[2])
+            & z.cmple(self.hi[2]);
+        m.bitmask()
+    }
+}
+
 /// Writes to `out[k]` the records of `list` inside `boxes[k]`, in order.
 fn split<const K: usize>(list: &[Record], boxes: &[Reach], out: &mut [Vec<Record>]) {
-    let boxes: &[Reach; K] = boxes.try_into().expect("K boxes");
+    let lanes = Lanes::of(boxes);
     let out: &mut [Vec<Record>; K] = out.try_into().expect("K lists");
     for o in out.iter_mut() {
         o.clear();
         o.reserve(list.len() + 1);
     }
     for r in list {
-        let v = Vec4::from_array(*r);
-        for k in 0..K {
-            offer(&mut out[k], *r, boxes[k].contains(v));
+        let m = lanes.mask(r);
+        for (k, o) in out.iter_mut().enumerate() {
+            offer(o, *r, (m >> k) & 1 != 0);
         }
     }
 }
@@ -467,10 +507,6 @@ fn split_children(tree: &Tree, node: &Node, list: &[Record], scratch: &mut Scrat
         2 => split::<2>(list, &reaches[..2], &mut lists[..2]),
         3 => split::<3>(list, &reaches[..3], &mut lists[..3]),
         4 => split::<4>(list, &reaches[..4], &mut lists[..4]),
-        5 => split::<5>(list, &reaches[..5], &mut lists[..5]),
-        6 => split::<6>(list, &reaches[..6], &mut lists[..6]),
-        7 => split::<7>(list, &reaches[..7], &mut lists[..7]),
-        8 => split::<8>(list, &reaches[..8], &mut lists[..8]),
         _ => unreachable!("a node has at most {MAX_CHILDREN} children"),
     }
     lists
