@@ -77,3 +77,23 @@ impl Aabb {
         0.5 * (self.min[axis] + self.max[axis])
     }
 }
+
+/// Reorders `queries` so that those with coordinate `< plane` on `axis` come
+/// first and returns how many they are; never 0 or `len` for two or more
+/// queries (a plane that leaves a side empty falls back to the median).
+pub(crate) fn partition(positions: &[[f32; 3]], queries: &mut [u32], axis: usize, plane: f32) -> usize {
+    let coord = |q: u32| positions[q as usize][axis];
+    let mut left = 0;
+    for i in 0..queries.len() {
+        if coord(queries[i]) < plane {
+            queries.swap(i, left);
+            left += 1;
+        }
+    }
+    if left == 0 || left == queries.len() {
+        let mid = queries.len() / 2;
+        queries.select_nth_unstable_by(mid, |&a, &b| coord(a).total_cmp(&coord(b)).then(a.cmp(&b)));
+        return mid;
+    }
+    left
+}

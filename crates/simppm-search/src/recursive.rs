@@ -286,23 +286,7 @@ fn integrate<L: Leaf>(
     stats
 }
 
-/// Reorders `queries` so that those with coordinate `< plane` on `axis` come
-/// first and returns how many they are. Never returns 0 or `len` for two or
-/// more queries: when the plane leaves one side empty (possible only when the
-/// extent is a few ulps), it falls back to splitting at the median.
+/// Reorders `queries` at `plane` on `axis` ([`crate::geometry::partition`]).
 fn partition<L>(ctx: &Context<'_, L>, queries: &mut [u32], axis: usize, plane: f32) -> usize {
-    let coord = |q: u32| ctx.query_positions[q as usize][axis];
-    let mut left = 0;
-    for i in 0..queries.len() {
-        if coord(queries[i]) < plane {
-            queries.swap(i, left);
-            left += 1;
-        }
-    }
-    if left == 0 || left == queries.len() {
-        let mid = queries.len() / 2;
-        queries.select_nth_unstable_by(mid, |&a, &b| coord(a).total_cmp(&coord(b)).then(a.cmp(&b)));
-        return mid;
-    }
-    left
+    crate::geometry::partition(&ctx.query_positions, queries, axis, plane)
 }

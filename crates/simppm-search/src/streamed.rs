@@ -176,7 +176,7 @@ impl Builder<'_> {
                 }
                 let slice = &mut order[s..s + len];
                 let (axis, _) = b.longest_axis();
-                let k = partition(self.positions, slice, axis, b.midpoint(axis));
+                let k = crate::geometry::partition(self.positions, slice, axis, b.midpoint(axis));
                 let (lo, hi) = slice.split_at(k);
                 let (blo, bhi) = (self.bounds_of(lo), self.bounds_of(hi));
                 next.push((s, k, blo));
@@ -222,26 +222,6 @@ impl Tree {
             queries,
         }
     }
-}
-
-/// Reorders `queries` so that those with coordinate `< plane` on `axis` come
-/// first and returns how many they are; never 0 or `len` for two or more
-/// queries (a plane that leaves a side empty falls back to the median).
-fn partition(positions: &[[f32; 3]], queries: &mut [u32], axis: usize, plane: f32) -> usize {
-    let coord = |q: u32| positions[q as usize][axis];
-    let mut left = 0;
-    for i in 0..queries.len() {
-        if coord(queries[i]) < plane {
-            queries.swap(i, left);
-            left += 1;
-        }
-    }
-    if left == 0 || left == queries.len() {
-        let mid = queries.len() / 2;
-        queries.select_nth_unstable_by(mid, |&a, &b| coord(a).total_cmp(&coord(b)).then(a.cmp(&b)));
-        return mid;
-    }
-    left
 }
 
 /// Read-only state of one search.
