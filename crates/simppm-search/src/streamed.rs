@@ -274,7 +274,6 @@ pub(crate) fn search<L: Accumulate>(
     }
     let tree = Tree::build(queries, params);
     let ctx = Context { tree: &tree, leaf };
-    let root = &tree.nodes[0];
     let mut acc = vec![L::Acc::default(); queries.len()];
     let mut total = LeafStats::default();
     let block = params.block_photons.max(1);
@@ -285,37 +284,91 @@ pub(crate) fn search<L: Accumulate>(
     } else {
         usize::MAX
     };
-    let mut top = Scratch::default();
-    let mut list: Vec<Record> = Vec::with_capacity(block.min(photons.len()) + 1);
-    let mut arena: Vec<Record> = Vec::new();
-    let mut jobs: Vec<Job> = Vec::new();
-    for (b, photon_block) in photons.chunks(block).enumerate() {
-        list.clear();
-        let base = (b * block) as u32;
-        for (i, p) in photon_block.iter().enumerate() {
-            let [x, y, z] = p.position;
-            let r = [x, y, z, f32::from_bits(base + i as u32)];
-            offer(&mut list, r, root.reach.contains(Vec4::from_array(r)));
+    // Block b + 1's top is split (on one thread) while block b's jobs run
+    // (on the others): the two touch different lists, and block b + 1's
+    // jobs start only once block b's are done, so every query still sums
+    // its photons in order.
+    let mut prep = Prepared::default();
+    let mut ready = Prepared::default();
+    let mut blocks = photons.chunks(block).enumerate();
+    if let Some((b, first)) = blocks.next() {
+        ready.prepare(&ctx, first, (b * block) as u32, job_photons);
+    }
+    loop {
+        let next = blocks.next();
+        let (has_next, done) = if threads > 1 {
+            rayon::join(
+                || {
+                    next.map(|(b, p)| prep.prepare(&ctx, p, (b * block) as u32, job_photons))
+                        .is_some()
+                },
+                || run_jobs(&ctx, &ready.jobs, &ready.arena, &mut acc),
+            )
+        } else {
+            let done = run_jobs(&ctx, &ready.jobs, &ready.arena, &mut acc);
+            let has = next
+                .map(|(b, p)| prep.prepare(&ctx, p, (b * block) as u32, job_photons))
+                .is_some();
+            (has, done)
+        };
+        total.merge(&done);
+        total.merge(&std::mem::take(&mut ready.stats));
+        if !has_next {
+            break;
         }
-        arena.clear();
-        jobs.clear();
-        frontier(
-            &ctx,
-            0,
-            &list,
-            job_photons,
-            &mut top,
-            &mut total,
-            &mut jobs,
-            &mut arena,
-        );
-        total.merge(&run_jobs(&ctx, &jobs, &arena, &mut acc));
+        std::mem::swap(&mut prep, &mut ready);
     }
     for (q, a) in tree.order.iter().zip(acc) {
         result[*q as usize] = a;
     }
     stats.absorb(&total);
     (result, stats)
+}
+
+/// One block split down to its jobs, ready to run.
+#[derive(Default)]
+struct Prepared {
+    /// The block's photons within the root's reach.
+    list: Vec<Record>,
+    /// Scratch of the split.
+    top: Scratch,
+    /// The jobs, and their records.
+    jobs: Vec<Job>,
+    arena: Vec<Record>,
+    /// Nodes split on the way.
+    stats: LeafStats,
+}
+
+impl Prepared {
+    /// Clips `block` (first photon index `base`) to the root's reach and
+    /// splits it down to the jobs.
+    fn prepare<L: Accumulate>(
+        &mut self,
+        ctx: &Context<'_, L>,
+        block: &[Photon],
+        base: u32,
+        job_photons: usize,
+    ) {
+        let root = &ctx.tree.nodes[0];
+        self.list.clear();
+        for (i, p) in block.iter().enumerate() {
+            let [x, y, z] = p.position;
+            let r = [x, y, z, f32::from_bits(base + i as u32)];
+            offer(&mut self.list, r, root.reach.contains(Vec4::from_array(r)));
+        }
+        self.arena.clear();
+        self.jobs.clear();
+        frontier(
+            ctx,
+            0,
+            &self.list,
+            job_photons,
+            &mut self.top,
+            &mut self.stats,
+            &mut self.jobs,
+            &mut self.arena,
+        );
+    }
 }
 
 /// Splits a block's photons within `nodes[index]`'s reach (`list`) down to
