@@ -57,9 +57,9 @@ pub(crate) trait Accumulate: Sync {
     fn run(&self, queries: &[Query], acc: &mut [Self::Acc], photons: &LeafPhotons, stats: &mut LeafStats);
 }
 
-/// Photons per block by default (128K photons: 2 MiB of records at the
+/// Photons per block by default (64K photons: 1 MiB of records at the
 /// root; [`SearchParams::block_photons`]).
-pub const BLOCK: usize = 1 << 17;
+pub const BLOCK: usize = 1 << 16;
 
 /// Binary levels of the query partition collapsed into one node: a node's
 /// children are its descendants this many levels down, so one pass over a
