@@ -119,25 +119,52 @@ fn check(scene: &Scene, what: &str) {
         )
     };
     let (a, b) = (path(1), path(2));
-    let ppm = render(
-        scene,
-        RenderSettings {
-            photons: 100_000,
-            ..RenderSettings::default()
-        },
-        64,
-    );
+    // Camera paths continued through every glossy surface, and (the
+    // default) photons gathered on the rough ones.
+    let variants = [
+        ("continued", None),
+        ("gathered where rough", RenderSettings::default().glossy_gather),
+    ];
+    for (how, glossy_gather) in variants {
+        let ppm = |seed: u32| {
+            render(
+                scene,
+                RenderSettings {
+                    photons: 100_000,
+                    glossy_gather,
+                    seed,
+                    ..RenderSettings::default()
+                },
+                64,
+            )
+        };
+        compare_regions(
+            scene,
+            &format!("{what}, glossy {how}"),
+            [&a, &b],
+            [&ppm(1), &ppm(2)],
+        );
+    }
+}
+
+/// Asserts that the photon mapper (two independent renders) agrees with the
+/// path tracer (two independent halves) over each region within three
+/// standard errors of the difference (each side's from its two halves)
+/// plus 3% of the reference (the density estimate's bias at this pass
+/// count).
+fn compare_regions(scene: &Scene, what: &str, path: [&[[f32; 3]]; 2], ppm: [&[[f32; 3]]; 2]) {
     for region in ["metal", "glass", "floor", "white"] {
         let px = seen(scene, region);
         assert!(px.len() >= 20, "{what}: {region} covers {} pixels", px.len());
         let mean = |img: &[[f32; 3]]| px.iter().map(|&i| lum(img[i])).sum::<f64>() / px.len() as f64;
-        let (ma, mb, mp) = (mean(&a), mean(&b), mean(&ppm));
-        let reference = 0.5 * (ma + mb);
-        // The reference's standard error from its halves' difference.
-        let sigma = 0.5 * (ma - mb).abs();
+        let (ma, mb) = (mean(path[0]), mean(path[1]));
+        let (pa, pb) = (mean(ppm[0]), mean(ppm[1]));
+        let (reference, mp) = (0.5 * (ma + mb), 0.5 * (pa + pb));
+        // Each mean's standard error from its halves' difference.
+        let sigma = (0.25 * (ma - mb).powi(2) + 0.25 * (pa - pb).powi(2)).sqrt();
         let tolerance = 3.0 * sigma + 0.03 * reference;
         eprintln!(
-            "{what}, {region} ({} px): ppm {mp:.4}, path {reference:.4} (halves {ma:.4}, {mb:.4}), off {:+.2}%, tolerance {:.2}%",
+            "{what}, {region} ({} px): ppm {mp:.4} (renders {pa:.4}, {pb:.4}), path {reference:.4} (halves {ma:.4}, {mb:.4}), off {:+.2}%, tolerance {:.2}%",
             px.len(),
             (mp / reference - 1.0) * 100.0,
             tolerance / reference * 100.0
@@ -173,6 +200,22 @@ fn ppm_converges_to_the_path_tracer_on_rough_glossy_surfaces_and_plastic() {
         "Kd 0.5 0.5 0.5\nKs 0.5 0.5 0.5\nNs 100",
     );
     check(&scene, "metal Pr 0.6, glass Pr 0.5, plastic floor Ns 100");
+}
+
+/// The case that gathering on glossy surfaces is for: a caustic on a rough
+/// metal floor (light through a smooth glass ball), which a continued
+/// camera path finds only by hitting the lamp through the glass.
+#[test]
+fn ppm_converges_to_the_path_tracer_on_a_caustic_on_rough_metal() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = scene(
+        dir.path(),
+        "caustic",
+        "Kd 0.7 0.7 0.7",
+        "illum 7\nNi 1.5",
+        "illum 5\nKs 0.9 0.9 0.9\nPr 0.8",
+    );
+    check(&scene, "metal floor Pr 0.8 under a glass ball");
 }
 
 #[test]
@@ -312,4 +355,19 @@ fn the_glossy_box_example_loads_without_warnings() {
     let toml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glossy-box/glossy-box.toml");
     let scene = Scene::load(&toml).expect("glossy-box");
     assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
+}
+
+#[test]
+fn the_metal_caustic_example_loads_without_warnings_and_gathers_on_its_floor() {
+    let toml =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/metal-caustic/metal-caustic.toml");
+    let scene = Scene::load(&toml).expect("metal-caustic");
+    assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
+    let floor = scene.materials.iter().find(|m| m.name == "floor").expect("floor");
+    assert!(
+        simppm::ppm::stores_glossy_photons(floor, RenderSettings::default().glossy_gather),
+        "the rough metal floor is gathered on by default"
+    );
+    let glass = scene.materials.iter().find(|m| m.name == "glass").expect("glass");
+    assert!(glass.is_specular(), "the ball is smooth glass");
 }

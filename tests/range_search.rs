@@ -5,8 +5,8 @@
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use simppm_search::{
-    brute_force_pairs, brute_force_radiance, pairs, radiance, whole_pass_pairs, whole_pass_radiance, Photon,
-    Query, SearchParams,
+    brute_force_pairs, brute_force_radiance, kernel_normalization, pairs, radiance, weighted_radiance,
+    whole_pass_pairs, whole_pass_radiance, Photon, Query, SearchParams,
 };
 
 fn random_point(rng: &mut Pcg64, lo: f32, hi: f32) -> [f32; 3] {
@@ -90,6 +90,48 @@ fn check(queries: &[Query], photons: &[Photon], params: &SearchParams) {
         rad, oracle,
         "radiance with blocks of 97 photons differs from brute force"
     );
+
+    // A weight of both records (as a glossy BSDF is), called in the
+    // leaves: the same sums as over the brute-force pairs, in photon order,
+    // with blocks of any size.
+    let weight = |q: &Query, p: &Photon| {
+        let c = q.normal[0] * p.direction[0] + q.normal[1] * p.direction[1] + q.normal[2] * p.direction[2];
+        if c <= 0.0 {
+            return [0.0; 3];
+        }
+        [
+            c * p.flux[0],
+            c * c * p.flux[1],
+            (q.position[0] - p.position[0]).abs() * p.flux[2],
+        ]
+    };
+    let norm = kernel_normalization(params.radius);
+    let weighted: Vec<[f32; 3]> = if total == 0 {
+        vec![[0.0; 3]; queries.len()]
+    } else {
+        queries
+            .iter()
+            .zip(&expected)
+            .map(|(q, list)| {
+                let mut s = [0.0f32; 3];
+                for &i in list {
+                    let w = weight(q, &photons[i as usize]);
+                    for c in 0..3 {
+                        s[c] += w[c];
+                    }
+                }
+                [s[0] * norm, s[1] * norm, s[2] * norm]
+            })
+            .collect()
+    };
+    for p in [params, &small] {
+        let (got, stats) = weighted_radiance(queries, photons, p, &weight);
+        assert_eq!(
+            got, weighted,
+            "weighted radiance differs from the sums over brute-force pairs"
+        );
+        assert_eq!(stats.pairs_in_range, total);
+    }
 
     // The whole-pass form.
     let (got, stats) = whole_pass_pairs(queries, photons, params);

@@ -119,6 +119,19 @@ impl SearchStats {
         }
     }
 
+    /// Adds the counts of another search (of other queries or photons):
+    /// totals, and the deeper of the two depths.
+    pub fn add(&mut self, other: &SearchStats) {
+        self.queries += other.queries;
+        self.photons += other.photons;
+        self.pairs_tested += other.pairs_tested;
+        self.pairs_in_range += other.pairs_in_range;
+        self.nodes += other.nodes;
+        self.leaves += other.leaves;
+        self.max_depth = self.max_depth.max(other.max_depth);
+        self.leaf_photons += other.leaf_photons;
+    }
+
     fn absorb(&mut self, s: &LeafStats) {
         self.pairs_tested += s.pairs_tested;
         self.pairs_in_range += s.pairs_in_range;
@@ -313,6 +326,34 @@ thread_local! {
     };
 }
 
+/// The leaf of [`weighted_radiance`]: the caller's weight per pair in range.
+struct WeightedLeaf<'a, W> {
+    photons: &'a [Photon],
+    r2: f32,
+    weight: &'a W,
+}
+
+impl<W: Fn(&Query, &Photon) -> [f32; 3] + Sync> Accumulate for WeightedLeaf<'_, W> {
+    type Acc = [f32; 3];
+    fn run(&self, queries: &[Query], acc: &mut [[f32; 3]], leaf: &LeafPhotons, stats: &mut LeafStats) {
+        let photons = leaf.indices();
+        LEAF_SCRATCH.with(|scratch| {
+            let hits = &mut scratch.borrow_mut().hits;
+            for (q, sum) in queries.iter().zip(acc.iter_mut()) {
+                let count = leaf.hits_into(q.position, self.r2, hits);
+                for &k in &hits[..count] {
+                    let w = (self.weight)(q, &self.photons[photons[k as usize] as usize]);
+                    sum[0] += w[0];
+                    sum[1] += w[1];
+                    sum[2] += w[2];
+                }
+                stats.pairs_in_range += count as u64;
+            }
+        });
+        stats.pairs_tested += (queries.len() * photons.len()) as u64;
+    }
+}
+
 struct PairsLeaf<'a> {
     queries: &'a [Query],
     r2: f32,
@@ -374,6 +415,40 @@ pub fn radiance(
         .iter()
         .zip(sums)
         .map(|(q, flux)| radiance_of(q, flux, leaf.norm))
+        .collect();
+    (radiance, stats)
+}
+
+/// Per-query `Σ weight(q, p) / (π r²)` over the photons `p` strictly closer
+/// than `r` to query `q`, by the streamed recursive search, each query's
+/// terms summed in photon order (bit for bit the same sums over
+/// [`brute_force_pairs`]). The weight is called in the leaves, once per
+/// pair in range, and decides acceptance itself (zero: the photon does not
+/// count); the renderer evaluates a glossy BSDF with the photon's direction
+/// there. The query's [`Query::filter`] is not applied.
+pub fn weighted_radiance<W>(
+    queries: &[Query],
+    photons: &[Photon],
+    params: &SearchParams,
+    weight: &W,
+) -> (Vec<[f32; 3]>, SearchStats)
+where
+    W: Fn(&Query, &Photon) -> [f32; 3] + Sync,
+{
+    let r = params.radius;
+    let leaf = WeightedLeaf {
+        photons,
+        r2: r * r,
+        weight,
+    };
+    let (sums, stats) = streamed::search(queries, photons, params, &leaf);
+    if stats.pairs_in_range == 0 {
+        return (vec![[0.0; 3]; queries.len()], stats);
+    }
+    let norm = kernel_normalization(r);
+    let radiance = sums
+        .into_iter()
+        .map(|s| [s[0] * norm, s[1] * norm, s[2] * norm])
         .collect();
     (radiance, stats)
 }

@@ -30,7 +30,8 @@ impl Config {
     /// Parses `ppm` or `path`, optionally followed by `:key=value,...` with
     /// keys `alpha`, `radius` (scene units), `rscale` (times the default
     /// radius), `direct` (`nee` or `photons`), `lights` (light samples per
-    /// query), `boundary` (`on` or `off`), `photons` (paths per pass).
+    /// query), `boundary` (`on` or `off`), `photons` (paths per pass),
+    /// `glossy` (the least roughness gathered on, or `off`).
     pub fn parse(text: &str) -> Result<Self> {
         let bad = |m: String| Error::Settings(format!("config {text:?}: {m}"));
         let (base, rest) = text.split_once(':').unwrap_or((text, ""));
@@ -57,6 +58,15 @@ impl Config {
             };
             match k {
                 "alpha" => c.settings.alpha = num()?,
+                "glossy" => {
+                    c.settings.glossy_gather =
+                        match v {
+                            "off" => None,
+                            _ => Some(Some(num()?).filter(|r| (0.0..=1.0).contains(r)).ok_or_else(|| {
+                                bad(format!("glossy={v:?}: a roughness from 0 to 1, or off"))
+                            })?),
+                        }
+                }
                 "radius" => c.settings.radius = Some(num()?),
                 "rscale" => c.radius_scale = num()?,
                 "boundary" => {
@@ -85,7 +95,7 @@ impl Config {
                 }
                 _ => {
                     return Err(bad(format!(
-                        "unknown key {k:?} (alpha, radius, rscale, direct, lights, boundary, photons)"
+                        "unknown key {k:?} (alpha, radius, rscale, direct, lights, boundary, photons, glossy)"
                     )))
                 }
             }

@@ -189,6 +189,10 @@ struct SceneArgs {
     /// Divide each query's photons by the part of its disk on its own surface (creases and edges found by short rays).
     #[arg(long, value_enum, default_value_t = Switch::On)]
     boundary_correction: Switch,
+    /// Gather photons on rough metal and rough glass of at least this roughness (0 to 1, as in MTL Pr
+    /// and [[material]] tables); camera paths continue through smoother ones. `off`: continue through all.
+    #[arg(long, value_parser = parse_glossy_gather, default_value = DEFAULT_GLOSSY_GATHER_TEXT)]
+    glossy_gather: GlossyGather,
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -258,7 +262,7 @@ struct BenchQualityArgs {
     /// Built-in scenes by name, or scene files (.toml, .gltf/.glb, .obj).
     #[arg(long, value_delimiter = ',', default_values_t = ["cornell-box".to_string(), "cornell-glass".to_string(), "spot-room".to_string()])]
     scenes: Vec<String>,
-    /// Configurations: ppm or path, optionally with :key=value,... (alpha, radius, rscale, direct, lights, boundary, photons).
+    /// Configurations, separated by `;`: ppm or path, optionally with :key=value,... (alpha, radius, rscale, direct, lights, boundary, photons, glossy).
     #[arg(long, value_delimiter = ';', default_values_t = ["ppm".to_string(), "path".to_string()])]
     configs: Vec<String>,
     /// Checkpoints in seconds of render time (the last is each configuration's budget).
@@ -363,6 +367,7 @@ fn settings(args: &SceneArgs, integrator: Integrator) -> RenderSettings {
         },
         light_samples: args.light_samples,
         boundary_correction: args.boundary_correction == Switch::On,
+        glossy_gather: args.glossy_gather.0,
         ..RenderSettings::default()
     }
 }
@@ -414,6 +419,24 @@ const MIN_GPU_MEMORY: u32 = 64 << 10;
 
 /// A 32-bit float option: a number beyond f32's range is an error saying so
 /// (instead of becoming infinity).
+/// `--glossy-gather`: a roughness, or `None` for `off`.
+#[derive(Clone, Copy, Debug)]
+struct GlossyGather(Option<f32>);
+
+const DEFAULT_GLOSSY_GATHER_TEXT: &str = "0.6";
+const _: () = assert!(simppm::ppm::DEFAULT_GLOSSY_GATHER == 0.6);
+
+fn parse_glossy_gather(text: &str) -> std::result::Result<GlossyGather, String> {
+    if text.trim() == "off" {
+        return Ok(GlossyGather(None));
+    }
+    let v = parse_f32(text).map_err(|e| format!("{e} (a roughness from 0 to 1, or off)"))?;
+    if !(0.0..=1.0).contains(&v) {
+        return Err(format!("{text} is not a roughness from 0 to 1 (or off)"));
+    }
+    Ok(GlossyGather(Some(v)))
+}
+
 fn parse_f32(text: &str) -> std::result::Result<f32, String> {
     let v: f64 = text
         .trim()

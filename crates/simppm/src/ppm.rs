@@ -25,6 +25,12 @@ const DEFAULT_PHOTONS_IN_RADIUS: f32 = 24.0;
 /// measured better than the seed's 1/2 at equal time; docs/ESTIMATOR.md).
 pub const DEFAULT_ALPHA: f32 = 2.0 / 3.0;
 
+/// The default least roughness (√α) of the glossy surfaces that photons are
+/// gathered on ([`CameraSettings::glossy_gather`]); camera paths continue
+/// through smoother ones. Measured at equal time (docs/ARCHITECTURE.md,
+/// "Glossy surfaces").
+pub const DEFAULT_GLOSSY_GATHER: f32 = 0.6;
+
 /// Domain-separation tags for the sample streams.
 const CAMERA_STREAM: u32 = 0x00ca_3e7a;
 const PHOTON_STREAM: u32 = 0x0070_f070;
@@ -73,6 +79,30 @@ pub struct CameraPass {
     /// specular bounces, and with [`DirectLight::Nee`] the direct light at
     /// the query location.
     pub emission: Vec<[f32; 3]>,
+    /// Query locations on glossy surfaces (with
+    /// [`CameraSettings::glossy_gather`]), in pixel order.
+    pub glossy: Vec<GlossyQuery>,
+}
+
+/// A query location on a glossy surface: the photons found there are
+/// weighted by the BSDF for their own direction of arrival.
+#[derive(Clone, Copy, Debug)]
+pub struct GlossyQuery {
+    /// Position, pixel, shading normal (front side), depth limit; the
+    /// filter is the camera path's weight over the disk's covered fraction.
+    pub query: Query,
+    /// The shading frame.
+    pub frame: crate::scatter::Frame,
+    /// Direction to the camera (shading frame).
+    pub wo: Vec3,
+    /// The BSDF there (textures looked up).
+    pub bsdf: Glossy,
+}
+
+/// What a camera path ends in.
+enum Gather {
+    Diffuse(Query),
+    Glossy(GlossyQuery),
 }
 
 /// Traces one jittered camera ray per pixel through specular bounces to its
@@ -84,14 +114,16 @@ pub fn camera_pass(scene: &Scene, pass: u32, settings: &CameraSettings) -> Camer
         direct,
         light_samples,
         boundary_radius,
+        glossy_gather,
     } = settings;
     let cam = &scene.camera;
     let width = cam.width as usize;
-    let rows: Vec<(Vec<Query>, Vec<[f32; 3]>)> = (0..cam.height as usize)
+    let rows: Vec<CameraPass> = (0..cam.height as usize)
         .into_par_iter()
         .map(|y| {
             let mut queries = Vec::with_capacity(width);
             let mut emission = Vec::with_capacity(width);
+            let mut glossy = Vec::new();
             for x in 0..width {
                 let pixel = (y * width + x) as u32;
                 let mut s = PathSampler::new(u64::from(pass), hash_words(&[seed, CAMERA_STREAM, pixel]));
@@ -107,22 +139,31 @@ pub fn camera_pass(scene: &Scene, pass: u32, settings: &CameraSettings) -> Camer
                     direct,
                     light_samples,
                     boundary_radius,
+                    glossy_gather,
                 );
-                if let Some(q) = q {
-                    queries.push(q);
+                match q {
+                    Some(Gather::Diffuse(q)) => queries.push(q),
+                    Some(Gather::Glossy(q)) => glossy.push(q),
+                    None => {}
                 }
                 emission.push(e.to_array());
             }
-            (queries, emission)
+            CameraPass {
+                queries,
+                emission,
+                glossy,
+            }
         })
         .collect();
     let mut out = CameraPass {
         queries: Vec::with_capacity(cam.pixels()),
         emission: Vec::with_capacity(cam.pixels()),
+        glossy: Vec::new(),
     };
-    for (q, e) in rows {
-        out.queries.extend(q);
-        out.emission.extend(e);
+    for row in rows {
+        out.queries.extend(row.queries);
+        out.emission.extend(row.emission);
+        out.glossy.extend(row.glossy);
     }
     out
 }
@@ -138,7 +179,8 @@ fn trace_camera_path(
     direct: DirectLight,
     light_samples: u32,
     boundary_radius: Option<f32>,
-) -> (Option<Query>, Vec3) {
+    glossy_gather: Option<f32>,
+) -> (Option<Gather>, Vec3) {
     let mut weight = Vec3::ONE;
     let mut emitted = Vec3::ZERO;
     let mut emission = EmissionWeight::Full;
@@ -190,7 +232,7 @@ fn trace_camera_path(
                     return (None, emitted);
                 }
                 let q = query(weight, kd, None, s, &mut emitted);
-                return (Some(q), emitted);
+                return (Some(Gather::Diffuse(q)), emitted);
             }
             Surface::Glossy(Glossy::Plastic { ggx, ior, .. }) => {
                 // One lobe per path: the coat's reflection, continued, or
@@ -205,13 +247,55 @@ fn trace_camera_path(
                 if s.next_1d() >= p {
                     let kd = kd * microfacet::coat_transmission(cos_o, ior);
                     let q = query(weight / (1.0 - p), kd, Some(ior), s, &mut emitted);
-                    return (Some(q), emitted);
+                    return (Some(Gather::Diffuse(q)), emitted);
                 }
                 let coat = Glossy::plastic_coat(ggx, ior);
                 weight /= p;
                 let (direct, next) = glossy_vertex(scene, &hit, &coat, wo, Vec3::ONE, s);
                 emitted += weight * direct;
                 next
+            }
+            Surface::Glossy(g) if stores_glossy_photons(m, glossy_gather) => {
+                // Gathered here: the light sample counts in full (no BSDF
+                // sample follows to weigh it against).
+                let bsdf = bsdf_at(scene, &hit, g);
+                if direct == DirectLight::Nee {
+                    let mut e = Vec3::ZERO;
+                    for _ in 0..light_samples {
+                        e += direct_glossy(scene, &hit, &bsdf, 0.0, wo, s);
+                    }
+                    emitted += weight * e / light_samples.max(1) as f32;
+                }
+                let filter = match boundary_radius {
+                    Some(r) if r > 0.0 && r.is_finite() => {
+                        weight
+                            / boundary_fraction_for(
+                                scene,
+                                &hit,
+                                r,
+                                s.next_1d(),
+                                Stored::Glossy(glossy_gather),
+                            )
+                    }
+                    _ => weight,
+                };
+                let q = Query::new(
+                    hit.position.to_array(),
+                    hit.shading_normal.to_array(),
+                    pixel,
+                    filter.to_array(),
+                )
+                .with_depth_limit(max_depth - 1 - bounce);
+                let frame = crate::scatter::Frame::new(hit.shading_normal);
+                return (
+                    Some(Gather::Glossy(GlossyQuery {
+                        query: q,
+                        frame,
+                        wo: frame.to_local(wo),
+                        bsdf,
+                    })),
+                    emitted,
+                );
             }
             Surface::Glossy(g) => {
                 let (direct, next) = glossy_vertex(scene, &hit, &g, wo, m.tf, s);
@@ -295,6 +379,10 @@ pub struct CameraSettings {
     /// The pass's search radius, for [`boundary_fraction`]; `None` leaves
     /// the filters uncorrected.
     pub boundary_radius: Option<f32>,
+    /// Gather photons on glossy surfaces (rough metal, rough glass) of at
+    /// least this roughness (√α, as in MTL `Pr`) instead of continuing the
+    /// camera path; `None`: continue through every one.
+    pub glossy_gather: Option<f32>,
 }
 
 /// Directions per query location that [`boundary_fraction`] probes.
@@ -310,10 +398,33 @@ const BOUNDARY_EDGE_STEPS: u32 = 3;
 /// `n`: a front-facing diffuse surface that stores photons, its normal
 /// within the acceptance rule's 60° of `n` (the same surface continuing,
 /// a shallow bend or a mesh's next facet, not a wall or a step).
-fn lands_photons(scene: &Scene, hit: &crate::scene::SurfaceHit, n: Vec3) -> bool {
+fn lands_photons(scene: &Scene, hit: &crate::scene::SurfaceHit, n: Vec3, stored: Stored) -> bool {
     let m = &scene.materials[hit.material as usize];
     let c = hit.shading_normal.dot(n);
-    hit.front && m.stores_photons() && c > 0.0 && c * c > simppm_search::NORMAL_COS2_MIN
+    let stores = match stored {
+        Stored::Diffuse => hit.front && m.stores_photons(),
+        Stored::Glossy(min_alpha) => stores_glossy_photons(m, min_alpha),
+    };
+    stores && c > 0.0 && c * c > simppm_search::NORMAL_COS2_MIN
+}
+
+/// Which photons a query gathers.
+#[derive(Clone, Copy, Debug)]
+enum Stored {
+    /// Those on diffuse surfaces and plastic bases (front sides).
+    Diffuse,
+    /// Those on glossy surfaces of at least this roughness (either side).
+    Glossy(Option<f32>),
+}
+
+/// Whether photons are stored on `m` for glossy queries: a rough metal or
+/// rough glass of roughness (√α) at least `min_roughness`.
+pub fn stores_glossy_photons(m: &crate::material::Material, min_roughness: Option<f32>) -> bool {
+    match m.surface {
+        Surface::Glossy(Glossy::Plastic { .. }) => false,
+        Surface::Glossy(g) => min_roughness.is_some_and(|r| g.alpha() >= r * r),
+        _ => false,
+    }
 }
 
 /// The fraction of the disk of radius `r` about the query at `hit` that its
@@ -336,6 +447,17 @@ fn lands_photons(scene: &Scene, hit: &crate::scene::SurfaceHit, n: Vec3) -> bool
 /// disk; dividing the flux by the whole disk made it dark there (the
 /// boundary bias). 1 in the open.
 pub fn boundary_fraction(scene: &Scene, hit: &crate::scene::SurfaceHit, r: f32, u: f32) -> f32 {
+    boundary_fraction_for(scene, hit, r, u, Stored::Diffuse)
+}
+
+/// [`boundary_fraction`] for a query that gathers the `stored` photons.
+fn boundary_fraction_for(
+    scene: &Scene,
+    hit: &crate::scene::SurfaceHit,
+    r: f32,
+    u: f32,
+    stored: Stored,
+) -> f32 {
     let ng = hit.geometric_normal;
     let ns = hit.shading_normal;
     let (t, b) = crate::sampling::basis(ng);
@@ -348,7 +470,7 @@ pub fn boundary_fraction(scene: &Scene, hit: &crate::scene::SurfaceHit, r: f32, 
     let covered = |s: f32, dir: Vec3| {
         scene
             .intersect_within(origin + ng * lift + dir * s, -ng, r + 2.0 * lift)
-            .is_some_and(|h| lands_photons(scene, &h, ns))
+            .is_some_and(|h| lands_photons(scene, &h, ns, stored))
     };
     let mut sum = 0.0f32;
     for k in 0..BOUNDARY_RAYS {
@@ -357,7 +479,7 @@ pub fn boundary_fraction(scene: &Scene, hit: &crate::scene::SurfaceHit, r: f32, 
         // Where the tangent ray meets a surface (or the disk's rim), and
         // whether that is this surface bending up (it goes on beyond).
         let (end, goes_on) = match scene.intersect_within(origin, dir, r) {
-            Some(h) => (h.t.min(r), lands_photons(scene, &h, ns)),
+            Some(h) => (h.t.min(r), lands_photons(scene, &h, ns, stored)),
             None => (r, false),
         };
         // The surface reaches (just short of) that point, or it ends on
@@ -397,6 +519,9 @@ pub struct PhotonSettings {
     pub max_depth: u32,
     /// Whether photons straight from the lights are stored.
     pub direct: DirectLight,
+    /// Also store photons on glossy surfaces of at least this roughness
+    /// (see [`CameraSettings::glossy_gather`]).
+    pub glossy_gather: Option<f32>,
 }
 
 /// Traces the photon paths of pass `pass` and returns the stored photons.
@@ -414,6 +539,10 @@ pub struct PhotonBuffers {
     chunks: Vec<Vec<Photon>>,
     /// The pass's photons, in path order.
     pub photons: Vec<Photon>,
+    /// Per chunk, the photons on glossy surfaces.
+    glossy_chunks: Vec<Vec<Photon>>,
+    /// The pass's photons on glossy surfaces, in path order.
+    pub glossy: Vec<Photon>,
 }
 
 /// [`photon_pass`] into reused buffers: `buffers.photons` holds the result.
@@ -423,23 +552,86 @@ pub fn photon_pass_into(scene: &Scene, pass: u32, settings: &PhotonSettings, buf
         seed,
         max_depth,
         direct,
+        glossy_gather,
     } = settings;
     let chunks = count.div_ceil(PHOTON_CHUNK);
     let pass_seed = hash_words(&[seed, PHOTON_STREAM, pass]);
     buffers.chunks.resize_with(chunks, Vec::new);
-    buffers.chunks.par_iter_mut().enumerate().for_each(|(c, out)| {
-        out.clear();
-        let begin = c * PHOTON_CHUNK;
-        let end = (begin + PHOTON_CHUNK).min(count);
-        for i in begin..end {
-            let mut s = PathSampler::new(i as u64, pass_seed);
-            trace_photon(scene, &mut s, count, max_depth, direct, out);
-        }
-    });
+    buffers.glossy_chunks.resize_with(chunks, Vec::new);
+    buffers
+        .chunks
+        .par_iter_mut()
+        .zip(buffers.glossy_chunks.par_iter_mut())
+        .enumerate()
+        .for_each(|(c, (out, glossy))| {
+            out.clear();
+            glossy.clear();
+            let begin = c * PHOTON_CHUNK;
+            let end = (begin + PHOTON_CHUNK).min(count);
+            let mut sink = PhotonSink {
+                diffuse: out,
+                glossy,
+                glossy_gather,
+            };
+            for i in begin..end {
+                let mut s = PathSampler::new(i as u64, pass_seed);
+                trace_photon(scene, &mut s, count, max_depth, direct, &mut sink);
+            }
+        });
     buffers.photons.clear();
     for p in &buffers.chunks {
         buffers.photons.extend_from_slice(p);
     }
+    buffers.glossy.clear();
+    for p in &buffers.glossy_chunks {
+        buffers.glossy.extend_from_slice(p);
+    }
+}
+
+/// Where a photon path stores its photons.
+struct PhotonSink<'a> {
+    diffuse: &'a mut Vec<Photon>,
+    glossy: &'a mut Vec<Photon>,
+    glossy_gather: Option<f32>,
+}
+
+/// Radiance at the glossy query locations of a pass (`queries`, at most one
+/// per pixel of a `pixels`-pixel image):
+/// `filter · Σ f(ωo, ωp) φp / (π r²)` over the glossy photons strictly
+/// closer than `radius` that landed on a surface whose normal agrees with
+/// the query's within the acceptance rule's 60° and within its depth limit.
+/// The BSDF is evaluated in the search's leaves, once per pair in range.
+pub fn glossy_radiance(
+    queries: &[GlossyQuery],
+    photons: &[Photon],
+    radius: f32,
+    pixels: usize,
+) -> (Vec<[f32; 3]>, simppm_search::SearchStats) {
+    let records: Vec<Query> = queries.iter().map(|g| g.query).collect();
+    let mut slot = vec![u32::MAX; pixels];
+    for (k, g) in queries.iter().enumerate() {
+        slot[g.query.pixel as usize] = k as u32;
+    }
+    let weight = |q: &Query, p: &Photon| {
+        let g = &queries[slot[q.pixel as usize] as usize];
+        let pn = simppm_search::decode_normal(p.normal);
+        let n = q.normal;
+        let c = n[0] * pn[0] + n[1] * pn[1] + n[2] * pn[2];
+        let nn = pn[0] * pn[0] + pn[1] * pn[1] + pn[2] * pn[2];
+        if !(c > 0.0 && c * c > simppm_search::NORMAL_COS2_MIN * nn) || p.depth > q.depth_limit {
+            return [0.0; 3];
+        }
+        let wi = g.frame.to_local(Vec3::from(p.direction));
+        (g.bsdf.eval(g.wo, wi) * Vec3::from(p.flux)).to_array()
+    };
+    let params = simppm_search::SearchParams::new(radius);
+    let (sums, stats) = simppm_search::weighted_radiance(&records, photons, &params, &weight);
+    let radiance = records
+        .iter()
+        .zip(sums)
+        .map(|(q, s)| (Vec3::from(q.filter) * Vec3::from(s)).to_array())
+        .collect();
+    (radiance, stats)
 }
 
 fn trace_photon(
@@ -448,7 +640,7 @@ fn trace_photon(
     count: usize,
     max_depth: u32,
     direct: DirectLight,
-    out: &mut Vec<Photon>,
+    out: &mut PhotonSink<'_>,
 ) {
     // Emission: triangle by power, point uniform, direction cosine-weighted.
     let (li, pdf) = scene.light_distribution.sample(s.next_1d());
@@ -497,7 +689,7 @@ fn trace_photon(
                 // Flux per geometric area, seen by the shading normal.
                 flux *= deposit_correction(&hit, wp);
                 if depth > 0 || direct == DirectLight::Photons {
-                    out.push(Photon::new(
+                    out.diffuse.push(Photon::new(
                         hit.position.to_array(),
                         hit.shading_normal.to_array(),
                         wp.to_array(),
@@ -534,7 +726,7 @@ fn trace_photon(
                     if kd.max_element() > 0.0 && (depth > 0 || direct == DirectLight::Photons) {
                         let deposit =
                             flux * (deposit_correction(&hit, wp) * microfacet::coat_transmission(cos, ior));
-                        out.push(Photon::new(
+                        out.diffuse.push(Photon::new(
                             hit.position.to_array(),
                             hit.shading_normal.to_array(),
                             wp.to_array(),
@@ -542,6 +734,16 @@ fn trace_photon(
                             depth,
                         ));
                     }
+                } else if (depth > 0 || direct == DirectLight::Photons)
+                    && stores_glossy_photons(m, out.glossy_gather)
+                {
+                    out.glossy.push(Photon::new(
+                        hit.position.to_array(),
+                        hit.shading_normal.to_array(),
+                        wp.to_array(),
+                        (flux * deposit_correction(&hit, wp)).to_array(),
+                        depth,
+                    ));
                 }
                 let Some(b) = sample_glossy(&hit, &bsdf, wp, m.tf, s) else {
                     return;

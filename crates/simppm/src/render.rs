@@ -56,6 +56,10 @@ pub struct RenderSettings {
     /// Device memory the Vulkan search may hold (bytes); `None`: half the
     /// device heap.
     pub gpu_memory: Option<u64>,
+    /// Gather photons on rough metal and rough glass of at least this
+    /// roughness (√α, as in MTL `Pr`) instead of continuing camera paths
+    /// through them (`None`: continue through every one).
+    pub glossy_gather: Option<f32>,
 }
 
 impl Default for RenderSettings {
@@ -72,6 +76,7 @@ impl Default for RenderSettings {
             boundary_correction: true,
             backend: BackendChoice::Cpu,
             gpu_memory: None,
+            glossy_gather: Some(crate::ppm::DEFAULT_GLOSSY_GATHER),
         }
     }
 }
@@ -241,6 +246,7 @@ impl<'a> Renderer<'a> {
             direct: s.direct,
             light_samples: s.light_samples,
             boundary_radius: s.boundary_correction.then(|| self.radius(k)),
+            glossy_gather: s.glossy_gather,
         }
     }
 
@@ -251,6 +257,7 @@ impl<'a> Renderer<'a> {
             seed: s.seed,
             max_depth: s.max_depth,
             direct: s.direct,
+            glossy_gather: s.glossy_gather,
         }
     }
 
@@ -297,14 +304,25 @@ impl<'a> Renderer<'a> {
                 // Phase 3: the simultaneous range search.
                 let t = Instant::now();
                 let radius = self.radius(k);
-                let (radiance, stats, form) = self.search.radiance(&cam.queries, photons, radius)?;
+                let (radiance, mut stats, form) = self.search.radiance(&cam.queries, photons, radius)?;
                 report.notices = self.search.take_notices();
                 report.search_form = Some(form);
                 self.passes_by_form[usize::from(form == SearchForm::Vulkan)] += 1;
+                // Glossy query locations: the CPU search, whose leaves
+                // evaluate each one's BSDF (on every backend).
+                let glossy_photons = &self.photon_buffers.glossy;
+                let (glossy, gstats) = crate::ppm::glossy_radiance(
+                    &cam.glossy,
+                    glossy_photons,
+                    radius,
+                    self.scene.camera.pixels(),
+                );
+                stats.add(&gstats);
                 report.search = t.elapsed();
                 // Phase 4: accumulate; photons and queries are dropped here.
                 let mut values = cam.emission;
-                for (q, l) in cam.queries.iter().zip(&radiance) {
+                let diffuse = cam.queries.iter().zip(&radiance);
+                for (q, l) in diffuse.chain(cam.glossy.iter().map(|g| &g.query).zip(&glossy)) {
                     let v = &mut values[q.pixel as usize];
                     for c in 0..3 {
                         v[c] += l[c];
@@ -312,8 +330,8 @@ impl<'a> Renderer<'a> {
                 }
                 self.film.add_pass(&values);
                 report.radius = radius;
-                report.queries = cam.queries.len();
-                report.photons = photons.len();
+                report.queries = cam.queries.len() + cam.glossy.len();
+                report.photons = photons.len() + glossy_photons.len();
                 report.photon_paths = s.photons;
                 report.search_stats = Some(stats);
             }

@@ -60,6 +60,11 @@ impl Fingerprint {
                 },
             ));
             pairs.push(("boundary_correction", s.boundary_correction.to_string()));
+            // Absent (as in states written before it existed): paths
+            // continue through every glossy surface.
+            if let Some(r) = s.glossy_gather {
+                pairs.push(("glossy_gather", format!("{r} ({:08x})", r.to_bits())));
+            }
             if s.direct == crate::ppm::DirectLight::Nee {
                 pairs.push(("light_samples", s.light_samples.to_string()));
             }

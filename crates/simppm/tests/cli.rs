@@ -580,6 +580,14 @@ fn bad_mtl_values_and_settings() {
         &["render", "s.toml", "--gpu-memory", "lots", "--out", "out.exr"],
         &["--gpu-memory", "lots", "512M"],
     );
+    c.fails(
+        &["render", "s.toml", "--glossy-gather", "1.5", "--out", "out.exr"],
+        &["--glossy-gather", "1.5", "roughness from 0 to 1", "off"],
+    );
+    c.fails(
+        &["render", "s.toml", "--glossy-gather", "rough", "--out", "out.exr"],
+        &["--glossy-gather", "rough", "not a number"],
+    );
 }
 
 /// `--backend vulkan` renders the same image as `--backend cpu` and says so
