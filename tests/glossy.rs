@@ -13,6 +13,7 @@ mod common;
 
 use common::*;
 use glam::Vec3;
+use simppm::ppm::GlossyMode;
 use simppm::{Integrator, RenderSettings, Scene};
 
 const SIZE: u32 = 32;
@@ -119,19 +120,23 @@ fn check(scene: &Scene, what: &str) {
         )
     };
     let (a, b) = (path(1), path(2));
-    // Camera paths continued through every glossy surface, and (the
-    // default) photons gathered on the rough ones.
+    // Camera paths continued through every glossy surface; (the default)
+    // caustic photons gathered on the rough ones as well; every photon
+    // gathered there, the paths ending.
+    let rough = RenderSettings::default().glossy_gather;
     let variants = [
-        ("continued", None),
-        ("gathered where rough", RenderSettings::default().glossy_gather),
+        ("continued", None, GlossyMode::Caustics),
+        ("with caustics gathered where rough", rough, GlossyMode::Caustics),
+        ("gathered where rough", rough, GlossyMode::All),
     ];
-    for (how, glossy_gather) in variants {
+    for (how, glossy_gather, glossy_mode) in variants {
         let ppm = |seed: u32| {
             render(
                 scene,
                 RenderSettings {
                     photons: 100_000,
                     glossy_gather,
+                    glossy_mode,
                     seed,
                     ..RenderSettings::default()
                 },
@@ -204,7 +209,8 @@ fn ppm_converges_to_the_path_tracer_on_rough_glossy_surfaces_and_plastic() {
 
 /// The case that gathering on glossy surfaces is for: a caustic on a rough
 /// metal floor (light through a smooth glass ball), which a continued
-/// camera path finds only by hitting the lamp through the glass.
+/// camera path finds only by hitting the lamp through the glass (and which
+/// it must not count again where the photons carry it).
 #[test]
 fn ppm_converges_to_the_path_tracer_on_a_caustic_on_rough_metal() {
     let dir = tempfile::tempdir().expect("tempdir");

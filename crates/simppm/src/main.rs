@@ -189,8 +189,9 @@ struct SceneArgs {
     /// Divide each query's photons by the part of its disk on its own surface (creases and edges found by short rays).
     #[arg(long, value_enum, default_value_t = Switch::On)]
     boundary_correction: Switch,
-    /// Gather photons on rough metal and rough glass of at least this roughness (0 to 1, as in MTL Pr
-    /// and [[material]] tables); camera paths continue through smoother ones. `off`: continue through all.
+    /// Gather caustic photons (light through mirrors and smooth glass) on rough metal and rough glass of
+    /// at least this roughness (0 to 1, as in MTL Pr and [[material]] tables), each weighted by the BSDF;
+    /// camera paths continue through every glossy surface. `off`: gather on none.
     #[arg(long, value_parser = parse_glossy_gather, default_value = DEFAULT_GLOSSY_GATHER_TEXT)]
     glossy_gather: GlossyGather,
     /// Worker threads (default: all cores).
@@ -423,8 +424,8 @@ const MIN_GPU_MEMORY: u32 = 64 << 10;
 #[derive(Clone, Copy, Debug)]
 struct GlossyGather(Option<f32>);
 
-const DEFAULT_GLOSSY_GATHER_TEXT: &str = "0.6";
-const _: () = assert!(simppm::ppm::DEFAULT_GLOSSY_GATHER == 0.6);
+const DEFAULT_GLOSSY_GATHER_TEXT: &str = "0.3";
+const _: () = assert!(simppm::ppm::DEFAULT_GLOSSY_GATHER == 0.3);
 
 fn parse_glossy_gather(text: &str) -> std::result::Result<GlossyGather, String> {
     if text.trim() == "off" {

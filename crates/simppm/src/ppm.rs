@@ -25,11 +25,10 @@ const DEFAULT_PHOTONS_IN_RADIUS: f32 = 24.0;
 /// measured better than the seed's 1/2 at equal time; docs/ESTIMATOR.md).
 pub const DEFAULT_ALPHA: f32 = 2.0 / 3.0;
 
-/// The default least roughness (√α) of the glossy surfaces that photons are
-/// gathered on ([`CameraSettings::glossy_gather`]); camera paths continue
-/// through smoother ones. Measured at equal time (docs/ARCHITECTURE.md,
-/// "Glossy surfaces").
-pub const DEFAULT_GLOSSY_GATHER: f32 = 0.6;
+/// The default least roughness (√α) of the glossy surfaces that caustic
+/// photons are gathered on ([`CameraSettings::glossy_gather`]). Measured at
+/// equal time (docs/ARCHITECTURE.md, "Design decisions").
+pub const DEFAULT_GLOSSY_GATHER: f32 = 0.3;
 
 /// Domain-separation tags for the sample streams.
 const CAMERA_STREAM: u32 = 0x00ca_3e7a;
@@ -99,23 +98,10 @@ pub struct GlossyQuery {
     pub bsdf: Glossy,
 }
 
-/// What a camera path ends in.
-enum Gather {
-    Diffuse(Query),
-    Glossy(GlossyQuery),
-}
-
 /// Traces one jittered camera ray per pixel through specular bounces to its
 /// first non-specular hit.
 pub fn camera_pass(scene: &Scene, pass: u32, settings: &CameraSettings) -> CameraPass {
-    let &CameraSettings {
-        seed,
-        max_depth,
-        direct,
-        light_samples,
-        boundary_radius,
-        glossy_gather,
-    } = settings;
+    let seed = settings.seed;
     let cam = &scene.camera;
     let width = cam.width as usize;
     let rows: Vec<CameraPass> = (0..cam.height as usize)
@@ -129,22 +115,9 @@ pub fn camera_pass(scene: &Scene, pass: u32, settings: &CameraSettings) -> Camer
                 let mut s = PathSampler::new(u64::from(pass), hash_words(&[seed, CAMERA_STREAM, pixel]));
                 let [jx, jy] = s.next2();
                 let dir = cam.direction(x as f32 + jx, y as f32 + jy);
-                let (q, e) = trace_camera_path(
-                    scene,
-                    cam.eye,
-                    dir,
-                    pixel,
-                    &mut s,
-                    max_depth,
-                    direct,
-                    light_samples,
-                    boundary_radius,
-                    glossy_gather,
-                );
-                match q {
-                    Some(Gather::Diffuse(q)) => queries.push(q),
-                    Some(Gather::Glossy(q)) => glossy.push(q),
-                    None => {}
+                let (q, e) = trace_camera_path(scene, cam.eye, dir, pixel, &mut s, settings, &mut glossy);
+                if let Some(q) = q {
+                    queries.push(q);
                 }
                 emission.push(e.to_array());
             }
@@ -168,31 +141,56 @@ pub fn camera_pass(scene: &Scene, pass: u32, settings: &CameraSettings) -> Camer
     out
 }
 
-#[allow(clippy::too_many_arguments)]
+/// Where a camera path stands against the caustic photons of the glossy
+/// query locations it made ([`GlossyMode::Caustics`]).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum CausticChain {
+    /// No gathering glossy vertex since the last other non-specular one.
+    None,
+    /// The last non-specular vertex gathered caustic photons.
+    Gathered,
+    /// ... and specular bounces followed: light found now is a caustic at
+    /// that vertex, which its photons carry.
+    Specular,
+}
+
+/// Follows one camera path: emission and light samples into the returned
+/// value, its diffuse query location (if it reaches one) returned, glossy
+/// ones pushed to `glossy`.
 fn trace_camera_path(
     scene: &Scene,
     mut origin: Vec3,
     mut dir: Vec3,
     pixel: u32,
     s: &mut PathSampler,
-    max_depth: u32,
-    direct: DirectLight,
-    light_samples: u32,
-    boundary_radius: Option<f32>,
-    glossy_gather: Option<f32>,
-) -> (Option<Gather>, Vec3) {
+    settings: &CameraSettings,
+    glossy: &mut Vec<GlossyQuery>,
+) -> (Option<Query>, Vec3) {
+    let &CameraSettings {
+        max_depth,
+        direct,
+        light_samples,
+        boundary_radius,
+        glossy_gather,
+        glossy_mode,
+        ..
+    } = settings;
     let mut weight = Vec3::ONE;
     let mut emitted = Vec3::ZERO;
     let mut emission = EmissionWeight::Full;
+    let mut chain = CausticChain::None;
     // `bounce` scattering events so far: emission seen now closes a path of
     // `bounce` bounces; a query here one of `bounce + 1` plus the photon's.
     for bounce in 0..=max_depth {
+        let counts = chain != CausticChain::Specular;
         let Some(hit) = scene.intersect(origin, dir) else {
-            emitted += weight * scene.escaped(dir) * emission.weight(scene, dir, None);
+            if counts {
+                emitted += weight * scene.escaped(dir) * emission.weight(scene, dir, None);
+            }
             return (None, emitted);
         };
         let m = &scene.materials[hit.material as usize];
-        if hit.front && m.is_emissive() {
+        if hit.front && m.is_emissive() && counts {
             emitted += weight * m.ke * emission.weight(scene, dir, Some(&hit));
         }
         if bounce == max_depth {
@@ -232,7 +230,7 @@ fn trace_camera_path(
                     return (None, emitted);
                 }
                 let q = query(weight, kd, None, s, &mut emitted);
-                return (Some(Gather::Diffuse(q)), emitted);
+                return (Some(q), emitted);
             }
             Surface::Glossy(Glossy::Plastic { ggx, ior, .. }) => {
                 // One lobe per path: the coat's reflection, continued, or
@@ -247,19 +245,21 @@ fn trace_camera_path(
                 if s.next_1d() >= p {
                     let kd = kd * microfacet::coat_transmission(cos_o, ior);
                     let q = query(weight / (1.0 - p), kd, Some(ior), s, &mut emitted);
-                    return (Some(Gather::Diffuse(q)), emitted);
+                    return (Some(q), emitted);
                 }
                 let coat = Glossy::plastic_coat(ggx, ior);
                 weight /= p;
                 let (direct, next) = glossy_vertex(scene, &hit, &coat, wo, Vec3::ONE, s);
                 emitted += weight * direct;
+                chain = CausticChain::None;
                 next
             }
             Surface::Glossy(g) if stores_glossy_photons(m, glossy_gather) => {
-                // Gathered here: the light sample counts in full (no BSDF
-                // sample follows to weigh it against).
                 let bsdf = bsdf_at(scene, &hit, g);
-                if direct == DirectLight::Nee {
+                let gather_all = glossy_mode == GlossyMode::All;
+                // Gathering everything here: the light sample counts in
+                // full (no BSDF sample follows to weigh it against).
+                if gather_all && direct == DirectLight::Nee {
                     let mut e = Vec3::ZERO;
                     for _ in 0..light_samples {
                         e += direct_glossy(scene, &hit, &bsdf, 0.0, wo, s);
@@ -287,23 +287,31 @@ fn trace_camera_path(
                 )
                 .with_depth_limit(max_depth - 1 - bounce);
                 let frame = crate::scatter::Frame::new(hit.shading_normal);
-                return (
-                    Some(Gather::Glossy(GlossyQuery {
-                        query: q,
-                        frame,
-                        wo: frame.to_local(wo),
-                        bsdf,
-                    })),
-                    emitted,
-                );
+                glossy.push(GlossyQuery {
+                    query: q,
+                    frame,
+                    wo: frame.to_local(wo),
+                    bsdf,
+                });
+                if gather_all {
+                    return (None, emitted);
+                }
+                let (direct, next) = glossy_vertex(scene, &hit, &g, wo, m.tf, s);
+                emitted += weight * direct;
+                chain = CausticChain::Gathered;
+                next
             }
             Surface::Glossy(g) => {
                 let (direct, next) = glossy_vertex(scene, &hit, &g, wo, m.tf, s);
                 emitted += weight * direct;
+                chain = CausticChain::None;
                 next
             }
             Surface::Mirror | Surface::Dielectric => {
                 let e = specular_event(scene, m, &hit, dir, s);
+                if chain != CausticChain::None {
+                    chain = CausticChain::Specular;
+                }
                 Some((e.direction, e.weight * e.radiance_scale, EmissionWeight::Full))
             }
         };
@@ -379,10 +387,25 @@ pub struct CameraSettings {
     /// The pass's search radius, for [`boundary_fraction`]; `None` leaves
     /// the filters uncorrected.
     pub boundary_radius: Option<f32>,
-    /// Gather photons on glossy surfaces (rough metal, rough glass) of at
-    /// least this roughness (√α, as in MTL `Pr`) instead of continuing the
-    /// camera path; `None`: continue through every one.
+    /// Make glossy query locations on rough metal and rough glass of at
+    /// least this roughness (√α, as in MTL `Pr`); `None`: none.
     pub glossy_gather: Option<f32>,
+    /// Which photons those gather, and whether the camera path goes on.
+    pub glossy_mode: GlossyMode,
+}
+
+/// What a glossy query location gathers ([`CameraSettings::glossy_gather`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum GlossyMode {
+    /// Every photon that arrives after at least one bounce; the camera path
+    /// ends there.
+    All,
+    /// Caustic photons only (every bounce since the light specular, at
+    /// least one); the camera path goes on through the surface as it would
+    /// without gathering, and leaves the light it finds through specular
+    /// surfaces alone (the photons carry it).
+    #[default]
+    Caustics,
 }
 
 /// Directions per query location that [`boundary_fraction`] probes.
@@ -522,6 +545,8 @@ pub struct PhotonSettings {
     /// Also store photons on glossy surfaces of at least this roughness
     /// (see [`CameraSettings::glossy_gather`]).
     pub glossy_gather: Option<f32>,
+    /// Which ones ([`GlossyMode`]).
+    pub glossy_mode: GlossyMode,
 }
 
 /// Traces the photon paths of pass `pass` and returns the stored photons.
@@ -553,6 +578,7 @@ pub fn photon_pass_into(scene: &Scene, pass: u32, settings: &PhotonSettings, buf
         max_depth,
         direct,
         glossy_gather,
+        glossy_mode,
     } = settings;
     let chunks = count.div_ceil(PHOTON_CHUNK);
     let pass_seed = hash_words(&[seed, PHOTON_STREAM, pass]);
@@ -572,6 +598,7 @@ pub fn photon_pass_into(scene: &Scene, pass: u32, settings: &PhotonSettings, buf
                 diffuse: out,
                 glossy,
                 glossy_gather,
+                caustics_only: glossy_mode == GlossyMode::Caustics,
             };
             for i in begin..end {
                 let mut s = PathSampler::new(i as u64, pass_seed);
@@ -593,10 +620,10 @@ struct PhotonSink<'a> {
     diffuse: &'a mut Vec<Photon>,
     glossy: &'a mut Vec<Photon>,
     glossy_gather: Option<f32>,
+    caustics_only: bool,
 }
 
-/// Radiance at the glossy query locations of a pass (`queries`, at most one
-/// per pixel of a `pixels`-pixel image):
+/// Radiance at the glossy query locations of a pass:
 /// `filter · Σ f(ωo, ωp) φp / (π r²)` over the glossy photons strictly
 /// closer than `radius` that landed on a surface whose normal agrees with
 /// the query's within the acceptance rule's 60° and within its depth limit.
@@ -605,15 +632,14 @@ pub fn glossy_radiance(
     queries: &[GlossyQuery],
     photons: &[Photon],
     radius: f32,
-    pixels: usize,
 ) -> (Vec<[f32; 3]>, simppm_search::SearchStats) {
-    let records: Vec<Query> = queries.iter().map(|g| g.query).collect();
-    let mut slot = vec![u32::MAX; pixels];
-    for (k, g) in queries.iter().enumerate() {
-        slot[g.query.pixel as usize] = k as u32;
-    }
+    // The records name their glossy query (a pixel may have several).
+    let records: Vec<Query> = (0..)
+        .zip(queries)
+        .map(|(k, g)| Query { pixel: k, ..g.query })
+        .collect();
     let weight = |q: &Query, p: &Photon| {
-        let g = &queries[slot[q.pixel as usize] as usize];
+        let g = &queries[q.pixel as usize];
         let pn = simppm_search::decode_normal(p.normal);
         let n = q.normal;
         let c = n[0] * pn[0] + n[1] * pn[1] + n[2] * pn[2];
@@ -674,6 +700,8 @@ fn trace_photon(
     // bounces completes, at a query reached through `s` specular bounces, a
     // path of `depth + 1 + s` bounces; the query's depth limit keeps that
     // within `max_depth`, so no stored photon is deeper than `max_depth − 1`.
+    // `specular_only`: every bounce so far off a mirror or smooth glass.
+    let mut specular_only = true;
     for depth in 0..max_depth {
         let Some(hit) = scene.intersect(origin, dir) else {
             return;
@@ -713,6 +741,7 @@ fn trace_photon(
                 }
                 flux *= kd * (d.dot(hit.geometric_normal) / (g * survive));
                 dir = d;
+                specular_only = false;
             }
             Surface::Glossy(g) => {
                 let bsdf = bsdf_at(scene, &hit, g);
@@ -734,8 +763,12 @@ fn trace_photon(
                             depth,
                         ));
                     }
-                } else if (depth > 0 || direct == DirectLight::Photons)
-                    && stores_glossy_photons(m, out.glossy_gather)
+                } else if stores_glossy_photons(m, out.glossy_gather)
+                    && if out.caustics_only {
+                        depth > 0 && specular_only
+                    } else {
+                        depth > 0 || direct == DirectLight::Photons
+                    }
                 {
                     out.glossy.push(Photon::new(
                         hit.position.to_array(),
@@ -757,6 +790,7 @@ fn trace_photon(
                 }
                 flux *= w / survive;
                 dir = b.direction;
+                specular_only = false;
             }
             Surface::Mirror | Surface::Dielectric => {
                 let e = specular_event(scene, m, &hit, dir, s);

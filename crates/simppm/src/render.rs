@@ -57,9 +57,11 @@ pub struct RenderSettings {
     /// device heap.
     pub gpu_memory: Option<u64>,
     /// Gather photons on rough metal and rough glass of at least this
-    /// roughness (√α, as in MTL `Pr`) instead of continuing camera paths
-    /// through them (`None`: continue through every one).
+    /// roughness (√α, as in MTL `Pr`; `None`: on none), which ones as
+    /// `glossy_mode` says.
     pub glossy_gather: Option<f32>,
+    /// Which photons those surfaces gather ([`crate::ppm::GlossyMode`]).
+    pub glossy_mode: crate::ppm::GlossyMode,
 }
 
 impl Default for RenderSettings {
@@ -77,6 +79,7 @@ impl Default for RenderSettings {
             backend: BackendChoice::Cpu,
             gpu_memory: None,
             glossy_gather: Some(crate::ppm::DEFAULT_GLOSSY_GATHER),
+            glossy_mode: crate::ppm::GlossyMode::default(),
         }
     }
 }
@@ -247,6 +250,7 @@ impl<'a> Renderer<'a> {
             light_samples: s.light_samples,
             boundary_radius: s.boundary_correction.then(|| self.radius(k)),
             glossy_gather: s.glossy_gather,
+            glossy_mode: s.glossy_mode,
         }
     }
 
@@ -258,6 +262,7 @@ impl<'a> Renderer<'a> {
             max_depth: s.max_depth,
             direct: s.direct,
             glossy_gather: s.glossy_gather,
+            glossy_mode: s.glossy_mode,
         }
     }
 
@@ -311,12 +316,7 @@ impl<'a> Renderer<'a> {
                 // Glossy query locations: the CPU search, whose leaves
                 // evaluate each one's BSDF (on every backend).
                 let glossy_photons = &self.photon_buffers.glossy;
-                let (glossy, gstats) = crate::ppm::glossy_radiance(
-                    &cam.glossy,
-                    glossy_photons,
-                    radius,
-                    self.scene.camera.pixels(),
-                );
+                let (glossy, gstats) = crate::ppm::glossy_radiance(&cam.glossy, glossy_photons, radius);
                 stats.add(&gstats);
                 report.search = t.elapsed();
                 // Phase 4: accumulate; photons and queries are dropped here.

@@ -64,6 +64,7 @@ impl Fingerprint {
             // continue through every glossy surface.
             if let Some(r) = s.glossy_gather {
                 pairs.push(("glossy_gather", format!("{r} ({:08x})", r.to_bits())));
+                pairs.push(("glossy_mode", format!("{:?}", s.glossy_mode).to_lowercase()));
             }
             if s.direct == crate::ppm::DirectLight::Nee {
                 pairs.push(("light_samples", s.light_samples.to_string()));
