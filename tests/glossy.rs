@@ -377,3 +377,22 @@ fn the_metal_caustic_example_loads_without_warnings_and_gathers_on_its_floor() {
     let glass = scene.materials.iter().find(|m| m.name == "glass").expect("glass");
     assert!(glass.is_specular(), "the ball is smooth glass");
 }
+
+#[test]
+fn a_glossy_gather_threshold_outside_0_to_1_is_refused() {
+    let toml =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/metal-caustic/metal-caustic.toml");
+    let scene = Scene::load(&toml).expect("metal-caustic");
+    for bad in [1.5, -0.1, f32::NAN] {
+        let e = simppm::Renderer::new(
+            &scene,
+            RenderSettings {
+                glossy_gather: Some(bad),
+                ..RenderSettings::default()
+            },
+        )
+        .expect_err("refused")
+        .to_string();
+        assert!(e.contains("--glossy-gather"), "{bad}: {e}");
+    }
+}

@@ -145,6 +145,13 @@ impl<'a> Renderer<'a> {
                 settings.light_samples
             )));
         }
+        if let Some(r) = settings.glossy_gather {
+            if !(0.0..=1.0).contains(&r) {
+                return Err(Error::Settings(format!(
+                    "--glossy-gather must be a roughness from 0 to 1 (or off), got {r}"
+                )));
+            }
+        }
         if settings.photons > 1 << 28 {
             return Err(Error::Settings(format!(
                 "--photons {} is more than 2^28 paths per pass; use more passes instead",
@@ -241,6 +248,16 @@ impl<'a> Renderer<'a> {
         Ok(())
     }
 
+    /// The glossy gathering threshold in effect: none where gathering
+    /// caustic photons could find none (a scene without mirrors and smooth
+    /// glass makes no caustic photons; its glossy queries would only cost).
+    fn glossy_gather(&self) -> Option<f32> {
+        let s = &self.settings;
+        let caustics = s.glossy_mode == crate::ppm::GlossyMode::All
+            || self.scene.materials.iter().any(|m| m.is_specular());
+        s.glossy_gather.filter(|_| caustics)
+    }
+
     fn camera_settings(&self, k: u32) -> CameraSettings {
         let s = &self.settings;
         CameraSettings {
@@ -249,7 +266,7 @@ impl<'a> Renderer<'a> {
             direct: s.direct,
             light_samples: s.light_samples,
             boundary_radius: s.boundary_correction.then(|| self.radius(k)),
-            glossy_gather: s.glossy_gather,
+            glossy_gather: self.glossy_gather(),
             glossy_mode: s.glossy_mode,
         }
     }
@@ -261,7 +278,7 @@ impl<'a> Renderer<'a> {
             seed: s.seed,
             max_depth: s.max_depth,
             direct: s.direct,
-            glossy_gather: s.glossy_gather,
+            glossy_gather: self.glossy_gather(),
             glossy_mode: s.glossy_mode,
         }
     }
