@@ -7,10 +7,13 @@
 // normal agrees within 60 degrees, depth within its limit: crate::accepts, the same operations in
 // the same order), writes the sum back and adds its hit count and the pairs tested, all at its
 // own index: one writer per query, no atomics, deterministic. The host applies filter and
-// normalisation. Twin: level::radiance.
+// normalisation. In mode MODE_WEIGHTED the queries are glossy: a photon counts without the facing
+// test and adds its flux times the query's BSDF (its lobe record, binding 9: lobe.glsl). Twin:
+// level::radiance.
 #version 450
 #extension GL_GOOGLE_include_directive : require
 #include "bfs.glsl"
+#include "lobe.glsl"
 
 layout(local_size_x_id = 0) in;
 layout(std430, binding = 0) readonly buffer Leaves { uint leaves[]; };
@@ -27,6 +30,8 @@ layout(std430, binding = 5) readonly buffer PhotonFlux { vec4 p_flux[]; };
 layout(std430, binding = 6) buffer Sums { vec4 sums[]; };
 layout(std430, binding = 7) buffer Hits { uint hits_out[]; };
 layout(std430, binding = 8) buffer Tested { uint tested[]; };
+// MODE_WEIGHTED: per query, its lobe record (LOBE_WORDS words: simppm_search::lobe::Lobe).
+layout(std430, binding = 9) readonly buffer Lobes { uint lobe_words[]; };
 
 shared vec4 s_pos[WG];
 shared vec4 s_dir[WG];
@@ -46,6 +51,20 @@ vec3 decode_normal(uint bits) {
         return vec3(fx, fy, z);
     }
     return vec3(x, y, z);
+}
+
+Lobe load_lobe(uint index) {
+    uint o = index * LOBE_WORDS;
+    Lobe l;
+    l.t = RECORD_VEC3(lobe_words, o);
+    l.b = RECORD_VEC3(lobe_words, o + 3u);
+    l.n = RECORD_VEC3(lobe_words, o + 6u);
+    l.wo = RECORD_VEC3(lobe_words, o + 9u);
+    l.alpha = uintBitsToFloat(lobe_words[o + 12u]);
+    l.kind = lobe_words[o + 13u];
+    l.a = RECORD_VEC3(lobe_words, o + 14u);
+    l.c = RECORD_VEC3(lobe_words, o + 17u);
+    return l;
 }
 
 void main() {
@@ -80,6 +99,8 @@ void main() {
     vec3 normal = vec3(0.0);
     uint depth_limit = 0u;
     uint index = 0u;
+    bool weighted = (params.mode & MODE_WEIGHTED) != 0u;
+    Lobe lobe;
     if (is_active) {
         vec4 e = qp[q_off + local];
         q = e.xyz;
@@ -87,6 +108,9 @@ void main() {
         vec4 nq = q_normal[index];
         normal = nq.xyz;
         depth_limit = floatBitsToUint(nq.w);
+        if (weighted) {
+            lobe = load_lobe(index);
+        }
     }
     float r = uintBitsToFloat(params.radius_bits);
     precise float r2 = r * r;
@@ -130,7 +154,19 @@ void main() {
                     precise float nn = pn.x * pn.x + pn.y * pn.y + pn.z * pn.z;
                     precise float c2 = c * c;
                     precise float lim = NORMAL_COS2_MIN * nn;
-                    if (facing > 0.0 && c > 0.0 && c2 > lim && floatBitsToUint(fd.w) <= depth_limit) {
+                    bool agrees = c > 0.0 && c2 > lim && floatBitsToUint(fd.w) <= depth_limit;
+                    if (weighted) {
+                        if (agrees) {
+                            vec3 f = lobe_eval(lobe, dir);
+                            vec3 flux = fd.xyz;
+                            precise float wx = flux.x * f.x;
+                            precise float wy = flux.y * f.y;
+                            precise float wz = flux.z * f.z;
+                            sx = sx + wx;
+                            sy = sy + wy;
+                            sz = sz + wz;
+                        }
+                    } else if (facing > 0.0 && agrees) {
                         vec3 flux = fd.xyz;
                         sx = sx + flux.x;
                         sy = sy + flux.y;

@@ -5,8 +5,8 @@
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use simppm_search::{
-    brute_force_pairs, brute_force_radiance, kernel_normalization, pairs, radiance, weighted_radiance,
-    whole_pass_pairs, whole_pass_radiance, Photon, Query, SearchParams,
+    brute_force_pairs, brute_force_radiance, kernel_normalization, pairs, radiance, radiance_of,
+    weighted_radiance, whole_pass_pairs, whole_pass_radiance, Photon, Query, SearchParams,
 };
 
 fn random_point(rng: &mut Pcg64, lo: f32, hi: f32) -> [f32; 3] {
@@ -120,7 +120,7 @@ fn check(queries: &[Query], photons: &[Photon], params: &SearchParams) {
                         s[c] += w[c];
                     }
                 }
-                [s[0] * norm, s[1] * norm, s[2] * norm]
+                radiance_of(q, s, norm)
             })
             .collect()
     };

@@ -975,3 +975,172 @@ fn million_scale_clouds() {
         );
     }
 }
+
+/// A random BSDF record of every kind ([`simppm_search::lobe::kind`]) in
+/// the frame of query normal `n`, seen from either side.
+fn random_lobe(rng: &mut Pcg64, n: [f32; 3]) -> simppm_search::lobe::Lobe {
+    let n = glam::Vec3::from(n);
+    let t = n.any_orthonormal_vector();
+    let b = n.cross(t);
+    let wo = loop {
+        let v = glam::Vec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        if v.length() > 0.2 && v.length() < 1.0 {
+            break v.normalize();
+        }
+    };
+    simppm_search::lobe::Lobe {
+        t: t.to_array(),
+        b: b.to_array(),
+        n: n.to_array(),
+        wo: wo.to_array(),
+        alpha: rng.random_range(0.01..1.0f32),
+        kind: rng.random_range(1..=5),
+        a: [
+            rng.random_range(0.1..3.0),
+            rng.random_range(0.1..3.0),
+            rng.random_range(1.0..2.0),
+        ],
+        c: [
+            rng.random_range(1.0..2.0),
+            rng.random_range(0.0..5.0),
+            rng.random_range(0.0..5.0),
+        ],
+    }
+}
+
+/// Glossy query locations (the radiance kernel's weighted mode): every
+/// photon in range weighed by the query's BSDF record. The CPU breadth-
+/// first twins give the streamed CPU search's sums bit for bit, and Vulkan
+/// the twins' (lavapipe's division and square root are correctly rounded),
+/// with the photons in one group and in many (bindings of 64 KiB, where a
+/// lobe record's 20 words size the query groups), without validation
+/// messages; the weights matter (the sums differ from unweighted ones).
+#[test]
+fn glossy_queries_weigh_their_photons_as_the_cpu_does() {
+    let mut ctx = context();
+    for (seed, clustered, nq, np, r, binding) in [
+        (11, false, 1500, 6000, 0.05, None),
+        (12, true, 4000, 20000, 0.01, None),
+        (13, true, 3000, 12000, 0.03, Some(64 << 10)),
+    ] {
+        let (queries, photons) = sets(seed, nq, np, clustered);
+        // Unit directions of arrival on both sides of every query.
+        let photons: Vec<Photon> = photons
+            .into_iter()
+            .enumerate()
+            .map(|(i, mut p)| {
+                let d = glam::Vec3::from(p.direction) * if i % 3 == 0 { -1.0 } else { 1.0 };
+                p.direction = d.normalize().to_array();
+                p
+            })
+            .collect();
+        let mut rng = Pcg64::seed_from_u64(seed + 100);
+        let lobes: Vec<_> = queries.iter().map(|q| random_lobe(&mut rng, q.normal)).collect();
+        let params = BfsParams::new(r);
+        let weight = |q: &Query, p: &Photon| lobes[q.pixel as usize].weight(q, p);
+        let (streamed, sstats) =
+            simppm_search::weighted_radiance(&queries, &photons, &params.search, &weight);
+        let mut twins = CpuBackend {
+            budget: None,
+            max_binding_bytes: binding,
+        };
+        let cpu = bfs::search_weighted(&mut twins, &queries, &lobes, &photons, &params, None).expect("twins");
+        ctx.set_max_binding_bytes(binding);
+        let gpu = bfs::search_weighted(&mut ctx, &queries, &lobes, &photons, &params, None);
+        ctx.set_max_binding_bytes(None);
+        let gpu = gpu.expect("vulkan weighted search");
+        assert_no_validation_messages(&ctx);
+        let case = format!("seed {seed}");
+        assert_eq!(cpu.stats.pairs_in_range, sstats.pairs_in_range, "{case}");
+        assert_eq!(binding.is_some(), cpu.groups > 0, "{case}: groups {}", cpu.groups);
+        assert_eq!((gpu.stats, gpu.groups), (cpu.stats, cpu.groups), "{case}");
+        assert!(gpu.hits == cpu.hits, "{case}: pair counts differ");
+        for i in 0..queries.len() {
+            let bits = |v: [f32; 3]| v.map(f32::to_bits);
+            assert!(
+                bits(cpu.radiance[i]) == bits(streamed[i]),
+                "{case}: query {i}: twins {:?} streamed {:?}",
+                cpu.radiance[i],
+                streamed[i]
+            );
+            assert!(
+                bits(gpu.radiance[i]) == bits(cpu.radiance[i]),
+                "{case}: query {i} ({:?}): vulkan {:?} twins {:?}",
+                lobes[i],
+                gpu.radiance[i],
+                cpu.radiance[i]
+            );
+        }
+        let lit = cpu.radiance.iter().filter(|v| v.iter().any(|&c| c > 0.0)).count();
+        assert!(
+            lit > nq / 4,
+            "{case}: only {lit} of {nq} queries gathered anything"
+        );
+        let plain = bfs::search(&mut twins, &queries, &photons, &params, None).expect("unweighted");
+        let same = (0..nq)
+            .filter(|&i| plain.radiance[i] == cpu.radiance[i] && plain.radiance[i] != [0.0; 3])
+            .count();
+        assert!(
+            same < lit / 10,
+            "{case}: {same} of {lit} weighted sums equal the unweighted"
+        );
+    }
+}
+
+/// Scenes with glossy query locations render the same image bytes with
+/// both backends, every pass on Vulkan: the metal caustic (rough metal
+/// floor gathering caustic photons, the default) and the glossy box
+/// gathering every photon on its rough glass and metal (`GlossyMode::All`).
+#[test]
+fn glossy_scenes_render_the_same_with_both_backends() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    for (file, mode) in [
+        (
+            "scenes/metal-caustic/metal-caustic.toml",
+            simppm::ppm::GlossyMode::Caustics,
+        ),
+        ("scenes/glossy-box/glossy-box.toml", simppm::ppm::GlossyMode::All),
+    ] {
+        let mut scene = simppm::Scene::load(&root.join(file)).expect("scene");
+        let c = scene.camera.clone();
+        scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 48);
+        let render = |backend, want: simppm::SearchForm| {
+            let settings = simppm::RenderSettings {
+                photons: 20_000,
+                backend,
+                glossy_mode: mode,
+                ..simppm::RenderSettings::default()
+            };
+            let mut r = simppm::Renderer::new(&scene, settings).expect("settings");
+            let mut glossy = 0;
+            for _ in 0..3 {
+                let report = r.render_pass().expect("pass");
+                assert_eq!(
+                    report.search_form,
+                    Some(want),
+                    "{file}: pass {} ran on the wrong search ({:?})",
+                    report.pass,
+                    report.notices
+                );
+                glossy += report.glossy_queries.min(report.glossy_photons);
+            }
+            (r.film().image(), glossy)
+        };
+        let (cpu, glossy) = render(simppm::BackendChoice::Cpu, simppm::SearchForm::Cpu);
+        let (gpu, _) = render(simppm::BackendChoice::Vulkan, simppm::SearchForm::Vulkan);
+        assert!(
+            glossy > 0,
+            "{file}: no glossy query locations or no photons for them"
+        );
+        for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
+            assert!(
+                a.map(f32::to_bits) == b.map(f32::to_bits),
+                "{file}: pixel {i}: cpu {a:?} vulkan {b:?}"
+            );
+        }
+    }
+}

@@ -19,6 +19,7 @@
 //! The same schedule runs on every [`Backend`]: [`CpuBackend`] (the kernels'
 //! CPU twins) here, and the Vulkan backend in `simppm-vulkan`.
 
+use simppm_search::lobe::{self, Lobe};
 use simppm_search::twins::bfs::{
     self as level, column, mode, node, push, PHOTON_ELEMENT_WORDS, QUERY_ELEMENT_WORDS,
 };
@@ -97,7 +98,7 @@ impl LevelKernel {
             Self::PhotonScatter => 11,
             Self::QueryCompact => 6,
             Self::NodeCompact => 4,
-            Self::Radiance => 9,
+            Self::Radiance => 10,
             Self::Rebase => 1,
         }
     }
@@ -293,6 +294,39 @@ pub fn search<B: Backend>(
     queries: &[Query],
     photons: &[Photon],
     params: &BfsParams,
+    observer: Option<&mut dyn FnMut(Snapshot<'_>)>,
+) -> Result<BfsOutput, B::Error> {
+    search_with(backend, queries, None, photons, params, observer)
+}
+
+/// [`search`] for glossy query locations: query `i` weighs each photon in
+/// range by its BSDF `lobes[i]` in the leaves ([`simppm_search::lobe`]:
+/// the radiance kernel's [`mode::WEIGHTED`]), the sums those of
+/// [`simppm_search::weighted_radiance`] with [`Lobe::weight`]. The lobe
+/// records ([`simppm_search::lobe::WORDS`] words a query) stay on the
+/// device for the whole search, outside the memory budget's frontiers
+/// like the query normals.
+///
+/// # Panics
+/// If `lobes` and `queries` differ in length.
+pub fn search_weighted<B: Backend>(
+    backend: &mut B,
+    queries: &[Query],
+    lobes: &[Lobe],
+    photons: &[Photon],
+    params: &BfsParams,
+    observer: Option<&mut dyn FnMut(Snapshot<'_>)>,
+) -> Result<BfsOutput, B::Error> {
+    assert_eq!(queries.len(), lobes.len(), "one lobe per glossy query");
+    search_with(backend, queries, Some(lobes), photons, params, observer)
+}
+
+fn search_with<B: Backend>(
+    backend: &mut B,
+    queries: &[Query],
+    lobes: Option<&[Lobe]>,
+    photons: &[Photon],
+    params: &BfsParams,
     mut observer: Option<&mut dyn FnMut(Snapshot<'_>)>,
 ) -> Result<BfsOutput, B::Error> {
     let r = params.search.radius;
@@ -316,7 +350,12 @@ pub fn search<B: Backend>(
     // independent of the other queries, and a query sums its photons in
     // ascending index order across photon groups as within one (its sum
     // carries over), so groups change no bit of the result.
-    let q_group = usize::try_from(max_words / QUERY_ELEMENT_WORDS as u64).unwrap_or(usize::MAX);
+    let query_words = if lobes.is_some() {
+        QUERY_ELEMENT_WORDS.max(lobe::WORDS)
+    } else {
+        QUERY_ELEMENT_WORDS
+    };
+    let q_group = usize::try_from(max_words / query_words as u64).unwrap_or(usize::MAX);
     let p_group = usize::try_from(max_words / (2 * PHOTON_ELEMENT_WORDS as u64)).unwrap_or(usize::MAX);
     let mut sched = Schedule {
         budget: params.memory_budget.unwrap_or_else(|| backend.default_budget()),
@@ -339,6 +378,11 @@ pub fn search<B: Backend>(
             sums: backend.upload("flux sums", &vec![0u32; 4 * qs.len()])?,
             hits: backend.upload("hits", &vec![0u32; qs.len()])?,
             tested: backend.upload("pairs tested", &vec![0u32; qs.len()])?,
+            lobes: match lobes {
+                Some(l) => backend.upload("lobes", lobe::words(&l[base..base + qs.len()]))?,
+                None => backend.upload("lobes (none)", &[0u32; 4])?,
+            },
+            weighted: lobes.is_some(),
         };
         for (h, ps) in photons.chunks(p_group).enumerate() {
             sched.query_base = base;
@@ -379,6 +423,10 @@ struct Accumulators<B: Backend> {
     sums: B::Buffer,
     hits: B::Buffer,
     tested: B::Buffer,
+    /// Glossy queries: their lobe records (a placeholder otherwise).
+    lobes: B::Buffer,
+    /// Whether the queries weigh photons by their lobes.
+    weighted: bool,
 }
 
 /// The push-constant words every level kernel shares (`glsl/common/bfs.glsl`).
@@ -701,7 +749,8 @@ fn leaf_radiance<B: Backend>(
         return Ok(());
     }
     for start in (0..records.largest_leaf).step_by(RADIANCE_PHOTONS as usize) {
-        let mut pr = pb.words(next.work, mode);
+        let weighted = if acc.weighted { mode::WEIGHTED } else { 0 };
+        let mut pr = pb.words(next.work, mode | weighted);
         pr[push::LEAVES] = next.leaves_n;
         pr[push::PHOTON_START] = start;
         backend.run(
@@ -718,6 +767,7 @@ fn leaf_radiance<B: Backend>(
                 &acc.sums,
                 &acc.hits,
                 &acc.tested,
+                &acc.lobes,
             ],
         )?;
     }
@@ -857,7 +907,12 @@ fn search_group<B: Backend>(
             &flat(&|i| to_words(photons[i].flux, photons[i].depth), photons.len()),
         )?,
     };
-    let fixed_bytes = 16 * 2 * u64::from(np) + 16 * 2 * u64::from(nq) + 8 * u64::from(nq);
+    let lobe_bytes = if acc.weighted {
+        4 * lobe::WORDS as u64 * u64::from(nq)
+    } else {
+        0
+    };
+    let fixed_bytes = 16 * 2 * u64::from(np) + 16 * 2 * u64::from(nq) + 8 * u64::from(nq) + lobe_bytes;
 
     let mut root = vec![0u32; node::WORDS];
     root[node::Q_CNT] = nq;

@@ -14,6 +14,7 @@
 pub mod dump;
 mod geometry;
 mod layout;
+pub mod lobe;
 #[cfg(feature = "peers")]
 pub mod peers;
 mod photons;
@@ -419,13 +420,13 @@ pub fn radiance(
     (radiance, stats)
 }
 
-/// Per-query `Σ weight(q, p) / (π r²)` over the photons `p` strictly closer
+/// Per-query `filter · Σ weight(q, p) / (π r²)` ([`radiance_of`]) over the photons `p` strictly closer
 /// than `r` to query `q`, by the streamed recursive search, each query's
 /// terms summed in photon order (bit for bit the same sums over
 /// [`brute_force_pairs`]). The weight is called in the leaves, once per
 /// pair in range, and decides acceptance itself (zero: the photon does not
 /// count); the renderer evaluates a glossy BSDF with the photon's direction
-/// there. The query's [`Query::filter`] is not applied.
+/// there ([`lobe::Lobe::weight`]).
 pub fn weighted_radiance<W>(
     queries: &[Query],
     photons: &[Photon],
@@ -446,9 +447,10 @@ where
         return (vec![[0.0; 3]; queries.len()], stats);
     }
     let norm = kernel_normalization(r);
-    let radiance = sums
-        .into_iter()
-        .map(|s| [s[0] * norm, s[1] * norm, s[2] * norm])
+    let radiance = queries
+        .iter()
+        .zip(sums)
+        .map(|(q, s)| radiance_of(q, s, norm))
         .collect();
     (radiance, stats)
 }

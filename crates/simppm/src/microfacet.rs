@@ -20,6 +20,7 @@
 //! `wi` the other one. `alpha` is GGX's width, glTF's roughness squared.
 
 use glam::Vec3;
+use simppm_search::lobe::Lobe;
 use std::f32::consts::PI;
 
 /// The narrowest lobe modelled: below it a surface is a perfect mirror or
@@ -438,6 +439,35 @@ impl Glossy {
 }
 
 impl Glossy {
+    /// This BSDF as the record a glossy query location carries into the
+    /// range search ([`simppm_search::lobe::Lobe`], which the Vulkan kernel
+    /// evaluates too): shading frame `axes` (tangent, bitangent, normal;
+    /// world) and `wo` in it.
+    pub fn lobe(&self, axes: [Vec3; 3], wo: Vec3) -> Lobe {
+        use simppm_search::lobe::kind;
+        let (kind, ggx, a, c) = match *self {
+            Glossy::Conductor { ggx, fresnel } => match fresnel {
+                ConductorFresnel::Schlick(f0) => (kind::SCHLICK, ggx, f0, Vec3::ZERO),
+                ConductorFresnel::Complex { eta, k } => (kind::COMPLEX, ggx, eta, k),
+                ConductorFresnel::Dielectric(ior) => (kind::COAT, ggx, Vec3::splat(ior), Vec3::ZERO),
+            },
+            Glossy::Dielectric { ggx, ior } => (kind::DIELECTRIC, ggx, Vec3::splat(ior), Vec3::ZERO),
+            Glossy::Plastic { ggx, ior, kd } => (kind::PLASTIC, ggx, kd, Vec3::splat(ior)),
+        };
+        Lobe {
+            t: axes[0].to_array(),
+            b: axes[1].to_array(),
+            n: axes[2].to_array(),
+            wo: wo.to_array(),
+            alpha: ggx.alpha,
+            kind,
+            a: a.to_array(),
+            c: c.to_array(),
+        }
+    }
+}
+
+impl Glossy {
     /// A plastic's coat alone: its microfacet reflection (used with
     /// [`Glossy::sample`], [`Glossy::eval`] and [`Glossy::pdf`] for `wo`
     /// above the surface).
@@ -575,6 +605,47 @@ mod tests {
             sum += x.weight;
         }
         sum / n as f32
+    }
+
+    /// The search's record of every model ([`Glossy::lobe`], evaluated by
+    /// the range search's leaves and the Vulkan kernel) is the model: its
+    /// value equals [`Glossy::eval`] within rounding over both hemispheres
+    /// of `wo` and `wi`, in the axis-aligned frame and in a tilted one.
+    #[test]
+    fn the_search_lobe_of_every_model_evaluates_as_the_model() {
+        let frames = [
+            crate::scatter::Frame::new(Vec3::Z),
+            crate::scatter::Frame::new(Vec3::new(0.3, -0.8, 0.52).normalize()),
+        ];
+        let mut compared = 0;
+        for (name, m) in models() {
+            for frame in &frames {
+                for i in 0..2000u64 {
+                    let [u0, u1, u2] = uniform3(i, 11);
+                    let [v0, v1, _] = uniform3(i, 12);
+                    let wo = direction((2.0 * u0 - 1.0).acos(), 2.0 * PI * u1);
+                    let wi = direction((2.0 * v0 - 1.0).acos(), 2.0 * PI * v1);
+                    // Half of the pairs near the mirror direction (the peak).
+                    let wi = if u2 < 0.5 {
+                        (Vec3::new(-wo.x, -wo.y, wo.z) + wi * 0.05).normalize()
+                    } else {
+                        wi
+                    };
+                    let lobe = m.lobe(frame.axes(), wo);
+                    // The world direction, and back: what the search sees.
+                    let dir = frame.to_world(wi);
+                    let expected = m.eval(wo, frame.to_local(dir));
+                    let got = Vec3::from(lobe.eval(dir.to_array()));
+                    let tol = 2e-4 * expected.abs().max_element().max(1.0);
+                    assert!(
+                        (got - expected).abs().max_element() <= tol,
+                        "{name}: wo {wo} wi {wi}: lobe {got} model {expected}"
+                    );
+                    compared += usize::from(expected.max_element() > 0.0);
+                }
+            }
+        }
+        assert!(compared > 20_000, "{compared} non-zero values compared");
     }
 
     #[test]

@@ -90,12 +90,9 @@ pub struct GlossyQuery {
     /// Position, pixel, shading normal (front side), depth limit; the
     /// filter is the camera path's weight over the disk's covered fraction.
     pub query: Query,
-    /// The shading frame.
-    pub frame: crate::scatter::Frame,
-    /// Direction to the camera (shading frame).
-    pub wo: Vec3,
-    /// The BSDF there (textures looked up).
-    pub bsdf: Glossy,
+    /// The BSDF there (textures looked up), its shading frame and the
+    /// direction to the camera: what the search weighs each photon with.
+    pub lobe: simppm_search::lobe::Lobe,
 }
 
 /// Traces one jittered camera ray per pixel through specular bounces to its
@@ -289,9 +286,7 @@ fn trace_camera_path(
                 let frame = crate::scatter::Frame::new(hit.shading_normal);
                 glossy.push(GlossyQuery {
                     query: q,
-                    frame,
-                    wo: frame.to_local(wo),
-                    bsdf,
+                    lobe: bsdf.lobe(frame.axes(), frame.to_local(wo)),
                 });
                 if gather_all {
                     return (None, emitted);
@@ -623,11 +618,14 @@ struct PhotonSink<'a> {
     caustics_only: bool,
 }
 
-/// Radiance at the glossy query locations of a pass:
+/// Radiance at the glossy query locations of a pass on the CPU:
 /// `filter · Σ f(ωo, ωp) φp / (π r²)` over the glossy photons strictly
 /// closer than `radius` that landed on a surface whose normal agrees with
-/// the query's within the acceptance rule's 60° and within its depth limit.
-/// The BSDF is evaluated in the search's leaves, once per pair in range.
+/// the query's within the acceptance rule's 60° and within its depth limit
+/// ([`simppm_search::lobe::Lobe::weight`]). The BSDF is evaluated in the
+/// search's leaves, once per pair in range; the Vulkan search
+/// (`simppm_scheduler::search_weighted`) sums the same terms in the same
+/// order.
 pub fn glossy_radiance(
     queries: &[GlossyQuery],
     photons: &[Photon],
@@ -638,26 +636,9 @@ pub fn glossy_radiance(
         .zip(queries)
         .map(|(k, g)| Query { pixel: k, ..g.query })
         .collect();
-    let weight = |q: &Query, p: &Photon| {
-        let g = &queries[q.pixel as usize];
-        let pn = simppm_search::decode_normal(p.normal);
-        let n = q.normal;
-        let c = n[0] * pn[0] + n[1] * pn[1] + n[2] * pn[2];
-        let nn = pn[0] * pn[0] + pn[1] * pn[1] + pn[2] * pn[2];
-        if !(c > 0.0 && c * c > simppm_search::NORMAL_COS2_MIN * nn) || p.depth > q.depth_limit {
-            return [0.0; 3];
-        }
-        let wi = g.frame.to_local(Vec3::from(p.direction));
-        (g.bsdf.eval(g.wo, wi) * Vec3::from(p.flux)).to_array()
-    };
+    let weight = |q: &Query, p: &Photon| queries[q.pixel as usize].lobe.weight(q, p);
     let params = simppm_search::SearchParams::new(radius);
-    let (sums, stats) = simppm_search::weighted_radiance(&records, photons, &params, &weight);
-    let radiance = records
-        .iter()
-        .zip(sums)
-        .map(|(q, s)| (Vec3::from(q.filter) * Vec3::from(s)).to_array())
-        .collect();
-    (radiance, stats)
+    simppm_search::weighted_radiance(&records, photons, &params, &weight)
 }
 
 fn trace_photon(

@@ -93,8 +93,12 @@ pub struct PassReport {
     pub radius: f32,
     /// Query locations.
     pub queries: usize,
+    /// Of those, on glossy surfaces (their photons weighed by the BSDF).
+    pub glossy_queries: usize,
     /// Photons stored.
     pub photons: usize,
+    /// Of those, on glossy surfaces.
+    pub glossy_photons: usize,
     /// Photon paths traced.
     pub photon_paths: usize,
     /// Time tracing camera paths (the whole pass for the path tracer).
@@ -327,14 +331,21 @@ impl<'a> Renderer<'a> {
                 let t = Instant::now();
                 let radius = self.radius(k);
                 let (radiance, mut stats, form) = self.search.radiance(&cam.queries, photons, radius)?;
+                // Glossy query locations: the search whose leaves evaluate
+                // each one's BSDF, on the same backend (unless it failed).
+                let glossy_photons = &self.photon_buffers.glossy;
+                let (glossy, gstats, glossy_form) =
+                    self.search.glossy_radiance(&cam.glossy, glossy_photons, radius)?;
+                stats.add(&gstats);
+                // A pass counts as Vulkan's only if both searches ran there.
+                let form = if glossy_form == SearchForm::Vulkan {
+                    form
+                } else {
+                    SearchForm::Cpu
+                };
                 report.notices = self.search.take_notices();
                 report.search_form = Some(form);
                 self.passes_by_form[usize::from(form == SearchForm::Vulkan)] += 1;
-                // Glossy query locations: the CPU search, whose leaves
-                // evaluate each one's BSDF (on every backend).
-                let glossy_photons = &self.photon_buffers.glossy;
-                let (glossy, gstats) = crate::ppm::glossy_radiance(&cam.glossy, glossy_photons, radius);
-                stats.add(&gstats);
                 report.search = t.elapsed();
                 // Phase 4: accumulate; photons and queries are dropped here.
                 let mut values = cam.emission;
@@ -349,6 +360,8 @@ impl<'a> Renderer<'a> {
                 report.radius = radius;
                 report.queries = cam.queries.len() + cam.glossy.len();
                 report.photons = photons.len() + glossy_photons.len();
+                report.glossy_queries = cam.glossy.len();
+                report.glossy_photons = glossy_photons.len();
                 report.photon_paths = s.photons;
                 report.search_stats = Some(stats);
             }

@@ -26,6 +26,11 @@ impl Frame {
         Self { t, b, n }
     }
 
+    /// Tangent, bitangent and normal (world).
+    pub fn axes(&self) -> [Vec3; 3] {
+        [self.t, self.b, self.n]
+    }
+
     /// World to local.
     #[inline]
     pub fn to_local(&self, w: Vec3) -> Vec3 {

@@ -2,7 +2,9 @@
 //! breadth-first search on a Vulkan device.
 
 use crate::error::{Error, Result};
+use crate::ppm::GlossyQuery;
 use simppm_scheduler::{self as bfs, BfsParams};
+use simppm_search::lobe::Lobe;
 use simppm_search::{Photon, Query, SearchParams, SearchStats};
 use simppm_vulkan::{Context, ContextOptions, VulkanSearch};
 
@@ -128,6 +130,33 @@ impl SearchEngine {
             }
         }
         let (radiance, stats) = simppm_search::radiance(queries, photons, &SearchParams::new(radius));
+        Ok((radiance, stats, SearchForm::Cpu))
+    }
+
+    /// Per-query radiance at the glossy query locations of one pass, each
+    /// photon weighed by the query's BSDF ([`crate::ppm::glossy_radiance`]
+    /// on the CPU; the radiance kernel's weighted mode on Vulkan, which sums
+    /// the same terms in the same order), and which search computed it.
+    /// Failures fall back as in [`SearchEngine::radiance`].
+    pub fn glossy_radiance(
+        &mut self,
+        queries: &[GlossyQuery],
+        photons: &[Photon],
+        radius: f32,
+    ) -> Result<(Vec<[f32; 3]>, SearchStats, SearchForm)> {
+        if let Some(v) = self.vulkan.as_deref_mut() {
+            let params = BfsParams {
+                search: SearchParams::new(radius),
+                memory_budget: self.budget,
+            };
+            let records: Vec<Query> = queries.iter().map(|g| g.query).collect();
+            let lobes: Vec<Lobe> = queries.iter().map(|g| g.lobe).collect();
+            match bfs::search_weighted(v, &records, &lobes, photons, &params, None) {
+                Ok(out) => return Ok((out.radiance, out.stats, SearchForm::Vulkan)),
+                Err(e) => self.fall_back(e)?,
+            }
+        }
+        let (radiance, stats) = crate::ppm::glossy_radiance(queries, photons, radius);
         Ok((radiance, stats, SearchForm::Cpu))
     }
 }

@@ -85,6 +85,10 @@ pub mod mode {
     /// Children that would be active become leaves (the memory budget
     /// cannot hold another level of this frontier).
     pub const FORCE_LEAVES: u32 = 2;
+    /// `bfs_radiance`: the queries are glossy; each weighs its photons by
+    /// its BSDF record ([`crate::lobe::Lobe`], binding 9) instead of the
+    /// facing test.
+    pub const WEIGHTED: u32 = 4;
 }
 
 /// Node and child record layout.
@@ -512,7 +516,7 @@ pub fn node_compact(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
 }
 
 /// `bfs_radiance.comp`: buffers `[leaves, qp, leaf_pe, q_normal,
-/// p_direction, p_flux, sums, hits, tested]` (the query normal's fourth
+/// p_direction, p_flux, sums, hits, tested, lobes]` (the query normal's fourth
 /// word is its depth limit, the photon direction's its packed normal, the
 /// photon flux's its depth), one workgroup per work item (a chunk of WG
 /// queries of one leaf, found by binary search over the leaves' first work
@@ -521,7 +525,11 @@ pub fn node_compact(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
 /// leaf's photons `PHOTON_START ..` (at most [`RADIANCE_PHOTONS`]
 /// of them) in range that it accepts (`crate::accepts`), in leaf order
 /// (ascending photon index), and writes it back, adding its hit count and
-/// the photons it tested to `hits` and `tested`, all at its own index. The host multiplies each sum by the query's filter and the
+/// the photons it tested to `hits` and `tested`, all at its own index.
+/// In mode [`mode::WEIGHTED`] the queries are glossy: a photon counts by
+/// [`crate::lobe::accepts_glossy`] (no facing test) and adds its flux
+/// times the query's BSDF ([`crate::lobe::Lobe::eval`], [`crate::lobe::WORDS`]
+/// words a query in `lobes`); otherwise `lobes` is not read. The host multiplies each sum by the query's filter and the
 /// kernel normalisation at the end (`simppm_scheduler::search`), so a search
 /// split into photon groups sums in the same order as one that is not.
 pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
@@ -536,7 +544,14 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
         &inputs[0], &inputs[1], &inputs[2], &inputs[3], &inputs[4], &inputs[5],
     );
     let (sums, rest) = out.split_at_mut(1);
-    let (hits_out, tested) = rest.split_at_mut(1);
+    let (hits_out, rest) = rest.split_at_mut(1);
+    let (tested, lobes) = rest.split_at_mut(1);
+    let weighted = push[push::MODE] & mode::WEIGHTED != 0;
+    let lobes: &[crate::lobe::Lobe] = if weighted {
+        bytemuck::cast_slice(&lobes[0])
+    } else {
+        &[]
+    };
     let v3 = |buf: &[u32], i: usize| [f(buf[i * 4]), f(buf[i * 4 + 1]), f(buf[i * 4 + 2])];
     for w in 0..items {
         // The last leaf whose first work item is at most w.
@@ -580,7 +595,15 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
                     hits += 1;
                     let dir = v3(p_dir, pi);
                     let pn = crate::decode_normal(p_dir[pi * 4 + 3]);
-                    if crate::accepts_parts(normal, depth_limit, dir, pn, p_flux[pi * 4 + 3]) {
+                    if weighted {
+                        if crate::lobe::accepts_glossy(normal, depth_limit, pn, p_flux[pi * 4 + 3]) {
+                            let w = lobes[index].eval(dir);
+                            let flux = v3(p_flux, pi);
+                            sum[0] += flux[0] * w[0];
+                            sum[1] += flux[1] * w[1];
+                            sum[2] += flux[2] * w[2];
+                        }
+                    } else if crate::accepts_parts(normal, depth_limit, dir, pn, p_flux[pi * 4 + 3]) {
                         let flux = v3(p_flux, pi);
                         sum[0] += flux[0];
                         sum[1] += flux[1];

@@ -140,7 +140,7 @@ kernel_table! {
         twin level::query_compact, variants &[0], launch None;
     "bfs_node_compact" => bindings 4, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
         twin level::node_compact, variants &[0], launch None;
-    "bfs_radiance" => bindings 9, push level::push::WORDS, spec &[RADIANCE_WORKGROUP], tile RADIANCE_WORKGROUP,
+    "bfs_radiance" => bindings 10, push level::push::WORDS, spec &[RADIANCE_WORKGROUP], tile RADIANCE_WORKGROUP,
         twin level::radiance, variants &[0], launch None;
     "bfs_rebase" => bindings 1, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
         twin level::rebase, variants &[0], launch None;
