@@ -227,52 +227,73 @@ impl RadianceLeaf<'_> {
     /// accepts, in photon order.
     fn add_flux<'q>(
         &self,
-        queries: impl ExactSizeIterator<Item = &'q Query>,
+        queries: impl ExactSizeIterator<Item = &'q Query> + Clone,
         sums: &mut [[f32; 3]],
         leaf: &LeafPhotons,
         stats: &mut LeafStats,
     ) {
         let photons = leaf.indices();
         let n = queries.len();
-        // Each leaf photon's direction, decoded normal, depth and flux are
-        // gathered once, when a query first finds it in range: a photon is
-        // typically in range of several of the leaf's queries, the gather
-        // by index is a cache miss, and most of a sparse leaf's photons are
-        // in range of none (late passes: 1 hit per 10-60 photons tested).
-        // (Measured alternatives: a spatial order of this data costs more
-        // per search than it saves late in a render; a branch-free lane loop
-        // is slower than visiting the hits.)
+        // Three phases. (1) Every query's leaf photons in range, one list
+        // after the other. (2) The direction, decoded normal, depth and
+        // flux of each leaf photon in range of any query, gathered once,
+        // in ascending order: a photon is typically in range of several of
+        // the leaf's queries, the gather by index is a cache miss, and most
+        // of a sparse leaf's photons are in range of none (late passes: 1
+        // hit per 10-60 photons tested); a loop of nothing but those loads
+        // keeps many misses in flight (gathering at a query's first hit
+        // waited on each: half of the leaf's time). (3) Each query's sum
+        // over its list, in photon order. (Measured alternatives: a
+        // spatial order of this data costs more per search than it saves
+        // late in a render; a branch-free lane loop is slower than visiting
+        // the hits.)
         LEAF_SCRATCH.with(|scratch| {
             let scratch = &mut *scratch.borrow_mut();
-            let LeafScratch { shading, slot, hits } = scratch;
-            shading.clear();
+            let LeafScratch {
+                shading,
+                slot,
+                hits,
+                ends,
+            } = scratch;
+            ends.clear();
+            let mut w = 0usize;
+            for q in queries.clone() {
+                w += leaf.hits_into_at(q.position, self.r2, hits, w);
+                ends.push(w as u32);
+            }
             slot.clear();
             slot.resize(photons.len(), u32::MAX);
-            for (q, flux) in queries.zip(sums.iter_mut()) {
+            for &k in &hits[..w] {
+                slot[k as usize] = 0;
+            }
+            shading.clear();
+            for (s, &i) in slot.iter_mut().zip(photons) {
+                if *s == 0 {
+                    *s = shading.len() as u32;
+                    let p = &self.photons[i as usize];
+                    shading.push(Shading {
+                        direction: p.direction,
+                        normal: decode_normal(p.normal),
+                        depth: p.depth,
+                        flux: p.flux,
+                    });
+                }
+            }
+            let mut start = 0usize;
+            for ((q, flux), &end) in queries.zip(sums.iter_mut()).zip(ends.iter()) {
                 // Same order and arithmetic as `gather` (and `accepts`):
                 // bit-identical sums.
-                let count = leaf.hits_into(q.position, self.r2, hits);
-                for &k in &hits[..count] {
-                    let k = k as usize;
-                    if slot[k] == u32::MAX {
-                        slot[k] = shading.len() as u32;
-                        let p = &self.photons[photons[k] as usize];
-                        shading.push(Shading {
-                            direction: p.direction,
-                            normal: decode_normal(p.normal),
-                            depth: p.depth,
-                            flux: p.flux,
-                        });
-                    }
-                    let p = &shading[slot[k] as usize];
+                for &k in &hits[start..end as usize] {
+                    let p = &shading[slot[k as usize] as usize];
                     if accepts_parts(q.normal, q.depth_limit, p.direction, p.normal, p.depth) {
                         flux[0] += p.flux[0];
                         flux[1] += p.flux[1];
                         flux[2] += p.flux[2];
                     }
                 }
-                stats.pairs_in_range += count as u64;
+                start = end as usize;
             }
+            stats.pairs_in_range += w as u64;
         });
         stats.pairs_tested += (n * photons.len()) as u64;
     }
@@ -303,8 +324,10 @@ struct LeafScratch {
     shading: Vec<Shading>,
     /// Per leaf photon, its entry in `shading` (`u32::MAX`: not yet).
     slot: Vec<u32>,
-    /// One query's leaf photons in range.
+    /// The leaf photons in range, query after query.
     hits: Vec<u32>,
+    /// Where each query's list ends in `hits`.
+    ends: Vec<u32>,
 }
 
 /// What a leaf's queries need of one of its photons besides the position.
@@ -323,6 +346,7 @@ thread_local! {
             shading: Vec::new(),
             slot: Vec::new(),
             hits: Vec::new(),
+            ends: Vec::new(),
         })
     };
 }

@@ -294,8 +294,17 @@ impl LeafPhotons {
     /// count instead of a mispredicted exit per group.
     #[inline]
     pub(crate) fn hits_into(&self, q: [f32; 3], r2: f32, hits: &mut Vec<u32>) -> usize {
-        hits.resize(self.x.len() + LANES, 0);
-        let mut w = 0usize;
+        self.hits_into_at(q, r2, hits, 0)
+    }
+
+    /// [`Self::hits_into`] writing from `hits[start]` on (what is before
+    /// it is kept); returns how many were written.
+    #[inline]
+    pub(crate) fn hits_into_at(&self, q: [f32; 3], r2: f32, hits: &mut Vec<u32>, start: usize) -> usize {
+        if hits.len() < start + self.x.len() + LANES {
+            hits.resize(start + self.x.len() + LANES, 0);
+        }
+        let mut w = start;
         for c in 0..self.groups() {
             let mask = self.in_range_mask(c, q, r2);
             if mask == 0 {
@@ -312,7 +321,7 @@ impl LeafPhotons {
             }
             w += local;
         }
-        w
+        w - start
     }
 
     /// Calls `hit(k)` for every leaf photon `k` strictly within `r2` of `q`,

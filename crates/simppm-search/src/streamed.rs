@@ -82,6 +82,10 @@ const JOBS_PER_THREAD: usize = 8;
 /// many is brute-forced as a leaf for the block.
 const EARLY_LEAF_PAIRS: usize = 256;
 
+/// Nodes of at least this many queries build their children's subtrees in
+/// parallel (the tree is built once per pass, before any block can start).
+const PARALLEL_BUILD_QUERIES: usize = 4096;
+
 /// Most children of a node (four: one SIMD lane each in the split).
 const MAX_CHILDREN: usize = 1 << FANOUT_LEVELS;
 const _: () = assert!(MAX_CHILDREN <= 4);
@@ -187,9 +191,49 @@ impl Builder<'_> {
         let first = self.nodes.len();
         let count = pieces.len();
         self.nodes.extend(std::iter::repeat_n(node.clone(), count));
-        for (i, (s, len, b)) in pieces.into_iter().enumerate() {
-            let child = self.build(&mut order[s..s + len], base + s as u32, b, depth + 1);
-            self.nodes[first + i] = child;
+        if order.len() >= PARALLEL_BUILD_QUERIES && rayon::current_num_threads() > 1 {
+            // The children's subtrees built in parallel, each into a node
+            // list of its own, then appended (their child ranges moved).
+            use rayon::prelude::*;
+            let mut slices = Vec::with_capacity(count);
+            let mut rest = order;
+            for &(s, len, b) in &pieces {
+                let (head, tail) = rest.split_at_mut(len);
+                slices.push((head, base + s as u32, b));
+                rest = tail;
+            }
+            let (positions, params) = (self.positions, self.params);
+            let built: Vec<(Node, Vec<Node>)> = slices
+                .into_par_iter()
+                .map(|(slice, at, b)| {
+                    let mut sub = Builder {
+                        positions,
+                        params,
+                        nodes: Vec::new(),
+                    };
+                    let child = sub.build(slice, at, b, depth + 1);
+                    (child, sub.nodes)
+                })
+                .collect();
+            for (i, (mut child, sub)) in built.into_iter().enumerate() {
+                let offset = self.nodes.len() as u32;
+                let moved = |n: &mut Node| {
+                    if !n.is_leaf() {
+                        n.children = n.children.start + offset..n.children.end + offset;
+                    }
+                };
+                moved(&mut child);
+                self.nodes.extend(sub.into_iter().map(|mut n| {
+                    moved(&mut n);
+                    n
+                }));
+                self.nodes[first + i] = child;
+            }
+        } else {
+            for (i, (s, len, b)) in pieces.into_iter().enumerate() {
+                let child = self.build(&mut order[s..s + len], base + s as u32, b, depth + 1);
+                self.nodes[first + i] = child;
+            }
         }
         node.children = first as u32..(first + count) as u32;
         node
