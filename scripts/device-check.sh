@@ -7,8 +7,9 @@
 #             apt-get $o update; (cd .gl && apt-get $o download libvulkan1))
 #   .gpu/     the binaries built here (echo /.gpu/ >> .git/info/exclude; then
 #             cargo build --release --locked -p simppm && cargo test --release --locked
-#             --test vulkan_kernels --no-run, and copy target/release/simppm and the printed
-#             test executable into .gpu/ as simppm and vulkan_kernels)
+#             --test vulkan_kernels --test vulkan_search --no-run, and copy target/release/simppm
+#             and the printed test executables into .gpu/ as simppm, vulkan_kernels and
+#             vulkan_search)
 # Run as: device run, carry [".gl", ".gpu"], command "bash scripts/device-check.sh", timeout 540.
 # Writes to $OUT: devices.txt, kernels.json, kernels.md, profile.txt, conformance.txt.
 set -uo pipefail
@@ -26,4 +27,9 @@ timeout 240 ./.gpu/simppm bench-kernels --log2-sizes 16,20,24,26 --reps 7 --json
 timeout 120 ./.gpu/simppm bench-kernels --log2-sizes 24 --reps 7 --profile >"$out/kernels.md" 2>>"$out/profile.txt"
 # The conformance tests on the GPU (subgroup size 32, real memory ordering).
 SIMPPM_REQUIRE_VULKAN=1 timeout 150 ./.gpu/vulkan_kernels --test-threads 1 2>&1 | tail -40 >"$out/conformance.txt"
+# Glossy query locations: the GPU's GGX against the CPU's, within rounding (its division and
+# square root are not correctly rounded).
+if [ -x ./.gpu/vulkan_search ]; then
+    SIMPPM_REQUIRE_VULKAN=1 timeout 60 ./.gpu/vulkan_search glossy_queries --test-threads 1 2>&1 | tail -20 >>"$out/conformance.txt"
+fi
 cat "$out/kernels.md" "$out/conformance.txt"

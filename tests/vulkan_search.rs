@@ -1012,16 +1012,34 @@ fn random_lobe(rng: &mut Pcg64, n: [f32; 3]) -> simppm_search::lobe::Lobe {
     }
 }
 
+/// Whether the device's division and square root are correctly rounded,
+/// as on CPU Vulkan drivers (lavapipe: LLVM's IEEE operations); GLSL lets a
+/// GPU round division within 2.5 ulp, so the BSDF of glossy queries agrees
+/// with the CPU's within rounding there, bit for bit here.
+fn divides_exactly(ctx: &VulkanSearch) -> bool {
+    !ctx.context().info().is_gpu
+}
+
+/// Sums of non-negative terms, each within a few ulp per operation of the
+/// CPU's (about 30 operations a BSDF): a relative 10⁻⁴.
+fn within_rounding(a: [f32; 3], b: [f32; 3]) -> bool {
+    a.iter()
+        .zip(&b)
+        .all(|(x, y)| (x - y).abs() <= 1e-4 * x.abs().max(y.abs()) + 1e-30)
+}
+
 /// Glossy query locations (the radiance kernel's weighted mode): every
 /// photon in range weighed by the query's BSDF record. The CPU breadth-
 /// first twins give the streamed CPU search's sums bit for bit, and Vulkan
-/// the twins' (lavapipe's division and square root are correctly rounded),
+/// the twins' (bit for bit where division and square root are correctly
+/// rounded, as on lavapipe; within rounding on a GPU: [`divides_exactly`]),
 /// with the photons in one group and in many (bindings of 64 KiB, where a
 /// lobe record's 20 words size the query groups), without validation
 /// messages; the weights matter (the sums differ from unweighted ones).
 #[test]
 fn glossy_queries_weigh_their_photons_as_the_cpu_does() {
     let mut ctx = context();
+    let exact = divides_exactly(&ctx);
     for (seed, clustered, nq, np, r, binding) in [
         (11, false, 1500, 6000, 0.05, None),
         (12, true, 4000, 20000, 0.01, None),
@@ -1055,6 +1073,7 @@ fn glossy_queries_weigh_their_photons_as_the_cpu_does() {
         let gpu = gpu.expect("vulkan weighted search");
         assert_no_validation_messages(&ctx);
         let case = format!("seed {seed}");
+        let mut off = Vec::new();
         assert_eq!(cpu.stats.pairs_in_range, sstats.pairs_in_range, "{case}");
         assert_eq!(binding.is_some(), cpu.groups > 0, "{case}: groups {}", cpu.groups);
         assert_eq!((gpu.stats, gpu.groups), (cpu.stats, cpu.groups), "{case}");
@@ -1067,14 +1086,27 @@ fn glossy_queries_weigh_their_photons_as_the_cpu_does() {
                 cpu.radiance[i],
                 streamed[i]
             );
-            assert!(
-                bits(gpu.radiance[i]) == bits(cpu.radiance[i]),
-                "{case}: query {i} ({:?}): vulkan {:?} twins {:?}",
-                lobes[i],
-                gpu.radiance[i],
-                cpu.radiance[i]
-            );
+            if exact {
+                assert!(
+                    bits(gpu.radiance[i]) == bits(cpu.radiance[i]),
+                    "{case}: query {i} ({:?}): vulkan {:?} twins {:?}",
+                    lobes[i],
+                    gpu.radiance[i],
+                    cpu.radiance[i]
+                );
+            } else if !within_rounding(gpu.radiance[i], cpu.radiance[i]) {
+                off.push(i);
+            }
         }
+        // A term whose branch (total internal reflection, a facet facing
+        // away) a rounding difference flips may differ in full: allowed for
+        // one query in a thousand.
+        assert!(
+            off.len() * 1000 <= nq,
+            "{case}: {} queries beyond rounding, first {:?}",
+            off.len(),
+            off.first().map(|&i| (lobes[i], gpu.radiance[i], cpu.radiance[i]))
+        );
         let lit = cpu.radiance.iter().filter(|v| v.iter().any(|&c| c > 0.0)).count();
         assert!(
             lit > nq / 4,
@@ -1092,12 +1124,14 @@ fn glossy_queries_weigh_their_photons_as_the_cpu_does() {
 }
 
 /// Scenes with glossy query locations render the same image bytes with
-/// both backends, every pass on Vulkan: the metal caustic (rough metal
+/// both backends (within rounding on a GPU: [`divides_exactly`]), every
+/// pass on Vulkan: the metal caustic (rough metal
 /// floor gathering caustic photons, the default) and the glossy box
 /// gathering every photon on its rough glass and metal (`GlossyMode::All`).
 #[test]
 fn glossy_scenes_render_the_same_with_both_backends() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let exact = divides_exactly(&context());
     for (file, mode) in [
         (
             "scenes/metal-caustic/metal-caustic.toml",
@@ -1136,11 +1170,20 @@ fn glossy_scenes_render_the_same_with_both_backends() {
             glossy > 0,
             "{file}: no glossy query locations or no photons for them"
         );
+        let mut off = 0;
         for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
-            assert!(
-                a.map(f32::to_bits) == b.map(f32::to_bits),
-                "{file}: pixel {i}: cpu {a:?} vulkan {b:?}"
-            );
+            if exact {
+                assert!(
+                    a.map(f32::to_bits) == b.map(f32::to_bits),
+                    "{file}: pixel {i}: cpu {a:?} vulkan {b:?}"
+                );
+            } else {
+                off += usize::from(!within_rounding(*a, *b));
+            }
         }
+        assert!(
+            off * 1000 <= cpu.len().max(1000),
+            "{file}: {off} pixels beyond rounding"
+        );
     }
 }
