@@ -359,33 +359,54 @@ fn stress_cases_give_right_answers_without_validation_messages() {
     }
 }
 
+/// `scene` seen at 48 × 48.
+fn at_48(mut scene: simppm::Scene) -> simppm::Scene {
+    let c = scene.camera.clone();
+    scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 48);
+    scene
+}
+
+/// Three passes of `scene` with 20 000 photon paths on
+/// `backend`, every pass checked to have run on the search `want` (a
+/// fallback to the CPU would compare the CPU with itself): the image, and
+/// the passes' glossy query locations that had glossy photons to search.
+fn render_three_passes(
+    scene: &simppm::Scene,
+    settings: &simppm::RenderSettings,
+    backend: simppm::BackendChoice,
+    want: simppm::SearchForm,
+    name: &str,
+) -> (Vec<[f32; 3]>, usize) {
+    let settings = simppm::RenderSettings {
+        photons: 20_000,
+        backend,
+        ..settings.clone()
+    };
+    let mut r = simppm::Renderer::new(scene, settings).expect("settings");
+    let mut glossy = 0;
+    for _ in 0..3 {
+        let report = r.render_pass().expect("pass");
+        assert_eq!(
+            report.search_form,
+            Some(want),
+            "{name}: pass {} ran on the wrong search ({:?})",
+            report.pass,
+            report.notices
+        );
+        glossy += report.glossy_queries.min(report.glossy_photons);
+    }
+    (r.film().image(), glossy)
+}
+
 /// Every built-in scene renders the same image bytes with both backends,
 /// and every pass of the Vulkan render ran on Vulkan (whatever the
 /// environment: a fallback to the CPU would compare the CPU with itself).
 #[test]
 fn every_built_in_scene_renders_the_same_with_both_backends() {
     for name in simppm::scene::BUILTIN_SCENES {
-        let mut scene = simppm::Scene::builtin(name).expect("built-in scene");
-        let c = scene.camera.clone();
-        scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 48);
-        let render = |backend, want: simppm::SearchForm| {
-            let settings = simppm::RenderSettings {
-                photons: 20_000,
-                backend,
-                ..simppm::RenderSettings::default()
-            };
-            let mut r = simppm::Renderer::new(&scene, settings).expect("settings");
-            for _ in 0..3 {
-                let report = r.render_pass().expect("pass");
-                assert_eq!(
-                    report.search_form,
-                    Some(want),
-                    "{name}: pass {} ran on the wrong search ({:?})",
-                    report.pass,
-                    report.notices
-                );
-            }
-            r.film().image()
+        let scene = at_48(simppm::Scene::builtin(name).expect("built-in scene"));
+        let render = |backend, want| {
+            render_three_passes(&scene, &simppm::RenderSettings::default(), backend, want, name).0
         };
         let cpu = render(simppm::BackendChoice::Cpu, simppm::SearchForm::Cpu);
         let gpu = render(simppm::BackendChoice::Vulkan, simppm::SearchForm::Vulkan);
@@ -1139,31 +1160,12 @@ fn glossy_scenes_render_the_same_with_both_backends() {
         ),
         ("scenes/glossy-box/glossy-box.toml", simppm::ppm::GlossyMode::All),
     ] {
-        let mut scene = simppm::Scene::load(&root.join(file)).expect("scene");
-        let c = scene.camera.clone();
-        scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 48);
-        let render = |backend, want: simppm::SearchForm| {
-            let settings = simppm::RenderSettings {
-                photons: 20_000,
-                backend,
-                glossy_mode: mode,
-                ..simppm::RenderSettings::default()
-            };
-            let mut r = simppm::Renderer::new(&scene, settings).expect("settings");
-            let mut glossy = 0;
-            for _ in 0..3 {
-                let report = r.render_pass().expect("pass");
-                assert_eq!(
-                    report.search_form,
-                    Some(want),
-                    "{file}: pass {} ran on the wrong search ({:?})",
-                    report.pass,
-                    report.notices
-                );
-                glossy += report.glossy_queries.min(report.glossy_photons);
-            }
-            (r.film().image(), glossy)
+        let scene = at_48(simppm::Scene::load(&root.join(file)).expect("scene"));
+        let settings = simppm::RenderSettings {
+            glossy_mode: mode,
+            ..simppm::RenderSettings::default()
         };
+        let render = |backend, want| render_three_passes(&scene, &settings, backend, want, file);
         let (cpu, glossy) = render(simppm::BackendChoice::Cpu, simppm::SearchForm::Cpu);
         let (gpu, _) = render(simppm::BackendChoice::Vulkan, simppm::SearchForm::Vulkan);
         assert!(

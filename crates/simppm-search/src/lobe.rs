@@ -121,10 +121,12 @@ fn fresnel_dielectric(c: f32, eta_i: f32, eta_t: f32) -> f32 {
     0.5 * (rs * rs + rp * rp)
 }
 
-/// Unpolarised Fresnel reflectance into a conductor `eta + ik` (Born &
-/// Wolf's closed form).
+/// Unpolarised Fresnel reflectance from a dielectric of index 1 into a
+/// conductor `eta + ik` at incidence cosine `c` (clamped to 0..1; Born &
+/// Wolf's closed form with a² + b² = |n̂² − sin²θ|). The renderer's
+/// `microfacet` model uses this one too.
 #[inline(always)]
-fn fresnel_complex(c: f32, eta: f32, k: f32) -> f32 {
+pub fn fresnel_complex(c: f32, eta: f32, k: f32) -> f32 {
     let c = c.clamp(0.0, 1.0);
     let c2 = c * c;
     let s2 = 1.0 - c2;

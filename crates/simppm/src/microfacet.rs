@@ -171,22 +171,9 @@ impl ConductorFresnel {
 }
 
 /// Unpolarised Fresnel reflectance from a dielectric of index 1 into a
-/// conductor `η + ik` at incidence cosine `c`.
-pub fn fresnel_complex(c: f32, eta: f32, k: f32) -> f32 {
-    // Born & Wolf's closed form with a² + b² = |n̂² − sin²θ|.
-    let c2 = c * c;
-    let s2 = 1.0 - c2;
-    let t0 = eta * eta - k * k - s2;
-    let a2b2 = (t0 * t0 + 4.0 * eta * eta * k * k).sqrt();
-    let a = (0.5 * (a2b2 + t0)).max(0.0).sqrt();
-    let t1 = a2b2 + c2;
-    let t2 = 2.0 * c * a;
-    let rs = (t1 - t2) / (t1 + t2);
-    let t3 = c2 * a2b2 + s2 * s2;
-    let t4 = t2 * s2;
-    let rp = rs * (t3 - t4) / (t3 + t4);
-    0.5 * (rs + rp)
-}
+/// conductor `η + ik` at incidence cosine `c` (the search's lobe record
+/// evaluates the same function).
+pub use simppm_search::lobe::fresnel_complex;
 
 /// Exact unpolarised Fresnel reflectance of a dielectric interface, from
 /// index `eta_i` (the side of cosine `c > 0`) into `eta_t`; 1 beyond the

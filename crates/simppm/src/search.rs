@@ -109,6 +109,13 @@ impl SearchEngine {
         std::mem::take(&mut self.notices)
     }
 
+    fn bfs_params(&self, radius: f32) -> BfsParams {
+        BfsParams {
+            search: SearchParams::new(radius),
+            memory_budget: self.budget,
+        }
+    }
+
     /// Per-query radiance of one pass, and which search computed it. A
     /// Vulkan failure mid-render (device lost or hung, out of memory) falls
     /// back to the CPU for this and later passes with a notice, or is an
@@ -119,11 +126,8 @@ impl SearchEngine {
         photons: &[Photon],
         radius: f32,
     ) -> Result<(Vec<[f32; 3]>, SearchStats, SearchForm)> {
+        let params = self.bfs_params(radius);
         if let Some(v) = self.vulkan.as_deref_mut() {
-            let params = BfsParams {
-                search: SearchParams::new(radius),
-                memory_budget: self.budget,
-            };
             match bfs::search(v, queries, photons, &params, None) {
                 Ok(out) => return Ok((out.radiance, out.stats, SearchForm::Vulkan)),
                 Err(e) => self.fall_back(e)?,
@@ -144,11 +148,8 @@ impl SearchEngine {
         photons: &[Photon],
         radius: f32,
     ) -> Result<(Vec<[f32; 3]>, SearchStats, SearchForm)> {
+        let params = self.bfs_params(radius);
         if let Some(v) = self.vulkan.as_deref_mut() {
-            let params = BfsParams {
-                search: SearchParams::new(radius),
-                memory_budget: self.budget,
-            };
             let records: Vec<Query> = queries.iter().map(|g| g.query).collect();
             let lobes: Vec<Lobe> = queries.iter().map(|g| g.lobe).collect();
             match bfs::search_weighted(v, &records, &lobes, photons, &params, None) {
