@@ -346,12 +346,14 @@ pub(crate) fn stats_line(r: &PassReport) -> String {
     match &r.search_stats {
         None => format!("pass {}: {:.1} ms", r.pass, ms(r.camera)),
         Some(s) => format!(
-            "pass {}: r={:.5} queries={} photons={} | camera {:.1} ms, photons {:.1} ms, search {:.1} ms ({}) | \
+            "pass {}: r={:.5} queries={}{} photons={}{} | camera {:.1} ms, photons {:.1} ms, search {:.1} ms ({}) | \
              pairs tested {} in range {} ({:.2} per hit), nodes {}, leaves {}, depth {}, replication {:.2}",
             r.pass,
             r.radius,
             r.queries,
+            glossy_part(r.glossy_queries),
             r.photons,
+            glossy_part(r.glossy_photons),
             ms(r.camera),
             ms(r.photon_tracing),
             ms(r.search),
@@ -476,4 +478,14 @@ pub(crate) fn light_shares(scene: &Scene) -> String {
         parts.push(format!("environment {:.1}%", 100.0 * d.pdf(k)));
     }
     format!("photons and light samples by power: {}", parts.join(", "))
+}
+
+/// ` (glossy N)` when some of a pass's queries or photons are on glossy
+/// surfaces, else nothing.
+fn glossy_part(n: usize) -> String {
+    if n == 0 {
+        String::new()
+    } else {
+        format!(" (glossy {n})")
+    }
 }
