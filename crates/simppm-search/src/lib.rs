@@ -313,9 +313,149 @@ impl Leaf for RadianceLeaf<'_> {
 
 impl Accumulate for RadianceLeaf<'_> {
     type Acc = [f32; 3];
-    fn run(&self, queries: &[Query], acc: &mut [[f32; 3]], leaf: &LeafPhotons, stats: &mut LeafStats) {
-        self.add_flux(queries.iter(), acc, leaf, stats);
+
+    /// Finds the leaf's pairs in range and notes which photons' shading
+    /// they need; the loads and the sums wait for [`Self::finish`] (see
+    /// [`Batch`]).
+    fn run(
+        &self,
+        first: usize,
+        queries: &[Query],
+        _acc: &mut [[f32; 3]],
+        leaf: &LeafPhotons,
+        stats: &mut LeafStats,
+    ) {
+        let photons = leaf.indices();
+        BATCH.with(|batch| {
+            let b = &mut *batch.borrow_mut();
+            let h0 = b.hits_len;
+            let mut w = h0;
+            let ends_at = b.ends.len();
+            for q in queries {
+                w += leaf.hits_into_at(q.position, self.r2, &mut b.hits, w);
+                b.ends.push(w as u32);
+            }
+            if w == h0 {
+                b.ends.truncate(ends_at);
+                return;
+            }
+            // Each leaf photon in range of any query once, ascending, its
+            // hits renumbered to its place among the batch's loads.
+            b.slot.clear();
+            b.slot.resize(photons.len(), u32::MAX);
+            for &k in &b.hits[h0..w] {
+                b.slot[k as usize] = 0;
+            }
+            for (s, &i) in b.slot.iter_mut().zip(photons) {
+                if *s == 0 {
+                    *s = b.need.len() as u32;
+                    b.need.push(i);
+                }
+            }
+            let Batch { hits, slot, .. } = b;
+            for h in &mut hits[h0..w] {
+                *h = slot[*h as usize];
+            }
+            b.hits_len = w;
+            b.visits.push(Visit {
+                first: first as u32,
+                queries: queries.len() as u32,
+                ends_at: ends_at as u32,
+                hits_at: h0 as u32,
+            });
+            stats.pairs_in_range += (w - h0) as u64;
+        });
+        stats.pairs_tested += (queries.len() * photons.len()) as u64;
     }
+
+    fn finish(&self, first: usize, queries: &[Query], acc: &mut [[f32; 3]]) {
+        BATCH.with(|batch| {
+            let b = &mut *batch.borrow_mut();
+            // The loads, back to back and independent, so that many cache
+            // misses are in flight at once.
+            b.shading.clear();
+            b.shading.extend(b.need.iter().map(|&i| {
+                let p = &self.photons[i as usize];
+                Shading {
+                    direction: p.direction,
+                    normal: decode_normal(p.normal),
+                    depth: p.depth,
+                    flux: p.flux,
+                }
+            }));
+            for v in &b.visits {
+                let at = v.first as usize - first;
+                let qs = &queries[at..at + v.queries as usize];
+                let sums = &mut acc[at..at + v.queries as usize];
+                let ends = &b.ends[v.ends_at as usize..v.ends_at as usize + v.queries as usize];
+                let mut start = v.hits_at as usize;
+                for ((q, flux), &end) in qs.iter().zip(sums.iter_mut()).zip(ends) {
+                    // Same order and arithmetic as `gather` (and
+                    // `accepts`): bit-identical sums.
+                    for &s in &b.hits[start..end as usize] {
+                        let p = &b.shading[s as usize];
+                        if accepts_parts(q.normal, q.depth_limit, p.direction, p.normal, p.depth) {
+                            flux[0] += p.flux[0];
+                            flux[1] += p.flux[1];
+                            flux[2] += p.flux[2];
+                        }
+                    }
+                    start = end as usize;
+                }
+            }
+            b.clear();
+        });
+    }
+}
+
+/// A job's deferred leaf work ([`RadianceLeaf`] in the streamed search):
+/// every leaf's pairs in range (as places in `need`), and the photons whose
+/// shading they need. Gathering that shading once per job instead of once
+/// per leaf keeps the loads (a cache miss each: a block's photon data is
+/// larger than a core's L2) together in one loop of nothing else, where
+/// they overlap, instead of a few at a time between the leaves' other work.
+#[derive(Default)]
+struct Batch {
+    /// Photon indices whose shading the batch needs, each leaf's ascending.
+    need: Vec<u32>,
+    /// Their shading, at the same places (filled by `finish`).
+    shading: Vec<Shading>,
+    /// Per query of each leaf, its pairs in range as places in `need`;
+    /// `hits_len` of it in use.
+    hits: Vec<u32>,
+    hits_len: usize,
+    /// Where each query's list ends in `hits`.
+    ends: Vec<u32>,
+    /// The leaves.
+    visits: Vec<Visit>,
+    /// Per photon of the current leaf, its place in `need`.
+    slot: Vec<u32>,
+}
+
+impl Batch {
+    fn clear(&mut self) {
+        self.need.clear();
+        self.hits_len = 0;
+        self.ends.clear();
+        self.visits.clear();
+    }
+}
+
+/// One leaf of a [`Batch`].
+struct Visit {
+    /// Tree position of its first query.
+    first: u32,
+    /// Its queries.
+    queries: u32,
+    /// Its queries' list ends, `ends[ends_at..]`.
+    ends_at: u32,
+    /// Where its first query's list starts in `hits`.
+    hits_at: u32,
+}
+
+thread_local! {
+    /// The job this thread runs (a job does not nest).
+    static BATCH: std::cell::RefCell<Batch> = std::cell::RefCell::new(Batch::default());
 }
 
 /// A leaf's working lists.
@@ -360,7 +500,14 @@ struct WeightedLeaf<'a, W> {
 
 impl<W: Fn(&Query, &Photon) -> [f32; 3] + Sync> Accumulate for WeightedLeaf<'_, W> {
     type Acc = [f32; 3];
-    fn run(&self, queries: &[Query], acc: &mut [[f32; 3]], leaf: &LeafPhotons, stats: &mut LeafStats) {
+    fn run(
+        &self,
+        _first: usize,
+        queries: &[Query],
+        acc: &mut [[f32; 3]],
+        leaf: &LeafPhotons,
+        stats: &mut LeafStats,
+    ) {
         let photons = leaf.indices();
         LEAF_SCRATCH.with(|scratch| {
             let hits = &mut scratch.borrow_mut().hits;
@@ -414,7 +561,14 @@ impl Leaf for PairsLeaf<'_> {
 
 impl Accumulate for PairsLeaf<'_> {
     type Acc = Vec<u32>;
-    fn run(&self, queries: &[Query], acc: &mut [Vec<u32>], leaf: &LeafPhotons, stats: &mut LeafStats) {
+    fn run(
+        &self,
+        _first: usize,
+        queries: &[Query],
+        acc: &mut [Vec<u32>],
+        leaf: &LeafPhotons,
+        stats: &mut LeafStats,
+    ) {
         self.add_pairs(queries.iter(), acc, leaf, stats);
     }
 }

@@ -272,17 +272,24 @@ impl LeafPhotons {
     }
 
     /// The bit mask of the photons of group `c` strictly within `r2` of
-    /// `q` (bit `j`: photon `c · LANES + j`).
+    /// `q` (bit `j`: photon `c · LANES + j`): the squared distance as
+    /// [`crate::distance_squared`] computes it, four lanes at a time.
     #[inline(always)]
     fn in_range_mask(&self, c: usize, q: [f32; 3], r2: f32) -> u32 {
-        let lanes = c * LANES..(c + 1) * LANES;
-        let (xs, ys, zs) = (&self.x[lanes.clone()], &self.y[lanes.clone()], &self.z[lanes]);
+        let (qx, qy, qz, r2) = (
+            Vec4::splat(q[0]),
+            Vec4::splat(q[1]),
+            Vec4::splat(q[2]),
+            Vec4::splat(r2),
+        );
         let mut mask = 0u32;
-        for j in 0..LANES {
-            let dx = xs[j] - q[0];
-            let dy = ys[j] - q[1];
-            let dz = zs[j] - q[2];
-            mask |= u32::from(dx * dx + dy * dy + dz * dz < r2) << j;
+        for h in 0..LANES / 4 {
+            let at = c * LANES + 4 * h;
+            let dx = Vec4::from_slice(&self.x[at..at + 4]) - qx;
+            let dy = Vec4::from_slice(&self.y[at..at + 4]) - qy;
+            let dz = Vec4::from_slice(&self.z[at..at + 4]) - qz;
+            let d2 = dx * dx + dy * dy + dz * dz;
+            mask |= d2.cmplt(r2).bitmask() << (4 * h);
         }
         mask
     }

@@ -50,16 +50,31 @@ use std::cell::RefCell;
 pub(crate) trait Accumulate: Sync {
     /// One query's running state (a flux sum, a photon list).
     type Acc: Send + Default + Clone;
-    /// Handles one leaf's share of one block. `queries` are the leaf's
-    /// queries (copies in tree order), `acc` their accumulators at the same
+    /// Handles one leaf's share of one block. `first` is the position of
+    /// the leaf's first query in tree order, `queries` the leaf's queries
+    /// (copies in tree order), `acc` their accumulators at the same
     /// positions, `photons` the block's photons within the leaf's reach
-    /// (indices ascending).
-    fn run(&self, queries: &[Query], acc: &mut [Self::Acc], photons: &LeafPhotons, stats: &mut LeafStats);
+    /// (indices ascending). What it adds may be deferred to [`Self::finish`].
+    fn run(
+        &self,
+        first: usize,
+        queries: &[Query],
+        acc: &mut [Self::Acc],
+        photons: &LeafPhotons,
+        stats: &mut LeafStats,
+    );
+    /// Called on the thread that ran a job's leaves once they have all run:
+    /// `queries` and `acc` are the job's (from tree position `first` on).
+    /// Each query is in at most one of a job's leaves, and jobs of one block
+    /// own disjoint queries, so a leaf may defer its sums to here.
+    fn finish(&self, _first: usize, _queries: &[Query], _acc: &mut [Self::Acc]) {}
 }
 
-/// Photons per block by default (64K photons: 1 MiB of records at the
-/// root; [`SearchParams::block_photons`]).
-pub const BLOCK: usize = 1 << 16;
+/// Photons per block by default (128K photons: 2 MiB of records at the
+/// root; [`SearchParams::block_photons`]). Measured against 32K, 64K and
+/// 256K (docs/ARCHITECTURE.md): larger blocks give each leaf visit more
+/// photons, 256K passed twice the grid's memory.
+pub const BLOCK: usize = 1 << 17;
 
 /// Binary levels of the query partition collapsed into one node: a node's
 /// children are its descendants this many levels down, so one pass over a
@@ -283,7 +298,22 @@ type Record = [f32; 4];
 /// beyond what it holds).
 #[derive(Default)]
 struct Scratch {
-    levels: Vec<Vec<Vec<Record>>>,
+    levels: Vec<Vec<List>>,
+}
+
+/// A list of records under reuse: its buffer only grows (it is written
+/// past the end of what is kept, so it is never shrunk and re-initialised),
+/// and `len` records of it are the list.
+#[derive(Default)]
+struct List {
+    buf: Vec<Record>,
+    len: usize,
+}
+
+impl List {
+    fn records(&self) -> &[Record] {
+        &self.buf[..self.len]
+    }
 }
 
 thread_local! {
@@ -323,11 +353,8 @@ pub(crate) fn search<L: Accumulate>(
     let block = params.block_photons.max(1);
     let threads = rayon::current_num_threads();
     // Jobs small enough for the threads to share a block's work evenly.
-    let job_photons = if threads > 1 {
-        (block / (JOBS_PER_THREAD * threads)).max(1)
-    } else {
-        usize::MAX
-    };
+    // (Also on one thread: a job is what a leaf may defer to its end.)
+    let job_photons = (block / (JOBS_PER_THREAD * threads)).max(1);
     // Block b + 1's top is split (on one thread) while block b's jobs run
     // (on the others): the two touch different lists, and block b + 1's
     // jobs start only once block b's are done, so every query still sums
@@ -447,7 +474,7 @@ fn frontier<L: Accumulate>(
     let d = node.depth as usize;
     let lists = split_children(ctx.tree, node, list, scratch);
     for (c, l) in node.children.clone().zip(&lists) {
-        frontier(ctx, c, l, job_photons, scratch, stats, jobs, arena);
+        frontier(ctx, c, l.records(), job_photons, scratch, stats, jobs, arena);
     }
     scratch.levels[d] = lists;
 }
@@ -476,7 +503,10 @@ fn run_jobs<L: Accumulate>(
     let run = |(job, mine): (&Job, &mut [L::Acc])| {
         SCRATCH.with(|s| {
             let node = &ctx.tree.nodes[job.node as usize];
-            descend(ctx, node, &arena[job.records.clone()], mine, &mut s.borrow_mut())
+            let stats = descend(ctx, node, &arena[job.records.clone()], mine, &mut s.borrow_mut());
+            let q = node.queries.start as usize..node.queries.end as usize;
+            ctx.leaf.finish(q.start, &ctx.tree.queries[q], mine);
+            stats
         })
     };
     if parts.len() == 1 {
@@ -547,25 +577,45 @@ impl Lanes {
 }
 
 /// Writes to `out[k]` the records of `list` inside `boxes[k]`, in order.
-fn split<const K: usize>(list: &[Record], boxes: &[Reach], out: &mut [Vec<Record>]) {
+/// Branch-free within a run of [`SPLIT_RUN`] records: every record is
+/// stored at each list's running end, which advances past those kept (the
+/// write positions stay in registers). Before each run the lists grow to
+/// hold it, so a list's buffer is touched only about as far as it keeps
+/// records (resident memory follows what the lists hold, not the room a
+/// list could need).
+fn split<const K: usize>(list: &[Record], boxes: &[Reach], out: &mut [List]) {
     let lanes = Lanes::of(boxes);
-    let out: &mut [Vec<Record>; K] = out.try_into().expect("K lists");
-    for o in out.iter_mut() {
-        o.clear();
-        o.reserve(list.len() + 1);
-    }
-    for r in list {
-        let m = lanes.mask(r);
-        for (k, o) in out.iter_mut().enumerate() {
-            offer(o, *r, (m >> k) & 1 != 0);
+    let out: &mut [List; K] = out.try_into().expect("K lists");
+    let mut w = [0usize; K];
+    for run in list.chunks(SPLIT_RUN) {
+        for (o, &w) in out.iter_mut().zip(&w) {
+            let need = w + run.len();
+            if o.buf.len() < need {
+                let grown = (o.buf.len() + o.buf.len() / 2).max(need).min(list.len());
+                o.buf.resize(grown, [0.0; 4]);
+            }
+        }
+        let bufs: [&mut [Record]; K] = out.each_mut().map(|o| &mut o.buf[..]);
+        for r in run {
+            let m = lanes.mask(r);
+            for k in 0..K {
+                bufs[k][w[k]] = *r;
+                w[k] += ((m >> k) & 1) as usize;
+            }
         }
     }
+    for (o, w) in out.iter_mut().zip(w) {
+        o.len = w;
+    }
 }
+
+/// Records split between two checks of the lists' room (see [`split`]).
+const SPLIT_RUN: usize = 256;
 
 /// Splits `list` (a share of `node`, not a leaf) into its children's
 /// lists, taken from `scratch` at the node's depth: the caller puts them
 /// back when done.
-fn split_children(tree: &Tree, node: &Node, list: &[Record], scratch: &mut Scratch) -> Vec<Vec<Record>> {
+fn split_children(tree: &Tree, node: &Node, list: &[Record], scratch: &mut Scratch) -> Vec<List> {
     let children = &tree.nodes[node.children.start as usize..node.children.end as usize];
     let k = children.len();
     let mut reaches = [Reach::of(&Aabb::EMPTY); MAX_CHILDREN];
@@ -578,7 +628,7 @@ fn split_children(tree: &Tree, node: &Node, list: &[Record], scratch: &mut Scrat
     }
     let mut lists = std::mem::take(&mut scratch.levels[d]);
     if lists.len() < k {
-        lists.resize_with(k, Vec::new);
+        lists.resize_with(k, List::default);
     }
     match k {
         2 => split::<2>(list, &reaches[..2], &mut lists[..2]),
@@ -611,7 +661,10 @@ fn descend<L: Accumulate>(
         stats.leaves = 1;
         stats.leaf_photons = list.len() as u64;
         let queries = &tree.queries[node.queries.start as usize..node.queries.end as usize];
-        with_leaf(list, |photons| ctx.leaf.run(queries, acc, photons, &mut stats));
+        let first = node.queries.start as usize;
+        with_leaf(list, |photons| {
+            ctx.leaf.run(first, queries, acc, photons, &mut stats)
+        });
         return stats;
     }
     let d = node.depth as usize;
@@ -622,7 +675,7 @@ fn descend<L: Accumulate>(
     for (c, l) in children.iter().zip(&lists) {
         let (mine, r) = rest.split_at_mut(c.query_count());
         rest = r;
-        stats.merge(&descend(ctx, c, l, mine, scratch));
+        stats.merge(&descend(ctx, c, l.records(), mine, scratch));
     }
     scratch.levels[d] = lists;
     stats
