@@ -399,7 +399,8 @@ pub(crate) fn search<L: Accumulate>(
 /// One block split down to its jobs, ready to run.
 #[derive(Default)]
 struct Prepared {
-    /// The block's photons within the root's reach.
+    /// The block's photons within the root's reach, where the root is a
+    /// leaf (else the block is split straight into the root's children).
     list: Vec<Record>,
     /// Scratch of the split.
     top: Scratch,
@@ -411,8 +412,7 @@ struct Prepared {
 }
 
 impl Prepared {
-    /// Clips `block` (first photon index `base`) to the root's reach and
-    /// splits it down to the jobs.
+    /// Splits `block` (first photon index `base`) down to the jobs.
     fn prepare<L: Accumulate>(
         &mut self,
         ctx: &Context<'_, L>,
@@ -421,24 +421,48 @@ impl Prepared {
         job_photons: usize,
     ) {
         let root = &ctx.tree.nodes[0];
-        self.list.clear();
-        for (i, p) in block.iter().enumerate() {
-            let [x, y, z] = p.position;
-            let r = [x, y, z, f32::from_bits(base + i as u32)];
-            offer(&mut self.list, r, root.reach.contains(Vec4::from_array(r)));
-        }
         self.arena.clear();
         self.jobs.clear();
-        frontier(
-            ctx,
-            0,
-            &self.list,
-            job_photons,
-            &mut self.top,
-            &mut self.stats,
-            &mut self.jobs,
-            &mut self.arena,
-        );
+        let record = |i: usize, p: &Photon| {
+            let [x, y, z] = p.position;
+            [x, y, z, f32::from_bits(base + i as u32)]
+        };
+        if root.is_leaf() {
+            self.list.clear();
+            for (i, p) in block.iter().enumerate() {
+                let r = record(i, p);
+                offer(&mut self.list, r, root.reach.contains(Vec4::from_array(r)));
+            }
+            frontier(
+                ctx,
+                0,
+                &self.list,
+                job_photons,
+                &mut self.top,
+                &mut self.stats,
+                &mut self.jobs,
+                &mut self.arena,
+            );
+            return;
+        }
+        // The block split straight into the root's children (their reaches
+        // lie inside the root's, so clipping to the root first would only
+        // copy the block once more).
+        self.stats.nodes += 1;
+        let lists = split_children_of(ctx.tree, root, block, record, &mut self.top);
+        for (c, l) in root.children.clone().zip(&lists) {
+            frontier(
+                ctx,
+                c,
+                l.records(),
+                job_photons,
+                &mut self.top,
+                &mut self.stats,
+                &mut self.jobs,
+                &mut self.arena,
+            );
+        }
+        self.top.levels[0] = lists;
     }
 }
 
@@ -583,23 +607,29 @@ impl Lanes {
 /// hold it, so a list's buffer is touched only about as far as it keeps
 /// records (resident memory follows what the lists hold, not the room a
 /// list could need).
-fn split<const K: usize>(list: &[Record], boxes: &[Reach], out: &mut [List]) {
+fn split<const K: usize, T>(
+    items: &[T],
+    record: impl Fn(usize, &T) -> Record,
+    boxes: &[Reach],
+    out: &mut [List],
+) {
     let lanes = Lanes::of(boxes);
     let out: &mut [List; K] = out.try_into().expect("K lists");
     let mut w = [0usize; K];
-    for run in list.chunks(SPLIT_RUN) {
+    for (c, run) in items.chunks(SPLIT_RUN).enumerate() {
         for (o, &w) in out.iter_mut().zip(&w) {
             let need = w + run.len();
             if o.buf.len() < need {
-                let grown = (o.buf.len() + o.buf.len() / 2).max(need).min(list.len());
+                let grown = (o.buf.len() + o.buf.len() / 2).max(need).min(items.len());
                 o.buf.resize(grown, [0.0; 4]);
             }
         }
         let bufs: [&mut [Record]; K] = out.each_mut().map(|o| &mut o.buf[..]);
-        for r in run {
-            let m = lanes.mask(r);
+        for (j, item) in run.iter().enumerate() {
+            let r = record(c * SPLIT_RUN + j, item);
+            let m = lanes.mask(&r);
             for k in 0..K {
-                bufs[k][w[k]] = *r;
+                bufs[k][w[k]] = r;
                 w[k] += ((m >> k) & 1) as usize;
             }
         }
@@ -616,6 +646,18 @@ const SPLIT_RUN: usize = 256;
 /// lists, taken from `scratch` at the node's depth: the caller puts them
 /// back when done.
 fn split_children(tree: &Tree, node: &Node, list: &[Record], scratch: &mut Scratch) -> Vec<List> {
+    split_children_of(tree, node, list, |_, r| *r, scratch)
+}
+
+/// [`split_children`] of any items that `record` turns into records (at
+/// the root: a block's photons, so that the block is never copied whole).
+fn split_children_of<T>(
+    tree: &Tree,
+    node: &Node,
+    items: &[T],
+    record: impl Fn(usize, &T) -> Record + Copy,
+    scratch: &mut Scratch,
+) -> Vec<List> {
     let children = &tree.nodes[node.children.start as usize..node.children.end as usize];
     let k = children.len();
     let mut reaches = [Reach::of(&Aabb::EMPTY); MAX_CHILDREN];
@@ -631,9 +673,9 @@ fn split_children(tree: &Tree, node: &Node, list: &[Record], scratch: &mut Scrat
         lists.resize_with(k, List::default);
     }
     match k {
-        2 => split::<2>(list, &reaches[..2], &mut lists[..2]),
-        3 => split::<3>(list, &reaches[..3], &mut lists[..3]),
-        4 => split::<4>(list, &reaches[..4], &mut lists[..4]),
+        2 => split::<2, T>(items, record, &reaches[..2], &mut lists[..2]),
+        3 => split::<3, T>(items, record, &reaches[..3], &mut lists[..3]),
+        4 => split::<4, T>(items, record, &reaches[..4], &mut lists[..4]),
         _ => unreachable!("a node has at most {MAX_CHILDREN} children"),
     }
     lists
