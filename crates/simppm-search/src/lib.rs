@@ -256,11 +256,7 @@ impl RadianceLeaf<'_> {
                 ends,
             } = scratch;
             ends.clear();
-            let mut w = 0usize;
-            for q in queries.clone() {
-                w += leaf.hits_into_at(q.position, self.r2, hits, w);
-                ends.push(w as u32);
-            }
+            let w = leaf.hits_of_all(queries.clone(), self.r2, hits, 0, ends);
             slot.clear();
             slot.resize(photons.len(), u32::MAX);
             for &k in &hits[..w] {
@@ -329,12 +325,8 @@ impl Accumulate for RadianceLeaf<'_> {
         BATCH.with(|batch| {
             let b = &mut *batch.borrow_mut();
             let h0 = b.hits_len;
-            let mut w = h0;
             let ends_at = b.ends.len();
-            for q in queries {
-                w += leaf.hits_into_at(q.position, self.r2, &mut b.hits, w);
-                b.ends.push(w as u32);
-            }
+            let w = leaf.hits_of_all(queries.iter(), self.r2, &mut b.hits, h0, &mut b.ends);
             if w == h0 {
                 b.ends.truncate(ends_at);
                 return;

@@ -331,6 +331,44 @@ impl LeafPhotons {
         w - start
     }
 
+    /// [`Self::hits_into_at`] for each of `queries` in turn, from
+    /// `hits[start]` on, one list after the other: pushes to `ends` where
+    /// each query's list ends and returns the end of the last. One call per
+    /// leaf (the room for all the lists made once, the loop over the
+    /// queries inlined).
+    pub(crate) fn hits_of_all<'q>(
+        &self,
+        queries: impl ExactSizeIterator<Item = &'q crate::Query>,
+        r2: f32,
+        hits: &mut Vec<u32>,
+        start: usize,
+        ends: &mut Vec<u32>,
+    ) -> usize {
+        let room = start + queries.len() * self.x.len() + LANES;
+        if hits.len() < room {
+            hits.resize(room, 0);
+        }
+        let mut w = start;
+        for q in queries {
+            for c in 0..self.groups() {
+                let mask = self.in_range_mask(c, q.position, r2);
+                if mask == 0 {
+                    continue;
+                }
+                let slots = &mut hits[w..w + LANES];
+                let base = (c * LANES) as u32;
+                let mut local = 0usize;
+                for j in 0..LANES {
+                    slots[local % LANES] = base + j as u32;
+                    local += ((mask >> j) & 1) as usize;
+                }
+                w += local;
+            }
+            ends.push(w as u32);
+        }
+        w
+    }
+
     /// Calls `hit(k)` for every leaf photon `k` strictly within `r2` of `q`,
     /// in ascending `k`.
     #[inline]
