@@ -368,11 +368,11 @@ impl Accumulate for RadianceLeaf<'_> {
             b.shading.clear();
             b.shading.extend(b.need.iter().map(|&i| {
                 let p = &self.photons[i as usize];
-                Shading {
+                PackedShading {
                     direction: p.direction,
-                    normal: decode_normal(p.normal),
-                    depth: p.depth,
+                    normal: p.normal,
                     flux: p.flux,
+                    depth: p.depth,
                 }
             }));
             for v in &b.visits {
@@ -386,7 +386,8 @@ impl Accumulate for RadianceLeaf<'_> {
                     // `accepts`): bit-identical sums.
                     for &s in &b.hits[start..end as usize] {
                         let p = &b.shading[s as usize];
-                        if accepts_parts(q.normal, q.depth_limit, p.direction, p.normal, p.depth) {
+                        let normal = decode_normal(p.normal);
+                        if accepts_parts(q.normal, q.depth_limit, p.direction, normal, p.depth) {
                             flux[0] += p.flux[0];
                             flux[1] += p.flux[1];
                             flux[2] += p.flux[2];
@@ -411,7 +412,7 @@ struct Batch {
     /// Photon indices whose shading the batch needs, each leaf's ascending.
     need: Vec<u32>,
     /// Their shading, at the same places (filled by `finish`).
-    shading: Vec<Shading>,
+    shading: Vec<PackedShading>,
     /// Per query of each leaf, its pairs in range as places in `need`;
     /// `hits_len` of it in use.
     hits: Vec<u32>,
@@ -431,6 +432,18 @@ impl Batch {
         self.ends.clear();
         self.visits.clear();
     }
+}
+
+/// A photon's shading as a [`Batch`] keeps it: its normal still packed
+/// (most photons are used by one or two queries, so decoding at each use
+/// costs about what decoding at the load does), 32 bytes aligned to 32, so
+/// that every record lies within one cache line.
+#[repr(C, align(32))]
+struct PackedShading {
+    direction: [f32; 3],
+    normal: u32,
+    flux: [f32; 3],
+    depth: u32,
 }
 
 /// One leaf of a [`Batch`].
