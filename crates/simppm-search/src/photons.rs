@@ -311,24 +311,7 @@ impl LeafPhotons {
         if hits.len() < start + self.x.len() + LANES {
             hits.resize(start + self.x.len() + LANES, 0);
         }
-        let mut w = start;
-        for c in 0..self.groups() {
-            let mask = self.in_range_mask(c, q, r2);
-            if mask == 0 {
-                continue;
-            }
-            // Every lane's index is stored at the running end, which
-            // advances past those in range.
-            let slots = &mut hits[w..w + LANES];
-            let base = (c * LANES) as u32;
-            let mut local = 0usize;
-            for j in 0..LANES {
-                slots[local % LANES] = base + j as u32;
-                local += ((mask >> j) & 1) as usize;
-            }
-            w += local;
-        }
-        w - start
+        self.append_hits(q, r2, hits, start) - start
     }
 
     /// [`Self::hits_into_at`] for each of `queries` in turn, from
@@ -350,21 +333,32 @@ impl LeafPhotons {
         }
         let mut w = start;
         for q in queries {
-            for c in 0..self.groups() {
-                let mask = self.in_range_mask(c, q.position, r2);
-                if mask == 0 {
-                    continue;
-                }
-                let slots = &mut hits[w..w + LANES];
-                let base = (c * LANES) as u32;
-                let mut local = 0usize;
-                for j in 0..LANES {
-                    slots[local % LANES] = base + j as u32;
-                    local += ((mask >> j) & 1) as usize;
-                }
-                w += local;
-            }
+            w = self.append_hits(q.position, r2, hits, w);
             ends.push(w as u32);
+        }
+        w
+    }
+
+    /// Writes the leaf photons strictly within `r2` of `q` from `hits[w]`
+    /// on, ascending, and returns the new end; `hits` must have room for
+    /// all the leaf's photons and one group more past `w`.
+    #[inline(always)]
+    fn append_hits(&self, q: [f32; 3], r2: f32, hits: &mut [u32], mut w: usize) -> usize {
+        for c in 0..self.groups() {
+            let mask = self.in_range_mask(c, q, r2);
+            if mask == 0 {
+                continue;
+            }
+            // Every lane's index is stored at the running end, which
+            // advances past those in range.
+            let slots = &mut hits[w..w + LANES];
+            let base = (c * LANES) as u32;
+            let mut local = 0usize;
+            for j in 0..LANES {
+                slots[local % LANES] = base + j as u32;
+                local += ((mask >> j) & 1) as usize;
+            }
+            w += local;
         }
         w
     }
