@@ -20,12 +20,18 @@ impl Aabb {
     pub fn of_points(points: impl IntoIterator<Item = [f32; 3]>) -> Self {
         let mut b = Self::EMPTY;
         for p in points {
-            for k in 0..3 {
-                b.min[k] = b.min[k].min(p[k]);
-                b.max[k] = b.max[k].max(p[k]);
-            }
+            b.add(p);
         }
         b
+    }
+
+    /// Grows the box to hold `p`.
+    #[inline(always)]
+    pub fn add(&mut self, p: [f32; 3]) {
+        for k in 0..3 {
+            self.min[k] = self.min[k].min(p[k]);
+            self.max[k] = self.max[k].max(p[k]);
+        }
     }
 
     /// The box grown by `r` on every side, plus a few ulps of the coordinates'
