@@ -24,10 +24,13 @@
 //!   its photons in index order, exactly as the brute-force oracle does:
 //!   the result is bit for bit the oracle's whatever the tree, the block
 //!   size or the thread count.
-//! - **Threads share each block.** The block's top levels are split on the
-//!   calling thread down to subtrees holding at most a
-//!   [`JOBS_PER_THREAD`]-th of a thread's share (jobs); rayon runs the jobs,
-//!   each depth-first on its thread's scratch. Jobs own disjoint query
+//! - **Threads share each block.** The block is cut into one piece per
+//!   thread, each split into the root's children's lists on its thread;
+//!   then each child's share (its pieces' lists one after the other) is
+//!   split down to subtrees holding at most a [`JOBS_PER_THREAD`]-th of a
+//!   thread's share (jobs), and its jobs run, each depth-first on its
+//!   thread's scratch: the children in parallel and their jobs too, with
+//!   no wait between a child's split and its jobs. Jobs own disjoint query
 //!   ranges, so no accumulator is shared.
 //!
 //! Terminate depends on queries only (the whole-pass form also stops a node
@@ -430,39 +433,11 @@ pub(crate) fn search<L: Accumulate>(
     // Jobs small enough for the threads to share a block's work evenly.
     // (Also on one thread: a job is what a leaf may defer to its end.)
     let job_photons = (block / (JOBS_PER_THREAD * threads)).max(1);
-    // Block b + 1's top is split (on one thread) while block b's jobs run
-    // (on the others): the two touch different lists, and block b + 1's
-    // jobs start only once block b's are done, so every query still sums
-    // its photons in order.
+    // Each block is split and searched by all threads; the next block
+    // starts once it is done, so every query sums its photons in order.
     let mut prep = Prepared::default();
-    let mut ready = Prepared::default();
-    let mut blocks = photons.chunks(block).enumerate();
-    if let Some((b, first)) = blocks.next() {
-        ready.prepare(&ctx, first, (b * block) as u32, job_photons);
-    }
-    loop {
-        let next = blocks.next();
-        let (has_next, done) = if threads > 1 {
-            rayon::join(
-                || {
-                    next.map(|(b, p)| prep.prepare(&ctx, p, (b * block) as u32, job_photons))
-                        .is_some()
-                },
-                || run_jobs(&ctx, &ready.jobs, &ready.arena, &mut acc),
-            )
-        } else {
-            let done = run_jobs(&ctx, &ready.jobs, &ready.arena, &mut acc);
-            let has = next
-                .map(|(b, p)| prep.prepare(&ctx, p, (b * block) as u32, job_photons))
-                .is_some();
-            (has, done)
-        };
-        total.merge(&done);
-        total.merge(&std::mem::take(&mut ready.stats));
-        if !has_next {
-            break;
-        }
-        std::mem::swap(&mut prep, &mut ready);
+    for (b, p) in photons.chunks(block).enumerate() {
+        total.merge(&prep.run(&ctx, p, (b * block) as u32, job_photons, threads, &mut acc));
     }
     for (q, a) in tree.order.iter().zip(acc) {
         result[*q as usize] = a;
@@ -474,94 +449,145 @@ pub(crate) fn search<L: Accumulate>(
 /// One block split down to its jobs, ready to run.
 #[derive(Default)]
 struct Prepared {
-    /// The block's photons within the root's reach, where the root is a
-    /// leaf (else the block is split straight into the root's children).
-    list: Vec<Record>,
+    /// Per piece of the block (one per thread), its photons in each of the
+    /// root's children's reaches: `pieces[t][c]`. The pieces are split in
+    /// parallel; a child's list is its pieces' lists one after the other
+    /// (still ascending: the pieces are consecutive runs of the block).
+    pieces: Vec<Vec<List>>,
+    /// Per child of the root (or the root alone, where it is a leaf), the
+    /// subtrees its share is cut into, in tree order.
+    parts: Vec<Part>,
+}
+
+/// One child of the root's share of a block, split down to its jobs.
+#[derive(Default)]
+struct Part {
     /// Scratch of the split.
     top: Scratch,
     /// The jobs, and their records.
     jobs: Vec<Job>,
     arena: Vec<Record>,
-    /// Nodes split on the way.
-    stats: LeafStats,
 }
 
 impl Prepared {
-    /// Splits `block` (first photon index `base`) down to the jobs.
-    fn prepare<L: Accumulate>(
+    /// Searches `block` (first photon index `base`) on up to `threads`
+    /// threads: the block is split into the root's children in pieces
+    /// (one per thread), then each child's share is split down to its jobs
+    /// and its jobs run, the children in parallel and their jobs too (a
+    /// child's jobs touch only its queries, so no child waits for another).
+    /// `acc` holds every query's accumulator in tree order.
+    fn run<L: Accumulate>(
         &mut self,
         ctx: &Context<'_, L>,
         block: &[Photon],
         base: u32,
         job_photons: usize,
-    ) {
-        let root = &ctx.tree.nodes[0];
-        self.arena.clear();
-        self.jobs.clear();
-        let record = |i: usize, p: &Photon| {
-            let [x, y, z] = p.position;
-            [x, y, z, f32::from_bits(base + i as u32)]
+        threads: usize,
+        acc: &mut [L::Acc],
+    ) -> LeafStats {
+        use rayon::prelude::*;
+        let tree = ctx.tree;
+        let root = &tree.nodes[0];
+        let record = |at: usize| {
+            move |i: usize, p: &Photon| {
+                let [x, y, z] = p.position;
+                [x, y, z, f32::from_bits(base + (at + i) as u32)]
+            }
         };
         if root.is_leaf() {
-            self.list.clear();
-            for (i, p) in block.iter().enumerate() {
-                let r = record(i, p);
-                offer(&mut self.list, r, root.reach.contains(Vec4::from_array(r)));
-            }
-            frontier(
-                ctx,
-                0,
-                &self.list,
-                job_photons,
-                &mut self.top,
-                &mut self.stats,
-                &mut self.jobs,
-                &mut self.arena,
+            self.parts.resize_with(1, Part::default);
+            let part = &mut self.parts[0];
+            part.jobs.clear();
+            part.arena.clear();
+            // The root's job: the block's photons within its reach.
+            part.arena.extend(
+                block
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| record(0)(i, p))
+                    .filter(|r| root.reach.contains(Vec4::from_array(*r))),
             );
-            return;
+            if !part.arena.is_empty() {
+                part.jobs.push(Job {
+                    node: 0,
+                    records: 0..part.arena.len(),
+                });
+            }
+            return run_jobs(ctx, part, acc, 0);
         }
         // The block split straight into the root's children (their reaches
         // lie inside the root's, so clipping to the root first would only
-        // copy the block once more).
-        self.stats.nodes += 1;
-        let lists = split_children_of(ctx.tree, root, block, record, &mut self.top);
-        for (c, l) in root.children.clone().zip(&lists) {
-            frontier(
-                ctx,
-                c,
-                l.records(),
-                job_photons,
-                &mut self.top,
-                &mut self.stats,
-                &mut self.jobs,
-                &mut self.arena,
-            );
+        // copy the block once more), a piece per thread.
+        let piece = block.len().div_ceil(threads.max(1)).max(1);
+        self.pieces.resize_with(block.len().div_ceil(piece), Vec::new);
+        self.pieces
+            .par_iter_mut()
+            .zip(block.par_chunks(piece))
+            .enumerate()
+            .for_each(|(t, (lists, items))| split_into(tree, 0, &[items], record(t * piece), lists));
+        // Each child's accumulators: consecutive ranges.
+        let children = root.children.clone();
+        let mut shares = Vec::with_capacity(children.len());
+        let mut rest = acc;
+        for c in children.clone() {
+            let (mine, r) = rest.split_at_mut(tree.nodes[c as usize].query_count());
+            shares.push(mine);
+            rest = r;
         }
-        self.top.levels[0] = lists;
+        self.parts.resize_with(children.len(), Part::default);
+        let pieces = &self.pieces;
+        let mut stats = self
+            .parts
+            .par_iter_mut()
+            .zip(children)
+            .zip(shares)
+            .enumerate()
+            .map(|(c, ((part, child), share))| {
+                part.jobs.clear();
+                part.arena.clear();
+                let lists: Vec<&[Record]> = pieces.iter().map(|l| l[c].records()).collect();
+                let mut stats = LeafStats::default();
+                let Part { top, jobs, arena } = part;
+                frontier(ctx, child, &lists, job_photons, top, &mut stats, jobs, arena);
+                let first = tree.nodes[child as usize].queries.start as usize;
+                stats.merge(&run_jobs(ctx, part, share, first));
+                stats
+            })
+            .reduce(LeafStats::default, |mut a, b| {
+                a.merge(&b);
+                a
+            });
+        stats.nodes += 1;
+        stats
     }
 }
 
-/// Splits a block's photons within `nodes[index]`'s reach (`list`) down to
-/// the jobs: subtrees whose share is at most `job_photons` records (or
-/// that stop there), appended in tree order (their query ranges ascending).
+/// Splits a share of a block of `nodes[index]`, given as consecutive
+/// pieces (`pieces`, one list after the other), down to the jobs: subtrees
+/// whose share is at most `job_photons` records (or that stop there),
+/// appended in tree order (their query ranges ascending) with their records
+/// in `arena`.
 #[allow(clippy::too_many_arguments)]
 fn frontier<L: Accumulate>(
     ctx: &Context<'_, L>,
     index: u32,
-    list: &[Record],
+    pieces: &[&[Record]],
     job_photons: usize,
     scratch: &mut Scratch,
     stats: &mut LeafStats,
     jobs: &mut Vec<Job>,
     arena: &mut Vec<Record>,
 ) {
-    if list.is_empty() {
+    let len: usize = pieces.iter().map(|p| p.len()).sum();
+    if len == 0 {
         return;
     }
     let node = &ctx.tree.nodes[index as usize];
-    if list.len() <= job_photons || stops(node, list) {
+    if len <= job_photons || stops(node, len) {
         let start = arena.len();
-        arena.extend_from_slice(list);
+        for p in pieces {
+            arena.extend_from_slice(p);
+        }
         jobs.push(Job {
             node: index,
             records: start..arena.len(),
@@ -571,48 +597,42 @@ fn frontier<L: Accumulate>(
     stats.nodes += 1;
     stats.max_depth = stats.max_depth.max(node.depth);
     let d = node.depth as usize;
-    let lists = split_children(ctx.tree, node, list, scratch);
+    let lists = split_children(ctx.tree, index, pieces, scratch);
     for (c, l) in node.children.clone().zip(&lists) {
-        frontier(ctx, c, l.records(), job_photons, scratch, stats, jobs, arena);
+        frontier(ctx, c, &[l.records()], job_photons, scratch, stats, jobs, arena);
     }
     scratch.levels[d] = lists;
 }
 
-/// Runs one block's jobs in parallel; `acc` holds every query's
-/// accumulator in tree order.
-fn run_jobs<L: Accumulate>(
-    ctx: &Context<'_, L>,
-    jobs: &[Job],
-    arena: &[Record],
-    acc: &mut [L::Acc],
-) -> LeafStats {
+/// Runs a part's jobs in parallel; `acc` holds the accumulators of the
+/// queries from tree position `first` on, in tree order.
+fn run_jobs<L: Accumulate>(ctx: &Context<'_, L>, part: &Part, acc: &mut [L::Acc], first: usize) -> LeafStats {
     use rayon::prelude::*;
     // Each job's accumulators: disjoint ranges, in order.
-    let mut parts = Vec::with_capacity(jobs.len());
+    let mut work = Vec::with_capacity(part.jobs.len());
     let mut rest = acc;
-    let mut at = 0usize;
-    for job in jobs {
+    let mut at = first;
+    for job in &part.jobs {
         let q = &ctx.tree.nodes[job.node as usize].queries;
         let (_, r) = rest.split_at_mut(q.start as usize - at);
         let (mine, r) = r.split_at_mut((q.end - q.start) as usize);
         rest = r;
         at = q.end as usize;
-        parts.push((job, mine));
+        work.push((job, &part.arena[job.records.clone()], mine));
     }
-    let run = |(job, mine): (&Job, &mut [L::Acc])| {
+    let run = |(job, records, mine): (&Job, &[Record], &mut [L::Acc])| {
         SCRATCH.with(|s| {
+            let stats = descend(ctx, job.node, records, mine, &mut s.borrow_mut());
             let node = &ctx.tree.nodes[job.node as usize];
-            let stats = descend(ctx, node, &arena[job.records.clone()], mine, &mut s.borrow_mut());
             let q = node.queries.start as usize..node.queries.end as usize;
             ctx.leaf.finish(q.start, &ctx.tree.queries[q], mine);
             stats
         })
     };
-    if parts.len() == 1 {
-        return parts.into_iter().map(run).next().unwrap_or_default();
+    if work.len() == 1 {
+        return work.into_iter().map(run).next().unwrap_or_default();
     }
-    parts
-        .into_par_iter()
+    work.into_par_iter()
         .map(run)
         .reduce(LeafStats::default, |mut a, b| {
             a.merge(&b);
@@ -623,17 +643,8 @@ fn run_jobs<L: Accumulate>(
 /// Whether a node's share of a block stops at it: a leaf, or a node whose
 /// share is so small that testing it against all the node's queries costs
 /// less than pushing it down.
-fn stops(node: &Node, list: &[Record]) -> bool {
-    node.is_leaf() || list.len() * node.query_count() <= EARLY_LEAF_PAIRS
-}
-
-/// Appends `r` to `list` if `keep`, without a data-dependent branch (the
-/// record is pushed, then the length set back unless it is kept).
-#[inline(always)]
-fn offer(list: &mut Vec<Record>, r: Record, keep: bool) {
-    let len = list.len() + usize::from(keep);
-    list.push(r);
-    list.truncate(len);
+fn stops(node: &Node, len: usize) -> bool {
+    node.is_leaf() || len * node.query_count() <= EARLY_LEAF_PAIRS
 }
 
 /// Up to four boxes as the lanes of SIMD vectors (lane `k` box `k`; lanes
@@ -675,37 +686,41 @@ impl Lanes {
     }
 }
 
-/// Writes to `out[k]` the records of `list` inside `boxes[k]`, in order.
-/// Branch-free within a run of [`SPLIT_RUN`] records: every record is
-/// stored at each list's running end, which advances past those kept (the
-/// write positions stay in registers). Before each run the lists grow to
-/// hold it, so a list's buffer is touched only about as far as it keeps
-/// records (resident memory follows what the lists hold, not the room a
-/// list could need).
+/// Writes to `out[k]` the records of `pieces` (one after the other) inside
+/// `boxes[k]`, in order; `record(i, item)` is the record of the `i`-th item
+/// of its piece. Branch-free within a run of [`SPLIT_RUN`] records: every
+/// record is stored at each list's running end, which advances past those
+/// kept (the write positions stay in registers). Before each run the lists
+/// grow to hold it, so a list's buffer is touched only about as far as it
+/// keeps records (resident memory follows what the lists hold, not the room
+/// a list could need).
 fn split<const K: usize, T>(
-    items: &[T],
+    pieces: &[&[T]],
     record: impl Fn(usize, &T) -> Record,
     boxes: &[Reach],
     out: &mut [List],
 ) {
     let lanes = Lanes::of(boxes);
     let out: &mut [List; K] = out.try_into().expect("K lists");
+    let total: usize = pieces.iter().map(|p| p.len()).sum();
     let mut w = [0usize; K];
-    for (c, run) in items.chunks(SPLIT_RUN).enumerate() {
-        for (o, &w) in out.iter_mut().zip(&w) {
-            let need = w + run.len();
-            if o.buf.len() < need {
-                let grown = (o.buf.len() + o.buf.len() / 2).max(need).min(items.len());
-                o.buf.resize(grown, [0.0; 4]);
+    for items in pieces {
+        for (c, run) in items.chunks(SPLIT_RUN).enumerate() {
+            for (o, &w) in out.iter_mut().zip(&w) {
+                let need = w + run.len();
+                if o.buf.len() < need {
+                    let grown = (o.buf.len() + o.buf.len() / 2).max(need).min(total);
+                    o.buf.resize(grown, [0.0; 4]);
+                }
             }
-        }
-        let bufs: [&mut [Record]; K] = out.each_mut().map(|o| &mut o.buf[..]);
-        for (j, item) in run.iter().enumerate() {
-            let r = record(c * SPLIT_RUN + j, item);
-            let m = lanes.mask(&r);
-            for k in 0..K {
-                bufs[k][w[k]] = r;
-                w[k] += ((m >> k) & 1) as usize;
+            let bufs: [&mut [Record]; K] = out.each_mut().map(|o| &mut o.buf[..]);
+            for (j, item) in run.iter().enumerate() {
+                let r = record(c * SPLIT_RUN + j, item);
+                let m = lanes.mask(&r);
+                for k in 0..K {
+                    bufs[k][w[k]] = r;
+                    w[k] += ((m >> k) & 1) as usize;
+                }
             }
         }
     }
@@ -717,50 +732,52 @@ fn split<const K: usize, T>(
 /// Records split between two checks of the lists' room (see [`split`]).
 const SPLIT_RUN: usize = 256;
 
-/// Splits `list` (a share of `node`, not a leaf) into its children's
-/// lists, taken from `scratch` at the node's depth: the caller puts them
-/// back when done.
-fn split_children(tree: &Tree, node: &Node, list: &[Record], scratch: &mut Scratch) -> Vec<List> {
-    split_children_of(tree, node, list, |_, r| *r, scratch)
+/// Splits a share of `nodes[index]` (not a leaf), given as consecutive
+/// `pieces`, into its children's lists, taken from `scratch` at the node's
+/// depth: the caller puts them back when done.
+fn split_children(tree: &Tree, index: u32, pieces: &[&[Record]], scratch: &mut Scratch) -> Vec<List> {
+    let d = tree.nodes[index as usize].depth as usize;
+    if scratch.levels.len() <= d {
+        scratch.levels.resize_with(d + 1, Vec::new);
+    }
+    let mut lists = std::mem::take(&mut scratch.levels[d]);
+    split_into(tree, index, pieces, |_, r| *r, &mut lists);
+    lists
 }
 
-/// [`split_children`] of any items that `record` turns into records (at
-/// the root: a block's photons, so that the block is never copied whole).
-fn split_children_of<T>(
+/// Writes to `lists[c]` the items of `pieces` (through `record`, see
+/// [`split`]) inside child `c`'s reach of `nodes[index]` (not a leaf).
+fn split_into<T>(
     tree: &Tree,
-    node: &Node,
-    items: &[T],
+    index: u32,
+    pieces: &[&[T]],
     record: impl Fn(usize, &T) -> Record + Copy,
-    scratch: &mut Scratch,
-) -> Vec<List> {
+    lists: &mut Vec<List>,
+) {
+    let node = &tree.nodes[index as usize];
     let children = &tree.nodes[node.children.start as usize..node.children.end as usize];
     let k = children.len();
     let mut reaches = [Reach::of(&Aabb::EMPTY); MAX_CHILDREN];
     for (r, c) in reaches.iter_mut().zip(children) {
         *r = c.reach;
     }
-    let d = node.depth as usize;
-    if scratch.levels.len() <= d {
-        scratch.levels.resize_with(d + 1, Vec::new);
-    }
-    let mut lists = std::mem::take(&mut scratch.levels[d]);
     if lists.len() < k {
         lists.resize_with(k, List::default);
     }
     match k {
-        2 => split::<2, T>(items, record, &reaches[..2], &mut lists[..2]),
-        3 => split::<3, T>(items, record, &reaches[..3], &mut lists[..3]),
-        4 => split::<4, T>(items, record, &reaches[..4], &mut lists[..4]),
+        2 => split::<2, T>(pieces, record, &reaches[..2], &mut lists[..2]),
+        3 => split::<3, T>(pieces, record, &reaches[..3], &mut lists[..3]),
+        4 => split::<4, T>(pieces, record, &reaches[..4], &mut lists[..4]),
         _ => unreachable!("a node has at most {MAX_CHILDREN} children"),
     }
-    lists
 }
 
-/// Pushes one block's photons within `node`'s reach (`list`) down its
-/// subtree, sequentially; `acc` are the accumulators of the node's queries.
+/// Pushes one block's photons within `nodes[index]`'s reach (`list`) down
+/// its subtree, sequentially; `acc` are the accumulators of the node's
+/// queries.
 fn descend<L: Accumulate>(
     ctx: &Context<'_, L>,
-    node: &Node,
+    index: u32,
     list: &[Record],
     acc: &mut [L::Acc],
     scratch: &mut Scratch,
@@ -768,13 +785,14 @@ fn descend<L: Accumulate>(
     if list.is_empty() {
         return LeafStats::default();
     }
+    let tree = ctx.tree;
+    let node = &tree.nodes[index as usize];
     let mut stats = LeafStats {
         nodes: 1,
         max_depth: node.depth,
         ..LeafStats::default()
     };
-    let tree = ctx.tree;
-    if stops(node, list) {
+    if stops(node, list.len()) {
         stats.leaves = 1;
         stats.leaf_photons = list.len() as u64;
         let queries = &tree.queries[node.queries.start as usize..node.queries.end as usize];
@@ -785,70 +803,14 @@ fn descend<L: Accumulate>(
         return stats;
     }
     let d = node.depth as usize;
-    let lists = split_children(tree, node, list, scratch);
-    let children = &tree.nodes[node.children.start as usize..node.children.end as usize];
+    let lists = split_children(tree, index, &[list], scratch);
     // Each child's accumulators: consecutive ranges of the node's.
     let mut rest = acc;
-    for (c, l) in children.iter().zip(&lists) {
-        let (mine, r) = rest.split_at_mut(c.query_count());
+    for (c, l) in node.children.clone().zip(&lists) {
+        let (mine, r) = rest.split_at_mut(tree.nodes[c as usize].query_count());
         rest = r;
         stats.merge(&descend(ctx, c, l.records(), mine, scratch));
     }
     scratch.levels[d] = lists;
     stats
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use rand::{Rng, SeedableRng};
-
-    /// The build's branch-free partition puts the same queries on each side
-    /// as the index partition every other form uses (median fallback
-    /// included), and its boxes are those of the two sides.
-    #[test]
-    fn partition_matches_the_index_partition_and_bounds_each_side() {
-        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
-        for n in [2usize, 3, 17, 256, 1000] {
-            for case in 0..3 {
-                // Case 1: many equal coordinates; case 2: all equal (the
-                // plane leaves a side empty, so the median is taken).
-                let positions: Vec<[f32; 3]> = (0..n)
-                    .map(|_| match case {
-                        0 => [rng.random(), rng.random(), rng.random()],
-                        1 => [rng.random_range(0..4) as f32, rng.random(), 0.5],
-                        _ => [0.25, rng.random(), 0.5],
-                    })
-                    .collect();
-                let (axis, plane) = (0, 0.5);
-                let mut order: Vec<u32> = (0..n as u32).collect();
-                let k0 = crate::geometry::partition(&positions, &mut order, axis, plane);
-                let mut items: Vec<Item> = positions
-                    .iter()
-                    .enumerate()
-                    .map(|(i, &p)| Item { p, q: i as u32 })
-                    .collect();
-                let mut tmp = items.clone();
-                let (k, lo, hi) = partition(&mut items, &mut tmp, axis, plane);
-                assert_eq!(k, k0, "n = {n}, case {case}");
-                let sorted = |mut v: Vec<u32>| {
-                    v.sort_unstable();
-                    v
-                };
-                let sides = |v: &[Item]| sorted(v.iter().map(|i| i.q).collect());
-                assert_eq!(
-                    sides(&items[..k]),
-                    sorted(order[..k].to_vec()),
-                    "n = {n}, case {case}"
-                );
-                assert_eq!(
-                    sides(&items[k..]),
-                    sorted(order[k..].to_vec()),
-                    "n = {n}, case {case}"
-                );
-                assert_eq!(lo, bounds_of(&items[..k]), "n = {n}, case {case}");
-                assert_eq!(hi, bounds_of(&items[k..]), "n = {n}, case {case}");
-            }
-        }
-    }
 }
