@@ -115,6 +115,29 @@ pub struct Measurement {
 }
 
 impl Measurement {
+    /// One method's measurements of one case in several rounds (at least
+    /// one) as one: the median of the rounds' times (each phase on its
+    /// own), the largest memory peak; the counts are the first round's
+    /// (every round searches the same pass).
+    pub fn of_rounds(rounds: &[Measurement]) -> Measurement {
+        let mut row = rounds[0].clone();
+        let median = |f: fn(&Measurement) -> f64| {
+            let mut v: Vec<f64> = rounds.iter().map(f).collect();
+            v.sort_by(f64::total_cmp);
+            let n = v.len();
+            if n % 2 == 1 {
+                v[n / 2]
+            } else {
+                0.5 * (v[n / 2 - 1] + v[n / 2])
+            }
+        };
+        row.median_s = median(|m| m.median_s);
+        row.build_s = median(|m| m.build_s);
+        row.query_s = median(|m| m.query_s);
+        row.peak_bytes = rounds.iter().map(|m| m.peak_bytes).max().unwrap_or(0);
+        row
+    }
+
     /// Pairs tested per pair in range.
     pub fn tests_per_hit(&self) -> Option<f64> {
         self.pairs_tested
@@ -490,4 +513,43 @@ pub fn svg_plot(rows: &[Measurement], scene: &str, queries: usize) -> Result<Str
         root.present().map_err(|e| plot_error(&e))?;
     }
     Ok(svg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(median: f64, build: f64, peak: u64) -> Measurement {
+        Measurement {
+            scene: "s".into(),
+            photons: 10,
+            queries: 5,
+            threads: 2,
+            method: "grid".into(),
+            median_s: median,
+            build_s: build,
+            query_s: median - build,
+            pairs_in_range: 7,
+            pairs_tested: Some(9),
+            peak_bytes: peak,
+            radiance_digest: None,
+        }
+    }
+
+    /// Rounds combine to the median time of each phase and the largest
+    /// peak, whatever order the rounds came in.
+    #[test]
+    fn rounds_combine_to_medians_and_the_largest_peak() {
+        let three = [row(3.0, 1.0, 10), row(1.0, 0.5, 30), row(2.0, 0.25, 20)];
+        let m = Measurement::of_rounds(&three);
+        assert_eq!(
+            (m.median_s, m.build_s, m.query_s, m.peak_bytes),
+            (2.0, 0.5, 1.75, 30)
+        );
+        let two = [row(4.0, 1.0, 5), row(2.0, 1.0, 6)];
+        let m = Measurement::of_rounds(&two);
+        assert_eq!((m.median_s, m.query_s, m.peak_bytes), (3.0, 2.0, 6));
+        let one = Measurement::of_rounds(&three[..1]);
+        assert_eq!((one.median_s, one.peak_bytes, one.pairs_in_range), (3.0, 10, 7));
+    }
 }

@@ -113,6 +113,11 @@ struct BenchSearchArgs {
     /// Timed runs per measurement (the median is reported), after one warm-up run.
     #[arg(long, default_value_t = 3)]
     reps: usize,
+    /// Rounds per case: every method measured once per round, the methods taking turns, and
+    /// each reported as the median of its rounds (on a machine whose speed drifts, the ratios
+    /// between methods vary less than with all of one method's runs in a row).
+    #[arg(long, default_value_t = 1)]
+    rounds: usize,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,

@@ -282,6 +282,11 @@ fn warnings_name_what_is_left_out() {
         &["bench-search", "--methods", "octree"],
         &["unknown method \"octree\" (there are: recursive, whole-pass, bfs-cpu, vulkan, grid, kdtree, brute-force)"],
     );
+    #[cfg(feature = "bench")]
+    c.fails(
+        &["bench-search", "--rounds", "0"],
+        &["--rounds must be at least 1"],
+    );
 }
 
 /// A stand-in for tev: reads its protocol's packets until the renderer

@@ -118,6 +118,9 @@ pub(crate) fn bench_search(args: BenchSearchArgs) -> Result<()> {
     if args.reps == 0 {
         bail!("--reps must be at least 1");
     }
+    if args.rounds == 0 {
+        bail!("--rounds must be at least 1");
+    }
     if let Some(bad) = args.photon_scale.iter().find(|s| !(**s > 0.0 && s.is_finite())) {
         bail!("--photon-scale {bad}: scales must be positive");
     }
@@ -200,7 +203,10 @@ pub(crate) fn bench_search(args: BenchSearchArgs) -> Result<()> {
         let mut reference: Option<u64> = None;
         let mut digest_of: Option<(u64, String)> = None;
         for &t in &threads {
-            for &m in &methods {
+            // Per method, its measurement in each round (the methods take
+            // turns within a round).
+            let mut measured: Vec<(Method, Vec<simppm::bench_search::Measurement>)> = Vec::new();
+            for m in (0..args.rounds).flat_map(|_| methods.iter().copied()) {
                 // The Vulkan search runs on the device and the CPU breadth-first
                 // search on one thread (it is the kernels' reference, not a fast
                 // path): measure them once, at the most threads.
@@ -262,6 +268,13 @@ pub(crate) fn bench_search(args: BenchSearchArgs) -> Result<()> {
                     ),
                     _ => {}
                 }
+                match measured.iter_mut().find(|(k, _)| *k == m) {
+                    Some((_, runs)) => runs.push(row),
+                    None => measured.push((m, vec![row])),
+                }
+            }
+            for (_, runs) in measured {
+                let row = simppm::bench_search::Measurement::of_rounds(&runs);
                 if !args.json {
                     let line = simppm::bench_search::markdown(std::slice::from_ref(&row));
                     print!(
