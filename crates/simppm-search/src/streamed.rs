@@ -814,3 +814,58 @@ fn descend<L: Accumulate>(
     scratch.levels[d] = lists;
     stats
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The build's branch-free partition puts the same queries on each side
+    /// as the index partition every other form uses (median fallback
+    /// included), and its boxes are those of the two sides.
+    #[test]
+    fn partition_matches_the_index_partition_and_bounds_each_side() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        for n in [2usize, 3, 17, 256, 1000] {
+            for case in 0..3 {
+                // Case 1: many equal coordinates; case 2: all equal (the
+                // plane leaves a side empty, so the median is taken).
+                let positions: Vec<[f32; 3]> = (0..n)
+                    .map(|_| match case {
+                        0 => [rng.random(), rng.random(), rng.random()],
+                        1 => [rng.random_range(0..4) as f32, rng.random(), 0.5],
+                        _ => [0.25, rng.random(), 0.5],
+                    })
+                    .collect();
+                let (axis, plane) = (0, 0.5);
+                let mut order: Vec<u32> = (0..n as u32).collect();
+                let k0 = crate::geometry::partition(&positions, &mut order, axis, plane);
+                let mut items: Vec<Item> = positions
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &p)| Item { p, q: i as u32 })
+                    .collect();
+                let mut tmp = items.clone();
+                let (k, lo, hi) = partition(&mut items, &mut tmp, axis, plane);
+                assert_eq!(k, k0, "n = {n}, case {case}");
+                let sorted = |mut v: Vec<u32>| {
+                    v.sort_unstable();
+                    v
+                };
+                let sides = |v: &[Item]| sorted(v.iter().map(|i| i.q).collect());
+                assert_eq!(
+                    sides(&items[..k]),
+                    sorted(order[..k].to_vec()),
+                    "n = {n}, case {case}"
+                );
+                assert_eq!(
+                    sides(&items[k..]),
+                    sorted(order[k..].to_vec()),
+                    "n = {n}, case {case}"
+                );
+                assert_eq!(lo, bounds_of(&items[..k]), "n = {n}, case {case}");
+                assert_eq!(hi, bounds_of(&items[k..]), "n = {n}, case {case}");
+            }
+        }
+    }
+}
