@@ -230,6 +230,25 @@ pub(crate) fn with_leaf<T>(records: &[[f32; 4]], f: impl FnOnce(&LeafPhotons) ->
 /// Lanes of the leaf's distance loop (a multiple of every SIMD width in use).
 const LANES: usize = 8;
 
+/// Per mask of [`LANES`] bits, its set bits' positions in ascending order
+/// (then zeros).
+const SET_LANES: [[u8; LANES]; 1 << LANES] = {
+    let mut table = [[0u8; LANES]; 1 << LANES];
+    let mut mask = 0;
+    while mask < 1 << LANES {
+        let (mut w, mut j) = (0, 0);
+        while j < LANES {
+            if (mask >> j) & 1 == 1 {
+                table[mask][w] = j as u8;
+                w += 1;
+            }
+            j += 1;
+        }
+        mask += 1;
+    }
+    table
+};
+
 /// A leaf's photons: positions as a structure of arrays beside the photon
 /// indices (ascending), padded to [`LANES`] with points at infinity (never
 /// in range), for the vectorised distance loop.
@@ -265,33 +284,32 @@ impl LeafPhotons {
         &self.idx[..self.len]
     }
 
-    /// Groups of [`LANES`] photons (the padded length over `LANES`).
+    /// The bit masks, group of [`LANES`] by group, of the photons strictly
+    /// within `r2` of `q` (bit `j` of group `c`: photon `c · LANES + j`):
+    /// the squared distance as [`crate::distance_squared`] computes it,
+    /// four lanes at a time (fixed-size groups: no bounds checks).
     #[inline(always)]
-    fn groups(&self) -> usize {
-        self.x.len() / LANES
-    }
-
-    /// The bit mask of the photons of group `c` strictly within `r2` of
-    /// `q` (bit `j`: photon `c · LANES + j`): the squared distance as
-    /// [`crate::distance_squared`] computes it, four lanes at a time.
-    #[inline(always)]
-    fn in_range_mask(&self, c: usize, q: [f32; 3], r2: f32) -> u32 {
+    fn masks(&self, q: [f32; 3], r2: f32) -> impl Iterator<Item = u32> + '_ {
         let (qx, qy, qz, r2) = (
             Vec4::splat(q[0]),
             Vec4::splat(q[1]),
             Vec4::splat(q[2]),
             Vec4::splat(r2),
         );
-        let mut mask = 0u32;
-        for h in 0..LANES / 4 {
-            let at = c * LANES + 4 * h;
-            let dx = Vec4::from_slice(&self.x[at..at + 4]) - qx;
-            let dy = Vec4::from_slice(&self.y[at..at + 4]) - qy;
-            let dz = Vec4::from_slice(&self.z[at..at + 4]) - qz;
-            let d2 = dx * dx + dy * dy + dz * dz;
-            mask |= d2.cmplt(r2).bitmask() << (4 * h);
-        }
-        mask
+        let x = self.x.chunks_exact(LANES);
+        let y = self.y.chunks_exact(LANES);
+        let z = self.z.chunks_exact(LANES);
+        x.zip(y).zip(z).map(move |((x, y), z)| {
+            let mut mask = 0u32;
+            for h in 0..LANES / 4 {
+                let dx = Vec4::from_slice(&x[4 * h..4 * h + 4]) - qx;
+                let dy = Vec4::from_slice(&y[4 * h..4 * h + 4]) - qy;
+                let dz = Vec4::from_slice(&z[4 * h..4 * h + 4]) - qz;
+                let d2 = dx * dx + dy * dy + dz * dz;
+                mask |= d2.cmplt(r2).bitmask() << (4 * h);
+            }
+            mask
+        })
     }
 
     /// Writes to the front of `hits` the leaf photons strictly within `r2` of
@@ -344,21 +362,20 @@ impl LeafPhotons {
     /// all the leaf's photons and one group more past `w`.
     #[inline(always)]
     fn append_hits(&self, q: [f32; 3], r2: f32, hits: &mut [u32], mut w: usize) -> usize {
-        for c in 0..self.groups() {
-            let mask = self.in_range_mask(c, q, r2);
+        for (c, mask) in self.masks(q, r2).enumerate() {
             if mask == 0 {
                 continue;
             }
-            // Every lane's index is stored at the running end, which
-            // advances past those in range.
+            // The lanes in range, first to last, written at the running
+            // end from a table of each mask's set lanes (eight stores that
+            // do not wait on each other), which advances past them.
             let slots = &mut hits[w..w + LANES];
             let base = (c * LANES) as u32;
-            let mut local = 0usize;
+            let lanes = &SET_LANES[mask as usize];
             for j in 0..LANES {
-                slots[local % LANES] = base + j as u32;
-                local += ((mask >> j) & 1) as usize;
+                slots[j] = base + u32::from(lanes[j]);
             }
-            w += local;
+            w += mask.count_ones() as usize;
         }
         w
     }
@@ -367,8 +384,7 @@ impl LeafPhotons {
     /// in ascending `k`.
     #[inline]
     pub(crate) fn for_each_in_range(&self, q: [f32; 3], r2: f32, mut hit: impl FnMut(usize)) {
-        for c in 0..self.groups() {
-            let mut mask = self.in_range_mask(c, q, r2);
+        for (c, mut mask) in self.masks(q, r2).enumerate() {
             while mask != 0 {
                 let j = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
@@ -430,6 +446,16 @@ mod tests {
             assert_eq!(kept(&right), inside(&b, &in_root), "n = {n}");
             assert_eq!(left.len(), kept(&left).len());
             left.as_leaf(|leaf| assert_eq!(leaf.indices(), &kept(&left)[..]));
+        }
+    }
+
+    /// The table of set lanes lists every mask's bits, ascending.
+    #[test]
+    fn set_lanes_lists_each_masks_bits_in_order() {
+        for (mask, lanes) in SET_LANES.iter().enumerate() {
+            let bits: Vec<u8> = (0..LANES as u8).filter(|&j| (mask >> j) & 1 == 1).collect();
+            assert_eq!(&lanes[..bits.len()], &bits[..], "mask {mask:#010b}");
+            assert!(lanes[bits.len()..].iter().all(|&j| j == 0), "mask {mask:#010b}");
         }
     }
 }
