@@ -208,15 +208,22 @@ struct RadianceLeaf<'a> {
     photons: &'a [Photon],
     r2: f32,
     norm: f32,
+    /// Photons per block of the streamed search (its photons' indices
+    /// within a block index [`Batch::seen`]).
+    block: usize,
 }
 
 impl<'a> RadianceLeaf<'a> {
-    fn new(queries: &'a [Query], photons: &'a [Photon], r: f32) -> Self {
+    fn new(queries: &'a [Query], photons: &'a [Photon], params: &SearchParams) -> Self {
+        let r = params.radius;
         Self {
             queries,
             photons,
             r2: r * r,
             norm: kernel_normalization(r),
+            // As the streamed search cuts the photons (no block is longer
+            // than the photons).
+            block: params.block_photons.max(1).min(photons.len().max(1)),
         }
     }
 }
@@ -331,20 +338,42 @@ impl Accumulate for RadianceLeaf<'_> {
                 b.ends.truncate(ends_at);
                 return;
             }
-            // Each leaf photon in range of any query once, ascending, its
-            // hits renumbered to its place among the batch's loads.
+            // Each leaf photon in range of any query, its hits renumbered
+            // to its place among the batch's loads: a photon that another
+            // of the job's leaves needed already keeps that place (the
+            // leaves of a job are neighbours, so their reaches share
+            // photons: on cornell-box ×1 this halves the loads).
+            if b.need.is_empty() {
+                // The job's block (a job's photons all lie in one).
+                let block = self.block as u32;
+                b.base = photons[0] / block * block;
+                if b.seen.len() < self.block {
+                    b.seen.resize(self.block, 0);
+                }
+            }
             b.slot.clear();
             b.slot.resize(photons.len(), u32::MAX);
             for &k in &b.hits[h0..w] {
                 b.slot[k as usize] = 0;
             }
-            for (s, &i) in b.slot.iter_mut().zip(photons) {
+            let Batch {
+                hits,
+                slot,
+                need,
+                seen,
+                base,
+                ..
+            } = b;
+            for (s, &i) in slot.iter_mut().zip(photons) {
                 if *s == 0 {
-                    *s = b.need.len() as u32;
-                    b.need.push(i);
+                    let place = &mut seen[(i - *base) as usize];
+                    if *place == 0 {
+                        need.push(i);
+                        *place = need.len() as u32;
+                    }
+                    *s = *place - 1;
                 }
             }
-            let Batch { hits, slot, .. } = b;
             for h in &mut hits[h0..w] {
                 *h = slot[*h as usize];
             }
@@ -365,8 +394,16 @@ impl Accumulate for RadianceLeaf<'_> {
             let b = &mut *batch.borrow_mut();
             // The loads, back to back and independent, so that many cache
             // misses are in flight at once.
-            b.shading.clear();
-            b.shading.extend(b.need.iter().map(|&i| {
+            let Batch {
+                shading,
+                need,
+                seen,
+                base,
+                ..
+            } = b;
+            shading.clear();
+            shading.extend(need.iter().map(|&i| {
+                seen[(i - *base) as usize] = 0;
                 let p = &self.photons[i as usize];
                 PackedShading {
                     direction: p.direction,
@@ -409,8 +446,13 @@ impl Accumulate for RadianceLeaf<'_> {
 /// they overlap, instead of a few at a time between the leaves' other work.
 #[derive(Default)]
 struct Batch {
-    /// Photon indices whose shading the batch needs, each leaf's ascending.
+    /// Photon indices whose shading the batch needs, each once (in the
+    /// order the leaves first needed them).
     need: Vec<u32>,
+    /// Per photon of the job's block (index − `base`), its place in `need`
+    /// plus one, or 0 (reset as the photons are loaded).
+    seen: Vec<u32>,
+    base: u32,
     /// Their shading, at the same places (filled by `finish`).
     shading: Vec<PackedShading>,
     /// Per query of each leaf, its pairs in range as places in `need`;
@@ -588,7 +630,7 @@ pub fn radiance(
     photons: &[Photon],
     params: &SearchParams,
 ) -> (Vec<[f32; 3]>, SearchStats) {
-    let leaf = RadianceLeaf::new(queries, photons, params.radius);
+    let leaf = RadianceLeaf::new(queries, photons, params);
     let (sums, stats) = streamed::search(queries, photons, params, &leaf);
     if stats.pairs_in_range == 0 {
         // Nothing gathered (also: no radius, where the normalisation is
@@ -658,7 +700,7 @@ pub fn whole_pass_radiance(
         queries,
         photons,
         params,
-        RadianceLeaf::new(queries, photons, params.radius),
+        RadianceLeaf::new(queries, photons, params),
     )
 }
 
