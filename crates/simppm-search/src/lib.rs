@@ -405,11 +405,14 @@ impl Accumulate for RadianceLeaf<'_> {
             shading.extend(need.iter().map(|&i| {
                 seen[(i - *base) as usize] = 0;
                 let p = &self.photons[i as usize];
-                PackedShading {
+                // Decoded once per load: since a job's leaves share their
+                // loads, a loaded photon serves several hits (eight on
+                // cornell-box ×1).
+                Shading {
                     direction: p.direction,
-                    normal: p.normal,
-                    flux: p.flux,
+                    normal: decode_normal(p.normal),
                     depth: p.depth,
+                    flux: p.flux,
                 }
             }));
             for v in &b.visits {
@@ -423,8 +426,7 @@ impl Accumulate for RadianceLeaf<'_> {
                     // `accepts`): bit-identical sums.
                     for &s in &b.hits[start..end as usize] {
                         let p = &b.shading[s as usize];
-                        let normal = decode_normal(p.normal);
-                        if accepts_parts(q.normal, q.depth_limit, p.direction, normal, p.depth) {
+                        if accepts_parts(q.normal, q.depth_limit, p.direction, p.normal, p.depth) {
                             flux[0] += p.flux[0];
                             flux[1] += p.flux[1];
                             flux[2] += p.flux[2];
@@ -454,7 +456,7 @@ struct Batch {
     seen: Vec<u32>,
     base: u32,
     /// Their shading, at the same places (filled by `finish`).
-    shading: Vec<PackedShading>,
+    shading: Vec<Shading>,
     /// Per query of each leaf, its pairs in range as places in `need`;
     /// `hits_len` of it in use.
     hits: Vec<u32>,
@@ -474,18 +476,6 @@ impl Batch {
         self.ends.clear();
         self.visits.clear();
     }
-}
-
-/// A photon's shading as a [`Batch`] keeps it: its normal still packed
-/// (most photons are used by one or two queries, so decoding at each use
-/// costs about what decoding at the load does), 32 bytes aligned to 32, so
-/// that every record lies within one cache line.
-#[repr(C, align(32))]
-struct PackedShading {
-    direction: [f32; 3],
-    normal: u32,
-    flux: [f32; 3],
-    depth: u32,
 }
 
 /// One leaf of a [`Batch`].
