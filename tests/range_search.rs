@@ -305,6 +305,33 @@ fn same_answer_at_any_thread_count() {
     assert_eq!(sa, sc);
 }
 
+/// Blocks of several thousand photons, split on two threads: the lists
+/// above the jobs run over several of their fixed-size chunks, and a
+/// query's sum over several blocks (the default block holds these sets
+/// whole).
+#[test]
+fn blocks_spanning_several_list_chunks() {
+    let mut rng = Pcg64::seed_from_u64(12);
+    let q = random_queries(&mut rng, 20000, |r| random_point(r, 0.0, 1.0));
+    let p = random_photons(&mut rng, 60000, |r| random_point(r, 0.0, 1.0));
+    let params = SearchParams {
+        block_photons: 24_593,
+        ..SearchParams::new(0.03)
+    };
+    let expected = brute_force_pairs(&q, &p, params.radius);
+    let oracle = brute_force_radiance(&q, &p, params.radius);
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .expect("thread pool")
+        .install(|| {
+            let (got, _) = pairs(&q, &p, &params);
+            assert_eq!(got, expected, "pairs differ from brute force");
+            let (rad, _) = radiance(&q, &p, &params);
+            assert_eq!(rad, oracle, "radiance differs from brute force");
+        });
+}
+
 #[test]
 fn dumped_real_passes_of_the_default_scene() {
     use simppm_search::dump::PassDump;

@@ -217,12 +217,13 @@ impl NodePhotons {
     }
 }
 
-/// Runs `f` on the photons of `records` as a leaf list (the thread's leaf
-/// scratch).
-pub(crate) fn with_leaf<T>(records: &[[f32; 4]], f: impl FnOnce(&LeafPhotons) -> T) -> T {
+/// Runs `f` on the photons of `pieces` (one after the other) as a leaf
+/// list (the thread's leaf scratch).
+pub(crate) fn with_leaf<T>(pieces: &[&[[f32; 4]]], f: impl FnOnce(&LeafPhotons) -> T) -> T {
     LEAF.with(|leaf| {
         let mut leaf = leaf.borrow_mut();
-        leaf.fill(std::iter::once(records), records.len());
+        let len = pieces.iter().map(|p| p.len()).sum();
+        leaf.fill(pieces.iter().copied(), len);
         f(&leaf)
     })
 }

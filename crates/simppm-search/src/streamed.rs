@@ -399,13 +399,6 @@ thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
 }
 
-/// A subtree's share of one block, run as one task: `nodes[node]` with the
-/// records `arena[records]`.
-struct Job {
-    node: u32,
-    records: std::ops::Range<usize>,
-}
-
 /// Runs the streamed search; returns each query's accumulator (query order)
 /// and the statistics. `nodes`, `leaves` and `leaf_photons` count visits
 /// summed over the blocks.
@@ -453,20 +446,90 @@ struct Prepared {
     /// root's children's reaches: `pieces[t][c]`. The pieces are split in
     /// parallel; a child's list is its pieces' lists one after the other
     /// (still ascending: the pieces are consecutive runs of the block).
-    pieces: Vec<Vec<List>>,
+    pieces: Vec<Vec<Chunked>>,
     /// Per child of the root (or the root alone, where it is a leaf), the
     /// subtrees its share is cut into, in tree order.
     parts: Vec<Part>,
+    /// The chunks of the block-level lists.
+    pool: ChunkPool,
 }
 
 /// One child of the root's share of a block, split down to its jobs.
 #[derive(Default)]
 struct Part {
-    /// Scratch of the split.
-    top: Scratch,
-    /// The jobs, and their records.
+    /// The jobs, each with its records.
     jobs: Vec<Job>,
-    arena: Vec<Record>,
+}
+
+/// Records per chunk of a block-level list (64 KiB), and the room a chunk
+/// has past them for one run of a split (see [`split_chunked`]).
+const CHUNK: usize = 4096;
+const CHUNK_ROOM: usize = CHUNK + SPLIT_RUN;
+
+/// A block-level list: the root split's, the frontier's and the jobs'
+/// (the lists above the jobs, about a block's records in all), in
+/// fixed-size chunks from the search's pool, each chunk with its count.
+/// A chunk goes back to the pool as soon as the split reading it is past
+/// it or its job has run, so the block-level lists hold what is alive
+/// (plus less than a chunk per list) whatever their memory held before;
+/// one buffer per list, reused from node to node and block to block, grew
+/// to the largest share it ever held, and each job's records were copied
+/// once more into an arena (docs/ARCHITECTURE.md).
+#[derive(Default)]
+struct Chunked {
+    chunks: Vec<(Box<[Record]>, usize)>,
+    len: usize,
+}
+
+impl Chunked {
+    /// The records, chunk by chunk, in order.
+    fn pieces(&self) -> impl Iterator<Item = &[Record]> {
+        self.chunks.iter().map(|(c, n)| &c[..*n])
+    }
+
+    /// Gives the chunks back to `pool`, leaving the list empty.
+    fn release(&mut self, pool: &ChunkPool) {
+        pool.give(self.chunks.drain(..).map(|(c, _)| c));
+        self.len = 0;
+    }
+
+    /// Makes room for one run of a split ([`SPLIT_RUN`] records) in the
+    /// last chunk and returns it and its count.
+    fn room(&mut self, pool: &ChunkPool) -> (&mut [Record], &mut usize) {
+        if self.chunks.last().is_none_or(|(_, n)| *n >= CHUNK) {
+            self.chunks.push((pool.take(), 0));
+        }
+        let (c, n) = self.chunks.last_mut().expect("a chunk");
+        (&mut c[..], n)
+    }
+}
+
+/// Chunks not in use, shared by the threads.
+#[derive(Default)]
+struct ChunkPool(std::sync::Mutex<Vec<Box<[Record]>>>);
+
+impl ChunkPool {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Vec<Box<[Record]>>> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn take(&self) -> Box<[Record]> {
+        self.lock()
+            .pop()
+            .unwrap_or_else(|| vec![[0.0; 4]; CHUNK_ROOM].into_boxed_slice())
+    }
+
+    fn give(&self, chunks: impl Iterator<Item = Box<[Record]>>) {
+        self.lock().extend(chunks);
+    }
+}
+
+/// A subtree's share of one block, run as one task: `nodes[node]` with the
+/// records of `list` (the list its parent's split wrote, taken over as it
+/// is: no copy).
+struct Job {
+    node: u32,
+    list: Chunked,
 }
 
 impl Prepared {
@@ -488,6 +551,7 @@ impl Prepared {
         use rayon::prelude::*;
         let tree = ctx.tree;
         let root = &tree.nodes[0];
+        let pool = &self.pool;
         let record = |at: usize| {
             move |i: usize, p: &Photon| {
                 let [x, y, z] = p.position;
@@ -497,34 +561,38 @@ impl Prepared {
         if root.is_leaf() {
             self.parts.resize_with(1, Part::default);
             let part = &mut self.parts[0];
-            part.jobs.clear();
-            part.arena.clear();
             // The root's job: the block's photons within its reach.
-            part.arena.extend(
-                block
-                    .iter()
-                    .enumerate()
-                    .map(|(i, p)| record(0)(i, p))
-                    .filter(|r| root.reach.contains(Vec4::from_array(*r))),
+            let mut list = Chunked::default();
+            split_chunked::<1, Photon>(
+                &[block],
+                record(0),
+                &[root.reach],
+                std::slice::from_mut(&mut list),
+                pool,
             );
-            if !part.arena.is_empty() {
-                part.jobs.push(Job {
-                    node: 0,
-                    records: 0..part.arena.len(),
-                });
+            if list.len > 0 {
+                part.jobs.push(Job { node: 0, list });
+            } else {
+                list.release(pool);
             }
-            return run_jobs(ctx, part, acc, 0);
+            let stats = run_jobs(ctx, part, acc, 0);
+            part.recycle(pool);
+            return stats;
         }
         // The block split straight into the root's children (their reaches
         // lie inside the root's, so clipping to the root first would only
         // copy the block once more), a piece per thread.
         let piece = block.len().div_ceil(threads.max(1)).max(1);
+        let k = root.children.len();
         self.pieces.resize_with(block.len().div_ceil(piece), Vec::new);
         self.pieces
             .par_iter_mut()
             .zip(block.par_chunks(piece))
             .enumerate()
-            .for_each(|(t, (lists, items))| split_into(tree, 0, &[items], record(t * piece), lists));
+            .for_each(|(t, (lists, items))| {
+                lists.resize_with(k, Chunked::default);
+                split_into_chunked(tree, 0, &[items], record(t * piece), lists, pool);
+            });
         // Each child's accumulators: consecutive ranges.
         let children = root.children.clone();
         let mut shares = Vec::with_capacity(children.len());
@@ -534,23 +602,27 @@ impl Prepared {
             shares.push(mine);
             rest = r;
         }
+        // Per child, its pieces' lists (their chunks given back once the
+        // child's share is split).
+        let mut split: Vec<Vec<Chunked>> = (0..k).map(|_| Vec::with_capacity(self.pieces.len())).collect();
+        for lists in &mut self.pieces {
+            for (c, l) in lists.drain(..).enumerate() {
+                split[c].push(l);
+            }
+        }
         self.parts.resize_with(children.len(), Part::default);
-        let pieces = &self.pieces;
         let mut stats = self
             .parts
             .par_iter_mut()
             .zip(children)
             .zip(shares)
-            .enumerate()
-            .map(|(c, ((part, child), share))| {
-                part.jobs.clear();
-                part.arena.clear();
-                let lists: Vec<&[Record]> = pieces.iter().map(|l| l[c].records()).collect();
+            .zip(split)
+            .map(|(((part, child), share), lists)| {
                 let mut stats = LeafStats::default();
-                let Part { top, jobs, arena } = part;
-                frontier(ctx, child, &lists, job_photons, top, &mut stats, jobs, arena);
+                frontier(ctx, child, lists, job_photons, pool, &mut stats, &mut part.jobs);
                 let first = tree.nodes[child as usize].queries.start as usize;
                 stats.merge(&run_jobs(ctx, part, share, first));
+                part.recycle(pool);
                 stats
             })
             .reduce(LeafStats::default, |mut a, b| {
@@ -562,46 +634,60 @@ impl Prepared {
     }
 }
 
+impl Part {
+    /// Gives the jobs' chunks back.
+    fn recycle(&mut self, pool: &ChunkPool) {
+        for mut j in self.jobs.drain(..) {
+            j.list.release(pool);
+        }
+    }
+}
+
 /// Splits a share of a block of `nodes[index]`, given as consecutive
-/// pieces (`pieces`, one list after the other), down to the jobs: subtrees
-/// whose share is at most `job_photons` records (or that stop there),
-/// appended in tree order (their query ranges ascending) with their records
-/// in `arena`.
-#[allow(clippy::too_many_arguments)]
+/// lists, down to the jobs: subtrees whose share is at most `job_photons`
+/// records (or that stop there), appended in tree order (their query
+/// ranges ascending). A job keeps the chunks its parent's split wrote (no
+/// copy), and each chunk of a list being split goes back to the pool as
+/// soon as it has been read, so that its children's lists reuse it: a
+/// block's lists hold about one block's records at any time.
 fn frontier<L: Accumulate>(
     ctx: &Context<'_, L>,
     index: u32,
-    pieces: &[&[Record]],
+    lists: Vec<Chunked>,
     job_photons: usize,
-    scratch: &mut Scratch,
+    pool: &ChunkPool,
     stats: &mut LeafStats,
     jobs: &mut Vec<Job>,
-    arena: &mut Vec<Record>,
 ) {
-    let len: usize = pieces.iter().map(|p| p.len()).sum();
+    let len: usize = lists.iter().map(|l| l.len).sum();
     if len == 0 {
+        for mut l in lists {
+            l.release(pool);
+        }
         return;
     }
     let node = &ctx.tree.nodes[index as usize];
     if len <= job_photons || stops(node, len) {
-        let start = arena.len();
-        for p in pieces {
-            arena.extend_from_slice(p);
+        let mut list = Chunked::default();
+        for l in lists {
+            list.chunks.extend(l.chunks);
+            list.len += l.len;
         }
-        jobs.push(Job {
-            node: index,
-            records: start..arena.len(),
-        });
+        jobs.push(Job { node: index, list });
         return;
     }
     stats.nodes += 1;
     stats.max_depth = stats.max_depth.max(node.depth);
-    let d = node.depth as usize;
-    let lists = split_children(ctx.tree, index, pieces, scratch);
-    for (c, l) in node.children.clone().zip(&lists) {
-        frontier(ctx, c, &[l.records()], job_photons, scratch, stats, jobs, arena);
+    let mut children: Vec<Chunked> = node.children.clone().map(|_| Chunked::default()).collect();
+    for mut l in lists {
+        for (chunk, n) in l.chunks.drain(..) {
+            split_into_chunked(ctx.tree, index, &[&chunk[..n]], |_, r| *r, &mut children, pool);
+            pool.give(std::iter::once(chunk));
+        }
     }
-    scratch.levels[d] = lists;
+    for (c, list) in node.children.clone().zip(children) {
+        frontier(ctx, c, vec![list], job_photons, pool, stats, jobs);
+    }
 }
 
 /// Runs a part's jobs in parallel; `acc` holds the accumulators of the
@@ -618,11 +704,12 @@ fn run_jobs<L: Accumulate>(ctx: &Context<'_, L>, part: &Part, acc: &mut [L::Acc]
         let (mine, r) = r.split_at_mut((q.end - q.start) as usize);
         rest = r;
         at = q.end as usize;
-        work.push((job, &part.arena[job.records.clone()], mine));
+        work.push((job, mine));
     }
-    let run = |(job, records, mine): (&Job, &[Record], &mut [L::Acc])| {
+    let run = |(job, mine): (&Job, &mut [L::Acc])| {
         SCRATCH.with(|s| {
-            let stats = descend(ctx, job.node, records, mine, &mut s.borrow_mut());
+            let pieces: Vec<&[Record]> = job.list.pieces().collect();
+            let stats = descend(ctx, job.node, &pieces, mine, &mut s.borrow_mut());
             let node = &ctx.tree.nodes[job.node as usize];
             let q = node.queries.start as usize..node.queries.end as usize;
             ctx.leaf.finish(q.start, &ctx.tree.queries[q], mine);
@@ -702,15 +789,13 @@ fn split<const K: usize, T>(
 ) {
     let lanes = Lanes::of(boxes);
     let out: &mut [List; K] = out.try_into().expect("K lists");
-    let total: usize = pieces.iter().map(|p| p.len()).sum();
     let mut w = [0usize; K];
     for items in pieces {
         for (c, run) in items.chunks(SPLIT_RUN).enumerate() {
             for (o, &w) in out.iter_mut().zip(&w) {
                 let need = w + run.len();
                 if o.buf.len() < need {
-                    let grown = (o.buf.len() + o.buf.len() / 2).max(need).min(total);
-                    o.buf.resize(grown, [0.0; 4]);
+                    o.buf.resize(need, [0.0; 4]);
                 }
             }
             let bufs: [&mut [Record]; K] = out.each_mut().map(|o| &mut o.buf[..]);
@@ -726,6 +811,69 @@ fn split<const K: usize, T>(
     }
     for (o, w) in out.iter_mut().zip(w) {
         o.len = w;
+    }
+}
+
+/// [`split`] into block-level lists: before each run of [`SPLIT_RUN`]
+/// records every list's last chunk has room for the whole run (a chunk
+/// holding [`CHUNK`] or more is closed and a new one started), so the run
+/// is written branch-free as in [`split`].
+fn split_chunked<const K: usize, T>(
+    pieces: &[&[T]],
+    record: impl Fn(usize, &T) -> Record,
+    boxes: &[Reach],
+    out: &mut [Chunked],
+    pool: &ChunkPool,
+) {
+    let lanes = Lanes::of(boxes);
+    let out: &mut [Chunked; K] = out.try_into().expect("K lists");
+    for items in pieces {
+        for (c, run) in items.chunks(SPLIT_RUN).enumerate() {
+            let mut rooms = out.each_mut().map(|o| o.room(pool));
+            let mut w = [0usize; K];
+            for (w, r) in w.iter_mut().zip(&rooms) {
+                *w = *r.1;
+            }
+            for (j, item) in run.iter().enumerate() {
+                let r = record(c * SPLIT_RUN + j, item);
+                let m = lanes.mask(&r);
+                for k in 0..K {
+                    rooms[k].0[w[k]] = r;
+                    w[k] += ((m >> k) & 1) as usize;
+                }
+            }
+            let mut added = [0usize; K];
+            for ((r, &w), a) in rooms.iter_mut().zip(&w).zip(&mut added) {
+                *a = w - *r.1;
+                *r.1 = w;
+            }
+            for (o, a) in out.iter_mut().zip(added) {
+                o.len += a;
+            }
+        }
+    }
+}
+
+/// [`split_into`] to block-level lists.
+fn split_into_chunked<T>(
+    tree: &Tree,
+    index: u32,
+    pieces: &[&[T]],
+    record: impl Fn(usize, &T) -> Record + Copy,
+    lists: &mut [Chunked],
+    pool: &ChunkPool,
+) {
+    let node = &tree.nodes[index as usize];
+    let children = &tree.nodes[node.children.start as usize..node.children.end as usize];
+    let mut reaches = [Reach::of(&Aabb::EMPTY); MAX_CHILDREN];
+    for (r, c) in reaches.iter_mut().zip(children) {
+        *r = c.reach;
+    }
+    match children.len() {
+        2 => split_chunked::<2, T>(pieces, record, &reaches[..2], &mut lists[..2], pool),
+        3 => split_chunked::<3, T>(pieces, record, &reaches[..3], &mut lists[..3], pool),
+        4 => split_chunked::<4, T>(pieces, record, &reaches[..4], &mut lists[..4], pool),
+        _ => unreachable!("a node has at most {MAX_CHILDREN} children"),
     }
 }
 
@@ -778,11 +926,12 @@ fn split_into<T>(
 fn descend<L: Accumulate>(
     ctx: &Context<'_, L>,
     index: u32,
-    list: &[Record],
+    pieces: &[&[Record]],
     acc: &mut [L::Acc],
     scratch: &mut Scratch,
 ) -> LeafStats {
-    if list.is_empty() {
+    let len: usize = pieces.iter().map(|p| p.len()).sum();
+    if len == 0 {
         return LeafStats::default();
     }
     let tree = ctx.tree;
@@ -792,24 +941,24 @@ fn descend<L: Accumulate>(
         max_depth: node.depth,
         ..LeafStats::default()
     };
-    if stops(node, list.len()) {
+    if stops(node, len) {
         stats.leaves = 1;
-        stats.leaf_photons = list.len() as u64;
+        stats.leaf_photons = len as u64;
         let queries = &tree.queries[node.queries.start as usize..node.queries.end as usize];
         let first = node.queries.start as usize;
-        with_leaf(list, |photons| {
+        with_leaf(pieces, |photons| {
             ctx.leaf.run(first, queries, acc, photons, &mut stats)
         });
         return stats;
     }
     let d = node.depth as usize;
-    let lists = split_children(tree, index, &[list], scratch);
+    let lists = split_children(tree, index, pieces, scratch);
     // Each child's accumulators: consecutive ranges of the node's.
     let mut rest = acc;
     for (c, l) in node.children.clone().zip(&lists) {
         let (mine, r) = rest.split_at_mut(tree.nodes[c as usize].query_count());
         rest = r;
-        stats.merge(&descend(ctx, c, l.records(), mine, scratch));
+        stats.merge(&descend(ctx, c, &[l.records()], mine, scratch));
     }
     scratch.levels[d] = lists;
     stats
