@@ -208,9 +208,6 @@ struct RadianceLeaf<'a> {
     photons: &'a [Photon],
     r2: f32,
     norm: f32,
-    /// Photons per block of the streamed search (its photons' indices
-    /// within a block index [`Batch::seen`]).
-    block: usize,
 }
 
 impl<'a> RadianceLeaf<'a> {
@@ -221,9 +218,6 @@ impl<'a> RadianceLeaf<'a> {
             photons,
             r2: r * r,
             norm: kernel_normalization(r),
-            // As the streamed search cuts the photons (no block is longer
-            // than the photons).
-            block: params.block_photons.max(1).min(photons.len().max(1)),
         }
     }
 }
@@ -343,14 +337,6 @@ impl Accumulate for RadianceLeaf<'_> {
             // of the job's leaves needed already keeps that place (the
             // leaves of a job are neighbours, so their reaches share
             // photons: on cornell-box ×1 this halves the loads).
-            if b.need.is_empty() {
-                // The job's block (a job's photons all lie in one).
-                let block = self.block as u32;
-                b.base = photons[0] / block * block;
-                if b.seen.len() < self.block {
-                    b.seen.resize(self.block, 0);
-                }
-            }
             b.slot.clear();
             b.slot.resize(photons.len(), u32::MAX);
             for &k in &b.hits[h0..w] {
@@ -361,12 +347,11 @@ impl Accumulate for RadianceLeaf<'_> {
                 slot,
                 need,
                 seen,
-                base,
                 ..
             } = b;
-            for (s, &i) in slot.iter_mut().zip(photons) {
+            for ((s, &i), &at) in slot.iter_mut().zip(photons).zip(leaf.places()) {
                 if *s == 0 {
-                    let place = &mut seen[(i - *base) as usize];
+                    let place = &mut seen[at as usize];
                     if *place == 0 {
                         need.push(i);
                         *place = need.len() as u32;
@@ -389,21 +374,22 @@ impl Accumulate for RadianceLeaf<'_> {
         stats.pairs_tested += (queries.len() * photons.len()) as u64;
     }
 
+    fn start(&self, job_len: usize) {
+        BATCH.with(|batch| {
+            let seen = &mut batch.borrow_mut().seen;
+            seen.clear();
+            seen.resize(job_len, 0);
+        });
+    }
+
     fn finish(&self, first: usize, queries: &[Query], acc: &mut [[f32; 3]]) {
         BATCH.with(|batch| {
             let b = &mut *batch.borrow_mut();
             // The loads, back to back and independent, so that many cache
             // misses are in flight at once.
-            let Batch {
-                shading,
-                need,
-                seen,
-                base,
-                ..
-            } = b;
+            let Batch { shading, need, .. } = b;
             shading.clear();
             shading.extend(need.iter().map(|&i| {
-                seen[(i - *base) as usize] = 0;
                 let p = &self.photons[i as usize];
                 // Decoded once per load: since a job's leaves share their
                 // loads, a loaded photon serves several hits (eight on
@@ -451,10 +437,10 @@ struct Batch {
     /// Photon indices whose shading the batch needs, each once (in the
     /// order the leaves first needed them).
     need: Vec<u32>,
-    /// Per photon of the job's block (index − `base`), its place in `need`
-    /// plus one, or 0 (reset as the photons are loaded).
+    /// Per place in the job's list, the photon's place in `need` plus one,
+    /// or 0 (zeroed as the job starts: the job's size, not the block's, so
+    /// that it stays in the core's cache).
     seen: Vec<u32>,
-    base: u32,
     /// Their shading, at the same places (filled by `finish`).
     shading: Vec<Shading>,
     /// Per query of each leaf, its pairs in range as places in `need`;

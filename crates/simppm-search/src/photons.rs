@@ -211,19 +211,20 @@ impl NodePhotons {
     pub(crate) fn as_leaf<T>(&self, f: impl FnOnce(&LeafPhotons) -> T) -> T {
         LEAF.with(|leaf| {
             let mut leaf = leaf.borrow_mut();
-            leaf.fill(self.records(), self.len);
+            leaf.fill(self.records(), self.len, None);
             f(&leaf)
         })
     }
 }
 
 /// Runs `f` on the photons of `pieces` (one after the other) as a leaf
-/// list (the thread's leaf scratch).
-pub(crate) fn with_leaf<T>(pieces: &[&[[f32; 4]]], f: impl FnOnce(&LeafPhotons) -> T) -> T {
+/// list (the thread's leaf scratch). The records carry positions in the
+/// current job's list; `map` gives each position's photon index.
+pub(crate) fn with_leaf<T>(pieces: &[&[[f32; 4]]], map: &[u32], f: impl FnOnce(&LeafPhotons) -> T) -> T {
     LEAF.with(|leaf| {
         let mut leaf = leaf.borrow_mut();
         let len = pieces.iter().map(|p| p.len()).sum();
-        leaf.fill(pieces.iter().copied(), len);
+        leaf.fill(pieces.iter().copied(), len, Some(map));
         f(&leaf)
     })
 }
@@ -252,18 +253,22 @@ const SET_LANES: [[u8; LANES]; 1 << LANES] = {
 
 /// A leaf's photons: positions as a structure of arrays beside the photon
 /// indices (ascending), padded to [`LANES`] with points at infinity (never
-/// in range), for the vectorised distance loop.
+/// in range), for the vectorised distance loop; in the streamed search also
+/// each photon's position in its job's list (`places`: ascending too).
 #[derive(Default)]
 pub(crate) struct LeafPhotons {
     x: Vec<f32>,
     y: Vec<f32>,
     z: Vec<f32>,
     idx: Vec<u32>,
+    places: Vec<u32>,
     len: usize,
 }
 
 impl LeafPhotons {
-    fn fill<'a>(&mut self, chunks: impl Iterator<Item = &'a [[f32; 4]]>, len: usize) {
+    /// From records whose fourth lane is the photon index, or with `map`,
+    /// the place in a job's list whose photon index `map` gives.
+    fn fill<'a>(&mut self, chunks: impl Iterator<Item = &'a [[f32; 4]]>, len: usize, map: Option<&[u32]>) {
         self.len = len;
         let padded = self.len.div_ceil(LANES) * LANES;
         for v in [&mut self.x, &mut self.y, &mut self.z] {
@@ -272,12 +277,22 @@ impl LeafPhotons {
         }
         self.idx.clear();
         self.idx.resize(padded, u32::MAX);
+        self.places.clear();
+        self.places.resize(len, 0);
         for (i, r) in chunks.flatten().enumerate() {
             self.x[i] = r[0];
             self.y[i] = r[1];
             self.z[i] = r[2];
-            self.idx[i] = r[3].to_bits();
+            let k = r[3].to_bits();
+            self.places[i] = k;
+            self.idx[i] = map.map_or(k, |m| m[k as usize]);
         }
+    }
+
+    /// Their places in the job's list (the streamed search; elsewhere their
+    /// indices), ascending.
+    pub(crate) fn places(&self) -> &[u32] {
+        &self.places[..self.len]
     }
 
     /// Their indices, ascending.

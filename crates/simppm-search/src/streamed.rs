@@ -71,13 +71,21 @@ pub(crate) trait Accumulate: Sync {
     /// Each query is in at most one of a job's leaves, and jobs of one block
     /// own disjoint queries, so a leaf may defer its sums to here.
     fn finish(&self, _first: usize, _queries: &[Query], _acc: &mut [Self::Acc]) {}
+    /// Called on the thread that runs a job before its leaves, with the
+    /// length of the job's list (the leaves' photons carry their places in
+    /// it: [`LeafPhotons::places`]).
+    fn start(&self, _job_len: usize) {}
 }
 
-/// Photons per block by default (128K photons: 2 MiB of records at the
-/// root; [`SearchParams::block_photons`]). Measured against 32K, 64K and
-/// 256K (docs/ARCHITECTURE.md): larger blocks give each leaf visit more
-/// photons, 256K passed twice the grid's memory.
-pub const BLOCK: usize = 1 << 17;
+/// Photons per block by default (512K photons: 8 MiB of records at the
+/// root; [`SearchParams::block_photons`]). Each node is visited once per
+/// block, so larger blocks give each visit more photons, which the fine
+/// tree ([`MOVE_COST`]) needs: against the coarse tree at 128K it took
+/// 1.03–1.32× the time with 256K blocks and 0.96–1.06× with 512K where a
+/// pass has several blocks (docs/ARCHITECTURE.md). Memory follows the
+/// block; with the block-level lists in chunks ([`Chunked`]) 512K stays
+/// within twice the grid peer's.
+pub const BLOCK: usize = 1 << 19;
 
 /// Binary levels of the query partition collapsed into one node: a node's
 /// children are its descendants this many levels down, so one pass over a
@@ -86,7 +94,13 @@ pub const FANOUT_LEVELS: u32 = 2;
 
 /// Cost of moving one photon record one level down, in pair tests (the
 /// unit of a leaf's brute force), for [`split_pays`].
-const MOVE_COST: f32 = 4.0;
+///
+/// 0.35 makes the tree about as fine as the photons of a pass can use: 1.7–2.4
+/// pairs tested per pair in range on the built-in scenes' passes, where 4
+/// (a tree that stops as soon as a split could not pay for four tests per
+/// record moved) left 3.4–72; the finer tree's extra node visits are what
+/// the larger blocks ([`BLOCK`]) pay for.
+const MOVE_COST: f32 = 0.35;
 
 /// Deepest node (a guard: midpoint splits halve a box, so only degenerate
 /// floating-point inputs come near it).
@@ -98,7 +112,12 @@ const JOBS_PER_THREAD: usize = 8;
 
 /// A node whose photons in this block times its queries are at most this
 /// many is brute-forced as a leaf for the block.
-const EARLY_LEAF_PAIRS: usize = 256;
+///
+/// Two: almost never. With the fine tree a share brute-forced above the
+/// leaves tests a photon against many queries it cannot reach (256 pairs
+/// made the early brute force 53 of spot-room pass 1024 ×16's 72 tests
+/// per hit with the coarse tree).
+const EARLY_LEAF_PAIRS: usize = 2;
 
 /// Nodes of at least this many queries build their children's subtrees in
 /// parallel (the tree is built once per pass, before any block can start).
@@ -172,29 +191,25 @@ fn bounds_of(items: &[Item]) -> Aabb {
 /// same two sets as there, in another order, which no result depends on).
 /// Branch-free, through `tmp` (as long as `items`): every item is written
 /// at the running end of both sides (the low side from the front, the high
-/// from the back) and only its own side's end advances; each side's box
-/// grows by the item or by nothing. With the positions carried along and no
-/// allocation per node (the pieces below are arrays), the tree build took
-/// 3.8–4.8 ms against 4.4–5.5 ms on cornell-box and spot-room ×1 (2
-/// threads, session 13; most of it had been branches mispredicted on the
-/// side, gathers of positions by index and a heap allocation per level).
+/// from the back) and only its own side's end advances; each side's box is
+/// taken as the items are copied back, one side after the other (session
+/// 15: growing both boxes by the item or by nothing, with four selects per
+/// item, made the build 28% of spot-room pass 1024 ×1's time with the fine
+/// tree; the copy with the boxes took the search 0.93–0.995×). With the
+/// positions carried along and no allocation per node (the pieces below
+/// are arrays), the tree build took 3.8–4.8 ms against 4.4–5.5 ms on
+/// cornell-box and spot-room ×1 (2 threads, session 13; most of it had
+/// been branches mispredicted on the side, gathers of positions by index
+/// and a heap allocation per level).
 fn partition(items: &mut [Item], tmp: &mut [Item], axis: usize, plane: f32) -> (usize, Aabb, Aabb) {
     let n = items.len();
-    let (mut lo_min, mut lo_max) = (Vec4::INFINITY, Vec4::NEG_INFINITY);
-    let (mut hi_min, mut hi_max) = (Vec4::INFINITY, Vec4::NEG_INFINITY);
     let (mut wl, mut wh) = (0usize, n);
     for it in items.iter() {
-        let p = Vec4::new(it.p[0], it.p[1], it.p[2], 0.0);
         let left = it.p[axis] < plane;
         tmp[wl] = *it;
         tmp[wh - 1] = *it;
         wl += usize::from(left);
         wh -= usize::from(!left);
-        let m = glam::BVec4A::splat(left);
-        lo_min = lo_min.min(Vec4::select(m, p, Vec4::INFINITY));
-        lo_max = lo_max.max(Vec4::select(m, p, Vec4::NEG_INFINITY));
-        hi_min = hi_min.min(Vec4::select(m, Vec4::INFINITY, p));
-        hi_max = hi_max.max(Vec4::select(m, Vec4::NEG_INFINITY, p));
     }
     if wl == 0 || wl == n {
         let mid = n / 2;
@@ -202,12 +217,24 @@ fn partition(items: &mut [Item], tmp: &mut [Item], axis: usize, plane: f32) -> (
         let (l, h) = items.split_at(mid);
         return (mid, bounds_of(l), bounds_of(h));
     }
-    items.copy_from_slice(tmp);
-    let corners = |min: Vec4, max: Vec4| Aabb {
-        min: min.truncate().to_array(),
-        max: max.truncate().to_array(),
+    let copy = |dst: &mut [Item], src: &[Item]| {
+        let (mut min, mut max) = (Vec4::INFINITY, Vec4::NEG_INFINITY);
+        for (d, it) in dst.iter_mut().zip(src) {
+            *d = *it;
+            let p = Vec4::new(it.p[0], it.p[1], it.p[2], 0.0);
+            min = min.min(p);
+            max = max.max(p);
+        }
+        Aabb {
+            min: min.truncate().to_array(),
+            max: max.truncate().to_array(),
+        }
     };
-    (wl, corners(lo_min, lo_max), corners(hi_min, hi_max))
+    let (il, ih) = items.split_at_mut(wl);
+    let (tl, th) = tmp.split_at(wl);
+    let lo = copy(il, tl);
+    let hi = copy(ih, th);
+    (wl, lo, hi)
 }
 
 struct Builder<'a> {
@@ -377,6 +404,8 @@ type Record = [f32; 4];
 #[derive(Default)]
 struct Scratch {
     levels: Vec<Vec<List>>,
+    /// The photon index of each place in the current job's list.
+    map: Vec<u32>,
 }
 
 /// A list of records under reuse: its buffer only grows (it is written
@@ -692,13 +721,18 @@ fn frontier<L: Accumulate>(
 
 /// Runs a part's jobs in parallel; `acc` holds the accumulators of the
 /// queries from tree position `first` on, in tree order.
-fn run_jobs<L: Accumulate>(ctx: &Context<'_, L>, part: &Part, acc: &mut [L::Acc], first: usize) -> LeafStats {
+fn run_jobs<L: Accumulate>(
+    ctx: &Context<'_, L>,
+    part: &mut Part,
+    acc: &mut [L::Acc],
+    first: usize,
+) -> LeafStats {
     use rayon::prelude::*;
     // Each job's accumulators: disjoint ranges, in order.
     let mut work = Vec::with_capacity(part.jobs.len());
     let mut rest = acc;
     let mut at = first;
-    for job in &part.jobs {
+    for job in &mut part.jobs {
         let q = &ctx.tree.nodes[job.node as usize].queries;
         let (_, r) = rest.split_at_mut(q.start as usize - at);
         let (mine, r) = r.split_at_mut((q.end - q.start) as usize);
@@ -706,10 +740,23 @@ fn run_jobs<L: Accumulate>(ctx: &Context<'_, L>, part: &Part, acc: &mut [L::Acc]
         at = q.end as usize;
         work.push((job, mine));
     }
-    let run = |(job, mine): (&Job, &mut [L::Acc])| {
+    let run = |(job, mine): (&mut Job, &mut [L::Acc])| {
         SCRATCH.with(|s| {
+            let s = &mut *s.borrow_mut();
+            // The records carry their places in the job's list from here
+            // on (the leaves' per-photon arrays are the job's size, not the
+            // block's), the photon indices kept in the map.
+            s.map.clear();
+            for (chunk, n) in &mut job.list.chunks {
+                for r in &mut chunk[..*n] {
+                    s.map.push(r[3].to_bits());
+                    r[3] = f32::from_bits(s.map.len() as u32 - 1);
+                }
+            }
+            ctx.leaf.start(s.map.len());
             let pieces: Vec<&[Record]> = job.list.pieces().collect();
-            let stats = descend(ctx, job.node, &pieces, mine, &mut s.borrow_mut());
+            let Scratch { levels, map } = s;
+            let stats = descend(ctx, job.node, &pieces, mine, levels, map);
             let node = &ctx.tree.nodes[job.node as usize];
             let q = node.queries.start as usize..node.queries.end as usize;
             ctx.leaf.finish(q.start, &ctx.tree.queries[q], mine);
@@ -883,12 +930,12 @@ const SPLIT_RUN: usize = 256;
 /// Splits a share of `nodes[index]` (not a leaf), given as consecutive
 /// `pieces`, into its children's lists, taken from `scratch` at the node's
 /// depth: the caller puts them back when done.
-fn split_children(tree: &Tree, index: u32, pieces: &[&[Record]], scratch: &mut Scratch) -> Vec<List> {
+fn split_children(tree: &Tree, index: u32, pieces: &[&[Record]], levels: &mut Vec<Vec<List>>) -> Vec<List> {
     let d = tree.nodes[index as usize].depth as usize;
-    if scratch.levels.len() <= d {
-        scratch.levels.resize_with(d + 1, Vec::new);
+    if levels.len() <= d {
+        levels.resize_with(d + 1, Vec::new);
     }
-    let mut lists = std::mem::take(&mut scratch.levels[d]);
+    let mut lists = std::mem::take(&mut levels[d]);
     split_into(tree, index, pieces, |_, r| *r, &mut lists);
     lists
 }
@@ -928,7 +975,8 @@ fn descend<L: Accumulate>(
     index: u32,
     pieces: &[&[Record]],
     acc: &mut [L::Acc],
-    scratch: &mut Scratch,
+    levels: &mut Vec<Vec<List>>,
+    map: &[u32],
 ) -> LeafStats {
     let len: usize = pieces.iter().map(|p| p.len()).sum();
     if len == 0 {
@@ -946,21 +994,21 @@ fn descend<L: Accumulate>(
         stats.leaf_photons = len as u64;
         let queries = &tree.queries[node.queries.start as usize..node.queries.end as usize];
         let first = node.queries.start as usize;
-        with_leaf(pieces, |photons| {
+        with_leaf(pieces, map, |photons| {
             ctx.leaf.run(first, queries, acc, photons, &mut stats)
         });
         return stats;
     }
     let d = node.depth as usize;
-    let lists = split_children(tree, index, pieces, scratch);
+    let lists = split_children(tree, index, pieces, levels);
     // Each child's accumulators: consecutive ranges of the node's.
     let mut rest = acc;
     for (c, l) in node.children.clone().zip(&lists) {
         let (mine, r) = rest.split_at_mut(tree.nodes[c as usize].query_count());
         rest = r;
-        stats.merge(&descend(ctx, c, &[l.records()], mine, scratch));
+        stats.merge(&descend(ctx, c, &[l.records()], mine, levels, map));
     }
-    scratch.levels[d] = lists;
+    levels[d] = lists;
     stats
 }
 
