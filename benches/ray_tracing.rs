@@ -6,7 +6,7 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
-use simppm::bvh::Bvh;
+use simppm::geometry::bvh::Bvh;
 
 const RAYS: usize = 1 << 20;
 

@@ -125,7 +125,7 @@ fn small_area_light_over_a_plane_matches_the_closed_form() {
         RenderSettings {
             photons: 200_000,
             radius: Some(0.03),
-            direct: simppm::ppm::DirectLight::Nee,
+            direct: simppm::integrators::ppm::DirectLight::Nee,
             ..RenderSettings::default()
         },
         32,
@@ -135,7 +135,7 @@ fn small_area_light_over_a_plane_matches_the_closed_form() {
         RenderSettings {
             photons: 200_000,
             radius: Some(0.03),
-            direct: simppm::ppm::DirectLight::Photons,
+            direct: simppm::integrators::ppm::DirectLight::Photons,
             ..RenderSettings::default()
         },
         32,
@@ -183,7 +183,7 @@ fn small_area_light_over_a_plane_matches_the_closed_form() {
 fn ppm_converges_to_the_path_tracer() {
     let mut scene = Scene::default_scene().expect("default scene");
     let c = scene.camera.clone();
-    scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 32, 32);
+    scene.camera = simppm::scene::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 32, 32);
     let reference = render(
         &scene,
         RenderSettings {
@@ -228,7 +228,7 @@ fn ppm_converges_to_the_path_tracer() {
 fn images_are_deterministic_across_runs_and_thread_counts() {
     let mut scene = Scene::default_scene().expect("default scene");
     let c = scene.camera.clone();
-    scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 40);
+    scene.camera = simppm::scene::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 40);
     for integrator in [Integrator::Ppm, Integrator::Path] {
         let settings = RenderSettings {
             integrator,
@@ -463,8 +463,8 @@ fn point_spot_and_directional_lights_match_their_closed_forms() {
                 32,
             )
         };
-        let ppm_nee = ppm(simppm::ppm::DirectLight::Nee);
-        let ppm_photons = ppm(simppm::ppm::DirectLight::Photons);
+        let ppm_nee = ppm(simppm::integrators::ppm::DirectLight::Nee);
+        let ppm_photons = ppm(simppm::integrators::ppm::DirectLight::Photons);
         let path = render(
             &scene,
             RenderSettings {
@@ -513,7 +513,7 @@ fn an_environment_over_a_plane_gives_pi_l() {
     let map: Vec<[f32; 3]> = (0..w * h)
         .map(|i| if i / w < h / 2 { [3.0; 3] } else { [5.0; 3] })
         .collect();
-    simppm::film::write_exr(&dir.path().join("sky.exr"), w, h, &map).expect("write sky.exr");
+    simppm::io::image::write_exr(&dir.path().join("sky.exr"), w, h, &map).expect("write sky.exr");
     // The same map as Radiance HDR (3 and 5 are exact in RGBE).
     let rgb: Vec<image::Rgb<f32>> = map.iter().map(|p| image::Rgb(*p)).collect();
     let hdr = std::fs::File::create(dir.path().join("sky.hdr")).expect("create sky.hdr");
@@ -555,8 +555,14 @@ fn an_environment_over_a_plane_gives_pi_l() {
             64,
         );
         for (integrator, image) in [
-            ("ppm --direct nee", ppm(simppm::ppm::DirectLight::Nee)),
-            ("ppm --direct photons", ppm(simppm::ppm::DirectLight::Photons)),
+            (
+                "ppm --direct nee",
+                ppm(simppm::integrators::ppm::DirectLight::Nee),
+            ),
+            (
+                "ppm --direct photons",
+                ppm(simppm::integrators::ppm::DirectLight::Photons),
+            ),
             ("path", path),
         ] {
             let m = mean(&image);

@@ -23,7 +23,7 @@ mod common;
 use common::*;
 use glam::Vec3;
 use rand::{Rng, SeedableRng};
-use simppm::material::{scatter_specular, Specular};
+use simppm::materials::material::{scatter_specular, Specular};
 use simppm::{RenderSettings, Scene};
 
 const SPOT: Vec3 = Vec3::new(0.0, 3.0, 0.0);
@@ -261,7 +261,7 @@ fn ppm_converges_to_a_light_tracer_on_a_spot_caustic_through_glass() {
     );
     // PPM as by default (next-event estimation for the direct light; the
     // caustic comes by photons in either mode) at 16, 64 and 128 passes.
-    let direct = simppm::ppm::DirectLight::Nee;
+    let direct = simppm::integrators::ppm::DirectLight::Nee;
     let mut errors = Vec::new();
     let mut r = simppm::Renderer::new(
         &scene,

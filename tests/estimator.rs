@@ -8,7 +8,7 @@ mod common;
 
 use common::{quad, write_scene};
 use glam::Vec3;
-use simppm::ppm::DirectLight;
+use simppm::integrators::ppm::DirectLight;
 use simppm::{Integrator, RenderSettings, Renderer, Scene};
 
 fn render(scene: &Scene, settings: RenderSettings, passes: u32) -> Vec<[f32; 3]> {
@@ -291,13 +291,13 @@ fn ppm_converges_to_the_path_tracer_on_a_smooth_shaded_sphere() {
     }
 }
 
-/// `simppm::ppm::boundary_fraction` at `hit` averaged over 4000 rotations
+/// `simppm::integrators::ppm::boundary_fraction` at `hit` averaged over 4000 rotations
 /// (its expectation over the random rotation of each pass).
 fn mean_fraction(scene: &Scene, hit: &simppm::scene::SurfaceHit, r: f32) -> f64 {
     let n = 4000;
     (0..n)
         .map(|i| {
-            f64::from(simppm::ppm::boundary_fraction(
+            f64::from(simppm::integrators::ppm::boundary_fraction(
                 scene,
                 hit,
                 r,
@@ -308,7 +308,7 @@ fn mean_fraction(scene: &Scene, hit: &simppm::scene::SurfaceHit, r: f32) -> f64 
         / f64::from(n)
 }
 
-/// The disk fraction of `simppm::ppm::boundary_fraction` against its closed
+/// The disk fraction of `simppm::integrators::ppm::boundary_fraction` against its closed
 /// form: on a floor at distance d from a wall, the disk of radius r loses the
 /// circular segment beyond the wall, f = 1 − (acos(δ) − δ√(1−δ²))/π with
 /// δ = d/r (the polar estimate is exact in expectation over the rotation);
@@ -435,7 +435,7 @@ fn boundary_fraction_finds_convex_edges_and_ignores_shallow_bends() {
 fn max_depth_truncates_the_same_paths_in_every_integrator() {
     let mut scene = Scene::default_scene().expect("default scene");
     let c = scene.camera.clone();
-    scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, Vec3::Y, c.fov_y_deg, 24, 24);
+    scene.camera = simppm::scene::camera::Camera::new(c.eye, c.look_at, Vec3::Y, c.fov_y_deg, 24, 24);
     // The lamp's pixels are left out: seen directly at radiance ~17, their
     // antialiasing noise over 64 passes would dominate the mean.
     let lamp: Vec<bool> = {

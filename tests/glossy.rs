@@ -13,7 +13,7 @@ mod common;
 
 use common::*;
 use glam::Vec3;
-use simppm::ppm::GlossyMode;
+use simppm::integrators::ppm::GlossyMode;
 use simppm::{Integrator, RenderSettings, Scene};
 
 const SIZE: u32 = 32;
@@ -244,7 +244,10 @@ fn material_tables_make_named_materials_glossy_and_bad_ones_name_the_problem() {
     let scene = with("name = \"floor\"\ntype = \"metal\"\nmetal = \"gold\"\nroughness = 0.3").expect("gold");
     let floor = scene.materials.iter().find(|m| m.name == "floor").expect("floor");
     match floor.surface {
-        simppm::material::Surface::Glossy(simppm::microfacet::Glossy::Conductor { ggx, fresnel }) => {
+        simppm::materials::material::Surface::Glossy(simppm::materials::microfacet::Glossy::Conductor {
+            ggx,
+            fresnel,
+        }) => {
             assert!((ggx.alpha - 0.09).abs() < 1e-6);
             // Gold: red reflects more than blue at normal incidence.
             let r = fresnel.eval(1.0);
@@ -295,7 +298,7 @@ fn the_glossy_ring_example_loads_without_warnings() {
     let glossy = scene
         .materials
         .iter()
-        .filter(|m| matches!(m.surface, simppm::material::Surface::Glossy(_)))
+        .filter(|m| matches!(m.surface, simppm::materials::material::Surface::Glossy(_)))
         .count();
     assert_eq!(glossy, 3, "ring, ball and tile are glossy");
 }
@@ -306,12 +309,12 @@ fn the_glossy_ring_example_loads_without_warnings() {
 /// maps alike.
 #[test]
 fn light_pdf_is_the_density_light_samples_are_drawn_with() {
-    use simppm::light::{light_pdf, sample_light};
+    use simppm::integrators::direct::{light_pdf, sample_light};
     use simppm::sampling::PathSampler;
     let dir = tempfile::tempdir().expect("tempdir");
     let (w, h) = (16u32, 8u32);
     let map: Vec<[f32; 3]> = (0..w * h).map(|i| [1.0 + (i % 7) as f32, 2.0, 1.0]).collect();
-    simppm::film::write_exr(&dir.path().join("sky.exr"), w, h, &map).expect("sky");
+    simppm::io::image::write_exr(&dir.path().join("sky.exr"), w, h, &map).expect("sky");
     let plane = quad(
         [[-1., 0., -1.], [-1., 0., 1.], [1., 0., 1.], [1., 0., -1.]],
         0,
@@ -371,7 +374,7 @@ fn the_metal_caustic_example_loads_without_warnings_and_gathers_on_its_floor() {
     assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
     let floor = scene.materials.iter().find(|m| m.name == "floor").expect("floor");
     assert!(
-        simppm::ppm::stores_glossy_photons(floor, RenderSettings::default().glossy_gather),
+        simppm::integrators::ppm::stores_glossy_photons(floor, RenderSettings::default().glossy_gather),
         "the rough metal floor is gathered on by default"
     );
     let glass = scene.materials.iter().find(|m| m.name == "glass").expect("glass");

@@ -241,7 +241,7 @@ fn the_glass_spot_example_loads_without_warnings() {
         .iter()
         .find(|m| m.name == "glass")
         .expect("the glass material");
-    assert_eq!(glass.surface, simppm::material::Surface::Dielectric);
+    assert_eq!(glass.surface, simppm::materials::material::Surface::Dielectric);
     assert!((glass.ior - 1.5).abs() < 1e-6);
 }
 
@@ -288,7 +288,7 @@ fn a_glb_with_instances_loads_like_the_gltf() {
     let mut a = scene;
     let mut b = from_glb;
     for s in [&mut a, &mut b] {
-        s.camera = simppm::camera::Camera::new(
+        s.camera = simppm::scene::camera::Camera::new(
             s.camera.eye,
             s.camera.look_at,
             Vec3::Y,

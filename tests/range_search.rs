@@ -337,7 +337,7 @@ fn dumped_real_passes_of_the_default_scene() {
     use simppm_search::dump::PassDump;
     let mut scene = simppm::Scene::default_scene().expect("default scene");
     let c = scene.camera.clone();
-    scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 64, 64);
+    scene.camera = simppm::scene::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 64, 64);
     let settings = simppm::RenderSettings {
         photons: 20_000,
         ..simppm::RenderSettings::default()

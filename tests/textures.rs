@@ -106,7 +106,7 @@ fn assert_all_integrators_show_quadrants(
             RenderSettings {
                 photons: 200_000,
                 radius: Some(0.03),
-                direct: simppm::ppm::DirectLight::Photons,
+                direct: simppm::integrators::ppm::DirectLight::Photons,
                 ..RenderSettings::default()
             },
             32,
@@ -162,7 +162,7 @@ fn a_map_kd_texture_shows_in_place_under_a_uniform_sky() {
 #[test]
 fn photon_bounces_read_the_texture_a_textured_furnace() {
     let dir = tempfile::tempdir().expect("tempdir");
-    simppm::film::write_exr(&dir.path().join("half.exr"), 2, 2, &[[0.5; 3]; 4]).expect("exr");
+    simppm::io::image::write_exr(&dir.path().join("half.exr"), 2, 2, &[[0.5; 3]; 4]).expect("exr");
     let faces = [
         [[-1., -1., -1.], [-1., -1., 1.], [1., -1., 1.], [1., -1., -1.]],
         [[-1., 1., -1.], [1., 1., -1.], [1., 1., 1.], [-1., 1., 1.]],
@@ -343,7 +343,7 @@ fn bad_textures_name_their_file_and_the_problem() {
     let sky = "eye = [0.0, 5.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\nup = [0.0, 0.0, -1.0]\n\
                [environment]\ncolor = [1.0, 1.0, 1.0]";
     std::fs::write(d.join("broken.png"), b"\x89PNG\r\n\x1a\n truncated").expect("write");
-    simppm::film::write_exr(&d.join("negative.exr"), 1, 1, &[[0.5, -1.0, 0.5]]).expect("exr");
+    simppm::io::image::write_exr(&d.join("negative.exr"), 1, 1, &[[0.5, -1.0, 0.5]]).expect("exr");
     for (name, map, expect) in [
         ("missing", "map_Kd nowhere.png", "nowhere.png"),
         ("broken", "map_Kd broken.png", "broken.png"),
@@ -369,7 +369,7 @@ fn bad_textures_name_their_file_and_the_problem() {
         sky,
     );
     assert!(Scene::load(&toml).is_err());
-    simppm::film::write_exr(&d.join("grey.exr"), 1, 1, &[[0.5; 3]]).expect("exr");
+    simppm::io::image::write_exr(&d.join("grey.exr"), 1, 1, &[[0.5; 3]]).expect("exr");
     std::fs::write(d.join("nouv.mtl"), "newmtl tex\nmap_Kd grey.exr\n").expect("mtl");
     let scene = Scene::load(&toml).expect("nouv");
     assert!(

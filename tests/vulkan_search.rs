@@ -301,7 +301,8 @@ fn dumped_real_passes_of_every_built_in_scene() {
     for name in simppm::scene::BUILTIN_SCENES {
         let mut scene = simppm::Scene::builtin(name).expect("built-in scene");
         let c = scene.camera.clone();
-        scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 48);
+        scene.camera =
+            simppm::scene::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 48);
         for scale in [1usize, 4, 16] {
             let settings = simppm::RenderSettings {
                 photons: 2_500 * scale,
@@ -362,7 +363,7 @@ fn stress_cases_give_right_answers_without_validation_messages() {
 /// `scene` seen at 48 × 48.
 fn at_48(mut scene: simppm::Scene) -> simppm::Scene {
     let c = scene.camera.clone();
-    scene.camera = simppm::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 48);
+    scene.camera = simppm::scene::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, 48, 48);
     scene
 }
 
@@ -1156,9 +1157,12 @@ fn glossy_scenes_render_the_same_with_both_backends() {
     for (file, mode) in [
         (
             "scenes/metal-caustic/metal-caustic.toml",
-            simppm::ppm::GlossyMode::Caustics,
+            simppm::integrators::ppm::GlossyMode::Caustics,
         ),
-        ("scenes/glossy-box/glossy-box.toml", simppm::ppm::GlossyMode::All),
+        (
+            "scenes/glossy-box/glossy-box.toml",
+            simppm::integrators::ppm::GlossyMode::All,
+        ),
     ] {
         let scene = at_48(simppm::Scene::load(&root.join(file)).expect("scene"));
         let settings = simppm::RenderSettings {

@@ -4,10 +4,11 @@
 //! and write, and `vkCmdCopyBuffer` of the same bytes on the same device as
 //! the bandwidth ceiling.
 
+use crate::buffer::copy;
 use crate::buffer::Buffer;
 use crate::context::Context;
 use crate::error::{Error, Result};
-use crate::gpu::{copy, Bound, Recording};
+use crate::gpu::{Bound, Recording};
 use crate::kernels::{self, Compact, Scan, SegmentedBoxes, SegmentedScan};
 use simppm_search::twins;
 use std::time::{Duration, Instant};

@@ -4,6 +4,7 @@
 
 use crate::context::{Context, Shared};
 use crate::error::{vk_error, Error, Result};
+use crate::submit::submit;
 use ash::vk;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
 use gpu_allocator::MemoryLocation;
@@ -191,7 +192,7 @@ impl Buffer {
         if let Some(mapped) = staging.allocation.as_mut().and_then(Allocation::mapped_slice_mut) {
             mapped[..bytes.len()].copy_from_slice(bytes);
         }
-        crate::gpu::copy(ctx, &staging, self, bytes.len() as u64)
+        copy(ctx, &staging, self, bytes.len() as u64)
     }
 
     /// Reads the first `count` elements.
@@ -212,7 +213,7 @@ impl Buffer {
             return Ok(read(mapped));
         }
         let staging = Self::with_location(ctx, "staging download", bytes, MemoryLocation::GpuToCpu, false)?;
-        crate::gpu::copy(ctx, self, &staging, bytes)?;
+        copy(ctx, self, &staging, bytes)?;
         let mapped = staging
             .allocation
             .as_ref()
@@ -240,4 +241,43 @@ impl Drop for Buffer {
         // SAFETY: the buffer belongs to this device and no pending work uses it (submissions wait).
         unsafe { self.shared.device.destroy_buffer(self.buffer, None) };
     }
+}
+
+/// Copies `bytes` from `src` to `dst` (`vkCmdCopyBuffer`) and waits.
+pub fn copy(ctx: &Context, src: &Buffer, dst: &Buffer, bytes: u64) -> Result<()> {
+    submit(ctx, "buffer copy", |cmd| {
+        let region = [vk::BufferCopy::default().size(bytes)];
+        // SAFETY: both buffers belong to this device and hold at least `bytes`.
+        unsafe {
+            ctx.shared
+                .device
+                .cmd_copy_buffer(cmd, src.buffer, dst.buffer, &region)
+        };
+    })
+}
+
+/// Copies `bytes` from `src` at byte `src_offset` to the start of `dst` and
+/// waits.
+pub fn copy_region(ctx: &Context, src: &Buffer, src_offset: u64, dst: &Buffer, bytes: u64) -> Result<()> {
+    if src_offset + bytes > src.size() || bytes > dst.size() {
+        return Err(Error::TooLarge(format!(
+            "copying {bytes} bytes at {src_offset} from {} ({} bytes) to {} ({} bytes)",
+            src.name(),
+            src.size(),
+            dst.name(),
+            dst.size()
+        )));
+    }
+    if bytes == 0 {
+        return Ok(());
+    }
+    submit(ctx, "buffer copy", |cmd| {
+        let region = [vk::BufferCopy::default().src_offset(src_offset).size(bytes)];
+        // SAFETY: both buffers belong to this device and the region was checked against their sizes.
+        unsafe {
+            ctx.shared
+                .device
+                .cmd_copy_buffer(cmd, src.buffer, dst.buffer, &region)
+        };
+    })
 }

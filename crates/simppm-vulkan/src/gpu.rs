@@ -3,11 +3,40 @@
 use crate::buffer::Buffer;
 use crate::context::{Context, Shared};
 use crate::error::{vk_error, Error, Result};
-use crate::kernels::KernelInfo;
+use crate::submit::submit;
 use ash::vk;
+use simppm_search::twins::{Launch, Twin};
 use std::rc::Rc;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
+
+/// A row of the kernel table.
+#[derive(Debug)]
+pub struct KernelInfo {
+    /// File stem in `glsl/`.
+    pub name: &'static str,
+    /// Compiled SPIR-V.
+    pub spirv: &'static [u8],
+    /// Storage buffers at bindings 0..bindings of set 0.
+    pub bindings: u32,
+    /// Push-constant words.
+    pub push_constant_words: u32,
+    /// Specialization constants, by id.
+    pub specialization: &'static [u32],
+    /// Elements per workgroup tile (what the twin takes as `wg`).
+    pub tile: u32,
+    /// The CPU twin (same buffers in the same order).
+    pub twin: Twin,
+    /// The kernel's flavours (values of its mode push word); one entry, 0,
+    /// when it has none.
+    pub variants: &'static [u32],
+    /// The launch on `n` elements in a flavour, for tests that walk the
+    /// table with random buffers; `None` for the breadth-first search's
+    /// level kernels, whose inputs must be a consistent level (node ids,
+    /// ranges, ranks): tests compare them with their twins buffer by buffer
+    /// on real levels instead (`tests/vulkan_search.rs`).
+    pub launch: Option<fn(n: u32, variant: u32) -> Launch>,
+}
 
 /// A compute pipeline for one kernel of the table: storage buffers at
 /// bindings 0..n of set 0, push constants, specialization constants 0..k.
@@ -338,114 +367,6 @@ pub fn grid(groups: u32, max: u32) -> [u32; 2] {
     }
     let y = groups.div_ceil(max);
     [groups.div_ceil(y), y]
-}
-
-/// Records `record` into a fresh command buffer, submits it and waits.
-pub(crate) fn submit(
-    ctx: &Context,
-    what: &'static str,
-    record: impl FnOnce(vk::CommandBuffer),
-) -> Result<()> {
-    let s = &ctx.shared;
-    let _guard = s
-        .submit_lock
-        .lock()
-        .map_err(|_| Error::DeviceLost("a submission that panicked"))?;
-    if s.hung.load(Ordering::Acquire) {
-        return Err(Error::DeviceLost("a submission after the device hung"));
-    }
-    let timeout_ns = s.fence_timeout_ns.load(Ordering::Acquire);
-    let alloc = vk::CommandBufferAllocateInfo::default()
-        .command_pool(s.command_pool)
-        .level(vk::CommandBufferLevel::PRIMARY)
-        .command_buffer_count(1);
-    // SAFETY: the pool belongs to this device; `submit_lock` serialises its use.
-    let cmd = unsafe { s.device.allocate_command_buffers(&alloc) }
-        .map_err(vk_error("vkAllocateCommandBuffers"))?[0];
-    let result = (|| {
-        let begin = vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
-        // SAFETY: the command buffer was just allocated and is not in use.
-        unsafe { s.device.begin_command_buffer(cmd, &begin) }.map_err(vk_error("vkBeginCommandBuffer"))?;
-        record(cmd);
-        // SAFETY: recording began above.
-        unsafe { s.device.end_command_buffer(cmd) }.map_err(vk_error("vkEndCommandBuffer"))?;
-        // SAFETY: the device is valid.
-        let fence = unsafe { s.device.create_fence(&vk::FenceCreateInfo::default(), None) }
-            .map_err(vk_error("vkCreateFence"))?;
-        let cmds = [cmd];
-        let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
-        // SAFETY: the command buffer is recorded; queue and fence belong to this device.
-        let submitted = unsafe { s.device.queue_submit(s.queue, &submit, fence) }.map_err(vk_error(what));
-        let waited = submitted.and_then(|_| {
-            // SAFETY: the fence was submitted with the work above.
-            match unsafe { s.device.wait_for_fences(&[fence], true, timeout_ns) } {
-                Ok(()) => Ok(()),
-                Err(vk::Result::TIMEOUT) => {
-                    if let Ok(mut f) = s.hung_fence.lock() {
-                        *f = Some(fence);
-                    }
-                    s.hung.store(true, Ordering::Release);
-                    Err(Error::Hung {
-                        what,
-                        seconds: timeout_ns as f64 * 1e-9,
-                    })
-                }
-                Err(e) => Err(vk_error(what)(e)),
-            }
-        });
-        if s.hung.load(Ordering::Acquire) {
-            // The work may still run: its fence and command buffer are leaked.
-            return waited;
-        }
-        // SAFETY: the fence is signalled or was never submitted.
-        unsafe { s.device.destroy_fence(fence, None) };
-        waited
-    })();
-    if s.hung.load(Ordering::Acquire) {
-        return result;
-    }
-    // SAFETY: the work has completed (or never started), so the buffer is no longer in use.
-    unsafe { s.device.free_command_buffers(s.command_pool, &[cmd]) };
-    result
-}
-
-/// Copies `bytes` from `src` to `dst` (`vkCmdCopyBuffer`) and waits.
-pub fn copy(ctx: &Context, src: &Buffer, dst: &Buffer, bytes: u64) -> Result<()> {
-    submit(ctx, "buffer copy", |cmd| {
-        let region = [vk::BufferCopy::default().size(bytes)];
-        // SAFETY: both buffers belong to this device and hold at least `bytes`.
-        unsafe {
-            ctx.shared
-                .device
-                .cmd_copy_buffer(cmd, src.buffer, dst.buffer, &region)
-        };
-    })
-}
-
-/// Copies `bytes` from `src` at byte `src_offset` to the start of `dst` and
-/// waits.
-pub fn copy_region(ctx: &Context, src: &Buffer, src_offset: u64, dst: &Buffer, bytes: u64) -> Result<()> {
-    if src_offset + bytes > src.size() || bytes > dst.size() {
-        return Err(Error::TooLarge(format!(
-            "copying {bytes} bytes at {src_offset} from {} ({} bytes) to {} ({} bytes)",
-            src.name(),
-            src.size(),
-            dst.name(),
-            dst.size()
-        )));
-    }
-    if bytes == 0 {
-        return Ok(());
-    }
-    submit(ctx, "buffer copy", |cmd| {
-        let region = [vk::BufferCopy::default().src_offset(src_offset).size(bytes)];
-        // SAFETY: both buffers belong to this device and the region was checked against their sizes.
-        unsafe {
-            ctx.shared
-                .device
-                .cmd_copy_buffer(cmd, src.buffer, dst.buffer, &region)
-        };
-    })
 }
 
 /// The barrier between dependent dispatches: all shader writes before are

@@ -13,12 +13,14 @@ mod error;
 mod gpu;
 pub mod kernels;
 mod search;
+mod submit;
 
 pub use buffer::Buffer;
 pub use context::{devices, Context, ContextOptions, DeviceInfo};
 pub use error::{Error, Result};
 pub mod bench;
-pub use gpu::{copy, copy_region, grid, run, run_timed, Bound, Dispatch, Kernel, Recording};
+pub use buffer::{copy, copy_region};
+pub use gpu::{grid, run, run_timed, Bound, Dispatch, Kernel, Recording};
 pub use search::VulkanSearch;
 
 /// Whether `SIMPPM_REQUIRE_VULKAN=1` asks that a missing Vulkan device be a

@@ -10,10 +10,11 @@
 //! command buffer with one wait. Buffers are shared with the recording, so
 //! the schedule may drop them before the work that uses them has run.
 
+use crate::buffer::copy_region;
 use crate::buffer::Buffer;
 use crate::context::Context;
 use crate::error::{Error, Result};
-use crate::gpu::{copy_region, Kernel, Recording};
+use crate::gpu::{Kernel, Recording};
 use crate::kernels::{build, Points, Scan, SegmentedBoxes, SegmentedScan};
 use simppm_scheduler::{Backend, LevelKernel};
 use simppm_search::twins::bfs::push;

@@ -6,10 +6,10 @@
 //!
 //! Only render time counts: the clock stops while an image is compared.
 
-use crate::compare::{compare, ImageError};
 use crate::error::{Error, Result};
-use crate::film::{read_exr, write_exr};
-use crate::ppm::DirectLight;
+use crate::film::compare::{compare, ImageError};
+use crate::integrators::ppm::DirectLight;
+use crate::io::image::{read_exr, write_exr};
 use crate::render::{Integrator, RenderSettings, Renderer};
 use crate::scene::Scene;
 use std::path::{Path, PathBuf};
@@ -60,8 +60,8 @@ impl Config {
                 "alpha" => c.settings.alpha = num()?,
                 "glossy_mode" => {
                     c.settings.glossy_mode = match v {
-                        "all" => crate::ppm::GlossyMode::All,
-                        "caustics" => crate::ppm::GlossyMode::Caustics,
+                        "all" => crate::integrators::ppm::GlossyMode::All,
+                        "caustics" => crate::integrators::ppm::GlossyMode::Caustics,
                         _ => return Err(bad(format!("glossy_mode={v:?}: all or caustics"))),
                     }
                 }
@@ -222,7 +222,7 @@ pub fn curve(
 ) -> Result<Vec<Point>> {
     let mut settings = config.settings.clone();
     if settings.radius.is_none() && config.radius_scale != 1.0 {
-        let r0 = crate::ppm::default_radius(scene, settings.photons);
+        let r0 = crate::integrators::ppm::default_radius(scene, settings.photons);
         settings.radius = Some(r0 * config.radius_scale);
     }
     let mut r = Renderer::new(scene, settings)?;

@@ -1,41 +1,45 @@
 //! simppm: a progressive photon mapping renderer for OBJ/MTL and glTF 2.0
 //! scenes lit by emissive triangles, point, spot and directional lights and
 //! an environment, with Lambertian, plastic, mirror, rough metal and
-//! (rough) glass surfaces ([`material`], [`microfacet`]) and image textures
-//! ([`texture`]), built around the simultaneous hierarchical range search
-//! of [`simppm_search`] (breadth-first by [`simppm_scheduler`]).
+//! (rough) glass surfaces, built around the simultaneous hierarchical range
+//! search of [`simppm_search`] (breadth-first by [`simppm_scheduler`]).
+//!
+//! The crate's rooms, from the bottom up:
+//!
+//! | module | what lives there |
+//! |---|---|
+//! | [`sampling`] | sample sequences, hashes, discrete distributions |
+//! | [`geometry`] | triangles, ray hits, the BVH, shading frames |
+//! | [`materials`] | surfaces, Fresnel, microfacet BSDFs |
+//! | [`lights`] | point, spot, directional lights and the environment |
+//! | [`scene`] | scene files (TOML, OBJ/MTL, glTF), textures, the camera, the loaded [`Scene`] |
+//! | [`integrators`] | the photon mapper's passes, the path tracer, next-event estimation, path vertices |
+//! | [`search`] | the range-search engine (CPU or Vulkan) a pass runs on |
+//! | [`film`] | the accumulating image, render states, image comparison, the live viewer |
+//! | [`io`] | image files and the rules every output follows |
+//! | [`render`] | the [`Renderer`]: one pass as named phases |
 //!
 //! One pass ([`render::Renderer::render_pass`]): query locations from the
-//! camera ([`ppm::camera_pass`]), photons from the lights
-//! ([`ppm::photon_pass`]), the range search, accumulation into the
-//! [`film::Film`]. A reference path tracer ([`path`]) shares the scene code.
+//! camera ([`integrators::ppm::camera_pass`]), photons from the lights
+//! ([`integrators::ppm::photon_pass`]), the range search, accumulation into
+//! the [`film::Film`]. A reference path tracer ([`integrators::path`])
+//! shares the scene code.
 
 #[cfg(feature = "bench")]
 pub mod bench_quality;
 #[cfg(feature = "bench")]
 pub mod bench_search;
-pub mod bvh;
-pub mod camera;
-pub mod compare;
-pub mod display;
-pub mod environment;
 pub mod error;
 pub mod film;
-mod gltf_scene;
-pub mod light;
-pub mod material;
-pub mod microfacet;
-pub mod output;
-pub mod path;
-pub mod ppm;
+pub mod geometry;
+pub mod integrators;
+pub mod io;
+pub mod lights;
+pub mod materials;
 pub mod render;
 pub mod sampling;
-pub mod scatter;
 pub mod scene;
 pub mod search;
-pub mod state;
-pub mod texture;
-mod wavefront;
 
 pub use error::{Error, Result};
 pub use render::{Integrator, PassReport, RenderSettings, Renderer};

@@ -3,10 +3,10 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use simppm::film::state::{state_path, Fingerprint, RenderState};
 use simppm::film::{preview_path, Film, MAX_PASS};
-use simppm::output::OutputLock;
-use simppm::ppm::DirectLight;
-use simppm::state::{state_path, Fingerprint, RenderState};
+use simppm::integrators::ppm::DirectLight;
+use simppm::io::output::OutputLock;
 use simppm::{BackendChoice, Integrator, PassReport, RenderSettings, Renderer, Scene};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -177,7 +177,7 @@ struct SceneArgs {
     #[arg(long, value_parser = parse_f32)]
     radius: Option<f32>,
     /// Radius schedule exponent: r_k^2 = r0^2 * k^(alpha-1).
-    #[arg(long, default_value_t = simppm::ppm::DEFAULT_ALPHA)]
+    #[arg(long, default_value_t = simppm::integrators::ppm::DEFAULT_ALPHA)]
     alpha: f32,
     /// Seed of all random choices.
     #[arg(long, default_value_t = 0)]
@@ -430,7 +430,7 @@ const MIN_GPU_MEMORY: u32 = 64 << 10;
 struct GlossyGather(Option<f32>);
 
 const DEFAULT_GLOSSY_GATHER_TEXT: &str = "0.3";
-const _: () = assert!(simppm::ppm::DEFAULT_GLOSSY_GATHER == 0.3);
+const _: () = assert!(simppm::integrators::ppm::DEFAULT_GLOSSY_GATHER == 0.3);
 
 fn parse_glossy_gather(text: &str) -> std::result::Result<GlossyGather, String> {
     if text.trim() == "off" {

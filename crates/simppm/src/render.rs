@@ -2,8 +2,8 @@
 
 use crate::error::{Error, Result};
 use crate::film::Film;
-use crate::path::path_pass;
-use crate::ppm::{
+use crate::integrators::path::path_pass;
+use crate::integrators::ppm::{
     camera_pass, default_radius, photon_pass, photon_pass_into, radius_squared, CameraSettings, DirectLight,
     PhotonBuffers, PhotonSettings,
 };
@@ -47,7 +47,7 @@ pub struct RenderSettings {
     /// Light samples per query location and pass with [`DirectLight::Nee`].
     pub light_samples: u32,
     /// Divide each query's photon flux by the part of its disk that its own
-    /// surface covers ([`crate::ppm::boundary_fraction`]), against the
+    /// surface covers ([`crate::integrators::ppm::boundary_fraction`]), against the
     /// darkening at concave creases.
     pub boundary_correction: bool,
     /// The range search's backend (the library default is the CPU; the
@@ -60,8 +60,8 @@ pub struct RenderSettings {
     /// roughness (√α, as in MTL `Pr`; `None`: on none), which ones as
     /// `glossy_mode` says.
     pub glossy_gather: Option<f32>,
-    /// Which photons those surfaces gather ([`crate::ppm::GlossyMode`]).
-    pub glossy_mode: crate::ppm::GlossyMode,
+    /// Which photons those surfaces gather ([`crate::integrators::ppm::GlossyMode`]).
+    pub glossy_mode: crate::integrators::ppm::GlossyMode,
 }
 
 impl Default for RenderSettings {
@@ -70,7 +70,7 @@ impl Default for RenderSettings {
             integrator: Integrator::Ppm,
             photons: 200_000,
             radius: None,
-            alpha: crate::ppm::DEFAULT_ALPHA,
+            alpha: crate::integrators::ppm::DEFAULT_ALPHA,
             seed: 0,
             max_depth: 16,
             direct: DirectLight::default(),
@@ -78,8 +78,8 @@ impl Default for RenderSettings {
             boundary_correction: true,
             backend: BackendChoice::Cpu,
             gpu_memory: None,
-            glossy_gather: Some(crate::ppm::DEFAULT_GLOSSY_GATHER),
-            glossy_mode: crate::ppm::GlossyMode::default(),
+            glossy_gather: Some(crate::integrators::ppm::DEFAULT_GLOSSY_GATHER),
+            glossy_mode: crate::integrators::ppm::GlossyMode::default(),
         }
     }
 }
@@ -257,7 +257,7 @@ impl<'a> Renderer<'a> {
     /// glass makes no caustic photons; its glossy queries would only cost).
     fn glossy_gather(&self) -> Option<f32> {
         let s = &self.settings;
-        let caustics = s.glossy_mode == crate::ppm::GlossyMode::All
+        let caustics = s.glossy_mode == crate::integrators::ppm::GlossyMode::All
             || self.scene.materials.iter().any(|m| m.is_specular());
         s.glossy_gather.filter(|_| caustics)
     }

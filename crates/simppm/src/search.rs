@@ -2,7 +2,7 @@
 //! breadth-first search on a Vulkan device.
 
 use crate::error::{Error, Result};
-use crate::ppm::GlossyQuery;
+use crate::integrators::ppm::GlossyQuery;
 use simppm_scheduler::{self as bfs, BfsParams};
 use simppm_search::lobe::Lobe;
 use simppm_search::{Photon, Query, SearchParams, SearchStats};
@@ -138,7 +138,7 @@ impl SearchEngine {
     }
 
     /// Per-query radiance at the glossy query locations of one pass, each
-    /// photon weighed by the query's BSDF ([`crate::ppm::glossy_radiance`]
+    /// photon weighed by the query's BSDF ([`crate::integrators::ppm::glossy_radiance`]
     /// on the CPU; the radiance kernel's weighted mode on Vulkan, which sums
     /// the same terms in the same order), and which search computed it.
     /// Failures fall back as in [`SearchEngine::radiance`].
@@ -157,7 +157,7 @@ impl SearchEngine {
                 Err(e) => self.fall_back(e)?,
             }
         }
-        let (radiance, stats) = crate::ppm::glossy_radiance(queries, photons, radius);
+        let (radiance, stats) = crate::integrators::ppm::glossy_radiance(queries, photons, radius);
         Ok((radiance, stats, SearchForm::Cpu))
     }
 }

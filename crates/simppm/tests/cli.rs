@@ -378,7 +378,7 @@ fn display_server_shows_the_image_in_tev() {
     let (types, w, h, shown) = tev.join().expect("fake tev");
     // Create, the first pass, the final image.
     assert_eq!(types, [4, 6, 6], "packets");
-    let (ew, eh, written) = simppm::film::read_exr(&c.path().join("out.exr")).expect("out.exr");
+    let (ew, eh, written) = simppm::io::image::read_exr(&c.path().join("out.exr")).expect("out.exr");
     assert_eq!((w, h), (ew, eh));
     let written: Vec<f32> = written.into_iter().flatten().collect();
     assert!(
@@ -635,7 +635,7 @@ fn both_backends_render_the_same_image() {
         assert_eq!(passes.len(), 2, "{stderr}");
         assert!(passes.iter().all(|l| l.contains(&ran)), "{stderr}");
         images.push(
-            simppm::film::read_exr(&c.path().join("out.exr"))
+            simppm::io::image::read_exr(&c.path().join("out.exr"))
                 .expect("read exr")
                 .2,
         );
@@ -680,7 +680,11 @@ fn a_hung_device_falls_back_to_the_cpu_and_says_so() {
         stderr.contains("warning: the Vulkan search failed mid-render: 0 passes ran on Vulkan, 2 on the CPU"),
         "{stderr}"
     );
-    let read = |name: &str| simppm::film::read_exr(&c.path().join(name)).expect("read exr").2;
+    let read = |name: &str| {
+        simppm::io::image::read_exr(&c.path().join(name))
+            .expect("read exr")
+            .2
+    };
     assert!(
         read("cpu.exr") == read("gpu.exr"),
         "the fallback changed the image"
@@ -730,7 +734,7 @@ fn renders_writes_exr_and_png_and_dumps_a_pass() {
         stderr.contains("pairs tested"),
         "--stats prints the search counters: {stderr}"
     );
-    let (w, h, px) = simppm::film::read_exr(&c.path().join("out.exr")).expect("read exr");
+    let (w, h, px) = simppm::io::image::read_exr(&c.path().join("out.exr")).expect("read exr");
     assert_eq!((w, h), (16, 12));
     assert!(px.iter().all(|p| p.iter().all(|v| v.is_finite() && *v >= 0.0)));
     assert!(px.iter().any(|p| p[0] > 0.0), "the lit floor is not black");
@@ -783,7 +787,7 @@ fn bare_obj_gets_a_default_camera_and_time_budget_stops() {
     );
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
-    let (w, h, _) = simppm::film::read_exr(&c.path().join("out.exr")).expect("read exr");
+    let (w, h, _) = simppm::io::image::read_exr(&c.path().join("out.exr")).expect("read exr");
     assert_eq!((w, h), (512, 512));
 }
 

@@ -180,7 +180,7 @@ fn sigterm_and_sighup_end_a_render_with_a_final_write_that_resumes() {
             stderr.contains("interrupted: continue with"),
             "{signal}: {stderr}"
         );
-        let state = simppm::state::RenderState::read(&p.join("t.state")).expect("a valid state");
+        let state = simppm::film::state::RenderState::read(&p.join("t.state")).expect("a valid state");
         let done = state.film.next_pass() - 1;
         assert!(done >= 1, "{signal}: no pass in the state");
         assert!(!p.join(".t.exr.lock").exists(), "{signal}: lock left behind");
@@ -243,7 +243,7 @@ fn a_second_render_of_the_same_output_is_refused_while_the_first_runs() {
         .expect("kill");
     let out = first.wait_with_output().expect("wait");
     assert_eq!(out.status.code(), Some(130));
-    simppm::state::RenderState::read(&p.join("c.state")).expect("the first render's state");
+    simppm::film::state::RenderState::read(&p.join("c.state")).expect("the first render's state");
     // Its locks are gone: the output is free again.
     let out = simppm(&[&BASE[..], &["--out", "c.exr"]].concat(), p);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -344,8 +344,8 @@ fn pass_numbers_and_time_budgets_cannot_wrap_or_panic() {
 /// merge alike, naming the file.
 #[test]
 fn states_with_impossible_pass_ranges_are_refused_on_load() {
+    use simppm::film::state::RenderState;
     use simppm::film::Film;
-    use simppm::state::RenderState;
     let d = scene();
     let p = d.path();
     let out = simppm(&[&BASE[..], &["--out", "o.exr"]].concat(), p);

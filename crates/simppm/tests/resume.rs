@@ -4,7 +4,7 @@
 //! what differs; SIGINT stops cleanly and SIGKILL at any moment leaves a
 //! valid image and state.
 
-use simppm::state::RenderState;
+use simppm::film::state::RenderState;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::Duration;
@@ -274,7 +274,7 @@ fn sigkill_at_any_moment_leaves_a_valid_image_and_state() {
         let state = RenderState::read(&d.join("k.state")).unwrap_or_else(|e| panic!("round {round}: {e}"));
         assert!(state.film.passes() >= 1);
         let (w, h, _) =
-            simppm::film::read_exr(&d.join("k.exr")).unwrap_or_else(|e| panic!("round {round}: {e}"));
+            simppm::io::image::read_exr(&d.join("k.exr")).unwrap_or_else(|e| panic!("round {round}: {e}"));
         assert_eq!((w, h), (24, 16));
         std::fs::remove_file(d.join("k.state")).expect("rm");
     }

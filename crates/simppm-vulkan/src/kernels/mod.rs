@@ -8,10 +8,11 @@
 use crate::buffer::Buffer;
 use crate::context::Context;
 use crate::error::{Error, Result};
+pub use crate::gpu::KernelInfo;
 use crate::gpu::{Bound, Kernel, Recording};
 use simppm_scheduler::{ELEMENT_WORKGROUP, RADIANCE_WORKGROUP};
+use simppm_search::twins;
 use simppm_search::twins::bfs as level;
-use simppm_search::twins::{self, Launch, Twin};
 use std::rc::Rc;
 use std::sync::Arc;
 
@@ -38,34 +39,6 @@ const BOX_WORDS: u64 = twins::BOX_WORDS as u64;
 
 /// Every compiled kernel: (file stem, SPIR-V bytes).
 pub const SPIRV: &[(&str, &[u8])] = include!(concat!(env!("OUT_DIR"), "/spirv_list.rs"));
-
-/// A row of the kernel table.
-#[derive(Debug)]
-pub struct KernelInfo {
-    /// File stem in `glsl/`.
-    pub name: &'static str,
-    /// Compiled SPIR-V.
-    pub spirv: &'static [u8],
-    /// Storage buffers at bindings 0..bindings of set 0.
-    pub bindings: u32,
-    /// Push-constant words.
-    pub push_constant_words: u32,
-    /// Specialization constants, by id.
-    pub specialization: &'static [u32],
-    /// Elements per workgroup tile (what the twin takes as `wg`).
-    pub tile: u32,
-    /// The CPU twin (same buffers in the same order).
-    pub twin: Twin,
-    /// The kernel's flavours (values of its mode push word); one entry, 0,
-    /// when it has none.
-    pub variants: &'static [u32],
-    /// The launch on `n` elements in a flavour, for tests that walk the
-    /// table with random buffers; `None` for the breadth-first search's
-    /// level kernels, whose inputs must be a consistent level (node ids,
-    /// ranges, ranks): tests compare them with their twins buffer by buffer
-    /// on real levels instead (`tests/vulkan_search.rs`).
-    pub launch: Option<fn(n: u32, variant: u32) -> Launch>,
-}
 
 /// The box kernels' mode bit for a later chunk.
 const fn box_continued(later_chunk: bool) -> u32 {

@@ -95,10 +95,10 @@ pub(crate) fn bench_quality(args: BenchQualityArgs) -> Result<()> {
         print!("{}", markdown(&points, &floors));
     }
     if let Some(path) = &args.table {
-        simppm::output::write_atomically(path, markdown(&points, &floors).as_bytes())?;
+        simppm::io::output::write_atomically(path, markdown(&points, &floors).as_bytes())?;
     }
     if let Some(path) = &args.plot {
-        simppm::output::write_atomically(path, svg_plot(&points)?.as_bytes())?;
+        simppm::io::output::write_atomically(path, svg_plot(&points)?.as_bytes())?;
     }
     Ok(())
 }
@@ -290,13 +290,13 @@ pub(crate) fn bench_search(args: BenchSearchArgs) -> Result<()> {
         println!("{}", serde_json::json!({ "cases": rows }));
     }
     if let Some(path) = &args.table {
-        simppm::output::write_atomically(path, simppm::bench_search::markdown(&rows).as_bytes())?;
+        simppm::io::output::write_atomically(path, simppm::bench_search::markdown(&rows).as_bytes())?;
         eprintln!("wrote {}", path.display());
     }
     if let Some(path) = &args.plot {
         let queries = args.synthetic_queries.first().copied().unwrap_or(65536);
         let svg = simppm::bench_search::svg_plot(&rows, "synthetic-box", queries)?;
-        simppm::output::write_atomically(path, svg.as_bytes())?;
+        simppm::io::output::write_atomically(path, svg.as_bytes())?;
         eprintln!("wrote {}", path.display());
     }
     Ok(())

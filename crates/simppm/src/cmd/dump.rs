@@ -8,7 +8,7 @@ pub(crate) fn dump_pass(args: DumpArgs) -> Result<()> {
         bail!("--pass is 1-based: it must be at least 1");
     }
     let scene = load_scene(&args.scene)?;
-    simppm::output::check_outputs(&[("dump", args.out.as_path())], &scene_inputs(&scene))?;
+    simppm::io::output::check_outputs(&[("dump", args.out.as_path())], &scene_inputs(&scene))?;
     let _lock = OutputLock::acquire("dump", &args.out)?;
     let renderer = Renderer::new(&scene, settings(&args.scene, Integrator::Ppm))?;
     let dump = renderer.pass_inputs(args.pass);

@@ -4,8 +4,8 @@
 use crate::*;
 
 pub(crate) fn compare(args: CompareArgs) -> Result<()> {
-    let (w, h, image) = simppm::film::read_exr(&args.image)?;
-    let (rw, rh, reference) = simppm::film::read_exr(&args.reference)?;
+    let (w, h, image) = simppm::io::image::read_exr(&args.image)?;
+    let (rw, rh, reference) = simppm::io::image::read_exr(&args.reference)?;
     if (w, h) != (rw, rh) {
         bail!(
             "{} is {w}x{h} but the reference {} is {rw}x{rh}",
@@ -15,7 +15,7 @@ pub(crate) fn compare(args: CompareArgs) -> Result<()> {
     }
     if let Some(map) = &args.error_map {
         for input in [&args.image, &args.reference] {
-            if simppm::output::same_file(map, input) {
+            if simppm::io::output::same_file(map, input) {
                 bail!(
                     "--error-map {} would overwrite the input {}",
                     map.display(),
@@ -23,9 +23,9 @@ pub(crate) fn compare(args: CompareArgs) -> Result<()> {
                 );
             }
         }
-        simppm::compare::write_error_map(map, w, h, &image, &reference)?;
+        simppm::film::compare::write_error_map(map, w, h, &image, &reference)?;
     }
-    let e = simppm::compare::compare(&image, &reference);
+    let e = simppm::film::compare::compare(&image, &reference);
     if args.json {
         println!(
             "{}",
@@ -75,7 +75,7 @@ pub(crate) fn merge(args: MergeArgs) -> Result<()> {
         .iter()
         .map(|p| ("merged state", p.as_path()))
         .collect();
-    simppm::output::check_outputs(&outputs, &inputs)?;
+    simppm::io::output::check_outputs(&outputs, &inputs)?;
     let _locks = outputs
         .iter()
         .map(|&(what, path)| OutputLock::acquire(what, path))
@@ -85,7 +85,7 @@ pub(crate) fn merge(args: MergeArgs) -> Result<()> {
         .iter()
         .map(|p| RenderState::read(p).map(|s| (p.clone(), s)))
         .collect::<simppm::Result<Vec<_>>>()?;
-    let merged = simppm::state::merge(&states)?;
+    let merged = simppm::film::state::merge(&states)?;
     merged.film.write(&args.out, Some(&png))?;
     merged.write(&state_file)?;
     eprintln!(

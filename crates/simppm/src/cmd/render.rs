@@ -16,7 +16,7 @@ pub(crate) fn last_pass(first: u32, passes: u32, what: &str) -> Result<u32> {
 /// The live view of `--display-server`: a tev that is not listening, or
 /// stops, is a warning (once, until it answers again); the render goes on.
 pub(crate) struct LiveView {
-    display: simppm::display::TevDisplay,
+    display: simppm::film::display::TevDisplay,
     failing: bool,
 }
 
@@ -50,7 +50,7 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
         bail!("--display-every must be a positive number of seconds");
     }
     if let Some(address) = &args.display_server {
-        simppm::display::check_address(address).context("--display-server")?;
+        simppm::film::display::check_address(address).context("--display-server")?;
     }
     if args.time.is_some_and(|t| !(t > 0.0 && t.is_finite())) {
         bail!("--time must be a positive number of seconds");
@@ -108,11 +108,11 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
         ("preview", png.as_path()),
         ("state", state_file.as_path()),
     ];
-    simppm::output::check_outputs(&outputs, &scene_inputs(&scene))?;
+    simppm::io::output::check_outputs(&outputs, &scene_inputs(&scene))?;
     if let Some(resume) = &args.resume {
         // Resuming rewrites the resumed state with the passes added; the
         // images must not overwrite it.
-        simppm::output::check_outputs(&outputs[..2], &[("resumed state", resume.as_path())])?;
+        simppm::io::output::check_outputs(&outputs[..2], &[("resumed state", resume.as_path())])?;
     }
     let locks = outputs
         .iter()
@@ -250,7 +250,7 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
                 .file_name()
                 .map_or("simppm".into(), |n| n.to_string_lossy().into_owned());
             Some(LiveView {
-                display: simppm::display::TevDisplay::new(address, &name, w, h)?,
+                display: simppm::film::display::TevDisplay::new(address, &name, w, h)?,
                 failing: false,
             })
         }
@@ -467,9 +467,9 @@ pub(crate) fn light_shares(scene: &Scene) -> String {
     }
     for (k, light) in scene.delta_lights.iter().enumerate() {
         let kind = match light {
-            simppm::light::DeltaLight::Point { .. } => "point",
-            simppm::light::DeltaLight::Spot { .. } => "spot",
-            simppm::light::DeltaLight::Directional { .. } => "directional",
+            simppm::lights::delta::DeltaLight::Point { .. } => "point",
+            simppm::lights::delta::DeltaLight::Spot { .. } => "spot",
+            simppm::lights::delta::DeltaLight::Directional { .. } => "directional",
         };
         parts.push(format!("light {} ({kind}) {:.1}%", k + 1, 100.0 * d.pdf(n + k)));
     }

@@ -179,7 +179,7 @@ pub use simppm_search::lobe::fresnel_complex;
 /// index `eta_i` (the side of cosine `c > 0`) into `eta_t`; 1 beyond the
 /// critical angle.
 pub fn fresnel_dielectric(c: f32, eta_i: f32, eta_t: f32) -> f32 {
-    crate::material::fresnel(c.clamp(0.0, 1.0), eta_i, eta_t).0
+    crate::materials::fresnel::fresnel(c.clamp(0.0, 1.0), eta_i, eta_t).0
 }
 
 /// A glossy surface.
@@ -378,7 +378,7 @@ impl Glossy {
                 let (eta_o, eta_i) = if s > 0.0 { (1.0, ior) } else { (ior, 1.0) };
                 let h = ggx.sample_visible(wo, [u[0], u[1]]);
                 let oh = wo.dot(h);
-                let (f, cos_t) = crate::material::fresnel(oh.clamp(0.0, 1.0), eta_o, eta_i);
+                let (f, cos_t) = crate::materials::fresnel::fresnel(oh.clamp(0.0, 1.0), eta_o, eta_i);
                 let vis = ggx.visible_pdf(wo, h);
                 match cos_t {
                     Some(cos_t) if u[2] >= f => {
@@ -601,8 +601,8 @@ mod tests {
     #[test]
     fn the_search_lobe_of_every_model_evaluates_as_the_model() {
         let frames = [
-            crate::scatter::Frame::new(Vec3::Z),
-            crate::scatter::Frame::new(Vec3::new(0.3, -0.8, 0.52).normalize()),
+            crate::geometry::Frame::new(Vec3::Z),
+            crate::geometry::Frame::new(Vec3::new(0.3, -0.8, 0.52).normalize()),
         ];
         let mut compared = 0;
         for (name, m) in models() {

@@ -16,7 +16,7 @@
 //! material.
 
 use crate::error::{Error, Result};
-use crate::texture::{Texture, Wrap};
+use crate::scene::texture::{Texture, Wrap};
 use glam::{Mat3, Mat4, Vec3};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -38,7 +38,7 @@ pub(crate) struct GltfScene {
     /// The first perspective camera.
     pub camera: Option<GltfCamera>,
     /// `KHR_lights_punctual` lights, in world space.
-    pub lights: Vec<crate::scene::LightDescription>,
+    pub lights: Vec<crate::scene::description::LightDescription>,
     pub warnings: Vec<String>,
     /// The files read (the glTF and its external buffers).
     pub files: Vec<PathBuf>,
@@ -65,7 +65,7 @@ pub(crate) fn load(path: &Path) -> Result<GltfScene> {
         message,
     };
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let mut hash = crate::scene::fnv1a(crate::scene::FNV_OFFSET, &bytes);
+    let mut hash = crate::scene::digest::fnv1a(crate::scene::digest::FNV_OFFSET, &bytes);
     let gltf = gltf::Gltf::from_slice(&bytes).map_err(|e| err(e.to_string()))?;
     let document = gltf.document;
     for ext in document.extensions_required() {
@@ -94,7 +94,7 @@ pub(crate) fn load(path: &Path) -> Result<GltfScene> {
     }
     let buffers = gltf::import_buffers(&document, Some(base), gltf.blob).map_err(|e| err(e.to_string()))?;
     for b in &buffers {
-        hash = crate::scene::fnv1a(hash, &b.0);
+        hash = crate::scene::digest::fnv1a(hash, &b.0);
     }
     for (i, b) in document.buffers().enumerate() {
         if buffers[i].0.len() < b.length() {
@@ -120,7 +120,7 @@ pub(crate) fn load(path: &Path) -> Result<GltfScene> {
         kd_maps.push(match m.pbr_metallic_roughness().base_color_texture() {
             Some(info) if textured => {
                 let index = textures.get(&info, &buffers, base, path, &mut files, &mut hash)?;
-                crate::scene::check_reflectance_texture(
+                crate::scene::texture::check_reflectance_texture(
                     &mut textures.decoded[index as usize],
                     &converted.name,
                     &mut warnings,
@@ -360,7 +360,7 @@ impl Textures {
                 }
             },
         };
-        *hash = crate::scene::fnv1a(*hash, &bytes);
+        *hash = crate::scene::digest::fnv1a(*hash, &bytes);
         let mut texture = Texture::decode(&named, &bytes)?;
         let wrap = |w: gltf::texture::WrappingMode| match w {
             gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
@@ -582,7 +582,7 @@ fn visit(
         use gltf::khr_lights_punctual::Kind;
         let color = light.color();
         let intensity = light.intensity();
-        let mut spec = crate::scene::LightDescription {
+        let mut spec = crate::scene::description::LightDescription {
             kind: String::new(),
             position: Some(position.to_array()),
             direction: Some(forward.to_array()),

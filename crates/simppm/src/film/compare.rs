@@ -2,7 +2,7 @@
 //! `simppm bench-quality` report, and the per-pixel error map.
 
 use crate::error::{Error, Result};
-use crate::film::write_png;
+use crate::io::image::write_png;
 use std::path::Path;
 
 /// The floor in the relative squared error's denominator: errors in black

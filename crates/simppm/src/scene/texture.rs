@@ -130,7 +130,7 @@ impl Texture {
     pub fn decode(path: &Path, bytes: &[u8]) -> Result<Self> {
         let is_exr = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr"));
         let (width, height, texels) = if is_exr {
-            let (w, h, px) = crate::film::read_exr(path)?;
+            let (w, h, px) = crate::io::image::read_exr(path)?;
             (
                 w as usize,
                 h as usize,
@@ -251,6 +251,18 @@ impl Texture {
                 *x = x.min(Vec3::ONE);
             }
         }
+    }
+}
+
+/// Clamps a reflectance texture's texels to 1 (with a warning).
+pub(crate) fn check_reflectance_texture(t: &mut Texture, material: &str, warnings: &mut Vec<String>) {
+    if t.max_element() > 1.0 {
+        warnings.push(format!(
+            "material '{material}': texture {} has texels above 1 (it would reflect more than it \
+             receives); clamped to 1",
+            t.name
+        ));
+        t.clamp_to_one();
     }
 }
 

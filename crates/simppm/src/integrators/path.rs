@@ -4,10 +4,10 @@
 //! diffuse vertices (never both, so nothing is counted twice); at glossy
 //! vertices both count, weighted by multiple importance sampling.
 
-use crate::light::{diffuse_bounce, direct_light};
-use crate::material::{scatter_specular, Surface};
+use crate::integrators::direct::{direct_glossy, direct_light, EmissionWeight};
+use crate::integrators::vertex::{bsdf_at, diffuse_bounce, sample_glossy, sampling_normal};
+use crate::materials::material::{scatter_specular, Surface};
 use crate::sampling::{hash_words, PathSampler};
-use crate::scatter::{bsdf_at, direct_glossy, sample_glossy, sampling_normal, EmissionWeight};
 use crate::scene::Scene;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -94,7 +94,7 @@ fn radiance(scene: &Scene, mut origin: Vec3, mut dir: Vec3, s: &mut PathSampler,
                 let kind = m.surface.specular().expect("a specular surface");
                 let e = scatter_specular(kind, m, dir, hit.shading_normal, hit.front, s.next_1d());
                 weight *= e.weight * e.radiance_scale;
-                if kind == crate::material::Specular::Mirror {
+                if kind == crate::materials::material::Specular::Mirror {
                     weight *= scene.specular_tint(&hit);
                 }
                 dir = e.direction;

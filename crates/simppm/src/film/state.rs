@@ -11,7 +11,7 @@
 use crate::error::{Error, Result};
 use crate::film::Film;
 use crate::render::{Integrator, Renderer};
-use crate::scene::{fnv1a, FNV_OFFSET};
+use crate::scene::digest::{fnv1a, FNV_OFFSET};
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"SPPMSTAT";
@@ -55,8 +55,8 @@ impl Fingerprint {
             pairs.push((
                 "direct",
                 match s.direct {
-                    crate::ppm::DirectLight::Nee => "nee".to_string(),
-                    crate::ppm::DirectLight::Photons => "photons".to_string(),
+                    crate::integrators::ppm::DirectLight::Nee => "nee".to_string(),
+                    crate::integrators::ppm::DirectLight::Photons => "photons".to_string(),
                 },
             ));
             pairs.push(("boundary_correction", s.boundary_correction.to_string()));
@@ -66,7 +66,7 @@ impl Fingerprint {
                 pairs.push(("glossy_gather", format!("{r} ({:08x})", r.to_bits())));
                 pairs.push(("glossy_mode", format!("{:?}", s.glossy_mode).to_lowercase()));
             }
-            if s.direct == crate::ppm::DirectLight::Nee {
+            if s.direct == crate::integrators::ppm::DirectLight::Nee {
                 pairs.push(("light_samples", s.light_samples.to_string()));
             }
         }
@@ -244,7 +244,7 @@ impl RenderState {
 
     /// Writes the state atomically (temporary file, fsync, rename).
     pub fn write(&self, path: &Path) -> Result<()> {
-        crate::output::write_atomically(path, &self.to_bytes())
+        crate::io::output::write_atomically(path, &self.to_bytes())
     }
 }
 

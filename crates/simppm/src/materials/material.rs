@@ -12,6 +12,7 @@
 //!
 //! Every other key is ignored with one warning per material.
 
+use crate::materials::fresnel::{fresnel, reflect};
 use glam::Vec3;
 
 /// How a surface scatters light.
@@ -24,10 +25,10 @@ pub enum Surface {
     /// Smooth dielectric with index `ior` inside (1.0 outside), transmission
     /// filter `tf`.
     Dielectric,
-    /// A rough metal, rough glass or plastic ([`crate::microfacet`]); a
+    /// A rough metal, rough glass or plastic ([`crate::materials::microfacet`]); a
     /// plastic's base reflectance is the material's `kd` (or its texture),
     /// which replaces the one stored here at each hit.
-    Glossy(crate::microfacet::Glossy),
+    Glossy(crate::materials::microfacet::Glossy),
 }
 
 /// A material.
@@ -83,32 +84,10 @@ impl Material {
     pub fn stores_photons(&self) -> bool {
         let diffuse = matches!(
             self.surface,
-            Surface::Diffuse | Surface::Glossy(crate::microfacet::Glossy::Plastic { .. })
+            Surface::Diffuse | Surface::Glossy(crate::materials::microfacet::Glossy::Plastic { .. })
         );
         diffuse && self.kd.max_element() > 0.0
     }
-}
-
-/// Mirror reflection of direction `d` about unit normal `n`.
-#[inline]
-pub fn reflect(d: Vec3, n: Vec3) -> Vec3 {
-    d - n * (2.0 * d.dot(n))
-}
-
-/// Exact unpolarised Fresnel reflectance for light going from index `eta_i`
-/// to `eta_t` with cosine `cos_i` (> 0) to the normal. Returns the
-/// reflectance and the cosine of the refracted ray (`None`: total internal
-/// reflection).
-pub fn fresnel(cos_i: f32, eta_i: f32, eta_t: f32) -> (f32, Option<f32>) {
-    let eta = eta_i / eta_t;
-    let sin2_t = eta * eta * (1.0 - cos_i * cos_i).max(0.0);
-    if sin2_t >= 1.0 {
-        return (1.0, None);
-    }
-    let cos_t = (1.0 - sin2_t).sqrt();
-    let rs = (eta_i * cos_i - eta_t * cos_t) / (eta_i * cos_i + eta_t * cos_t);
-    let rp = (eta_t * cos_i - eta_i * cos_t) / (eta_t * cos_i + eta_i * cos_t);
-    (0.5 * (rs * rs + rp * rp), Some(cos_t))
 }
 
 /// Which way a path leaves a specular surface.

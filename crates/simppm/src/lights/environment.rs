@@ -221,7 +221,7 @@ impl Environment {
     /// A photon from the environment: it starts on a disc facing the chosen
     /// direction just outside the bounding sphere and travels into the
     /// scene; flux / pdf of (origin, direction).
-    pub fn emit(&self, s: &mut PathSampler) -> Option<crate::light::Emission> {
+    pub fn emit(&self, s: &mut PathSampler) -> Option<crate::lights::delta::Emission> {
         let (d, pdf) = self.sample_direction(s)?;
         if !(pdf > 0.0 && pdf.is_finite()) {
             return None;
@@ -231,7 +231,7 @@ impl Environment {
         let [a, c] = s.next2();
         let rho = r * a.sqrt();
         let phi = 2.0 * PI * c;
-        Some(crate::light::Emission {
+        Some(crate::lights::delta::Emission {
             origin: self.centre + d * r + (t * phi.cos() + b * phi.sin()) * rho,
             direction: -d,
             flux: self.radiance(d) * (PI * r * r / pdf),

@@ -2,11 +2,13 @@
 //! photons from the lights, the simultaneous range search, and the radius
 //! schedule.
 
-use crate::light::{adjoint_correction, deposit_correction, diffuse_bounce, direct_light_coated};
-use crate::material::Surface;
-use crate::microfacet::{self, Glossy};
+use crate::integrators::direct::{direct_glossy, direct_light_coated, EmissionWeight};
+use crate::integrators::vertex::{
+    adjoint_correction, bsdf_at, deposit_correction, diffuse_bounce, sample_glossy, sampling_normal,
+};
+use crate::materials::material::Surface;
+use crate::materials::microfacet::{self, Glossy};
 use crate::sampling::{cosine_hemisphere, hash_words, uniform_triangle, PathSampler};
-use crate::scatter::{bsdf_at, direct_glossy, sample_glossy, sampling_normal, EmissionWeight};
 use crate::scene::Scene;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -283,7 +285,7 @@ fn trace_camera_path(
                     filter.to_array(),
                 )
                 .with_depth_limit(max_depth - 1 - bounce);
-                let frame = crate::scatter::Frame::new(hit.shading_normal);
+                let frame = crate::geometry::Frame::new(hit.shading_normal);
                 glossy.push(GlossyQuery {
                     query: q,
                     lobe: bsdf.lobe(frame.axes(), frame.to_local(wo)),
@@ -327,14 +329,21 @@ fn trace_camera_path(
 /// The scattering of direction `dir` at a mirror or glass `hit` of `m`.
 fn specular_event(
     scene: &Scene,
-    m: &crate::material::Material,
+    m: &crate::materials::material::Material,
     hit: &crate::scene::SurfaceHit,
     dir: Vec3,
     s: &mut PathSampler,
-) -> crate::material::SpecularEvent {
+) -> crate::materials::material::SpecularEvent {
     let kind = m.surface.specular().expect("a specular surface");
-    let mut e = crate::material::scatter_specular(kind, m, dir, hit.shading_normal, hit.front, s.next_1d());
-    if kind == crate::material::Specular::Mirror {
+    let mut e = crate::materials::material::scatter_specular(
+        kind,
+        m,
+        dir,
+        hit.shading_normal,
+        hit.front,
+        s.next_1d(),
+    );
+    if kind == crate::materials::material::Specular::Mirror {
         e.weight *= scene.specular_tint(hit);
     }
     e
@@ -437,7 +446,7 @@ enum Stored {
 
 /// Whether photons are stored on `m` for glossy queries: a rough metal or
 /// rough glass of roughness (√α) at least `min_roughness`.
-pub fn stores_glossy_photons(m: &crate::material::Material, min_roughness: Option<f32>) -> bool {
+pub fn stores_glossy_photons(m: &crate::materials::material::Material, min_roughness: Option<f32>) -> bool {
     match m.surface {
         Surface::Glossy(Glossy::Plastic { .. }) => false,
         Surface::Glossy(g) => min_roughness.is_some_and(|r| g.alpha() >= r * r),

@@ -1,0 +1,162 @@
+//! Wavefront OBJ and MTL files: read, checked ([`crate::scene::wavefront`]),
+//! parsed by `tobj`, and their diffuse textures decoded.
+
+use crate::error::{Error, Result};
+use crate::scene::description::RawMesh;
+use crate::scene::digest::{fnv1a, FNV_OFFSET};
+use crate::scene::texture::{check_reflectance_texture, Texture, Wrap};
+use crate::scene::wavefront;
+use glam::Vec2;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+fn load_options() -> tobj::LoadOptions {
+    tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ..Default::default()
+    }
+}
+
+pub(crate) fn load_obj_file(path: &Path) -> Result<RawMesh> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let dir = path.parent().unwrap_or(Path::new(".")).to_owned();
+    let mut mesh = parse_obj(&bytes, path, |mtl| {
+        let full = dir.join(mtl);
+        match std::fs::read(&full) {
+            Ok(b) => Ok((full, b)),
+            Err(e) => Err(format!("{}: {e}", full.display())),
+        }
+    })?;
+    load_mtl_textures(&mut mesh, &dir)?;
+    Ok(mesh)
+}
+
+/// Reads the `map_Kd` textures of a mesh's MTL materials (image files
+/// relative to `dir`, the OBJ's directory; each file and set of options
+/// decoded once). A textured material's reflectance is its texture alone:
+/// `Kd` is then taken as 1, the way Blender reads `map_Kd` (and writes it,
+/// with the unused colour of its Base Color socket as `Kd`), not the MTL
+/// specification's product.
+fn load_mtl_textures(mesh: &mut RawMesh, dir: &Path) -> Result<()> {
+    let mut seen: Vec<(PathBuf, bool, [f32; 2], [f32; 2])> = Vec::new();
+    for (i, m) in mesh.materials.iter_mut().enumerate() {
+        let Some(text) = &m.diffuse_texture else {
+            continue;
+        };
+        let map = wavefront::parse_map(text).map_err(|message| Error::Mtl {
+            path: mesh.path.clone(),
+            message: format!("material '{}': map_Kd {text}: {message}", m.name),
+        })?;
+        if !map.ignored.is_empty() {
+            mesh.warnings.push(format!(
+                "{}: material '{}': map_Kd options not modelled: {}",
+                mesh.path.display(),
+                m.name,
+                map.ignored.join(", ")
+            ));
+        }
+        let file = dir.join(map.file.replace('\\', "/"));
+        let key = (file.clone(), map.clamp, map.scale, map.offset);
+        let index = match seen.iter().position(|k| *k == key) {
+            Some(k) => k,
+            None => {
+                let bytes = std::fs::read(&file).map_err(|e| Error::Mtl {
+                    path: mesh.path.clone(),
+                    message: format!("material '{}': map_Kd {}: {e}", m.name, file.display()),
+                })?;
+                mesh.hash = fnv1a(mesh.hash, &bytes);
+                let mut t = Texture::decode(&file, &bytes)?;
+                t.wrap = [if map.clamp { Wrap::Clamp } else { Wrap::Repeat }; 2];
+                t.scale = Vec2::from(map.scale);
+                // OBJ's offset moves `v` up the image: down in image space.
+                t.offset = Vec2::new(map.offset[0], -map.offset[1]);
+                check_reflectance_texture(&mut t, &m.name, &mut mesh.warnings);
+                if !mesh.files.contains(&file) {
+                    mesh.files.push(file.clone());
+                }
+                mesh.textures.push(t);
+                seen.push(key);
+                seen.len() - 1
+            }
+        };
+        mesh.kd_maps[i] = Some(index as u32);
+        m.diffuse = Some([1.0; 3]);
+    }
+    Ok(())
+}
+
+/// Parses OBJ bytes (checked first by [`wavefront`]) with the material
+/// libraries `read_mtl` finds for each `mtllib` name (the path to report and
+/// the bytes, or a message).
+pub(crate) fn parse_obj(
+    bytes: &[u8],
+    path: &Path,
+    read_mtl: impl Fn(&Path) -> std::result::Result<(PathBuf, Vec<u8>), String>,
+) -> Result<RawMesh> {
+    let hash = std::cell::Cell::new(fnv1a(FNV_OFFSET, bytes));
+    let checked = wavefront::check_obj(bytes, path)?;
+    let mtl_error: std::cell::RefCell<Option<String>> = Default::default();
+    let files = std::cell::RefCell::new(vec![path.to_owned()]);
+    let mut reader = BufReader::new(checked.text.as_bytes());
+    let (models, materials) = tobj::load_obj_buf(&mut reader, &load_options(), |mtl| {
+        let fail = |message: String| {
+            mtl_error.borrow_mut().get_or_insert(message);
+            Err(tobj::LoadError::OpenFileFailed)
+        };
+        let (full, b) = match read_mtl(mtl) {
+            Ok(found) => found,
+            Err(message) => return fail(message),
+        };
+        files.borrow_mut().push(full.clone());
+        hash.set(fnv1a(hash.get(), &b));
+        match wavefront::check_mtl(&b) {
+            Ok(text) => tobj::load_mtl_buf(&mut BufReader::new(text.as_bytes()))
+                .or_else(|e| fail(format!("{}: {e}", full.display()))),
+            Err(message) => fail(format!("{}: {message}", full.display())),
+        }
+    })
+    .map_err(|e| Error::Obj {
+        path: path.to_owned(),
+        message: match e {
+            tobj::LoadError::OpenFileFailed | tobj::LoadError::ReadError => {
+                format!("{e} (is it a text OBJ file?)")
+            }
+            other => other.to_string(),
+        },
+    })?;
+    let materials = materials.map_err(|e| Error::Mtl {
+        path: path.to_owned(),
+        message: mtl_error.take().unwrap_or_else(|| e.to_string()),
+    })?;
+    if models.iter().all(|m| m.mesh.indices.is_empty()) {
+        return Err(Error::Geometry {
+            path: path.to_owned(),
+            message: "no faces found (is this an OBJ file?)".into(),
+        });
+    }
+    let mut warnings = checked.warnings;
+    for (name, line) in &checked.usemtl {
+        if !materials.iter().any(|m| &m.name == name) {
+            let libraries = if checked.has_mtllib {
+                "its material libraries"
+            } else {
+                "no material library (no mtllib)"
+            };
+            warnings.push(format!(
+                "{}: line {line}: usemtl '{name}' names no material in {libraries}; its faces are grey diffuse",
+                path.display()
+            ));
+        }
+    }
+    Ok(RawMesh {
+        path: path.to_owned(),
+        files: files.into_inner(),
+        models,
+        kd_maps: vec![None; materials.len()],
+        materials,
+        hash: hash.get(),
+        warnings,
+        textures: Vec::new(),
+    })
+}
