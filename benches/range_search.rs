@@ -42,7 +42,6 @@ fn bench(c: &mut Criterion) {
                 &pass.queries,
                 &pass.photons,
                 &simppm_scheduler::BfsParams::new(pass.radius),
-                None,
             )
         })
     });

@@ -128,21 +128,21 @@ fn run_both(
         budget: None,
         max_binding_bytes: Some(max_binding.unwrap_or(device).min(device)),
     };
-    let cpu = bfs::search(
+    let cpu = bfs::search_observed(
         &mut twins,
         queries,
         photons,
         params,
-        Some(&mut observe(&mut cpu_levels)),
+        &mut observe(&mut cpu_levels),
     )
     .expect("cpu search");
     backend.set_max_binding_bytes(max_binding);
-    let gpu = bfs::search(
+    let gpu = bfs::search_observed(
         &mut *backend,
         queries,
         photons,
         params,
-        Some(&mut observe(&mut gpu_levels)),
+        &mut observe(&mut gpu_levels),
     );
     backend.set_max_binding_bytes(None);
     let gpu = gpu.expect("vulkan search");
@@ -342,7 +342,7 @@ fn stress_cases_give_right_answers_without_validation_messages() {
         .collect();
     check(&mut ctx, &same, &p, &BfsParams::new(0.05));
     // No photons.
-    let none = bfs::search(&mut ctx, &q, &[], &BfsParams::new(0.05), None).expect("search");
+    let none = bfs::search(&mut ctx, &q, &[], &BfsParams::new(0.05)).expect("search");
     assert!(none.hits.iter().all(|&h| h == 0) && none.radiance.iter().all(|r| *r == [0.0; 3]));
     assert_no_validation_messages(&ctx);
     // A memory budget that forces batching (and, at the root, leaves).
@@ -515,11 +515,10 @@ fn the_normal_rule_holds_in_every_search_form() {
         &simppm_search::brute_force_radiance(&queries, &photons, r),
     );
     let bfs_params = BfsParams::new(r);
-    let cpu =
-        bfs::search(&mut CpuBackend::default(), &queries, &photons, &bfs_params, None).expect("bfs-cpu");
+    let cpu = bfs::search(&mut CpuBackend::default(), &queries, &photons, &bfs_params).expect("bfs-cpu");
     close("bfs-cpu", &cpu.radiance);
     let mut ctx = context();
-    let gpu = bfs::search(&mut ctx, &queries, &photons, &bfs_params, None).expect("vulkan");
+    let gpu = bfs::search(&mut ctx, &queries, &photons, &bfs_params).expect("vulkan");
     assert_no_validation_messages(&ctx);
     close("vulkan", &gpu.radiance);
     assert_eq!(gpu.radiance, cpu.radiance, "vulkan and its twins bit for bit");
@@ -631,9 +630,9 @@ fn random_clustered_passes_agree_level_by_level() {
             budget: None,
             max_binding_bytes: Some(binding.unwrap_or(device)),
         };
-        let cpu = bfs::search(&mut twins, &q, &p, &params, None).expect("twins");
+        let cpu = bfs::search(&mut twins, &q, &p, &params).expect("twins");
         ctx.set_max_binding_bytes(binding);
-        let gpu = bfs::search(&mut ctx, &q, &p, &params, None).expect("vulkan");
+        let gpu = bfs::search(&mut ctx, &q, &p, &params).expect("vulkan");
         ctx.set_max_binding_bytes(None);
         assert_no_validation_messages(&ctx);
         let counts: Vec<u32> = simppm_search::brute_force_pairs(&q, &p, r)
@@ -685,28 +684,28 @@ fn dump_levels() {
         budget: None,
         max_binding_bytes: Some(device),
     };
-    let a = bfs::search(
+    let a = bfs::search_observed(
         &mut twins,
         &dump.queries,
         &dump.photons,
         &params,
-        Some(&mut |s: Snapshot<'_>| cpu.push((s.step, s.name, hash(s.words), s.words.len()))),
+        &mut |s: Snapshot<'_>| cpu.push((s.step, s.name, hash(s.words), s.words.len())),
     )
     .expect("twins");
     let mut i = 0usize;
     let mut first = None;
-    let b = bfs::search(
+    let b = bfs::search_observed(
         &mut ctx,
         &dump.queries,
         &dump.photons,
         &params,
-        Some(&mut |s: Snapshot<'_>| {
+        &mut |s: Snapshot<'_>| {
             let want = cpu.get(i).copied();
             if first.is_none() && want != Some((s.step, s.name, hash(s.words), s.words.len())) {
                 first = Some(format!("step {} {}: twin {want:?}", s.step, s.name));
             }
             i += 1;
-        }),
+        },
     )
     .expect("vulkan");
     eprintln!(
@@ -756,21 +755,13 @@ fn dump_step() {
         budget: None,
         max_binding_bytes: Some(device),
     };
-    bfs::search(
-        &mut twins,
-        &dump.queries,
-        &dump.photons,
-        &params,
-        Some(&mut |s| keep(&mut cpu, s)),
-    )
+    bfs::search_observed(&mut twins, &dump.queries, &dump.photons, &params, &mut |s| {
+        keep(&mut cpu, s)
+    })
     .expect("twins");
-    bfs::search(
-        &mut ctx,
-        &dump.queries,
-        &dump.photons,
-        &params,
-        Some(&mut |s| keep(&mut gpu, s)),
-    )
+    bfs::search_observed(&mut ctx, &dump.queries, &dump.photons, &params, &mut |s| {
+        keep(&mut gpu, s)
+    })
     .expect("vulkan");
     let find = |l: &Levels, name: &str| {
         l.iter()
@@ -846,13 +837,13 @@ fn a_submission_past_the_fence_timeout_is_a_typed_error_not_a_wait() {
     ctx.context()
         .set_fence_timeout(std::time::Duration::from_nanos(1));
     let t = std::time::Instant::now();
-    let err = bfs::search(&mut ctx, &q, &p, &BfsParams::new(0.02), None).expect_err("a 1 ns timeout");
+    let err = bfs::search(&mut ctx, &q, &p, &BfsParams::new(0.02)).expect_err("a 1 ns timeout");
     assert!(
         matches!(err, simppm_vulkan::Error::Hung { .. }),
         "expected a hang, got: {err}"
     );
     assert!(ctx.context().is_hung());
-    let again = bfs::search(&mut ctx, &q, &p, &BfsParams::new(0.02), None).expect_err("hung");
+    let again = bfs::search(&mut ctx, &q, &p, &BfsParams::new(0.02)).expect_err("hung");
     assert!(
         matches!(again, simppm_vulkan::Error::DeviceLost(_)),
         "after a hang: {again}"
@@ -893,27 +884,27 @@ fn full_size_passes_of_every_built_in_scene() {
                     budget: None,
                     max_binding_bytes: Some(device),
                 };
-                let a = bfs::search(
+                let a = bfs::search_observed(
                     &mut twins,
                     &dump.queries,
                     &dump.photons,
                     &params,
-                    Some(&mut |s: Snapshot<'_>| cpu.push((s.step, s.name, hash(s.words)))),
+                    &mut |s: Snapshot<'_>| cpu.push((s.step, s.name, hash(s.words))),
                 )
                 .expect("twins");
                 let mut i = 0usize;
                 let mut first = None;
-                let b = bfs::search(
+                let b = bfs::search_observed(
                     &mut ctx,
                     &dump.queries,
                     &dump.photons,
                     &params,
-                    Some(&mut |s: Snapshot<'_>| {
+                    &mut |s: Snapshot<'_>| {
                         if first.is_none() && cpu.get(i) != Some(&(s.step, s.name, hash(s.words))) {
                             first = Some(format!("step {} buffer {}", s.step, s.name));
                         }
                         i += 1;
-                    }),
+                    },
                 )
                 .expect("vulkan");
                 assert_no_validation_messages(&ctx);
@@ -979,7 +970,7 @@ fn million_scale_clouds() {
         ("1M queries on one point", &many, &few, 0.01),
     ] {
         let params = BfsParams::new(r);
-        let gpu = bfs::search(&mut ctx, queries, photons, &params, None).expect("vulkan");
+        let gpu = bfs::search(&mut ctx, queries, photons, &params).expect("vulkan");
         assert_no_validation_messages(&ctx);
         let counts: Vec<u32> = simppm_search::brute_force_pairs(queries, photons, r)
             .iter()
@@ -1088,9 +1079,9 @@ fn glossy_queries_weigh_their_photons_as_the_cpu_does() {
             budget: None,
             max_binding_bytes: binding,
         };
-        let cpu = bfs::search_weighted(&mut twins, &queries, &lobes, &photons, &params, None).expect("twins");
+        let cpu = bfs::search_weighted(&mut twins, &queries, &lobes, &photons, &params).expect("twins");
         ctx.set_max_binding_bytes(binding);
-        let gpu = bfs::search_weighted(&mut ctx, &queries, &lobes, &photons, &params, None);
+        let gpu = bfs::search_weighted(&mut ctx, &queries, &lobes, &photons, &params);
         ctx.set_max_binding_bytes(None);
         let gpu = gpu.expect("vulkan weighted search");
         assert_no_validation_messages(&ctx);
@@ -1134,7 +1125,7 @@ fn glossy_queries_weigh_their_photons_as_the_cpu_does() {
             lit > nq / 4,
             "{case}: only {lit} of {nq} queries gathered anything"
         );
-        let plain = bfs::search(&mut twins, &queries, &photons, &params, None).expect("unweighted");
+        let plain = bfs::search(&mut twins, &queries, &photons, &params).expect("unweighted");
         let same = (0..nq)
             .filter(|&i| plain.radiance[i] == cpu.radiance[i] && plain.radiance[i] != [0.0; 3])
             .count();

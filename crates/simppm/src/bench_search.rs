@@ -267,21 +267,14 @@ fn run_simultaneous(
                 &case.queries,
                 &case.photons,
                 &BfsParams::new(case.radius),
-                None,
             )
             .map_err(|e| match e {})?;
             Ok((out.stats, out.peak_bytes, Some(digest(&out.radiance))))
         }
         Method::Vulkan => {
             let v = vulkan.ok_or_else(|| Error::Vulkan("no Vulkan device open".into()))?;
-            let out = bfs::search(
-                v,
-                &case.queries,
-                &case.photons,
-                &BfsParams::new(case.radius),
-                None,
-            )
-            .map_err(|e| Error::Vulkan(e.to_string()))?;
+            let out = bfs::search(v, &case.queries, &case.photons, &BfsParams::new(case.radius))
+                .map_err(|e| Error::Vulkan(e.to_string()))?;
             Ok((out.stats, out.peak_bytes, Some(digest(&out.radiance))))
         }
         _ => Err(Error::Settings(format!(

@@ -128,7 +128,7 @@ impl SearchEngine {
     ) -> Result<(Vec<[f32; 3]>, SearchStats, SearchForm)> {
         let params = self.bfs_params(radius);
         if let Some(v) = self.vulkan.as_deref_mut() {
-            match bfs::search(v, queries, photons, &params, None) {
+            match bfs::search(v, queries, photons, &params) {
                 Ok(out) => return Ok((out.radiance, out.stats, SearchForm::Vulkan)),
                 Err(e) => self.fall_back(e)?,
             }
@@ -152,7 +152,7 @@ impl SearchEngine {
         if let Some(v) = self.vulkan.as_deref_mut() {
             let records: Vec<Query> = queries.iter().map(|g| g.query).collect();
             let lobes: Vec<Lobe> = queries.iter().map(|g| g.lobe).collect();
-            match bfs::search_weighted(v, &records, &lobes, photons, &params, None) {
+            match bfs::search_weighted(v, &records, &lobes, photons, &params) {
                 Ok(out) => return Ok((out.radiance, out.stats, SearchForm::Vulkan)),
                 Err(e) => self.fall_back(e)?,
             }

@@ -10,7 +10,7 @@ use crate::context::Context;
 use crate::error::{Error, Result};
 pub use crate::gpu::KernelInfo;
 use crate::gpu::{Bound, Kernel, Recording};
-use simppm_scheduler::{ELEMENT_WORKGROUP, RADIANCE_WORKGROUP};
+use simppm_scheduler::LevelKernel;
 use simppm_search::twins;
 use simppm_search::twins::bfs as level;
 use std::rc::Rc;
@@ -58,17 +58,32 @@ macro_rules! kernel_table {
         /// The kernel table.
         pub fn table() -> &'static [KernelInfo] {
             static TABLE: std::sync::OnceLock<Vec<KernelInfo>> = std::sync::OnceLock::new();
-            TABLE.get_or_init(|| vec![$(KernelInfo {
-                name: $name,
-                spirv: spirv($name),
-                bindings: $b,
-                push_constant_words: $p,
-                specialization: $s,
-                tile: $tile,
-                twin: $t,
-                variants: $v,
-                launch: $l,
-            }),*])
+            TABLE.get_or_init(|| {
+                let mut rows = vec![$(KernelInfo {
+                    name: $name,
+                    spirv: spirv($name),
+                    bindings: $b,
+                    push_constant_words: $p,
+                    specialization: $s,
+                    tile: $tile,
+                    twin: $t,
+                    variants: $v,
+                    launch: $l,
+                }),*];
+                // The level kernels' rows come from the scheduler's one table of them.
+                rows.extend(LevelKernel::ALL.iter().map(|&k| KernelInfo {
+                    name: k.name(),
+                    spirv: spirv(k.name()),
+                    bindings: k.bindings(),
+                    push_constant_words: level::push::WORDS,
+                    specialization: k.specialization(),
+                    tile: k.workgroup(),
+                    twin: k.twin(),
+                    variants: &[0],
+                    launch: None,
+                }));
+                rows
+            })
         }
     };
 }
@@ -97,26 +112,6 @@ kernel_table! {
         twin twins::segbox_downsweep_far, variants &[0], launch None;
     "segbox_carry_far" => bindings 4, push twins::scan::WORDS, spec &[1], tile 1, twin twins::segbox_carry_far,
         variants &[0], launch None;
-    "bfs_split" => bindings 5, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
-        twin level::split, variants &[0], launch None;
-    "bfs_query_scatter" => bindings 9, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
-        twin level::query_scatter, variants &[0], launch None;
-    "bfs_photon_flags" => bindings 8, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
-        twin level::photon_flags, variants &[0], launch None;
-    "bfs_children" => bindings 10, push level::push::WORDS, spec &[ELEMENT_WORKGROUP, RADIANCE_WORKGROUP],
-        tile ELEMENT_WORKGROUP, twin level::children, variants &[0], launch None;
-    "bfs_totals" => bindings 2, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
-        twin level::totals, variants &[0], launch None;
-    "bfs_photon_scatter" => bindings 11, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
-        twin level::photon_scatter, variants &[0], launch None;
-    "bfs_query_compact" => bindings 6, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
-        twin level::query_compact, variants &[0], launch None;
-    "bfs_node_compact" => bindings 4, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
-        twin level::node_compact, variants &[0], launch None;
-    "bfs_radiance" => bindings 10, push level::push::WORDS, spec &[RADIANCE_WORKGROUP], tile RADIANCE_WORKGROUP,
-        twin level::radiance, variants &[0], launch None;
-    "bfs_rebase" => bindings 1, push level::push::WORDS, spec &[ELEMENT_WORKGROUP], tile ELEMENT_WORKGROUP,
-        twin level::rebase, variants &[0], launch None;
     "scan_carry" => bindings 3, push twins::scan::WORDS, spec &[1], tile 1, twin twins::scan_carry,
         variants &[0, 1], launch Some(|n, inclusive| twins::scan_carry_launch(n, inclusive != 0));
     "copy_groups" => bindings 2, push twins::scan::WORDS, spec &[SCAN_WORKGROUP, SCAN_ITEMS], tile SCAN_TILE,
