@@ -171,7 +171,7 @@ fn bad_gltf_files_name_the_file_and_the_problem() {
         (
             "short buffer",
             Box::new(|_, b| b.truncate(40)),
-            "buffer 0: expected 60 bytes but received 40",
+            "scene.bin holds 40 bytes, fewer than its byteLength 60",
         ),
         (
             "index out of range",
