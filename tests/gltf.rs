@@ -302,3 +302,554 @@ fn a_glb_with_instances_loads_like_the_gltf() {
         "the .glb renders differently"
     );
 }
+
+/// Adds buffer view 2 and accessor 2 (`bytes` after the 60 bytes of
+/// `write_gltf`'s buffer) and grows the buffer.
+fn with_accessor(j: &mut String, b: &mut Vec<u8>, bytes: &[u8], component_type: u32, count: usize, ty: &str) {
+    b.extend_from_slice(bytes);
+    *j = j.replacen(
+        r#""count": 6, "type": "SCALAR"}"#,
+        &format!(
+            r#""count": 6, "type": "SCALAR"}}, {{"bufferView": 2, "componentType": {component_type}, "count": {count}, "type": "{ty}"}}"#
+        ),
+        1,
+    );
+    *j = j.replacen(
+        r#"{"buffer": 0, "byteOffset": 48, "byteLength": 12}"#,
+        &format!(
+            r#"{{"buffer": 0, "byteOffset": 48, "byteLength": 12}}, {{"buffer": 0, "byteOffset": 60, "byteLength": {}}}"#,
+            bytes.len()
+        ),
+        1,
+    );
+    *j = j.replacen(
+        r#""byteLength": 60}]"#,
+        &format!(r#""byteLength": {}}}]"#, b.len()),
+        1,
+    );
+}
+
+fn floats(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|f| f.to_le_bytes()).collect()
+}
+
+/// Replaces the JSON from `"key"` up to `"next"` with `with`.
+fn splice(j: &mut String, key: &str, next: &str, with: &str) {
+    let a = j.find(&format!("\"{key}\"")).expect("key");
+    let b = j.find(&format!("\"{next}\"")).expect("next");
+    j.replace_range(a..b, with);
+}
+
+fn load_error(path: &Path) -> String {
+    match Scene::load(path) {
+        Ok(_) => String::new(),
+        Err(e) => format!("{e:#}"),
+    }
+}
+
+/// Every file a glTF names is an input, read or not: a normal texture, an
+/// unused image and a glass material's texture (none of them decoded) are
+/// protected from the outputs like the buffer.
+#[test]
+fn every_file_a_gltf_names_is_an_input() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = write_gltf(dir.path(), |j, _| {
+        *j = j.replacen(
+            r#""roughnessFactor": 1.0}}]"#,
+            r#""roughnessFactor": 1.0}, "normalTexture": {"index": 0}},
+    {"name": "glass", "pbrMetallicRoughness": {"baseColorTexture": {"index": 1}}, "extensions": {"KHR_materials_transmission": {"transmissionFactor": 1.0}}}],
+  "textures": [{"source": 0}, {"source": 2}],
+  "images": [{"uri": "render.png"}, {"uri": "unused%20image.png"}, {"uri": "tex/glass.png"}]"#,
+            1,
+        );
+        *j = j.replacen(
+            "\"extensionsUsed\": [\"KHR_lights_punctual\"",
+            "\"extensionsUsed\": [\"KHR_lights_punctual\", \"KHR_materials_transmission\"",
+            1,
+        );
+    });
+    std::fs::write(dir.path().join("render.png"), b"the user's normal map").expect("png");
+    let scene = Scene::load(&path).expect("glTF with unread images");
+    for name in [
+        "scene.gltf",
+        "scene.bin",
+        "render.png",
+        "unused image.png",
+        "tex/glass.png",
+    ] {
+        let file = dir.path().join(name);
+        assert!(
+            scene.files.contains(&file),
+            "{name} is not an input: {:?}",
+            scene.files
+        );
+    }
+    let inputs: Vec<(&str, &Path)> = scene.files.iter().map(|f| ("scene file", f.as_path())).collect();
+    let png = dir.path().join("render.png");
+    let e = simppm::output::check_outputs(&[("PNG preview", &png)], &inputs)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(e.contains("would overwrite the scene file"), "{e:?}");
+}
+
+/// A percent-encoded buffer URI (valid glTF) reads the decoded name, and
+/// the decoded name is the input: a decoy of the literal name is neither
+/// read nor protected.
+#[test]
+fn a_percent_encoded_buffer_uri_is_read_and_protected_as_decoded() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = write_gltf(dir.path(), |j, _| {
+        *j = j.replace("\"scene.bin\"", "\"my%20scene.bin\"")
+    });
+    std::fs::rename(dir.path().join("scene.bin"), dir.path().join("my scene.bin")).expect("rename");
+    std::fs::write(dir.path().join("my%20scene.bin"), floats(&[f32::NAN; 15])).expect("decoy");
+    let scene = Scene::load(&path).expect("percent-encoded URI");
+    assert_eq!(scene.triangles.len(), 2);
+    assert!(scene.files.contains(&dir.path().join("my scene.bin")));
+    assert!(!scene.files.contains(&dir.path().join("my%20scene.bin")));
+}
+
+/// Documents on which the gltf crate's own reader panicked are refused
+/// with a message: a perspective camera carrying only `orthographic`, an
+/// image with neither a uri nor a bufferView, a stride shorter than its
+/// element.
+#[test]
+fn what_panicked_the_gltf_reader_is_refused() {
+    type Edit = Box<dyn Fn(&mut String, &mut Vec<u8>)>;
+    let cases: [(&str, Edit, &str); 3] = [
+        (
+            "camera type",
+            Box::new(|j, _| {
+                splice(
+                    j,
+                    "cameras",
+                    "meshes",
+                    r#""cameras": [{"type": "perspective", "orthographic": {"xmag": 1.0, "ymag": 1.0, "zfar": 10.0, "znear": 0.1}}],
+  "#,
+                )
+            }),
+            "camera 0 has type \"perspective\" but no \"perspective\" object",
+        ),
+        (
+            "image source",
+            Box::new(|j, _| {
+                *j = j.replacen(
+                    r#""roughnessFactor": 1.0}}]"#,
+                    r#""roughnessFactor": 1.0}}], "images": [{"name": "nothing"}]"#,
+                    1,
+                )
+            }),
+            "image 0 has neither a uri nor a bufferView",
+        ),
+        (
+            "stride",
+            Box::new(|j, _| {
+                *j = j.replacen(
+                    r#""byteOffset": 0, "byteLength": 48}"#,
+                    r#""byteOffset": 0, "byteLength": 48, "byteStride": 4}"#,
+                    1,
+                )
+            }),
+            "byteStride 4 is shorter than its element (12 bytes)",
+        ),
+    ];
+    for (name, edit, needle) in cases {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let e = load_error(&write_gltf(dir.path(), edit));
+        assert!(e.contains(needle) && e.contains("scene.gltf"), "{name}: {e:?}");
+    }
+}
+
+/// `nodes` appended after the camera node (from node 3), the scene's
+/// roots being `roots`.
+fn add_nodes(j: &mut String, roots: &str, nodes: &[String]) {
+    *j = j.replacen(r#""nodes": [0, 1, 2]"#, &format!(r#""nodes": [{roots}]"#), 1);
+    if nodes.is_empty() {
+        return;
+    }
+    *j = j.replacen(
+        "\n  ],\n  \"cameras\"",
+        &format!(",\n    {}\n  ],\n  \"cameras\"", nodes.join(",\n    ")),
+        1,
+    );
+}
+
+/// A chain of 5000 nodes loads (no recursion); a node listing a child
+/// twice (the exponential case), a node with two parents and a root listed
+/// twice are refused; a scene whose instanced size passes the bound is
+/// refused before it is expanded.
+#[test]
+fn node_hierarchies_are_walked_flat_and_bounded() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let chain: Vec<String> = (3..5003)
+        .map(|i| {
+            if i == 5002 {
+                r#"{"mesh": 0, "translation": [0.0, -3.0, 0.0]}"#.to_string()
+            } else {
+                format!(r#"{{"children": [{}]}}"#, i + 1)
+            }
+        })
+        .collect();
+    let path = write_gltf(dir.path(), |j, _| add_nodes(j, "0, 1, 2, 3", &chain));
+    let scene = std::thread::spawn(move || Scene::load(&path).map(|s| s.triangles.len()))
+        .join()
+        .expect("no stack overflow");
+    assert_eq!(scene.expect("deep chain"), 4);
+
+    let twice: Vec<String> = (3..40)
+        .map(|i| format!(r#"{{"mesh": 0, "children": [{0}, {0}]}}"#, i + 1))
+        .collect();
+    let mut twice = twice;
+    twice.push(r#"{"mesh": 0}"#.into());
+    let cases: [(&str, String, Vec<String>, &str); 3] = [
+        (
+            "child twice",
+            "0, 1, 2, 3".into(),
+            twice,
+            "node 3 lists node 4 twice among its children",
+        ),
+        (
+            "two parents",
+            "0, 1, 2, 3, 4".into(),
+            vec![
+                r#"{"children": [5]}"#.into(),
+                r#"{"children": [5]}"#.into(),
+                r#"{"mesh": 0}"#.into(),
+            ],
+            "node 5 is a child of node 3 and of node 4",
+        ),
+        (
+            "root twice",
+            "0, 1, 2, 0".into(),
+            Vec::new(),
+            "scene 0 lists node 0 twice",
+        ),
+    ];
+    for (name, roots, nodes, needle) in cases {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let e = load_error(&write_gltf(dir.path(), |j, _| add_nodes(j, &roots, &nodes)));
+        assert!(e.contains(needle), "{name}: {e:?}");
+    }
+
+    // 65 nodes of a mesh of 2^20 (degenerate) triangles: 65 · 2^20 > 2^26.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let nodes: Vec<String> = (0..65).map(|_| r#"{"mesh": 1}"#.to_string()).collect();
+    let roots = (0..68).map(|i| i.to_string()).collect::<Vec<_>>().join(", ");
+    let path = write_gltf(dir.path(), |j, b| {
+        with_accessor(j, b, &vec![0u8; 3 << 20], 5121, 3 << 20, "SCALAR");
+        *j = j.replacen(
+            r#""material": 0}]}]"#,
+            r#""material": 0}]}, {"primitives": [{"attributes": {"POSITION": 0}, "indices": 2}]}]"#,
+            1,
+        );
+        add_nodes(j, &roots, &nodes);
+    });
+    let e = load_error(&path);
+    assert!(
+        e.contains("expands to 68157442 triangles") && e.contains("more than simppm loads"),
+        "{e:?}"
+    );
+}
+
+/// Every extension in extensionsUsed that simppm does not implement is
+/// named once in a warning; those it implements are not.
+#[test]
+fn unimplemented_extensions_are_named_once() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let unread = [
+        "KHR_materials_clearcoat",
+        "KHR_materials_volume",
+        "KHR_materials_specular",
+        "KHR_materials_unlit",
+        "ACME_vendor_sparkle",
+    ];
+    let path = write_gltf(dir.path(), |j, _| {
+        let list = unread.map(|e| format!("\"{e}\"")).join(", ");
+        *j = j.replacen(
+            "\"extensionsUsed\": [\"KHR_lights_punctual\"]",
+            &format!("\"extensionsUsed\": [\"KHR_lights_punctual\", \"EXT_mesh_gpu_instancing\", {list}, \"KHR_materials_unlit\"]"),
+            1,
+        );
+    });
+    let scene = Scene::load(&path).expect("glTF");
+    for ext in unread {
+        let n = scene.warnings.iter().filter(|w| w.contains(ext)).count();
+        assert_eq!(n, 1, "{ext}: {:?}", scene.warnings);
+    }
+    for ext in ["KHR_lights_punctual", "EXT_mesh_gpu_instancing"] {
+        assert!(
+            !scene.warnings.iter().any(|w| w.contains(ext)),
+            "{ext}: {:?}",
+            scene.warnings
+        );
+    }
+}
+
+/// The default morph weights move the vertices: the mesh's weights, or
+/// the node's in their place.
+#[test]
+fn default_morph_weights_move_the_positions() {
+    for (node_weights, y) in [("", 0.5f32), (r#", "weights": [0.25]"#, 0.25)] {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = write_gltf(dir.path(), |j, b| {
+            with_accessor(j, b, &floats(&[0.0, 1.0, 0.0].repeat(4)), 5126, 4, "VEC3");
+            *j = j.replacen(
+                r#""indices": 1, "material": 0}]}]"#,
+                r#""indices": 1, "material": 0, "targets": [{"POSITION": 2}]}], "weights": [0.5]}]"#,
+                1,
+            );
+            *j = j.replacen(
+                r#""scale": [2.0, 1.0, 2.0]}"#,
+                &format!(r#""scale": [2.0, 1.0, 2.0]{node_weights}}}"#),
+                1,
+            );
+        });
+        let scene = Scene::load(&path).expect("morphed glTF");
+        for t in &scene.triangles {
+            for v in t.vertices {
+                assert!((v.y - y).abs() < 1e-6, "{node_weights:?}: vertex {v}");
+            }
+        }
+    }
+}
+
+/// `EXT_mesh_gpu_instancing` places one copy of the mesh per instance,
+/// after the node's transform.
+#[test]
+fn gpu_instancing_places_every_instance() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = write_gltf(dir.path(), |j, b| {
+        let t = [0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 0.0, 10.0];
+        with_accessor(j, b, &floats(&t), 5126, 3, "VEC3");
+        *j = j.replacen(
+            r#""scale": [2.0, 1.0, 2.0]}"#,
+            r#""scale": [2.0, 1.0, 2.0], "extensions": {"EXT_mesh_gpu_instancing": {"attributes": {"TRANSLATION": 2}}}}"#,
+            1,
+        );
+        *j = j.replacen(
+            "\"extensionsUsed\": [\"KHR_lights_punctual\"]",
+            "\"extensionsUsed\": [\"KHR_lights_punctual\", \"EXT_mesh_gpu_instancing\"]",
+            1,
+        );
+    });
+    let scene = Scene::load(&path).expect("instanced glTF");
+    assert_eq!(scene.triangles.len(), 6);
+    let mut centres: Vec<[i32; 3]> = scene
+        .triangles
+        .chunks(2)
+        .map(|q| {
+            let c = (q[0].vertices[0] + q[0].vertices[2]) * 0.5;
+            [c.x.round() as i32, c.y.round() as i32, c.z.round() as i32]
+        })
+        .collect();
+    centres.sort();
+    assert_eq!(centres, [[0, 0, 0], [0, 0, 20], [20, 0, 0]]);
+}
+
+/// `COLOR_0` multiplies the base colour (by its average: simppm has no
+/// per-vertex colour, and says so when it varies).
+#[test]
+fn color_0_multiplies_the_base_colour() {
+    for (colors, kd, warned) in [
+        ([[1.0f32, 0.5, 0.25]; 4], [0.5f32, 0.25, 0.125], false),
+        (
+            [[1.0, 1.0, 1.0], [0.0; 3], [1.0; 3], [0.0; 3]],
+            [0.25, 0.25, 0.25],
+            true,
+        ),
+    ] {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = write_gltf(dir.path(), |j, b| {
+            with_accessor(j, b, &floats(colors.as_flattened()), 5126, 4, "VEC3");
+            *j = j.replacen(r#"{"POSITION": 0}"#, r#"{"POSITION": 0, "COLOR_0": 2}"#, 1);
+        });
+        let scene = Scene::load(&path).expect("coloured glTF");
+        let m = &scene.materials[scene.triangles[0].material as usize];
+        assert!((m.kd - Vec3::from(kd)).abs().max_element() < 1e-6, "kd {}", m.kd);
+        let warning = scene.warnings.iter().any(|w| w.contains("COLOR_0 varies"));
+        assert_eq!(warning, warned, "{:?}", scene.warnings);
+    }
+}
+
+/// A light's `range` is ignored with one warning; a range of 0 is refused.
+#[test]
+fn light_range_is_warned_about_or_refused() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = write_gltf(dir.path(), |j, _| {
+        *j = j.replace(r#""intensity": 2.0}"#, r#""intensity": 2.0, "range": 5.0}"#)
+    });
+    let scene = Scene::load(&path).expect("light with range");
+    assert_eq!(
+        scene
+            .warnings
+            .iter()
+            .filter(|w| w.contains("range is ignored"))
+            .count(),
+        1,
+        "{:?}",
+        scene.warnings
+    );
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = write_gltf(dir.path(), |j, _| {
+        *j = j.replace(r#""intensity": 2.0}"#, r#""intensity": 2.0, "range": 0.0}"#)
+    });
+    let e = load_error(&path);
+    assert!(
+        e.contains("KHR_lights_punctual light 0: range must be a positive number, got 0"),
+        "{e:?}"
+    );
+}
+
+/// Out-of-range glTF values are refused naming the glTF file and the glTF
+/// property, also when a scene.toml names the glTF (not the TOML, not MTL
+/// keys).
+#[test]
+fn bad_gltf_values_name_the_gltf_property() {
+    type Edit = Box<dyn Fn(&mut String, &mut Vec<u8>)>;
+    let material =
+        |from: &'static str, to: &'static str| -> Edit { Box::new(move |j, _| *j = j.replacen(from, to, 1)) };
+    let cases: [(&str, Edit, &str); 8] = [
+        (
+            "aspect ratio",
+            material(r#""aspectRatio": 1.0"#, r#""aspectRatio": 0.0"#),
+            "camera 0: perspective.aspectRatio is 0",
+        ),
+        (
+            "non-affine matrix",
+            material(
+                r#""mesh": 0, "scale": [2.0, 1.0, 2.0]"#,
+                r#""mesh": 0, "matrix": [2.0, 0.0, 0.0, 0.5, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 1.0]"#,
+            ),
+            "node 0: matrix's last row is 0.5 0 0 1",
+        ),
+        (
+            "roughness",
+            material(r#""roughnessFactor": 1.0"#, r#""roughnessFactor": 5.0"#),
+            "material 'grey': pbrMetallicRoughness.roughnessFactor is 5; glTF allows 0 to 1",
+        ),
+        (
+            "metallic",
+            material(r#""metallicFactor": 0.0"#, r#""metallicFactor": -3.0"#),
+            "material 'grey': pbrMetallicRoughness.metallicFactor is -3",
+        ),
+        (
+            "transmission",
+            material(
+                r#""roughnessFactor": 1.0}"#,
+                r#""roughnessFactor": 1.0}, "extensions": {"KHR_materials_transmission": {"transmissionFactor": 5.0}}"#,
+            ),
+            "material 'grey': KHR_materials_transmission.transmissionFactor is 5",
+        ),
+        (
+            "ior",
+            material(
+                r#""roughnessFactor": 1.0}"#,
+                r#""roughnessFactor": 1.0}, "extensions": {"KHR_materials_ior": {"ior": 0.5}}"#,
+            ),
+            "material 'grey': KHR_materials_ior.ior is 0.5",
+        ),
+        (
+            "light intensity",
+            material(r#""intensity": 2.0"#, r#""intensity": -2.0"#),
+            "KHR_lights_punctual light 0: intensity must be a non-negative number",
+        ),
+        (
+            "spot cone",
+            material(
+                r#""type": "point""#,
+                r#""type": "spot", "spot": {"innerConeAngle": 0.5, "outerConeAngle": 0.25}"#,
+            ),
+            "spot.innerConeAngle 0.5 and spot.outerConeAngle 0.25",
+        ),
+    ];
+    for (name, edit, needle) in cases {
+        let dir = tempfile::tempdir().expect("tempdir");
+        write_gltf(dir.path(), |j, b| {
+            *j = j.replacen(
+                "\"extensionsUsed\": [\"KHR_lights_punctual\"]",
+                "\"extensionsUsed\": [\"KHR_lights_punctual\", \"KHR_materials_transmission\", \"KHR_materials_ior\"]",
+                1,
+            );
+            edit(j, b);
+        });
+        let toml = dir.path().join("scene.toml");
+        std::fs::write(&toml, "obj = \"scene.gltf\"\n").expect("toml");
+        let e = load_error(&toml);
+        assert!(e.contains(needle) && e.contains("scene.gltf"), "{name}: {e:?}");
+        assert!(!e.contains("scene.toml"), "{name}: {e:?}");
+        for mtl in ["Kd ", "Ks ", "Ni ", "Tf ", "Pr ", "Ke "] {
+            assert!(!e.contains(mtl), "{name}: {e:?} names MTL's {mtl}");
+        }
+    }
+}
+
+/// URIs are relative to the glTF's folder: an absolute path or a scheme is
+/// refused; `..` out of the folder is read, with a warning.
+#[test]
+fn uris_are_contained_in_the_gltf_folder_or_warned_about() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let absolute = dir.path().join("scene.bin").display().to_string();
+    for uri in [absolute.as_str(), "file:///tmp/scene.bin", "C:/scene.bin"] {
+        let path = write_gltf(dir.path(), |j, _| {
+            *j = j.replace("\"scene.bin\"", &format!("{uri:?}"))
+        });
+        let e = load_error(&path);
+        assert!(e.contains("is absolute or has a scheme"), "{uri}: {e:?}");
+    }
+    let sub = dir.path().join("sub");
+    std::fs::create_dir(&sub).expect("sub");
+    let path = write_gltf(&sub, |j, _| *j = j.replace("\"scene.bin\"", "\"../scene.bin\""));
+    std::fs::rename(sub.join("scene.bin"), dir.path().join("scene.bin")).expect("move bin");
+    let scene = Scene::load(&path).expect("../ URI");
+    assert!(
+        scene
+            .warnings
+            .iter()
+            .any(|w| w.contains("leaves the glTF's folder")),
+        "{:?}",
+        scene.warnings
+    );
+    assert!(
+        scene.files.contains(&sub.join("../scene.bin")),
+        "{:?}",
+        scene.files
+    );
+}
+
+/// A buffer or image naming a device or a FIFO is refused at once (no
+/// endless read of /dev/zero, no wait for a FIFO's writer).
+#[cfg(unix)]
+#[test]
+fn special_files_are_refused() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::os::unix::fs::symlink("/dev/zero", dir.path().join("zero.bin")).expect("symlink");
+    let fifo = dir.path().join("fifo.bin");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .expect("mkfifo");
+    assert!(made.success());
+    for name in ["zero.bin", "fifo.bin"] {
+        let path = write_gltf(dir.path(), |j, _| {
+            *j = j.replace("\"scene.bin\"", &format!("\"{name}\""))
+        });
+        let e = load_error(&path);
+        assert!(
+            e.contains(name) && e.contains("is not a regular file"),
+            "{name}: {e:?}"
+        );
+    }
+    let path = write_gltf(dir.path(), |j, _| {
+        *j = j.replacen(
+            r#""roughnessFactor": 1.0}}]"#,
+            r#""roughnessFactor": 1.0, "baseColorTexture": {"index": 0}}}], "textures": [{"source": 0}], "images": [{"uri": "zero.bin"}]"#,
+            1,
+        )
+    });
+    let e = load_error(&path);
+    assert!(
+        e.contains("image 0") && e.contains("is not a regular file"),
+        "{e:?}"
+    );
+}
