@@ -614,8 +614,8 @@ fn default_morph_weights_move_the_positions() {
     }
 }
 
-/// `EXT_mesh_gpu_instancing` places one copy of the mesh per instance,
-/// after the node's transform.
+/// `EXT_mesh_gpu_instancing` (required by the file) places one copy of the
+/// mesh per instance, after the node's transform.
 #[test]
 fn gpu_instancing_places_every_instance() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -629,11 +629,11 @@ fn gpu_instancing_places_every_instance() {
         );
         *j = j.replacen(
             "\"extensionsUsed\": [\"KHR_lights_punctual\"]",
-            "\"extensionsUsed\": [\"KHR_lights_punctual\", \"EXT_mesh_gpu_instancing\"]",
+            "\"extensionsUsed\": [\"KHR_lights_punctual\", \"EXT_mesh_gpu_instancing\"], \"extensionsRequired\": [\"EXT_mesh_gpu_instancing\"]",
             1,
         );
     });
-    let scene = Scene::load(&path).expect("instanced glTF");
+    let scene = Scene::load(&path).expect("instanced glTF (the extension required)");
     assert_eq!(scene.triangles.len(), 6);
     let mut centres: Vec<[i32; 3]> = scene
         .triangles

@@ -138,7 +138,23 @@ pub(crate) fn load(path: &Path) -> Result<GltfScene> {
     };
     let bytes = read_regular(path, None).map_err(err)?;
     let mut hash = crate::scene::fnv1a(crate::scene::FNV_OFFSET, &bytes);
-    let gltf = gltf::Gltf::from_slice(&bytes).map_err(|e| err(e.to_string()))?;
+    let gltf = gltf::Gltf::from_slice_without_validation(&bytes).map_err(|e| err(e.to_string()))?;
+    {
+        // The crate's validation, less its refusal of required extensions
+        // it does not know but simppm reads.
+        use gltf::json::validation::{Error as Invalid, Validate};
+        let root = gltf.document.as_json();
+        let mut errors = Vec::new();
+        root.validate(root, gltf::json::Path::new, &mut |p, e| errors.push((p(), e)));
+        errors.retain(|(p, e)| {
+            !(matches!(e, Invalid::Unsupported)
+                && p.as_str().starts_with("extensionsRequired")
+                && p.as_str().ends_with("= \"EXT_mesh_gpu_instancing\""))
+        });
+        if !errors.is_empty() {
+            return Err(err(gltf::Error::Validation(errors).to_string()));
+        }
+    }
     let raw: RawRoot = {
         let json = if bytes.starts_with(b"glTF") {
             gltf::binary::Glb::from_slice(&bytes)
