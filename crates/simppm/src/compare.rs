@@ -2,7 +2,7 @@
 //! `simppm bench-quality` report, and the per-pixel error map.
 
 use crate::error::{Error, Result};
-use crate::film::write_png;
+use crate::film::{write_exr, write_png};
 use std::path::Path;
 
 /// The floor in the relative squared error's denominator: errors in black
@@ -79,9 +79,70 @@ pub fn compare(image: &[[f32; 3]], reference: &[[f32; 3]]) -> ImageError {
     }
 }
 
-/// Writes the per-pixel relative squared error as a PNG: black where the
-/// images agree, through red and yellow to white at 10⁻¹ and above, on a
-/// logarithmic scale from 10⁻⁵.
+/// Checks that `image` (read from `path`, `width` pixels a row) holds only
+/// finite, non-negative values, as radiance does: a NaN, infinite or
+/// negative pixel would make every error measure NaN or meaningless. The
+/// error counts each kind and names the first pixel of them.
+pub fn check_pixels(path: &Path, width: u32, image: &[[f32; 3]]) -> Result<()> {
+    let non_finite = |px: &[f32; 3]| px.iter().any(|v| !v.is_finite());
+    let negative = |px: &[f32; 3]| !non_finite(px) && px.iter().any(|&v| v < 0.0);
+    let bad_finite = image.iter().filter(|px| non_finite(px)).count();
+    let bad_negative = image.iter().filter(|px| negative(px)).count();
+    let Some(first) = image.iter().position(|px| non_finite(px) || negative(px)) else {
+        return Ok(());
+    };
+    let w = width.max(1) as usize;
+    Err(Error::Image {
+        path: path.to_owned(),
+        message: format!(
+            "{bad_finite} pixel(s) not finite (NaN or infinite) and {bad_negative} negative, the first at \
+             x {} y {} ({:?}): the images compared must hold finite radiance of at least 0",
+            first % w,
+            first / w,
+            image[first]
+        ),
+    })
+}
+
+/// What `--error-map` writes, by its extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ErrorMapFormat {
+    /// `.png`: a heat map of the per-pixel relative squared error.
+    Png,
+    /// `.exr`: the per-pixel relative squared error itself (the same value
+    /// in R, G and B).
+    Exr,
+}
+
+impl ErrorMapFormat {
+    /// The format `path`'s extension names; an error for any other.
+    pub fn of(path: &Path) -> Result<Self> {
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_lowercase())
+            .unwrap_or_default();
+        match ext.as_str() {
+            "png" => Ok(Self::Png),
+            "exr" => Ok(Self::Exr),
+            _ => Err(Error::Image {
+                path: path.to_owned(),
+                message: format!(
+                    "cannot write an error map as {}: name a .png (a heat map) or an .exr (the error values)",
+                    if ext.is_empty() {
+                        "a file without an extension".to_string()
+                    } else {
+                        format!(".{ext}")
+                    }
+                ),
+            }),
+        }
+    }
+}
+
+/// Writes the per-pixel relative squared error in the format the path's
+/// extension names ([`ErrorMapFormat`]). A PNG is a heat map: black where
+/// the images agree, through red and yellow to white at 10⁻¹ and above, on
+/// a logarithmic scale from 10⁻⁵; an EXR holds the error values.
 pub fn write_error_map(
     path: &Path,
     width: u32,
@@ -89,13 +150,19 @@ pub fn write_error_map(
     image: &[[f32; 3]],
     reference: &[[f32; 3]],
 ) -> Result<()> {
+    let format = ErrorMapFormat::of(path)?;
     if image.len() != (width as usize) * (height as usize) || image.len() != reference.len() {
         return Err(Error::Settings(format!(
             "{}: the images do not have {width}x{height} pixels",
             path.display()
         )));
     }
-    let colours: Vec<[f32; 3]> = rel_se_map(image, reference)
+    let errors = rel_se_map(image, reference);
+    if format == ErrorMapFormat::Exr {
+        let values: Vec<[f32; 3]> = errors.into_iter().map(|e| [e as f32; 3]).collect();
+        return write_exr(path, width, height, &values);
+    }
+    let colours: Vec<[f32; 3]> = errors
         .into_iter()
         .map(|e| {
             // t in [0, 1] over 1e-5 .. 1e-1; a heat ramp black-red-yellow-white.
@@ -143,5 +210,47 @@ mod tests {
         let e = compare(&b, &r);
         assert!((e.worst_percent_share - 1.0).abs() < 1e-12);
         assert!((e.rel_mse - 0.49 / 0.1 / 200.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn non_finite_and_negative_pixels_are_counted_and_refused() {
+        let p = Path::new("a.exr");
+        assert!(check_pixels(p, 2, &[[0.0, 1.0, 2.0]; 4]).is_ok());
+        let mut image = vec![[0.5f32; 3]; 6];
+        image[3] = [f32::NAN, 0.0, 0.0];
+        image[4] = [0.0, f32::INFINITY, 0.0];
+        image[5] = [0.0, 0.0, -1.0];
+        let e = check_pixels(p, 3, &image).expect_err("bad pixels").to_string();
+        assert!(e.starts_with("a.exr: "), "{e}");
+        assert!(
+            e.contains("2 pixel(s) not finite") && e.contains("1 negative"),
+            "{e}"
+        );
+        assert!(e.contains("x 0 y 1"), "{e}");
+    }
+
+    #[test]
+    fn error_maps_are_written_in_the_format_their_extension_names() {
+        let d = tempfile::tempdir().expect("tempdir");
+        let r = vec![[0.3f32; 3]; 4];
+        let a = vec![[0.4f32; 3]; 4];
+        let exr = d.path().join("m.exr");
+        write_error_map(&exr, 2, 2, &a, &r).expect("exr map");
+        let (w, h, values) = crate::film::read_exr(&exr).expect("an EXR");
+        assert_eq!((w, h), (2, 2));
+        assert!(
+            values.iter().flatten().all(|&v| (v - 0.1).abs() < 1e-6),
+            "{values:?}"
+        );
+        let png = d.path().join("m.PNG");
+        write_error_map(&png, 2, 2, &a, &r).expect("png map");
+        assert_eq!(&std::fs::read(&png).expect("png")[1..4], b"PNG");
+        let jpg = d.path().join("m.jpg");
+        let e = write_error_map(&jpg, 2, 2, &a, &r).expect_err("jpg").to_string();
+        assert!(
+            e.contains("m.jpg") && e.contains(".png") && e.contains(".exr"),
+            "{e}"
+        );
+        assert!(!jpg.exists());
     }
 }

@@ -16,10 +16,15 @@
 //! A viewer that is not listening, or goes away, is an error of
 //! [`TevDisplay::show`]; the next call tries again (and creates the image
 //! anew), so a render can keep going and reconnect when tev comes back.
+//!
+//! [`LiveDisplay`] runs a [`TevDisplay`] on a thread of its own, fed through
+//! a queue of one frame (a newer frame replaces one not yet sent): a viewer
+//! that is slow, stalled or gone never holds up a pass or the final write.
 
 use crate::error::{Error, Result};
 use std::io::Write;
 use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
+use std::sync::{mpsc, Arc, Condvar, Mutex, MutexGuard};
 use std::time::Duration;
 
 /// Packet type: create an image.
@@ -155,7 +160,7 @@ impl TevDisplay {
         }
         Err(self.error(match last {
             Some(e) => format!(
-                "cannot connect ({e}): is tev running and listening there (`tev --hostname {})`?",
+                "cannot connect ({e}): is tev running and listening there (`tev --hostname {}`)?",
                 self.address
             ),
             None => "the host has no address".into(),
@@ -228,6 +233,98 @@ impl TevDisplay {
     }
 }
 
+/// The frame queue between the render and the display thread.
+#[derive(Debug, Default)]
+struct Slot {
+    /// The newest frame not yet taken by the display thread.
+    frame: Option<Vec<[f32; 3]>>,
+    /// No more frames will come: send the one queued, then end.
+    closed: bool,
+}
+
+#[derive(Debug, Default)]
+struct Queue {
+    slot: Mutex<Slot>,
+    ready: Condvar,
+}
+
+impl Queue {
+    /// The slot, also after a panic of the other side (its contents stay
+    /// consistent: each change is one assignment).
+    fn lock(&self) -> MutexGuard<'_, Slot> {
+        self.slot.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+/// A [`TevDisplay`] on a thread of its own. [`LiveDisplay::offer`] never
+/// blocks on the viewer: a frame the thread has not yet taken is replaced by
+/// the newer one (frames are dropped, passes never wait).
+#[derive(Debug)]
+pub struct LiveDisplay {
+    queue: Arc<Queue>,
+    /// Disconnected when the display thread ends.
+    ended: mpsc::Receiver<()>,
+}
+
+impl LiveDisplay {
+    /// Starts the thread showing the frames offered on `display`. Each
+    /// failure to show a frame (tev not listening, a lost connection) goes
+    /// to `on_error`, on the display thread; the next frame tries again.
+    pub fn spawn(mut display: TevDisplay, mut on_error: impl FnMut(Error) + Send + 'static) -> Result<Self> {
+        let queue = Arc::new(Queue::default());
+        let (done, ended) = mpsc::channel::<()>();
+        let theirs = queue.clone();
+        let address = display.address().to_owned();
+        std::thread::Builder::new()
+            .name("tev".into())
+            .spawn(move || {
+                // Dropped as the thread ends, however it ends.
+                let _done = done;
+                loop {
+                    let frame = {
+                        let mut slot = theirs.lock();
+                        loop {
+                            if let Some(f) = slot.frame.take() {
+                                break f;
+                            }
+                            if slot.closed {
+                                return;
+                            }
+                            slot = theirs.ready.wait(slot).unwrap_or_else(|e| e.into_inner());
+                        }
+                    };
+                    if let Err(e) = display.show(&frame) {
+                        on_error(e);
+                    }
+                }
+            })
+            .map_err(|e| Error::Display {
+                address,
+                message: format!("cannot start the display thread: {e}"),
+            })?;
+        Ok(Self { queue, ended })
+    }
+
+    /// Queues `image` to be shown, replacing a frame not yet taken; returns
+    /// at once.
+    pub fn offer(&self, image: Vec<[f32; 3]>) {
+        self.queue.lock().frame = Some(image);
+        self.queue.ready.notify_one();
+    }
+
+    /// Lets the thread send the frame queued, waiting at most `wait` for
+    /// it: whether everything offered was sent (or given up) in time. The
+    /// thread is left behind when not; it ends with the process.
+    pub fn finish(self, wait: Duration) -> bool {
+        self.queue.lock().closed = true;
+        self.queue.ready.notify_one();
+        !matches!(
+            self.ended.recv_timeout(wait),
+            Err(mpsc::RecvTimeoutError::Timeout)
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -256,5 +353,47 @@ mod tests {
         }
         assert_eq!(packets[0][4], CREATE_IMAGE);
         assert!(packets[1..].iter().all(|p| p[4] == UPDATE_IMAGE_V3));
+    }
+
+    #[test]
+    fn the_hint_quotes_the_whole_command() {
+        let closed = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+        let address = closed.local_addr().expect("address").to_string();
+        drop(closed);
+        let mut d = TevDisplay::new(&address, "x", 1, 1).expect("display");
+        let e = d.show(&[[0.0; 3]]).expect_err("nobody listens").to_string();
+        assert!(e.contains(&format!("(`tev --hostname {address}`)?")), "{e}");
+    }
+
+    /// A viewer that accepts and never reads: offering frames never blocks,
+    /// and finishing waits no longer than asked.
+    #[test]
+    fn a_stalled_viewer_holds_up_neither_offers_nor_the_finish() {
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+        let address = listener.local_addr().expect("address").to_string();
+        let hold = std::thread::spawn(move || {
+            let (s, _) = listener.accept().expect("accept");
+            std::thread::sleep(Duration::from_secs(30));
+            drop(s);
+        });
+        // 24 MiB a frame: far more than the sockets' buffers hold.
+        let (w, h) = (2048u32, 1024u32);
+        let display = TevDisplay::new(&address, "x", w, h).expect("display");
+        let live = LiveDisplay::spawn(display, |_| {}).expect("spawn");
+        let start = std::time::Instant::now();
+        for k in 0..20 {
+            live.offer(vec![[k as f32; 3]; (w * h) as usize]);
+        }
+        let offers = start.elapsed();
+        let start = std::time::Instant::now();
+        assert!(
+            !live.finish(Duration::from_millis(300)),
+            "a stalled viewer took every frame"
+        );
+        let finish = start.elapsed();
+        // Generous: each blocked write alone would take WRITE_TIMEOUT (10 s).
+        assert!(offers < Duration::from_secs(5), "offers took {offers:?}");
+        assert!(finish < Duration::from_secs(5), "finish took {finish:?}");
+        drop(hold);
     }
 }

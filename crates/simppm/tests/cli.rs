@@ -376,8 +376,12 @@ fn display_server_shows_the_image_in_tev() {
     assert!(out.status.success(), "{stderr}");
     assert!(!stderr.contains("warning"), "{stderr}");
     let (types, w, h, shown) = tev.join().expect("fake tev");
-    // Create, the first pass, the final image.
-    assert_eq!(types, [4, 6, 6], "packets");
+    // Create, the first pass (unless the final image replaced it in the
+    // one-frame queue before it was sent), the final image.
+    assert!(
+        types[0] == 4 && types[1..].iter().all(|&t| t == 6) && (2..=3).contains(&types.len()),
+        "packets {types:?}"
+    );
     let (ew, eh, written) = simppm::film::read_exr(&c.path().join("out.exr")).expect("out.exr");
     assert_eq!((w, h), (ew, eh));
     let written: Vec<f32> = written.into_iter().flatten().collect();
@@ -410,7 +414,12 @@ fn display_server_shows_the_image_in_tev() {
     );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (types, ..) = tev.join().expect("fake tev");
-    assert_eq!(types, [4, 6, 6, 6, 6], "create, three passes, the final image");
+    // Create, then up to three passes and the final image (a newer frame
+    // replaces one not yet sent): at least the final one.
+    assert!(
+        types[0] == 4 && types[1..].iter().all(|&t| t == 6) && (2..=5).contains(&types.len()),
+        "packets {types:?}"
+    );
     for f in ["out.exr", "out.png"] {
         std::fs::remove_file(c.path().join(f)).expect("remove");
     }

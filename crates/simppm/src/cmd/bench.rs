@@ -3,7 +3,10 @@
 //! feature: they bring the peers (and `kiddo`) and the plots (`plotters`),
 //! which the renderer does not need.
 
-use crate::*;
+use super::bench_args::{BenchQualityArgs, BenchSearchArgs, BenchSearchOneArgs};
+use anyhow::{bail, Context, Result};
+use simppm::{RenderSettings, Renderer, Scene};
+use std::path::Path;
 
 pub(crate) fn bench_quality(args: BenchQualityArgs) -> Result<()> {
     use simppm::bench_quality::{curve, markdown, reference, svg_plot, Config};

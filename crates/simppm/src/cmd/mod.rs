@@ -1,12 +1,14 @@
-//! The commands of the `simppm` binary, one module each (`main.rs` holds
-//! the command line and dispatches).
+//! The commands of the `simppm` binary, one module each with its options
+//! (`main.rs` holds the command line and dispatches), and the pieces they
+//! share.
 
 #[cfg(feature = "bench")]
 pub(crate) mod bench;
 /// Without the `bench` feature the benchmark commands say how to get them.
 #[cfg(not(feature = "bench"))]
 pub(crate) mod bench {
-    use crate::{BenchQualityArgs, BenchSearchArgs, BenchSearchOneArgs, Result};
+    use super::bench_args::{BenchQualityArgs, BenchSearchArgs, BenchSearchOneArgs};
+    use anyhow::Result;
 
     fn unavailable(command: &str) -> Result<()> {
         anyhow::bail!(
@@ -24,12 +26,14 @@ pub(crate) mod bench {
         unavailable("bench-search-one")
     }
 }
-mod dump;
-mod images;
-mod render;
-mod vulkan;
-
-pub(crate) use dump::*;
-pub(crate) use images::*;
-pub(crate) use render::*;
-pub(crate) use vulkan::*;
+pub(crate) mod bench_args;
+pub(crate) mod bench_kernels;
+pub(crate) mod compare;
+pub(crate) mod devices;
+pub(crate) mod dump;
+mod interrupt;
+pub(crate) mod merge;
+mod outputs;
+mod progress;
+pub(crate) mod render;
+mod scene_args;

@@ -1,10 +1,136 @@
-//! `simppm render`: the progressive render loop, its progress display, periodic and final
-//! writes, interruption, and the live view in tev.
+//! `simppm render`: the progressive render loop, its periodic and final
+//! writes, interruption by signals, and the live view in tev.
 
-use crate::*;
+use super::interrupt::Interrupt;
+use super::outputs::{check_exr_output, scene_inputs};
+use super::progress::{light_shares, stats_line, Progress};
+use super::scene_args::{load_scene, settings, SceneArgs};
+use anyhow::{bail, Result};
+use clap::{Args, ValueEnum};
+use simppm::display::{LiveDisplay, TevDisplay};
+use simppm::film::{preview_path, Film, MAX_PASS};
+use simppm::output::OutputLock;
+use simppm::state::{state_path, Fingerprint, RenderState};
+use simppm::{BackendChoice, Integrator, Renderer, Scene};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Passes rendered when neither --passes nor --time is given.
+const DEFAULT_PASSES: u32 = 128;
+
+/// The longest `--time`, in seconds (about 31,700 years).
+const MAX_TIME: f64 = 1e12;
+
+/// How long the end of a render waits for the live view to take the final
+/// image: after a normal end, and after a signal.
+const FINAL_FRAME_WAIT: Duration = Duration::from_secs(3);
+const FINAL_FRAME_WAIT_INTERRUPTED: Duration = Duration::from_secs(1);
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub(crate) enum IntegratorArg {
+    /// Progressive photon mapping.
+    Ppm,
+    /// Reference path tracer (next-event estimation).
+    Path,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub(crate) enum BackendArg {
+    /// Vulkan on a real GPU, else the CPU.
+    Auto,
+    /// The recursive CPU search.
+    Cpu,
+    /// The breadth-first Vulkan search on any Vulkan device (lavapipe included).
+    Vulkan,
+}
+
+#[derive(Args, Debug)]
+pub(crate) struct RenderArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Number of passes (default 128 when --time is not given).
+    #[arg(long)]
+    passes: Option<u32>,
+    /// Time budget in seconds (at most 1e12): stops after the last pass that fits.
+    #[arg(long)]
+    time: Option<f64>,
+    /// Output EXR (linear RGB float32); a PNG preview is written beside it.
+    #[arg(short, long, default_value = "simppm.exr")]
+    out: PathBuf,
+    /// Estimator.
+    #[arg(long, value_enum, default_value_t = IntegratorArg::Ppm)]
+    integrator: IntegratorArg,
+    /// Range-search backend: auto takes Vulkan on a real GPU and the CPU otherwise.
+    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
+    backend: BackendArg,
+    /// Device memory the Vulkan search may hold, e.g. 512M or 4G (default: half the device heap).
+    #[arg(long, value_parser = parse_size)]
+    gpu_memory: Option<u64>,
+    /// Print per-pass statistics (range search counters, phase times).
+    #[arg(long)]
+    stats: bool,
+    /// Write the image (and the state) every this many seconds during the render.
+    #[arg(long, default_value_t = 30.0)]
+    write_every: f64,
+    /// Where to keep the render state (default: the image path with extension .state).
+    #[arg(long)]
+    state: Option<PathBuf>,
+    /// Continue the render saved in this state (same scene and settings).
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// First pass to render (1-based, at most 4294967294), for splitting a render across machines.
+    #[arg(long)]
+    passes_from: Option<u32>,
+    /// Last pass to render (included; at most 4294967294).
+    #[arg(long)]
+    passes_to: Option<u32>,
+    /// Show the image live in the tev viewer listening at HOST:PORT (tev's default: 127.0.0.1:14158),
+    /// updated after the first pass, every --display-every seconds and at each image write; a slow or
+    /// stalled viewer misses updates but never slows the render.
+    #[arg(long, value_name = "HOST:PORT")]
+    display_server: Option<String>,
+    /// Seconds between live-view updates with --display-server.
+    #[arg(long, default_value_t = 2.0)]
+    display_every: f64,
+}
+
+/// A byte count: a number with an optional K, M, G or T suffix (powers of
+/// 1024; a trailing `B` or `iB` is accepted).
+fn parse_size(text: &str) -> std::result::Result<u64, String> {
+    let t = text.trim();
+    let t = t.strip_suffix("iB").or_else(|| t.strip_suffix('B')).unwrap_or(t);
+    let (number, shift) = match t.chars().last().map(|c| c.to_ascii_uppercase()) {
+        Some('K') => (&t[..t.len() - 1], 10),
+        Some('M') => (&t[..t.len() - 1], 20),
+        Some('G') => (&t[..t.len() - 1], 30),
+        Some('T') => (&t[..t.len() - 1], 40),
+        _ => (t, 0),
+    };
+    let value: f64 = number
+        .trim()
+        .parse()
+        .map_err(|_| format!("{text:?} is not a size (e.g. 512M, 4G, 1500000)"))?;
+    let bytes = value * (1u64 << shift) as f64;
+    if bytes.is_nan() || bytes < 1.0 {
+        return Err(format!("{text:?} is not a positive size"));
+    }
+    if bytes >= 1.8e19 {
+        return Err(format!("{text:?} is too large (at most 16E bytes)"));
+    }
+    if bytes < f64::from(MIN_GPU_MEMORY) {
+        return Err(format!(
+            "{text:?} is too small: give the Vulkan search at least 64K (below, every search would be one brute-force leaf)"
+        ));
+    }
+    Ok(bytes as u64)
+}
+
+/// The smallest `--gpu-memory`: far below it every search would be one
+/// brute-force leaf (64K still searches small scenes in batches).
+const MIN_GPU_MEMORY: u32 = 64 << 10;
 
 /// The last of `passes` passes from `first`, within [`MAX_PASS`].
-pub(crate) fn last_pass(first: u32, passes: u32, what: &str) -> Result<u32> {
+fn last_pass(first: u32, passes: u32, what: &str) -> Result<u32> {
     first
         .checked_add(passes - 1)
         .filter(|&l| l <= MAX_PASS)
@@ -13,47 +139,103 @@ pub(crate) fn last_pass(first: u32, passes: u32, what: &str) -> Result<u32> {
         })
 }
 
-/// The live view of `--display-server`: a tev that is not listening, or
-/// stops, is a warning (once, until it answers again); the render goes on.
-pub(crate) struct LiveView {
-    display: simppm::display::TevDisplay,
-    failing: bool,
+/// A number of seconds as a message shows it: huge ones in exponent form
+/// (not 300 digits).
+fn seconds(t: f64) -> String {
+    if t.abs() >= 1e6 {
+        format!("{t:e}")
+    } else {
+        format!("{t}")
+    }
 }
 
-impl LiveView {
-    fn show(&mut self, film: &simppm::film::Film, progress: &Progress) {
-        match self.display.show(&film.image()) {
-            Ok(()) => {
-                if self.failing {
-                    progress.println(&format!(
-                        "display server {}: connected again",
-                        self.display.address()
-                    ));
-                }
-                self.failing = false;
-            }
-            Err(e) => {
-                if !self.failing {
-                    progress.println(&format!(
-                        "warning: {e}; the render goes on (retrying at each image write)"
-                    ));
-                }
-                self.failing = true;
-            }
+/// Where a render writes, and what it writes there.
+struct Job {
+    out: PathBuf,
+    png: PathBuf,
+    state_file: PathBuf,
+    fingerprint: Fingerprint,
+    /// The last pass asked for, if a count (not only a time) bounds it.
+    target_last: Option<u32>,
+}
+
+impl Job {
+    /// Writes the image, its preview and the state (each atomically).
+    fn save(&self, film: &Film) -> Result<()> {
+        film.write(&self.out, Some(&self.png))?;
+        RenderState {
+            fingerprint: self.fingerprint.clone(),
+            film: film.clone(),
+            target_last_pass: self.target_last,
         }
+        .write(&self.state_file)?;
+        Ok(())
     }
 }
 
 pub(crate) fn render(args: RenderArgs) -> Result<()> {
-    check_output(&args.out)?;
+    // First, so that a signal from here on is a request to stop (before the
+    // render starts: with nothing rendered, the empty state is written).
+    let interrupt = Interrupt::install()?;
+    let budget = check_args(&args)?;
+    let integrator = match args.integrator {
+        IntegratorArg::Ppm => Integrator::Ppm,
+        IntegratorArg::Path => Integrator::Path,
+    };
+    let scene = load_scene(&args.scene)?;
+    let state_file = args.state.clone().unwrap_or_else(|| state_path(&args.out));
+    let png = preview_path(&args.out);
+    let locks = lock_outputs(&args, &scene, &png, &state_file)?;
+    let mut renderer = open_renderer(&args, &scene, integrator)?;
+    let fingerprint = Fingerprint::of(&renderer);
+    let target_last = pass_range(&args, &mut renderer, &fingerprint)?;
+    let job = Job {
+        out: args.out.clone(),
+        png,
+        state_file,
+        fingerprint,
+        target_last,
+    };
+    print_banner(&args, &scene, &renderer, integrator);
+    let progress = Progress::new(target_last.map(|b| b + 1 - renderer.film().first_pass()), budget);
+    let mut live = open_live_view(&args, &renderer, &progress)?;
+    let start = Instant::now();
+    let done_here = run_passes(
+        &args,
+        &job,
+        &mut renderer,
+        &interrupt,
+        &progress,
+        live.as_mut(),
+        budget,
+    )?;
+    progress.finish();
+    if let Some(live) = &live {
+        // Queued first, so that the viewer takes it while the files are written.
+        live.offer(renderer.film().image());
+    }
+    job.save(renderer.film())?;
+    finish_live_view(live, interrupt.requested());
+    report(&job, &renderer, done_here, start);
+    if let Some(code) = interrupt.exit_code() {
+        eprintln!(
+            "interrupted: continue with the same command and --resume {}",
+            job.state_file.display()
+        );
+        drop(locks);
+        std::process::exit(code);
+    }
+    Ok(())
+}
+
+/// The checks of the options alone; the time budget.
+fn check_args(args: &RenderArgs) -> Result<Option<Duration>> {
+    check_exr_output(&args.out)?;
     if !(args.display_every > 0.0 && args.display_every.is_finite()) {
         bail!("--display-every must be a positive number of seconds");
     }
     if let Some(address) = &args.display_server {
-        simppm::display::check_address(address).context("--display-server")?;
-    }
-    if args.time.is_some_and(|t| !(t > 0.0 && t.is_finite())) {
-        bail!("--time must be a positive number of seconds");
+        simppm::display::check_address(address).map_err(|e| anyhow::anyhow!("--display-server: {e}"))?;
     }
     if !(args.write_every > 0.0 && args.write_every.is_finite()) {
         bail!("--write-every must be a positive number of seconds");
@@ -72,75 +254,75 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
             bail!("{flag} must be at most {MAX_PASS}, the last pass number");
         }
     }
-    let budget = match args.time {
-        None => None,
-        Some(t) => Some(
-            Duration::try_from_secs_f64(t)
-                .map_err(|_| anyhow::anyhow!("--time {t} is too long: give at most 1e12 seconds"))?,
-        ),
-    };
-    let is_exr = args
-        .out
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
-    if !is_exr {
-        bail!(
-            "{}: --out must end in .exr (a PNG preview is written beside it)",
-            args.out.display()
-        );
-    }
-    let state_file = args.state.clone().unwrap_or_else(|| state_path(&args.out));
-    if let Some(dir) = state_file.parent().filter(|d| !d.as_os_str().is_empty()) {
-        if !dir.is_dir() {
-            bail!("{}: the state's directory does not exist", dir.display());
+    if let Some(state) = &args.state {
+        if let Some(dir) = state.parent().filter(|d| !d.as_os_str().is_empty()) {
+            if !dir.is_dir() {
+                bail!("{}: the state's directory does not exist", dir.display());
+            }
         }
     }
-    let integrator = match args.integrator {
-        IntegratorArg::Ppm => Integrator::Ppm,
-        IntegratorArg::Path => Integrator::Path,
-    };
-    let scene = load_scene(&args.scene)?;
-    // Every output checked before any work: none is an input or another
-    // output, each can be written, and no other live render writes it.
-    let png = preview_path(&args.out);
+    match args.time {
+        None => Ok(None),
+        Some(t) if !(t > 0.0 && t.is_finite()) => bail!("--time must be a positive number of seconds"),
+        Some(t) if t > MAX_TIME => bail!(
+            "--time {} is too long: give at most {MAX_TIME:e} seconds",
+            seconds(t)
+        ),
+        Some(t) => Ok(Some(Duration::from_secs_f64(t))),
+    }
+}
+
+/// Every output checked before any work (none is an input or another
+/// output, each can be written, no other live render writes it), and
+/// locked for this render.
+fn lock_outputs(args: &RenderArgs, scene: &Scene, png: &Path, state_file: &Path) -> Result<Vec<OutputLock>> {
     let outputs = [
         ("image", args.out.as_path()),
-        ("preview", png.as_path()),
-        ("state", state_file.as_path()),
+        ("preview", png),
+        ("state", state_file),
     ];
-    simppm::output::check_outputs(&outputs, &scene_inputs(&scene))?;
+    simppm::output::check_outputs(&outputs, &scene_inputs(scene))?;
     if let Some(resume) = &args.resume {
         // Resuming rewrites the resumed state with the passes added; the
         // images must not overwrite it.
         simppm::output::check_outputs(&outputs[..2], &[("resumed state", resume.as_path())])?;
     }
-    let locks = outputs
+    Ok(outputs
         .iter()
         .map(|&(what, path)| OutputLock::acquire(what, path))
-        .collect::<simppm::Result<Vec<_>>>()?;
-    let mut render_settings = settings(&args.scene, integrator);
+        .collect::<simppm::Result<Vec<_>>>()?)
+}
+
+fn open_renderer<'a>(args: &RenderArgs, scene: &'a Scene, integrator: Integrator) -> Result<Renderer<'a>> {
+    let mut render_settings = settings(&args.scene, integrator, scene)?;
     render_settings.backend = match args.backend {
         BackendArg::Auto => BackendChoice::Auto,
         BackendArg::Cpu => BackendChoice::Cpu,
         BackendArg::Vulkan => BackendChoice::Vulkan,
     };
     render_settings.gpu_memory = args.gpu_memory;
-    let mut renderer = Renderer::new(&scene, render_settings)?;
+    let mut renderer = Renderer::new(scene, render_settings)?;
     for notice in renderer.take_notices() {
         eprintln!("notice: {notice}");
     }
     if integrator == Integrator::Ppm {
         eprintln!("search: {}", renderer.search_backend());
     }
-    let fingerprint = Fingerprint::of(&renderer);
-    let cam = &scene.camera;
+    Ok(renderer)
+}
 
-    // The pass range: from --passes-from (or the resumed state) to
-    // --passes-to, or --passes passes, or the resumed state's target.
+/// Sets the renderer's film (empty, or the resumed state's) and returns the
+/// last pass to render: --passes-to, or --passes passes, or the resumed
+/// state's target, or the default count (none with only a --time).
+fn pass_range(
+    args: &RenderArgs,
+    renderer: &mut Renderer<'_>,
+    fingerprint: &Fingerprint,
+) -> Result<Option<u32>> {
     let mut target_last = None;
     if let Some(resume) = &args.resume {
         let state = RenderState::read(resume)?;
-        let diff = state.fingerprint.differences(&fingerprint);
+        let diff = state.fingerprint.differences(fingerprint);
         if !diff.is_empty() {
             bail!(
                 "{}: this state comes from another render, so it cannot be resumed here:\n  {}",
@@ -159,8 +341,9 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
         target_last = state.target_last_pass;
         renderer.set_film(state.film)?;
     } else {
-        let first = args.passes_from.unwrap_or(1);
-        renderer.set_film(Film::new(cam.width, cam.height, first))?;
+        let cam = &renderer.scene().camera;
+        let film = Film::new(cam.width, cam.height, args.passes_from.unwrap_or(1));
+        renderer.set_film(film)?;
     }
     let first = renderer.film().first_pass();
     if let (Some(p), Some(b)) = (args.passes, args.passes_to) {
@@ -184,7 +367,13 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
             bail!("--passes-to {b} is before the first pass {first}");
         }
     }
-    let passes = target_last.map(|b| b + 1 - first);
+    Ok(target_last)
+}
+
+/// The scene, the estimator and the threads; the lights' shares with
+/// --stats; where a resumed render goes on.
+fn print_banner(args: &RenderArgs, scene: &Scene, renderer: &Renderer<'_>, integrator: Integrator) {
+    let cam = &scene.camera;
     eprintln!(
         "simppm: {} — {} triangles, {} emissive, {} other light(s){}, {}x{}, {} on {} threads",
         scene.source,
@@ -210,63 +399,110 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
         rayon::current_num_threads()
     );
     if args.stats {
-        eprintln!("{}", light_shares(&scene));
+        eprintln!("{}", light_shares(scene));
     }
-    if renderer.film().passes() > 0 {
+    let film = renderer.film();
+    if film.passes() > 0 {
         eprintln!(
             "resuming after pass {} (passes {}..{} done)",
-            renderer.film().next_pass() - 1,
-            first,
-            renderer.film().next_pass() - 1
+            film.next_pass() - 1,
+            film.first_pass(),
+            film.next_pass() - 1
         );
     }
+}
 
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        // A second Ctrl-C during the final write falls through to the default: exit.
-        let _ = ctrlc::set_handler(move || {
-            if flag.swap(true, Ordering::SeqCst) {
-                std::process::exit(130);
-            }
-        });
+/// The live view of --display-server on its own thread: a tev that is not
+/// listening, or stops, is one warning for the whole render, which goes on.
+struct LiveView {
+    display: LiveDisplay,
+    every: f64,
+    last: Instant,
+}
+
+fn open_live_view(
+    args: &RenderArgs,
+    renderer: &Renderer<'_>,
+    progress: &Progress,
+) -> Result<Option<LiveView>> {
+    let Some(address) = &args.display_server else {
+        return Ok(None);
+    };
+    let (w, h) = (renderer.film().width, renderer.film().height);
+    let name = args
+        .out
+        .file_name()
+        .map_or("simppm".into(), |n| n.to_string_lossy().into_owned());
+    let print = progress.printer();
+    let mut warned = false;
+    let display = LiveDisplay::spawn(TevDisplay::new(address, &name, w, h)?, move |e| {
+        if !std::mem::replace(&mut warned, true) {
+            print(&format!(
+                "warning: {e}; the render goes on (the live view keeps trying, without further warnings)"
+            ));
+        }
+    })?;
+    Ok(Some(LiveView {
+        display,
+        every: args.display_every,
+        last: Instant::now(),
+    }))
+}
+
+impl LiveView {
+    /// Queues the film's image after the first pass, at each image write
+    /// and every --display-every seconds; never waits for the viewer.
+    fn update(&mut self, film: &Film, first: bool, wrote: bool) {
+        if first || wrote || self.last.elapsed().as_secs_f64() >= self.every {
+            self.display.offer(film.image());
+            self.last = Instant::now();
+        }
     }
-    let save = |r: &Renderer<'_>| -> Result<()> {
-        r.film().write(&args.out, Some(&png))?;
-        RenderState {
-            fingerprint: fingerprint.clone(),
-            film: r.film().clone(),
-            target_last_pass: target_last,
-        }
-        .write(&state_file)?;
-        Ok(())
+
+    fn offer(&self, image: Vec<[f32; 3]>) {
+        self.display.offer(image);
+    }
+}
+
+/// Lets the live view take the final image, waiting a bounded time (less
+/// after a signal): a stalled viewer never holds up the end.
+fn finish_live_view(live: Option<LiveView>, interrupted: bool) {
+    let Some(live) = live else { return };
+    let wait = if interrupted {
+        FINAL_FRAME_WAIT_INTERRUPTED
+    } else {
+        FINAL_FRAME_WAIT
     };
-    let progress = Progress::new(passes, budget);
-    let mut live = match &args.display_server {
-        Some(address) => {
-            let (w, h) = (renderer.film().width, renderer.film().height);
-            let name = args
-                .out
-                .file_name()
-                .map_or("simppm".into(), |n| n.to_string_lossy().into_owned());
-            Some(LiveView {
-                display: simppm::display::TevDisplay::new(address, &name, w, h)?,
-                failing: false,
-            })
-        }
-        None => None,
-    };
+    if !live.display.finish(wait) {
+        eprintln!(
+            "notice: the live view did not take the final image within {} s; not waiting for it",
+            wait.as_secs()
+        );
+    }
+}
+
+/// Renders passes until the last asked for, the time budget or a signal,
+/// writing every --write-every seconds; returns the passes rendered.
+fn run_passes(
+    args: &RenderArgs,
+    job: &Job,
+    renderer: &mut Renderer<'_>,
+    interrupt: &Interrupt,
+    progress: &Progress,
+    mut live: Option<&mut LiveView>,
+    budget: Option<Duration>,
+) -> Result<u32> {
+    let first = renderer.film().first_pass();
     let start = Instant::now();
     let mut last_write = Instant::now();
-    let mut last_shown = Instant::now();
     let mut photon_paths = 0usize;
     let mut done_here = 0u32;
     loop {
-        if interrupted.load(Ordering::SeqCst) {
+        if interrupt.requested() {
             break;
         }
         let next = renderer.film().next_pass();
-        if target_last.is_some_and(|b| next > b) || next > MAX_PASS {
+        if job.target_last.is_some_and(|b| next > b) || next > MAX_PASS {
             break;
         }
         if let (Some(b), true) = (budget, done_here > 0) {
@@ -288,21 +524,18 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
         progress.update(report.pass + 1 - first, photon_paths, start.elapsed());
         let wrote = last_write.elapsed().as_secs_f64() >= args.write_every;
         if wrote {
-            save(&renderer)?;
+            job.save(renderer.film())?;
             last_write = Instant::now();
         }
-        if let Some(live) = &mut live {
-            if done_here == 1 || wrote || last_shown.elapsed().as_secs_f64() >= args.display_every {
-                live.show(renderer.film(), &progress);
-                last_shown = Instant::now();
-            }
+        if let Some(live) = live.as_deref_mut() {
+            live.update(renderer.film(), done_here == 1, wrote);
         }
     }
-    progress.finish();
-    save(&renderer)?;
-    if let Some(live) = &mut live {
-        live.show(renderer.film(), &progress);
-    }
+    Ok(done_here)
+}
+
+/// What was written, in how long; a Vulkan search that fell back.
+fn report(job: &Job, renderer: &Renderer<'_>, done_here: u32, start: Instant) {
     let film = renderer.film();
     let range = if film.passes() == 0 {
         "no passes".to_string()
@@ -311,9 +544,9 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
     };
     eprintln!(
         "wrote {}, {} and {} ({range}, {} this run in {:.1} s)",
-        args.out.display(),
-        png.display(),
-        state_file.display(),
+        job.out.display(),
+        job.png.display(),
+        job.state_file.display(),
         done_here,
         start.elapsed().as_secs_f64()
     );
@@ -323,169 +556,5 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
             "warning: the Vulkan search failed mid-render: {vulkan_passes} passes ran on Vulkan, \
              {cpu_passes} on the CPU after it (the image is right either way; see the notice above)"
         );
-    }
-    if interrupted.load(Ordering::SeqCst) {
-        eprintln!(
-            "interrupted: continue with the same command and --resume {}",
-            state_file.display()
-        );
-        drop(locks);
-        std::process::exit(130);
-    }
-    Ok(())
-}
-
-/// Whether two paths name the same file (both existing), or the same path.
-/// The files `scene` was loaded from, as inputs no output may overwrite.
-pub(crate) fn scene_inputs(scene: &Scene) -> Vec<(&'static str, &Path)> {
-    scene.files.iter().map(|f| ("scene file", f.as_path())).collect()
-}
-
-pub(crate) fn stats_line(r: &PassReport) -> String {
-    let ms = |d: Duration| d.as_secs_f64() * 1e3;
-    match &r.search_stats {
-        None => format!("pass {}: {:.1} ms", r.pass, ms(r.camera)),
-        Some(s) => format!(
-            "pass {}: r={:.5} queries={}{} photons={}{} | camera {:.1} ms, photons {:.1} ms, search {:.1} ms ({}) | \
-             pairs tested {} in range {} ({:.2} per hit), nodes {}, leaves {}, depth {}, replication {:.2}",
-            r.pass,
-            r.radius,
-            r.queries,
-            glossy_part(r.glossy_queries),
-            r.photons,
-            glossy_part(r.glossy_photons),
-            ms(r.camera),
-            ms(r.photon_tracing),
-            ms(r.search),
-            match r.search_form {
-                Some(simppm::SearchForm::Vulkan) => "vulkan",
-                _ => "cpu",
-            },
-            s.pairs_tested,
-            s.pairs_in_range,
-            s.tests_per_hit(),
-            s.nodes,
-            s.leaves,
-            s.max_depth,
-            s.replication()
-        ),
-    }
-}
-
-/// A progress bar on a terminal, plain lines (at most one a second) elsewhere.
-pub(crate) struct Progress {
-    bar: Option<ProgressBar>,
-    passes: Option<u32>,
-    budget: Option<Duration>,
-    last_line: std::cell::Cell<Option<Instant>>,
-}
-
-impl Progress {
-    fn new(passes: Option<u32>, budget: Option<Duration>) -> Self {
-        let bar = std::io::stderr().is_terminal().then(|| {
-            let len = passes.map_or(budget.map_or(0, |b| b.as_secs()), u64::from);
-            let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr());
-            let template = if passes.is_some() {
-                "{bar:30} pass {pos}/{len} {msg} [{elapsed_precise}, ETA {eta}]"
-            } else {
-                "{bar:30} {msg} [{elapsed_precise} of the time budget]"
-            };
-            bar.set_style(
-                ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar()),
-            );
-            bar
-        });
-        Self {
-            bar,
-            passes,
-            budget,
-            last_line: std::cell::Cell::new(None),
-        }
-    }
-
-    fn println(&self, line: &str) {
-        match &self.bar {
-            Some(b) => b.println(line),
-            None => eprintln!("{line}"),
-        }
-    }
-
-    fn update(&self, pass: u32, photon_paths: usize, elapsed: Duration) {
-        let rate = photon_paths as f64 / elapsed.as_secs_f64().max(1e-9);
-        let msg = if photon_paths > 0 {
-            format!("{:.2} M photons/s", rate / 1e6)
-        } else {
-            format!(
-                "{:.1} passes/s",
-                f64::from(pass) / elapsed.as_secs_f64().max(1e-9)
-            )
-        };
-        if let Some(b) = &self.bar {
-            if self.passes.is_some() {
-                b.set_position(u64::from(pass));
-            } else {
-                b.set_position(elapsed.as_secs());
-            }
-            b.set_message(format!("pass {pass}, {msg}"));
-            return;
-        }
-        let due = self
-            .last_line
-            .get()
-            .is_none_or(|t| t.elapsed() >= Duration::from_secs(1));
-        let last = self.passes == Some(pass);
-        if due || last {
-            self.last_line.set(Some(Instant::now()));
-            let total = match (self.passes, self.budget) {
-                (Some(p), _) => {
-                    let eta = elapsed.as_secs_f64() / f64::from(pass) * f64::from(p.saturating_sub(pass));
-                    format!("pass {pass}/{p}, ETA {eta:.0} s")
-                }
-                (None, Some(b)) => format!("pass {pass}, budget {:.0} s", b.as_secs_f64()),
-                (None, None) => format!("pass {pass}"),
-            };
-            eprintln!("{total}, {msg}, elapsed {:.1} s", elapsed.as_secs_f64());
-        }
-    }
-
-    fn finish(&self) {
-        if let Some(b) = &self.bar {
-            b.finish_and_clear();
-        }
-    }
-}
-
-/// How the photons (and light samples) are split among the lights: by
-/// emitted power, the emissive triangles together and each other light.
-pub(crate) fn light_shares(scene: &Scene) -> String {
-    let d = &scene.light_distribution;
-    let n = scene.lights.len();
-    let mut parts = Vec::new();
-    if n > 0 {
-        let share: f64 = (0..n).map(|i| d.pdf(i)).sum();
-        parts.push(format!("{n} emissive triangle(s) {:.1}%", 100.0 * share));
-    }
-    for (k, light) in scene.delta_lights.iter().enumerate() {
-        let kind = match light {
-            simppm::light::DeltaLight::Point { .. } => "point",
-            simppm::light::DeltaLight::Spot { .. } => "spot",
-            simppm::light::DeltaLight::Directional { .. } => "directional",
-        };
-        parts.push(format!("light {} ({kind}) {:.1}%", k + 1, 100.0 * d.pdf(n + k)));
-    }
-    if scene.environment.is_some() {
-        let k = n + scene.delta_lights.len();
-        parts.push(format!("environment {:.1}%", 100.0 * d.pdf(k)));
-    }
-    format!("photons and light samples by power: {}", parts.join(", "))
-}
-
-/// ` (glossy N)` when some of a pass's queries or photons are on glossy
-/// surfaces, else nothing.
-fn glossy_part(n: usize) -> String {
-    if n == 0 {
-        String::new()
-    } else {
-        format!(" (glossy {n})")
     }
 }

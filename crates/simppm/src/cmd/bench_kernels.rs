@@ -1,38 +1,22 @@
-//! `simppm devices` and `simppm bench-kernels`: the Vulkan devices, and the kernel
-//! microbenchmarks.
+//! `simppm bench-kernels`: the Vulkan kernel microbenchmarks.
 
-use crate::*;
+use anyhow::{bail, Result};
+use clap::Args;
 
-pub(crate) fn list_devices() -> Result<()> {
-    let devices = simppm_vulkan::devices()?;
-    if devices.is_empty() {
-        bail!("the Vulkan loader found no device with a compute queue");
-    }
-    for d in &devices {
-        println!(
-            "{}: {} [{}] driver: {}; subgroup size {}{}; device-local memory {:.1} GiB; \
-             max workgroups {:?}; max storage buffer {} MiB{}",
-            d.index,
-            d.name,
-            d.device_type,
-            d.driver,
-            d.subgroup_size,
-            if d.subgroup_arithmetic {
-                ""
-            } else {
-                " (no subgroup arithmetic)"
-            },
-            d.device_local_bytes as f64 / (1u64 << 30) as f64,
-            d.max_workgroup_count,
-            d.max_storage_buffer_range >> 20,
-            if d.buffer_device_address {
-                "; buffer device address"
-            } else {
-                ""
-            }
-        );
-    }
-    Ok(())
+#[derive(Args, Debug)]
+pub(crate) struct BenchKernelsArgs {
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Element counts as powers of two.
+    #[arg(long, value_delimiter = ',', default_values_t = [16u32, 20, 24])]
+    log2_sizes: Vec<u32>,
+    /// Timed runs per measurement (the median is reported).
+    #[arg(long, default_value_t = 7)]
+    reps: usize,
+    /// Also print, per algorithm and size, each kernel's GPU time in one run (timestamps).
+    #[arg(long)]
+    profile: bool,
 }
 
 pub(crate) fn bench_kernels(args: BenchKernelsArgs) -> Result<()> {

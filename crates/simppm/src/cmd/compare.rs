@@ -1,11 +1,32 @@
-//! `simppm compare` and `simppm merge`: images against references, and render states of
-//! pass ranges summed into one image.
+//! `simppm compare`: an image against a reference.
 
-use crate::*;
+use anyhow::{bail, Result};
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub(crate) struct CompareArgs {
+    /// The image (EXR).
+    image: PathBuf,
+    /// The reference (EXR of the same size).
+    reference: PathBuf,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Write the per-pixel relative squared error: a .png as a heat map (log scale, 1e-5 black to
+    /// 1e-1 white), an .exr as the values themselves.
+    #[arg(long)]
+    error_map: Option<PathBuf>,
+}
 
 pub(crate) fn compare(args: CompareArgs) -> Result<()> {
+    if let Some(map) = &args.error_map {
+        simppm::compare::ErrorMapFormat::of(map)?;
+    }
     let (w, h, image) = simppm::film::read_exr(&args.image)?;
     let (rw, rh, reference) = simppm::film::read_exr(&args.reference)?;
+    simppm::compare::check_pixels(&args.image, w, &image)?;
+    simppm::compare::check_pixels(&args.reference, rw, &reference)?;
     if (w, h) != (rw, rh) {
         bail!(
             "{} is {w}x{h} but the reference {} is {rw}x{rh}",
@@ -48,53 +69,5 @@ pub(crate) fn compare(args: CompareArgs) -> Result<()> {
             100.0 * e.worst_percent_share
         );
     }
-    Ok(())
-}
-
-pub(crate) fn merge(args: MergeArgs) -> Result<()> {
-    check_output(&args.out)?;
-    if !args
-        .out
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("exr"))
-    {
-        bail!(
-            "{}: --out must end in .exr (a PNG preview is written beside it)",
-            args.out.display()
-        );
-    }
-    let png = preview_path(&args.out);
-    let state_file = state_path(&args.out);
-    let outputs = [
-        ("image", args.out.as_path()),
-        ("preview", png.as_path()),
-        ("state", state_file.as_path()),
-    ];
-    let inputs: Vec<(&str, &Path)> = args
-        .states
-        .iter()
-        .map(|p| ("merged state", p.as_path()))
-        .collect();
-    simppm::output::check_outputs(&outputs, &inputs)?;
-    let _locks = outputs
-        .iter()
-        .map(|&(what, path)| OutputLock::acquire(what, path))
-        .collect::<simppm::Result<Vec<_>>>()?;
-    let states = args
-        .states
-        .iter()
-        .map(|p| RenderState::read(p).map(|s| (p.clone(), s)))
-        .collect::<simppm::Result<Vec<_>>>()?;
-    let merged = simppm::state::merge(&states)?;
-    merged.film.write(&args.out, Some(&png))?;
-    merged.write(&state_file)?;
-    eprintln!(
-        "merged {} states: passes 1..{} into {}, {} and {}",
-        states.len(),
-        merged.film.next_pass() - 1,
-        args.out.display(),
-        png.display(),
-        state_file.display()
-    );
     Ok(())
 }

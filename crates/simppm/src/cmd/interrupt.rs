@@ -1,0 +1,96 @@
+//! Termination signals during a render: the first SIGINT, SIGTERM or SIGHUP
+//! asks the render to stop after its pass and write the image and state;
+//! more of them (batch systems and wrappers such as `timeout` signal whole
+//! process groups, so one request often arrives twice) change nothing. Only
+//! an explicit second Ctrl-C, from a terminal and at least [`GRACE`] after
+//! the first signal, abandons the final write, and says so.
+
+use anyhow::{Context, Result};
+use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+use signal_hook::iterator::Signals;
+use std::io::IsTerminal;
+use std::sync::atomic::{AtomicI32, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// How long after the first signal a second Ctrl-C may abandon the final
+/// write (duplicates of one request arrive within milliseconds).
+pub(crate) const GRACE: Duration = Duration::from_secs(2);
+
+/// The stop request of a render: which signal asked first, if any.
+#[derive(Debug)]
+pub(crate) struct Interrupt {
+    /// The first signal's number, 0 while none came.
+    first: Arc<AtomicI32>,
+}
+
+impl Interrupt {
+    /// Catches SIGINT, SIGTERM and SIGHUP from now on (their default, to
+    /// end the process at once, no longer applies).
+    pub(crate) fn install() -> Result<Self> {
+        let first = Arc::new(AtomicI32::new(0));
+        let mut signals =
+            Signals::new([SIGINT, SIGTERM, SIGHUP]).context("cannot catch the termination signals")?;
+        let seen = first.clone();
+        // Ctrl-C from a terminal comes with a terminal on stdin; a wrapper's
+        // or a batch system's signals need not.
+        let terminal = std::io::stdin().is_terminal();
+        std::thread::Builder::new()
+            .name("signals".into())
+            .spawn(move || {
+                let mut since: Option<Instant> = None;
+                for signal in signals.forever() {
+                    match since {
+                        None => {
+                            since = Some(Instant::now());
+                            seen.store(signal, Ordering::SeqCst);
+                            eprintln!(
+                                "simppm: {}: stopping after this pass, then writing the image and state{}",
+                                name(signal),
+                                if terminal {
+                                    " (Ctrl-C again, after 2 s, abandons the write)"
+                                } else {
+                                    ""
+                                }
+                            );
+                        }
+                        Some(t) if signal == SIGINT && terminal && t.elapsed() >= GRACE => {
+                            eprintln!(
+                                "simppm: Ctrl-C again: abandoning the final write; the image and state \
+                                 hold the last periodic write (if any)"
+                            );
+                            std::process::exit(130);
+                        }
+                        // A duplicate of the request: it is being honoured.
+                        Some(_) => {}
+                    }
+                }
+            })
+            .context("cannot start the signal thread")?;
+        Ok(Self { first })
+    }
+
+    /// Whether a signal asked the render to stop.
+    pub(crate) fn requested(&self) -> bool {
+        self.first.load(Ordering::SeqCst) != 0
+    }
+
+    /// The exit status of a render stopped by a signal: 128 + the first
+    /// signal's number (130 for SIGINT, 143 for SIGTERM, 129 for SIGHUP);
+    /// `None` when none came.
+    pub(crate) fn exit_code(&self) -> Option<i32> {
+        match self.first.load(Ordering::SeqCst) {
+            0 => None,
+            s => Some(128 + s),
+        }
+    }
+}
+
+fn name(signal: i32) -> &'static str {
+    match signal {
+        SIGINT => "SIGINT (Ctrl-C)",
+        SIGTERM => "SIGTERM",
+        SIGHUP => "SIGHUP",
+        _ => "a signal",
+    }
+}

@@ -1,0 +1,206 @@
+//! The scene and estimator options that `render` and `dump-pass` share, the
+//! scene's loading and the render settings they give.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use simppm::ppm::DirectLight;
+use simppm::{Integrator, RenderSettings, Scene};
+use std::path::{Path, PathBuf};
+
+/// The longest light path `--max-depth` accepts, in bounces (far beyond
+/// what any scene's light still carries after that many scatterings).
+pub(crate) const MAX_DEPTH: u32 = 1024;
+
+/// The largest `--radius` in absolute terms: its square, and the density
+/// estimate's `1 / (π r²)`, stay well within 32-bit floats below it.
+pub(crate) const MAX_RADIUS: f32 = 1e15;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub(crate) enum Switch {
+    /// Enabled.
+    On,
+    /// Disabled.
+    Off,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub(crate) enum DirectArg {
+    /// Next-event estimation (shadow rays); photons carry only bounced light.
+    Nee,
+    /// Photons straight from the lights carry the direct light too.
+    Photons,
+}
+
+#[derive(Args, Debug)]
+pub(crate) struct SceneArgs {
+    /// Scene: a .toml description, a .gltf/.glb (its own camera and lights) or a bare .obj (framed by a default camera).
+    pub(crate) scene: Option<PathBuf>,
+    /// Photon paths per pass.
+    #[arg(long, default_value_t = 200_000)]
+    pub(crate) photons: usize,
+    /// Initial search radius r0 in scene units (default: from scene size and pixel footprint); at most
+    /// the scene's size (the diagonal of its bounding box).
+    #[arg(long, value_parser = parse_f32)]
+    pub(crate) radius: Option<f32>,
+    /// Radius schedule exponent: r_k^2 = r0^2 * k^(alpha-1).
+    #[arg(long, default_value_t = simppm::ppm::DEFAULT_ALPHA)]
+    pub(crate) alpha: f32,
+    /// Seed of all random choices.
+    #[arg(long, default_value_t = 0)]
+    pub(crate) seed: u32,
+    /// Longest light path in bounces (scattering events between light and eye), in every integrator
+    /// (at most 1024).
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(0..=i64::from(MAX_DEPTH)))]
+    pub(crate) max_depth: u32,
+    /// Direct light in the photon mapper: next-event estimation at the query locations, or photons.
+    #[arg(long, value_enum, default_value_t = DirectArg::Nee)]
+    pub(crate) direct: DirectArg,
+    /// Light samples (shadow rays) per query location and pass with --direct nee.
+    #[arg(long, default_value_t = simppm::render::DEFAULT_LIGHT_SAMPLES)]
+    pub(crate) light_samples: u32,
+    /// Divide each query's photons by the part of its disk on its own surface (creases and edges found by short rays).
+    #[arg(long, value_enum, default_value_t = Switch::On)]
+    pub(crate) boundary_correction: Switch,
+    /// Gather caustic photons (light through mirrors and smooth glass) on rough metal and rough glass of
+    /// at least this roughness (0 to 1, as in MTL Pr and [[material]] tables), each weighted by the BSDF;
+    /// camera paths continue through every glossy surface. `off`: gather on none.
+    #[arg(long, value_parser = parse_glossy_gather, default_value = DEFAULT_GLOSSY_GATHER_TEXT)]
+    pub(crate) glossy_gather: GlossyGather,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub(crate) threads: Option<usize>,
+}
+
+/// Starts the worker threads and loads the scene (the built-in Cornell box
+/// when none is named), printing its warnings.
+pub(crate) fn load_scene(args: &SceneArgs) -> Result<Scene> {
+    if let Some(threads) = args.threads {
+        if threads == 0 {
+            bail!("--threads must be at least 1");
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build_global()
+            .context("cannot start the worker threads")?;
+    }
+    let scene = match &args.scene {
+        Some(path) => Scene::load(path)?,
+        None => Scene::default_scene()?,
+    };
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(scene)
+}
+
+/// The render settings of `args` for `scene`, with the checks that need the
+/// scene (a radius larger than the scene puts every photon in range of every
+/// query: the search would test every pair).
+pub(crate) fn settings(args: &SceneArgs, integrator: Integrator, scene: &Scene) -> Result<RenderSettings> {
+    if let Some(r) = args.radius {
+        check_radius(r, scene_size(scene), scene_name(args))?;
+    }
+    Ok(RenderSettings {
+        integrator,
+        photons: args.photons,
+        radius: args.radius,
+        alpha: args.alpha,
+        seed: args.seed,
+        max_depth: args.max_depth,
+        direct: match args.direct {
+            DirectArg::Nee => DirectLight::Nee,
+            DirectArg::Photons => DirectLight::Photons,
+        },
+        light_samples: args.light_samples,
+        boundary_correction: args.boundary_correction == Switch::On,
+        glossy_gather: args.glossy_gather.0,
+        ..RenderSettings::default()
+    })
+}
+
+fn scene_name(args: &SceneArgs) -> &Path {
+    args.scene
+        .as_deref()
+        .unwrap_or_else(|| Path::new("the built-in scene"))
+}
+
+/// The diagonal of the scene's bounding box: no two points of it are
+/// farther apart.
+fn scene_size(scene: &Scene) -> f64 {
+    f64::from((scene.bounds_max - scene.bounds_min).length())
+}
+
+/// `--radius r` within [`MAX_RADIUS`] and the scene's size `size`.
+fn check_radius(r: f32, size: f64, scene: &Path) -> Result<()> {
+    if !(r.is_finite() && r > 0.0) {
+        bail!("--radius must be a positive number of scene units, got {r}");
+    }
+    if r > MAX_RADIUS {
+        bail!(
+            "--radius {r:e} is too large: at most {MAX_RADIUS:e} scene units (beyond, its square and the \
+             density estimate's 1/(pi r^2) leave the range of 32-bit floats and the photons' light vanishes)"
+        );
+    }
+    if f64::from(r) > size {
+        bail!(
+            "--radius {r} is larger than the scene {} (its bounding box's diagonal is {size:.6}): every \
+             photon would be in range of every query; give at most {size:.6}",
+            scene.display()
+        );
+    }
+    Ok(())
+}
+
+/// `--glossy-gather`: a roughness, or `None` for `off`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct GlossyGather(Option<f32>);
+
+const DEFAULT_GLOSSY_GATHER_TEXT: &str = "0.3";
+const _: () = assert!(simppm::ppm::DEFAULT_GLOSSY_GATHER == 0.3);
+
+fn parse_glossy_gather(text: &str) -> std::result::Result<GlossyGather, String> {
+    if text.trim() == "off" {
+        return Ok(GlossyGather(None));
+    }
+    let v = parse_f32(text).map_err(|e| format!("{e} (a roughness from 0 to 1, or off)"))?;
+    if !(0.0..=1.0).contains(&v) {
+        return Err(format!("{text} is not a roughness from 0 to 1 (or off)"));
+    }
+    Ok(GlossyGather(Some(v)))
+}
+
+/// A 32-bit float option: a number beyond f32's range is an error saying so
+/// (instead of becoming infinity).
+pub(crate) fn parse_f32(text: &str) -> std::result::Result<f32, String> {
+    let v: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("{text:?} is not a number"))?;
+    if v.is_finite() && v.abs() > f64::from(f32::MAX) {
+        return Err(format!("{text} is beyond a 32-bit float's range (3.4e38)"));
+    }
+    Ok(v as f32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn radius_within_f32_squares_and_the_scene() {
+        let p = Path::new("s.toml");
+        assert!(check_radius(0.5, 2.0, p).is_ok());
+        assert!(check_radius(2.0, 2.0, p).is_ok());
+        let e = check_radius(2.5, 2.0, p)
+            .expect_err("larger than the scene")
+            .to_string();
+        assert!(e.contains("s.toml") && e.contains("larger than the scene"), "{e}");
+        let e = check_radius(3e38, 1e30, p)
+            .expect_err("beyond f32 squares")
+            .to_string();
+        assert!(e.contains("at most 1e15"), "{e}");
+        for bad in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+            assert!(check_radius(bad, 2.0, p).is_err(), "{bad}");
+        }
+    }
+}
