@@ -63,6 +63,16 @@ pub enum Error {
         /// The OBJ file.
         path: PathBuf,
     },
+    /// The scene has lights, but every one of them emits nothing, so the
+    /// image would be black as with none.
+    #[error(
+        "{scene}: no light: every light of the scene has zero power (an emission of 0, a light of \
+             intensity 0, an environment of scale 0 or an all-black map): the scene would be black"
+    )]
+    ZeroPowerLights {
+        /// The scene, as [`crate::Scene::source`] names it.
+        scene: String,
+    },
     /// An output path that cannot or must not be written (an input of the
     /// command, another output, a directory, an unwritable place, a file
     /// another live render is writing).

@@ -134,6 +134,13 @@ pub struct Renderer<'a> {
 impl<'a> Renderer<'a> {
     /// Checks the settings and prepares an empty film.
     pub fn new(scene: &'a Scene, settings: RenderSettings) -> Result<Self> {
+        // Lights that all emit nothing light nothing, as no light at all.
+        let power = scene.light_distribution.total();
+        if power.is_nan() || power <= 0.0 {
+            return Err(Error::ZeroPowerLights {
+                scene: scene.source.clone(),
+            });
+        }
         if !(settings.alpha > 0.0 && settings.alpha < 1.0) {
             return Err(Error::Settings(format!(
                 "--alpha must lie strictly between 0 and 1, got {}",

@@ -228,7 +228,8 @@ impl RenderState {
                 let c = |k: usize| i128::from_le_bytes(px[16 * k..16 * k + 16].try_into().unwrap_or([0; 16]));
                 [c(0), c(1), c(2)]
             })
-            .collect();
+            .collect::<Vec<_>>();
+        check_sums(&sums, width, passes).map_err(|m| bad(&m))?;
         Ok(Self {
             fingerprint,
             film: Film::from_parts(width, height, first, passes, sums)?,
@@ -246,6 +247,37 @@ impl RenderState {
     pub fn write(&self, path: &Path) -> Result<()> {
         crate::output::write_atomically(path, &self.to_bytes())
     }
+}
+
+/// The most one pass adds to a pixel channel's sum (a value at the film's
+/// clamp), as the film itself computes it.
+fn max_pass_sum() -> i128 {
+    let mut film = Film::new(1, 1, 1);
+    film.add_pass(&[[f32::MAX; 3]]);
+    film.sums()[0][0]
+}
+
+/// Whether `sums` can come from `passes` passes: each pass adds between 0
+/// and [`max_pass_sum`] to each channel (saturating), so a state of no
+/// passes holds only zeros (a crafted or corrupted one would add its light
+/// to the resumed render's: twice the image).
+fn check_sums(sums: &[[i128; 3]], width: u32, passes: u32) -> std::result::Result<(), String> {
+    let per_pass = max_pass_sum();
+    let most = per_pass.saturating_mul(i128::from(passes));
+    let Some(i) = sums.iter().position(|px| px.iter().any(|&c| c < 0 || c > most)) else {
+        return Ok(());
+    };
+    let w = width.max(1) as usize;
+    let (x, y) = (i % w, i / w);
+    Err(if passes == 0 {
+        format!("it holds no passes, yet its pixel at x {x} y {y} holds light: the sums are corrupt")
+    } else {
+        format!(
+            "its pixel at x {x} y {y} holds sums {:?} that {passes} pass(es) cannot give (each adds 0 to {per_pass}): \
+             the sums are corrupt",
+            sums[i]
+        )
+    })
 }
 
 /// Sums the states of disjoint, contiguous pass ranges into one. Mismatched
@@ -306,4 +338,40 @@ pub fn merge(states: &[(PathBuf, RenderState)]) -> Result<RenderState> {
         target_last_pass: Some(film.next_pass() - 1),
         film,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(passes: u32, sums: Vec<[i128; 3]>) -> Vec<u8> {
+        RenderState {
+            fingerprint: Fingerprint(vec![("scene".into(), "x".into())]),
+            film: Film::from_parts(2, 1, 1, passes, sums).expect("film"),
+            target_last_pass: None,
+        }
+        .to_bytes()
+    }
+
+    #[test]
+    fn sums_must_fit_the_pass_count() {
+        let p = Path::new("s.state");
+        let one = max_pass_sum();
+        assert!(one > 0);
+        assert!(RenderState::from_bytes(&state(0, vec![[0; 3]; 2]), p).is_ok());
+        assert!(RenderState::from_bytes(&state(1, vec![[one; 3], [0; 3]]), p).is_ok());
+        assert!(RenderState::from_bytes(&state(2, vec![[i128::MAX; 3], [1; 3]]), p).is_ok());
+        let e = RenderState::from_bytes(&state(0, vec![[0; 3], [0, 5, 0]]), p)
+            .expect_err("light in no passes")
+            .to_string();
+        assert!(
+            e.starts_with("s.state: ") && e.contains("no passes") && e.contains("x 1 y 0"),
+            "{e}"
+        );
+        let e = RenderState::from_bytes(&state(1, vec![[one + 1, 0, 0], [0; 3]]), p)
+            .expect_err("more than one pass gives")
+            .to_string();
+        assert!(e.contains("x 0 y 0") && e.contains("corrupt"), "{e}");
+        assert!(RenderState::from_bytes(&state(3, vec![[0; 3], [0, 0, -1]]), p).is_err());
+    }
 }

@@ -75,14 +75,10 @@ impl Interrupt {
         self.first.load(Ordering::SeqCst) != 0
     }
 
-    /// The exit status of a render stopped by a signal: 128 + the first
-    /// signal's number (130 for SIGINT, 143 for SIGTERM, 129 for SIGHUP);
-    /// `None` when none came.
+    /// The exit status of a render stopped by a signal, whichever it was:
+    /// 130 (as for Ctrl-C); `None` when none came.
     pub(crate) fn exit_code(&self) -> Option<i32> {
-        match self.first.load(Ordering::SeqCst) {
-            0 => None,
-            s => Some(128 + s),
-        }
+        self.requested().then_some(130)
     }
 }
 
