@@ -40,8 +40,9 @@ impl Interrupt {
             .spawn(move || {
                 let mut since: Option<Instant> = None;
                 for signal in signals.forever() {
-                    match since {
-                        None => {
+                    let elapsed = since.map(|t| t.elapsed());
+                    match respond(signal, elapsed, terminal) {
+                        Response::Stop => {
                             since = Some(Instant::now());
                             seen.store(signal, Ordering::SeqCst);
                             eprintln!(
@@ -54,15 +55,14 @@ impl Interrupt {
                                 }
                             );
                         }
-                        Some(t) if signal == SIGINT && terminal && t.elapsed() >= GRACE => {
+                        Response::Abandon => {
                             eprintln!(
                                 "simppm: Ctrl-C again: abandoning the final write; the image and state \
                                  hold the last periodic write (if any)"
                             );
                             std::process::exit(130);
                         }
-                        // A duplicate of the request: it is being honoured.
-                        Some(_) => {}
+                        Response::Ignore => {}
                     }
                 }
             })
@@ -82,11 +82,53 @@ impl Interrupt {
     }
 }
 
+/// What a signal does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Response {
+    /// The first: stop after this pass and write.
+    Stop,
+    /// A duplicate of the request being honoured: nothing.
+    Ignore,
+    /// An explicit second Ctrl-C: exit without the final write.
+    Abandon,
+}
+
+/// The response to `signal`, `since_first` after the first signal (`None`
+/// for the first), with a terminal on stdin or not.
+fn respond(signal: i32, since_first: Option<Duration>, terminal: bool) -> Response {
+    match since_first {
+        None => Response::Stop,
+        Some(t) if signal == SIGINT && terminal && t >= GRACE => Response::Abandon,
+        Some(_) => Response::Ignore,
+    }
+}
+
 fn name(signal: i32) -> &'static str {
     match signal {
         SIGINT => "SIGINT (Ctrl-C)",
         SIGTERM => "SIGTERM",
         SIGHUP => "SIGHUP",
         _ => "a signal",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_a_late_second_ctrl_c_from_a_terminal_abandons_the_write() {
+        let late = Some(GRACE + Duration::from_millis(1));
+        let soon = Some(Duration::from_millis(5));
+        for s in [SIGINT, SIGTERM, SIGHUP] {
+            assert_eq!(respond(s, None, true), Response::Stop);
+            assert_eq!(respond(s, None, false), Response::Stop);
+            assert_eq!(respond(s, soon, true), Response::Ignore);
+        }
+        assert_eq!(respond(SIGINT, late, true), Response::Abandon);
+        // Duplicates from wrappers and batch systems, however late.
+        assert_eq!(respond(SIGINT, late, false), Response::Ignore);
+        assert_eq!(respond(SIGTERM, late, true), Response::Ignore);
+        assert_eq!(respond(SIGHUP, late, true), Response::Ignore);
     }
 }
