@@ -386,7 +386,7 @@ fn every_file_a_gltf_names_is_an_input() {
     }
     let inputs: Vec<(&str, &Path)> = scene.files.iter().map(|f| ("scene file", f.as_path())).collect();
     let png = dir.path().join("render.png");
-    let e = simppm::output::check_outputs(&[("PNG preview", &png)], &inputs)
+    let e = simppm::io::output::check_outputs(&[("PNG preview", &png)], &inputs)
         .err()
         .map(|e| e.to_string())
         .unwrap_or_default();
