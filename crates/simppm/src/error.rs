@@ -17,6 +17,15 @@ pub enum Error {
         /// What the OS said.
         cause: std::io::Error,
     },
+    /// An input file that must not be read: not a regular file (a
+    /// directory, FIFO, device or socket), or larger than its format may be.
+    #[error("{path}: {message}")]
+    Input {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// The TOML scene description is malformed or has invalid values.
     #[error("{path}: {message}")]
     SceneDescription {

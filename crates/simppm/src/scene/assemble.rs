@@ -116,14 +116,14 @@ impl Scene {
         }
         if degenerate > 0 {
             warnings.push(format!(
-                "{}: dropped {degenerate} degenerate triangle(s) (zero area)",
+                "{}: dropped {degenerate} degenerate triangle(s): zero area, or an area beyond a 32-bit float's range (coordinates so far apart that their products overflow)",
                 mesh.path.display()
             ));
         }
         if triangles.is_empty() {
             return Err(Error::Geometry {
                 path: mesh.path.clone(),
-                message: "no triangles with non-zero area: nothing to render".into(),
+                message: "no triangle has a finite, non-zero area (each has zero area, or coordinates so far apart that their products overflow a 32-bit float): nothing to render".into(),
             });
         }
 

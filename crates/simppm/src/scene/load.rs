@@ -3,9 +3,10 @@
 //! of the scenes built into the binary.
 
 use crate::error::{Error, Result};
+use crate::io::input::{read_file, MAX_TOML_BYTES};
 use crate::scene::description::{CameraDescription, LightDescription, RawMesh, SceneDescription};
 use crate::scene::digest::{fnv1a, FNV_OFFSET};
-use crate::scene::environment_map::read_environment;
+use crate::scene::environment_map::{read_environment, reduce_rotation};
 use crate::scene::limits::MAX_RESOLUTION;
 use crate::scene::materials::apply_material;
 use crate::scene::obj::{load_obj_file, parse_obj};
@@ -44,11 +45,24 @@ impl Scene {
     pub fn load(path: &Path) -> Result<Self> {
         let is_toml = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml"));
         if is_toml {
-            let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+            let bytes = read_file(path, "scene file", MAX_TOML_BYTES)?;
+            let text = String::from_utf8(bytes).map_err(|e| Error::SceneDescription {
+                path: path.to_owned(),
+                message: format!(
+                    "not UTF-8 text (byte {}): is it a TOML file?",
+                    e.utf8_error().valid_up_to()
+                ),
+            })?;
             let desc: SceneDescription = toml::from_str(&text).map_err(|e| Error::SceneDescription {
                 path: path.to_owned(),
                 message: e.to_string(),
             })?;
+            if desc.obj.as_os_str().is_empty() {
+                return Err(Error::SceneDescription {
+                    path: path.to_owned(),
+                    message: "obj is an empty path: name the OBJ or glTF file".into(),
+                });
+            }
             let obj = path.parent().unwrap_or(Path::new(".")).join(&desc.obj);
             let (mut mesh, gltf) = if is_gltf(&obj) {
                 let (mesh, camera, lights) = load_gltf_file(&obj)?;
@@ -65,6 +79,13 @@ impl Scene {
                 desc.light.splice(0..0, gltf_lights);
             }
             let dir = path.parent().unwrap_or(Path::new("."));
+            // A turn is a turn: reduced here, in f64, before the map's
+            // azimuths (f32) are offset by it.
+            if let Some(e) = &mut desc.environment {
+                e.rotation_deg = e
+                    .rotation_deg
+                    .map(|r| if r.is_finite() { reduce_rotation(r) } else { r });
+            }
             let (env, env_hash) = match &desc.environment {
                 Some(e) => {
                     let (pixels, w, h, file, hash) = read_environment(e, dir, path)?;

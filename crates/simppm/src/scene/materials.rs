@@ -111,7 +111,7 @@ pub(crate) fn convert_material(
             text.trim()
                 .parse::<f32>()
                 .ok()
-                .filter(|r| r.is_finite() && *r >= 0.0)
+                .filter(|r| (0.0..=1.0).contains(r))
                 .ok_or_else(|| Error::Mtl {
                     path: path.to_owned(),
                     message: format!(
@@ -122,14 +122,14 @@ pub(crate) fn convert_material(
         ),
         None => None,
     };
-    let alpha_pr = pr.map(|r| r.min(1.0) * r.min(1.0));
+    let alpha_pr = pr.map(|r| r * r);
     // `Pm` ≥ ½ (the PBR extension's metallic): a metal of the colour `Kd`.
     let metallic = match m.unknown_param.get("Pm") {
         Some(text) => {
             text.trim()
                 .parse::<f32>()
                 .ok()
-                .filter(|v| v.is_finite())
+                .filter(|v| (0.0..=1.0).contains(v))
                 .ok_or_else(|| Error::Mtl {
                     path: path.to_owned(),
                     message: format!(
@@ -147,6 +147,27 @@ pub(crate) fn convert_material(
     } else {
         surface
     };
+    if let Some(ns) = m.shininess.filter(|n| !(n.is_finite() && *n >= 0.0)) {
+        return Err(Error::Mtl {
+            path: path.to_owned(),
+            message: format!(
+                "material '{}': Ns must be a non-negative number, got {ns}",
+                m.name
+            ),
+        });
+    }
+    if let Some(d) = m.dissolve.filter(|d| !(0.0..=1.0).contains(d)) {
+        return Err(Error::Mtl {
+            path: path.to_owned(),
+            message: format!("material '{}': d must be a number from 0 to 1, got {d}", m.name),
+        });
+    }
+    if let Some(ni) = m.optical_density.filter(|n| !n.is_finite()) {
+        return Err(Error::Mtl {
+            path: path.to_owned(),
+            message: format!("material '{}': Ni must be a finite number, got {ni}", m.name),
+        });
+    }
     let has_ks = m.specular.is_some_and(|s| s.iter().any(|&c| c > 0.0));
     let ggx = |alpha: f32| crate::materials::microfacet::Ggx {
         alpha: alpha.max(crate::materials::microfacet::MIN_ALPHA),

@@ -1,7 +1,10 @@
-//! Wavefront OBJ and MTL files: read, checked ([`crate::scene::wavefront`]),
-//! parsed by `tobj`, and their diffuse textures decoded.
+//! Wavefront OBJ and MTL files: read ([`crate::io::input::read_file`]:
+//! regular files of bounded size), checked ([`crate::scene::wavefront`]),
+//! parsed by `tobj`, and their diffuse textures decoded. Every texture file
+//! an MTL names is one of the scene's files, decoded or not.
 
 use crate::error::{Error, Result};
+use crate::io::input::{read_file, MAX_IMAGE_BYTES, MAX_MTL_BYTES, MAX_OBJ_BYTES};
 use crate::scene::description::RawMesh;
 use crate::scene::digest::{fnv1a, FNV_OFFSET};
 use crate::scene::texture::{check_reflectance_texture, Texture, Wrap};
@@ -18,14 +21,21 @@ fn load_options() -> tobj::LoadOptions {
     }
 }
 
+/// The file a texture statement of an MTL names: relative to the OBJ's
+/// directory `dir`, backslashes read as slashes.
+fn map_file(dir: &Path, file: &str) -> PathBuf {
+    dir.join(file.replace('\\', "/"))
+}
+
 pub(crate) fn load_obj_file(path: &Path) -> Result<RawMesh> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = read_file(path, "OBJ mesh", MAX_OBJ_BYTES)?;
     let dir = path.parent().unwrap_or(Path::new(".")).to_owned();
     let mut mesh = parse_obj(&bytes, path, |mtl| {
         let full = dir.join(mtl);
-        match std::fs::read(&full) {
+        match read_file(&full, "material library", MAX_MTL_BYTES) {
             Ok(b) => Ok((full, b)),
-            Err(e) => Err(format!("{}: {e}", full.display())),
+            // The error names the file.
+            Err(e) => Err(e.to_string()),
         }
     })?;
     load_mtl_textures(&mut mesh, &dir)?;
@@ -56,14 +66,14 @@ fn load_mtl_textures(mesh: &mut RawMesh, dir: &Path) -> Result<()> {
                 map.ignored.join(", ")
             ));
         }
-        let file = dir.join(map.file.replace('\\', "/"));
+        let file = map_file(dir, &map.file);
         let key = (file.clone(), map.clamp, map.scale, map.offset);
         let index = match seen.iter().position(|k| *k == key) {
             Some(k) => k,
             None => {
-                let bytes = std::fs::read(&file).map_err(|e| Error::Mtl {
+                let bytes = read_file(&file, "texture", MAX_IMAGE_BYTES).map_err(|e| Error::Mtl {
                     path: mesh.path.clone(),
-                    message: format!("material '{}': map_Kd {}: {e}", m.name, file.display()),
+                    message: format!("material '{}': map_Kd {e}", m.name),
                 })?;
                 mesh.hash = fnv1a(mesh.hash, &bytes);
                 let mut t = Texture::decode(&file, &bytes)?;
@@ -88,13 +98,17 @@ fn load_mtl_textures(mesh: &mut RawMesh, dir: &Path) -> Result<()> {
 
 /// Parses OBJ bytes (checked first by [`wavefront`]) with the material
 /// libraries `read_mtl` finds for each `mtllib` name (the path to report and
-/// the bytes, or a message).
+/// the bytes, or a message). The mesh's `files` are the OBJ, its material
+/// libraries and every texture file they name (relative to the OBJ's
+/// directory), whether the renderer reads it or not: no output may
+/// replace any of them.
 pub(crate) fn parse_obj(
     bytes: &[u8],
     path: &Path,
     read_mtl: impl Fn(&Path) -> std::result::Result<(PathBuf, Vec<u8>), String>,
 ) -> Result<RawMesh> {
     let hash = std::cell::Cell::new(fnv1a(FNV_OFFSET, bytes));
+    let dir = path.parent().unwrap_or(Path::new("."));
     let checked = wavefront::check_obj(bytes, path)?;
     let mtl_error: std::cell::RefCell<Option<String>> = Default::default();
     let files = std::cell::RefCell::new(vec![path.to_owned()]);
@@ -111,8 +125,18 @@ pub(crate) fn parse_obj(
         files.borrow_mut().push(full.clone());
         hash.set(fnv1a(hash.get(), &b));
         match wavefront::check_mtl(&b) {
-            Ok(text) => tobj::load_mtl_buf(&mut BufReader::new(text.as_bytes()))
-                .or_else(|e| fail(format!("{}: {e}", full.display()))),
+            Ok(checked) => {
+                // Every texture it names, read or not, is an input.
+                let mut files = files.borrow_mut();
+                for map in &checked.maps {
+                    let file = map_file(dir, map);
+                    if !files.contains(&file) {
+                        files.push(file);
+                    }
+                }
+                tobj::load_mtl_buf(&mut BufReader::new(checked.text.as_bytes()))
+                    .or_else(|e| fail(format!("{}: {e}", full.display())))
+            }
             Err(message) => fail(format!("{}: {message}", full.display())),
         }
     })

@@ -127,20 +127,25 @@ impl Texture {
     /// EXR by its extension; other formats are recognised by content):
     /// 8- and 16-bit images are taken as sRGB, floating-point ones as
     /// linear. Alpha is dropped. Texels must be finite and non-negative.
+    /// The declared size is checked before decoding: at most
+    /// [`crate::io::input::MAX_PIXELS`] texels, the decoder's memory
+    /// bounded by that size (not by the `image` crate's 512 MiB default).
     pub fn decode(path: &Path, bytes: &[u8]) -> Result<Self> {
         let is_exr = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr"));
         let (width, height, texels) = if is_exr {
-            let (w, h, px) = crate::io::image::read_exr(path)?;
+            let (w, h, px) = crate::io::image::decode_exr(path, bytes)?;
             (
                 w as usize,
                 h as usize,
                 px.into_iter().map(Vec3::from).collect::<Vec<_>>(),
             )
         } else {
-            let image = image::load_from_memory(bytes).map_err(|e| Error::Image {
-                path: path.to_owned(),
-                message: format!("cannot read it as a texture (PNG, JPEG, Radiance HDR or EXR): {e}"),
-            })?;
+            let image = crate::io::input::decode_image(
+                path,
+                "texture (PNG, JPEG, Radiance HDR or EXR)",
+                bytes,
+                None,
+            )?;
             use image::ColorType as C;
             if matches!(image.color(), C::L8 | C::La8 | C::Rgb8 | C::Rgba8) {
                 let rgb = image.to_rgb8();

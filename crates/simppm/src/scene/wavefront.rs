@@ -306,11 +306,24 @@ pub(crate) fn check_obj<'a>(bytes: &'a [u8], path: &Path) -> Result<CheckedObj<'
     })
 }
 
-/// Checks an MTL file's bytes; the text for `tobj`, or a message that
-/// starts with the line.
-pub(crate) fn check_mtl(bytes: &[u8]) -> std::result::Result<Cow<'_, str>, String> {
+/// What [`check_mtl`] found.
+#[derive(Debug)]
+pub(crate) struct CheckedMtl<'a> {
+    /// The text for `tobj`.
+    pub text: Cow<'a, str>,
+    /// The file of every texture statement (`map_*`, `bump`, `disp`,
+    /// `decal`, `refl`, `norm`), read or ignored by the renderer, as
+    /// written (relative to the OBJ's directory), in order, repeats
+    /// included: inputs of the scene that no output may replace.
+    pub maps: Vec<String>,
+}
+
+/// Checks an MTL file's bytes; the text for `tobj` and the texture files it
+/// names, or a message that starts with the line.
+pub(crate) fn check_mtl(bytes: &[u8]) -> std::result::Result<CheckedMtl<'_>, String> {
     let text = decode(bytes, "MTL")?;
-    for_each_line(text, |n, line, editor| {
+    let mut maps = Vec::new();
+    let text = for_each_line(text, |n, line, editor| {
         let mut words = line.split_whitespace();
         let keyword = words.next();
         let at = |what: String| format!("line {n}: {what}");
@@ -360,19 +373,32 @@ pub(crate) fn check_mtl(bytes: &[u8]) -> std::result::Result<Cow<'_, str>, Strin
             Some("newmtl") if words.next().is_none() => {
                 return Err(at("newmtl without a material name".into()));
             }
-            Some(key) if is_map(key) && words.next().is_none() => {
-                return Err(at(format!("{key} without a file name")));
+            Some(key) if is_map(key) => {
+                if words.next().is_none() {
+                    return Err(at(format!("{key} without a file name")));
+                }
+                let rest = &line.trim_start()[key.len()..];
+                // The file after the options; past options this reader does
+                // not know (a statement the renderer ignores), the last word.
+                let file = match parse_map(rest) {
+                    Ok(m) => m.file,
+                    Err(_) => rest.split_whitespace().last().unwrap_or_default().to_string(),
+                };
+                maps.push(file);
             }
             _ => {}
         }
         editor.keep(line);
         Ok(())
-    })
+    })?;
+    Ok(CheckedMtl { text, maps })
 }
 
-/// Whether an MTL keyword names a texture file.
+/// Whether an MTL keyword names a texture file (any case: `map_Kd`,
+/// `map_Bump`, `MAP_KS`, `bump`, `disp`, `decal`, `refl`, `norm`).
 fn is_map(key: &str) -> bool {
-    key.starts_with("map_") || matches!(key, "bump" | "disp" | "decal" | "refl")
+    let key = key.to_ascii_lowercase();
+    key.starts_with("map_") || matches!(key.as_str(), "bump" | "disp" | "decal" | "refl" | "norm")
 }
 
 /// A texture statement of an MTL file (`map_Kd [options] file`), read.
@@ -514,7 +540,7 @@ mod tests {
         let checked = obj(&text).expect("accepted");
         assert!(checked.text.starts_with("v 0 0 0\n"));
         let mtl = check_mtl("\u{feff}newmtl a\nKd 1 1 1\n".as_bytes()).expect("accepted");
-        assert!(mtl.starts_with("newmtl a\n"));
+        assert!(mtl.text.starts_with("newmtl a\n"));
     }
 
     #[test]
@@ -595,7 +621,7 @@ mod tests {
     #[test]
     fn mtl_colours_of_one_number_become_three_and_bad_values_name_their_line() {
         let fixed = check_mtl(b"newmtl a\nKd 0.5\nKe 1 2 3\n").expect("accepted");
-        assert_eq!(fixed, "newmtl a\nKd 0.5 0.5 0.5\nKe 1 2 3\n");
+        assert_eq!(fixed.text, "newmtl a\nKd 0.5 0.5 0.5\nKe 1 2 3\n");
         for (text, want) in [
             (
                 "newmtl a\nKd 1 2\n",
@@ -611,6 +637,35 @@ mod tests {
             let e = check_mtl(text.as_bytes()).err().unwrap_or_default();
             assert!(e.contains(want), "{text:?}: {e}");
         }
+    }
+
+    #[test]
+    fn every_texture_statement_names_its_file_read_or_ignored() {
+        let text = "newmtl a\nmap_Kd -s 2 2 wood grain.png\nmap_Ks spec.png\nmap_Bump -bm 0.5 b.png\n\
+                    bump b2.png\nMAP_KA ka.png\nmap_d d.png\nmap_Ns ns.png\ndisp -mm 0 1 h.png\n\
+                    decal dc.png\nrefl -type cube_top top.png\nrefl -type cube_bottom bottom.png\n\
+                    norm n.png\nmap_Pr rough.png\nmap_Ke -weird 3 e.png\nKd 1 1 1\n";
+        let m = check_mtl(text.as_bytes()).expect("accepted");
+        assert_eq!(
+            m.maps,
+            [
+                "wood grain.png",
+                "spec.png",
+                "b.png",
+                "b2.png",
+                "ka.png",
+                "d.png",
+                "ns.png",
+                "h.png",
+                "dc.png",
+                "top.png",
+                "bottom.png",
+                "n.png",
+                "rough.png",
+                "e.png"
+            ]
+        );
+        assert!(check_mtl(b"newmtl a\nKd 1 1 1\n").expect("plain").maps.is_empty());
     }
 
     #[test]
