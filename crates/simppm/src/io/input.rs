@@ -275,4 +275,30 @@ mod tests {
             decode_image(p, "environment map", header, Some(image::ImageFormat::Hdr)).expect_err("too large");
         assert!(e.to_string().contains("100000x100000 pixels"), "{e}");
     }
+
+    /// A Radiance HDR map whose float pixels take more than the `image`
+    /// crate's default 512 MiB (8192 x 5600 x 12 bytes = 525 MiB) decodes.
+    #[test]
+    fn an_hdr_map_beyond_the_image_crates_default_limit_decodes() {
+        let (w, h) = (8192u32, 5600u32);
+        let row = vec![image::Rgb([0.25f32, 0.5, 1.0]); w as usize];
+        let mut hdr = Vec::new();
+        {
+            let enc = image::codecs::hdr::HdrEncoder::new(&mut hdr);
+            let pixels: Vec<image::Rgb<f32>> = row.iter().copied().cycle().take((w * h) as usize).collect();
+            enc.encode(&pixels, w as usize, h as usize).expect("encode");
+        }
+        assert!(
+            image::load_from_memory_with_format(&hdr, image::ImageFormat::Hdr).is_err(),
+            "the crate's default refuses it"
+        );
+        let image = decode_image(
+            Path::new("sky.hdr"),
+            "Radiance HDR image",
+            &hdr,
+            Some(image::ImageFormat::Hdr),
+        )
+        .expect("decodes");
+        assert_eq!((image.width(), image.height()), (w, h));
+    }
 }
