@@ -421,3 +421,60 @@ fn messages_name_the_problem_once() {
     refused(&out, &["the name is only an extension"]);
     assert!(!p.join("o.exr").exists() && !p.join(".exr").exists());
 }
+
+/// An output path that holds a FIFO is refused before the render, by
+/// `--out`, `--state`, `--error-map` and `dump-pass --out` alike, and the
+/// FIFO stays a FIFO; a symbolic link to a regular file is written through
+/// (the link stays a link); a dangling one is refused. (`/dev/null` is
+/// checked in `io::output`'s unit tests, which never write to it.)
+#[cfg(unix)]
+#[test]
+fn outputs_replace_only_regular_files_and_write_through_links_to_them() {
+    use std::os::unix::fs::FileTypeExt;
+    let d = scene();
+    let p = d.path();
+    let mkfifo = |name: &str| {
+        let made = Command::new("mkfifo").arg(p.join(name)).status().expect("mkfifo");
+        assert!(made.success());
+    };
+    mkfifo("f.state");
+    mkfifo("f.exr");
+    let out = simppm(
+        &[&BASE[..], &["--out", "o.exr", "--state", "f.state"]].concat(),
+        p,
+    );
+    refused(
+        &out,
+        &["f.state: the state is a FIFO (named pipe), not a regular file"],
+    );
+    let out = simppm(&[&BASE[..], &["--out", "f.exr"]].concat(), p);
+    refused(&out, &["f.exr", "is a FIFO"]);
+    let out = simppm(&["dump-pass", "s.toml", "--out", "f.state"], p);
+    refused(&out, &["f.state", "is a FIFO"]);
+    assert!(!p.join("o.exr").exists(), "the render ran");
+    // A real render through links: the image and its state.
+    std::fs::create_dir(p.join("real")).expect("mkdir");
+    for name in ["r.exr", "r.png", "r.state"] {
+        std::fs::write(p.join("real").join(name), b"old").expect("write");
+        std::os::unix::fs::symlink(Path::new("real").join(name), p.join(name)).expect("symlink");
+    }
+    let out = simppm(&[&BASE[..], &["--out", "r.exr"]].concat(), p);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for name in ["r.exr", "r.png", "r.state"] {
+        let link = std::fs::symlink_metadata(p.join(name)).expect("link");
+        assert!(link.file_type().is_symlink(), "{name} is no longer a link");
+        assert_ne!(bytes(&p.join("real"), name), b"old", "{name} not written through");
+    }
+    simppm::film::state::RenderState::read(&p.join("r.state")).expect("a state through the link");
+    // compare --error-map into a FIFO and through a dangling link.
+    let out = simppm(&["compare", "r.exr", "r.exr", "--error-map", "f.exr"], p);
+    refused(&out, &["f.exr", "is a FIFO"]);
+    std::os::unix::fs::symlink("nowhere.png", p.join("e.png")).expect("symlink");
+    let out = simppm(&["compare", "r.exr", "r.exr", "--error-map", "e.png"], p);
+    refused(&out, &["e.png", "dangling symbolic link"]);
+    assert!(!p.join("nowhere.png").exists());
+    for name in ["f.state", "f.exr"] {
+        let meta = std::fs::symlink_metadata(p.join(name)).expect("still there");
+        assert!(meta.file_type().is_fifo(), "{name} was replaced");
+    }
+}

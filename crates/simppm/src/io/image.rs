@@ -1,5 +1,5 @@
 //! Image files: linear float EXR (written and read back) and the 8-bit sRGB
-//! PNG preview, each written through [`write_with`] (a temporary name
+//! PNG preview, each written through `write_with` (a temporary name
 //! beside the target, renamed over it: only a regular file is replaced).
 
 use crate::error::{Error as SimError, Result};

@@ -4,7 +4,7 @@
 //! for its format before reading a byte, and reads at most one byte more
 //! than the cap (a file that grows while it is read is bounded too).
 //!
-//! Decoded images are bounded by their declared size ([`check_pixels`])
+//! Decoded images are bounded by their declared size (`check_pixels`)
 //! before any pixel is decoded.
 
 use crate::error::{Error, Result};

@@ -7,7 +7,7 @@
 //! replaces whatever is there: only a regular file (or nothing) may be.
 //! What is at an output's path decides ([`output_target`]), checked up
 //! front by [`check_outputs`] (before an hour of rendering) and again by
-//! every write ([`write_with`], [`replace`], the image writers):
+//! every write (`write_with`, `replace`, the image writers):
 //! - nothing, or a regular file: written there;
 //! - a symbolic link to a regular file: written *through* it: the new file
 //!   goes beside the link's target and is renamed over the target, so the
