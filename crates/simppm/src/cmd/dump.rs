@@ -34,7 +34,7 @@ pub(crate) fn dump_pass(args: DumpArgs) -> Result<()> {
     let _lock = OutputLock::acquire("dump", &args.out)?;
     let renderer = Renderer::new(&scene, settings(&args.scene, Integrator::Ppm, &scene)?)?;
     let dump = renderer.pass_inputs(args.pass);
-    dump.write(&args.out)?;
+    simppm::io::output::write_atomically(&args.out, &dump.to_bytes())?;
     eprintln!(
         "wrote {}: pass {}, radius {}, {} queries, {} photons",
         args.out.display(),

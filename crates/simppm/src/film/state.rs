@@ -239,7 +239,7 @@ impl RenderState {
 
     /// Reads a state file.
     pub fn read(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let bytes = crate::io::input::read_file(path, "render state", crate::io::input::MAX_STATE_BYTES)?;
         Self::from_bytes(&bytes, path)
     }
 
