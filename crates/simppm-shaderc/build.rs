@@ -1,12 +1,19 @@
-//! Adds the static glslang and SPIRV-Tools archives that Debian's
-//! `libshaderc_combined.a` lacks (see the crate documentation).
+//! Completes the static shaderc that the workspace links, and stops the
+//! build naming the packages to install when it is not there.
 //!
-//! - `SHADERC_LIB_DIR` or `VULKAN_SDK` set: `shaderc-sys` links the
-//!   complete library found there; nothing is added.
-//! - Otherwise, on Linux, the archives are looked for where `shaderc-sys`
-//!   looks for shaderc (`/usr/lib/<arch>-linux-gnu`, else `/usr/lib64`, else
-//!   `/usr/lib`); if any is missing the build stops with the packages to
-//!   install.
+//! `.cargo/config.toml` overrides `shaderc-sys`'s build script on Linux: it
+//! links `libshaderc_combined.a` from `/usr/lib/<arch>-linux-gnu` and never
+//! falls back to building shaderc from source (which needs cmake). This
+//! script, which cargo runs before anything that links shaderc:
+//!
+//! - `SHADERC_LIB_DIR` or `VULKAN_SDK` set: puts that directory (the SDK's
+//!   `lib/`) on the link path, where a complete `libshaderc_combined.a`
+//!   must be; nothing else is added.
+//! - Otherwise, on Linux: checks that `libshaderc_combined.a` and the glslang
+//!   and SPIRV-Tools archives Debian's copy lacks are in
+//!   `/usr/lib/<arch>-linux-gnu` (else `/usr/lib64`, else `/usr/lib`), and
+//!   links the latter; if any is missing, the build stops with the packages
+//!   to install.
 //!
 //! They are linked whole (`+whole-archive`, unbundled): rustc puts a
 //! crate's native libraries right after its own rlib, which is before
@@ -32,7 +39,14 @@ const ARCHIVES: [&str; 8] = [
 fn main() {
     println!("cargo:rerun-if-env-changed=SHADERC_LIB_DIR");
     println!("cargo:rerun-if-env-changed=VULKAN_SDK");
-    if std::env::var_os("SHADERC_LIB_DIR").is_some() || std::env::var_os("VULKAN_SDK").is_some() {
+    let own = std::env::var_os("SHADERC_LIB_DIR")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("VULKAN_SDK").map(|sdk| PathBuf::from(sdk).join("lib")));
+    if let Some(dir) = own {
+        if !archive(&dir, "shaderc_combined").exists() {
+            stop(&[archive(&dir, "shaderc_combined").display().to_string()]);
+        }
+        println!("cargo:rustc-link-search=native={}", dir.display());
         return;
     }
     if std::env::var("CARGO_CFG_TARGET_OS").as_deref() != Ok("linux") {
@@ -58,20 +72,27 @@ fn main() {
         .map(|a| archive(&dir, a).display().to_string())
         .collect();
     if !missing.is_empty() {
-        panic!(
-            "\n\nsimppm compiles its GLSL kernels with shaderc and links it statically with glslang and \
-             SPIRV-Tools, but these are missing:\n  {}\nOn Debian or Ubuntu install them with\n  \
-             sudo apt-get install libshaderc-dev glslang-dev spirv-tools\n(./scripts/ensure-toolchain.sh \
-             installs everything simppm needs), or set SHADERC_LIB_DIR to a directory holding a complete \
-             libshaderc_combined.a (the Vulkan SDK's, with VULKAN_SDK, works too).\n\n",
-            missing.join("\n  ")
-        );
+        stop(&missing);
     }
     println!("cargo:rustc-link-search=native={}", dir.display());
     for a in ARCHIVES {
         println!("cargo:rerun-if-changed={}", archive(&dir, a).display());
         println!("cargo:rustc-link-lib=static:+whole-archive,-bundle={a}");
     }
+}
+
+/// Ends the build with the missing archives and the packages that hold them.
+fn stop(missing: &[String]) -> ! {
+    eprintln!(
+        "\n\nsimppm compiles its GLSL kernels with shaderc, linked statically with glslang and \
+         SPIRV-Tools, but these are missing:\n  {}\n\nOn Debian or Ubuntu install them with\n  \
+         sudo apt-get install build-essential libshaderc-dev glslang-dev spirv-tools\n\
+         (./scripts/ensure-toolchain.sh installs everything simppm needs, the Vulkan loader and \
+         Mesa's lavapipe driver included), or set SHADERC_LIB_DIR to a directory holding a \
+         complete libshaderc_combined.a (VULKAN_SDK to a Vulkan SDK works too).\n",
+        missing.join("\n  ")
+    );
+    std::process::exit(1);
 }
 
 fn archive(dir: &Path, name: &str) -> PathBuf {

@@ -113,7 +113,7 @@ pub fn search_observed<B: Backend>(
 
 /// [`search`] for glossy query locations: query `i` weighs each photon in
 /// range by its BSDF `lobes[i]` in the leaves ([`simppm_search::lobe`]:
-/// the radiance kernel's [`mode::WEIGHTED`]), the sums those of
+/// the radiance kernel's [`simppm_search::twins::bfs::mode::WEIGHTED`]), the sums those of
 /// [`simppm_search::weighted_radiance`] with [`Lobe::weight`]. The lobe
 /// records ([`simppm_search::lobe::WORDS`] words a query) stay on the
 /// device for the whole search, outside the memory budget's frontiers

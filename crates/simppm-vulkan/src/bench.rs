@@ -1,6 +1,7 @@
-//! Kernel throughput measurement, shared by `simppm bench-kernels` and the
-//! criterion benchmarks: each driver at a size, median wall time of repeated
-//! runs (submission and wait included), the bytes the algorithm must read
+//! Kernel throughput measurement for `simppm bench-kernels` (the criterion
+//! benchmarks in `benches/kernels.rs` time the drivers directly): each
+//! driver at a size, median wall time of repeated runs (submission and wait
+//! included), the bytes the algorithm must read
 //! and write, and `vkCmdCopyBuffer` of the same bytes on the same device as
 //! the bandwidth ceiling.
 
