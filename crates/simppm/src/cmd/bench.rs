@@ -10,15 +10,7 @@ use std::path::Path;
 
 pub(crate) fn bench_quality(args: BenchQualityArgs) -> Result<()> {
     use simppm::bench_quality::{curve, markdown, reference, svg_plot, Config};
-    if let Some(threads) = args.threads {
-        if threads == 0 {
-            bail!("--threads must be at least 1");
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build_global()
-            .context("cannot start the worker threads")?;
-    }
+    crate::cmd::scene_args::start_threads(args.threads)?;
     let configs = args
         .configs
         .iter()

@@ -71,10 +71,9 @@ pub(crate) struct SceneArgs {
     pub(crate) threads: Option<usize>,
 }
 
-/// Starts the worker threads and loads the scene (the built-in Cornell box
-/// when none is named), printing its warnings.
-pub(crate) fn load_scene(args: &SceneArgs) -> Result<Scene> {
-    if let Some(threads) = args.threads {
+/// Starts `threads` worker threads (all cores when `None`).
+pub(crate) fn start_threads(threads: Option<usize>) -> Result<()> {
+    if let Some(threads) = threads {
         if threads == 0 {
             bail!("--threads must be at least 1");
         }
@@ -83,6 +82,13 @@ pub(crate) fn load_scene(args: &SceneArgs) -> Result<Scene> {
             .build_global()
             .context("cannot start the worker threads")?;
     }
+    Ok(())
+}
+
+/// Starts the worker threads and loads the scene (the built-in Cornell box
+/// when none is named), printing its warnings.
+pub(crate) fn load_scene(args: &SceneArgs) -> Result<Scene> {
+    start_threads(args.threads)?;
     let scene = match &args.scene {
         Some(path) => Scene::load(path)?,
         None => Scene::default_scene()?,
