@@ -791,3 +791,76 @@ fn drivers_refuse_arguments_they_cannot_take() {
     invalid(boxes.run(&ctx, &points, &flags, 2, 6, 2).map(drop), "stride");
     assert_no_validation_messages(&ctx);
 }
+
+/// A dispatch whose buffers, push words or ranges do not match its kernel's
+/// table row is refused with [`simppm_vulkan::Error::Arguments`] naming the
+/// kernel, what was miscounted and both counts, before anything is recorded.
+#[test]
+fn dispatches_with_the_wrong_argument_counts_are_refused() {
+    let ctx = context();
+    let kernel = kernels::build(&ctx, "scan_reduce").expect("pipeline");
+    let n = 4 * SCAN_WORKGROUP;
+    let input = Buffer::from_slice(&ctx, "arguments input", &vec![1u32; n as usize]).expect("upload");
+    let partials = Buffer::new(&ctx, "arguments partials", 16).expect("buffer");
+    let groups = grid(n / SCAN_WORKGROUP, ctx.info().max_workgroup_count[0]);
+    let bindings = kernel.info.bindings as usize;
+    let words = kernel.info.push_constant_words as usize;
+    assert_eq!(
+        (bindings, words),
+        (2, 4),
+        "the table row this test was written against"
+    );
+    let refused = |buffers: Vec<&Buffer>, push: Vec<u32>, ranges: Option<Vec<(u64, u64)>>| {
+        let d = Dispatch {
+            kernel: &kernel,
+            buffers,
+            push,
+            groups,
+            ranges,
+        };
+        match simppm_vulkan::run(&ctx, &[d]) {
+            Err(simppm_vulkan::Error::Arguments {
+                kernel,
+                what,
+                expected,
+                got,
+            }) => {
+                assert_eq!(kernel, "scan_reduce");
+                (what, expected, got)
+            }
+            other => panic!("expected an arguments error, got {other:?}"),
+        }
+    };
+    let push = vec![n, 0, groups[0], 0];
+    assert_eq!(refused(vec![&input], push.clone(), None), ("buffers", 2, 1));
+    assert_eq!(
+        refused(vec![&input, &partials, &input], push.clone(), None),
+        ("buffers", 2, 3)
+    );
+    assert_eq!(
+        refused(vec![&input, &partials], vec![n, 0], None),
+        ("push-constant words", 4, 2)
+    );
+    assert_eq!(
+        refused(vec![&input, &partials], push.clone(), Some(vec![(0, 16)])),
+        ("binding ranges", 2, 1)
+    );
+    let message = simppm_vulkan::Error::Arguments {
+        kernel: "scan_reduce",
+        what: "buffers",
+        expected: 2,
+        got: 1,
+    }
+    .to_string();
+    assert_eq!(message, "dispatch of scan_reduce: 1 buffers, the kernel takes 2");
+    // The right counts still run.
+    let d = Dispatch {
+        kernel: &kernel,
+        buffers: vec![&input, &partials],
+        push,
+        groups,
+        ranges: None,
+    };
+    simppm_vulkan::run(&ctx, &[d]).expect("a dispatch matching the table row");
+    assert_no_validation_messages(&ctx);
+}

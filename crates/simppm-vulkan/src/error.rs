@@ -31,6 +31,20 @@ pub enum Error {
     /// A kernel asked for a size the device cannot hold.
     #[error("{0}")]
     TooLarge(String),
+    /// A dispatch whose arguments do not match its kernel's table row: a
+    /// number of buffers, push-constant words or binding ranges other than
+    /// the kernel takes.
+    #[error("dispatch of {kernel}: {got} {what}, the kernel takes {expected}")]
+    Arguments {
+        /// The kernel.
+        kernel: &'static str,
+        /// What was miscounted ("buffers", "push-constant words", "binding ranges").
+        what: &'static str,
+        /// How many the kernel takes.
+        expected: usize,
+        /// How many the dispatch gave.
+        got: usize,
+    },
     /// A driver was given arguments it cannot take (a chunk that is not a
     /// whole number of tiles, a point stride the box kernels cannot read).
     #[error("{0}")]

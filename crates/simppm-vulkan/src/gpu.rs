@@ -439,59 +439,84 @@ fn run_inner(ctx: &Context, dispatches: &[Dispatch<'_>], timestamps: Option<vk::
     if dispatches.is_empty() {
         return Ok(());
     }
-    let s = &ctx.shared;
-    let max = s.info.max_workgroup_count;
     for d in dispatches {
-        if d.buffers.len() != d.kernel.info.bindings as usize
-            || d.push.len() != d.kernel.info.push_constant_words as usize
+        validate(ctx, d)?;
+    }
+    let s = &ctx.shared;
+    let pool = create_descriptor_pool(ctx, dispatches)?;
+    let result = write_descriptor_sets(ctx, pool, dispatches).and_then(|sets| {
+        submit(ctx, "compute dispatch", |cmd| {
+            record(ctx, cmd, dispatches, &sets, timestamps)
+        })
+    });
+    if s.hung.load(Ordering::Acquire) {
+        return result; // the work may still use the pool's sets: leaked
+    }
+    // SAFETY: the submission has completed, so no set from the pool is in use.
+    unsafe { s.device.destroy_descriptor_pool(pool, None) };
+    result
+}
+
+/// Checks a dispatch against its kernel's table row (counts of buffers,
+/// push words and ranges) and against the device's limits (grid, binding
+/// range, offset alignment).
+fn validate(ctx: &Context, d: &Dispatch<'_>) -> Result<()> {
+    let info = &ctx.shared.info;
+    let kernel = d.kernel.info.name;
+    let counts = [
+        ("buffers", d.kernel.info.bindings as usize, d.buffers.len()),
+        (
+            "push-constant words",
+            d.kernel.info.push_constant_words as usize,
+            d.push.len(),
+        ),
+        (
+            "binding ranges",
+            d.buffers.len(),
+            d.ranges.as_ref().map_or(d.buffers.len(), Vec::len),
+        ),
+    ];
+    if let Some(&(what, expected, got)) = counts.iter().find(|(_, expected, got)| expected != got) {
+        return Err(Error::Arguments {
+            kernel,
+            what,
+            expected,
+            got,
+        });
+    }
+    let max = info.max_workgroup_count;
+    if d.groups[0] > max[0] || d.groups[1] > max[1] {
+        return Err(Error::TooLarge(format!(
+            "{kernel}: {}x{} workgroups exceed the device's {}x{}",
+            d.groups[0], d.groups[1], max[0], max[1]
+        )));
+    }
+    for (i, b) in d.buffers.iter().enumerate() {
+        let (offset, size) = d.range(i);
+        if size > u64::from(info.max_storage_buffer_range) {
+            return Err(Error::TooLarge(format!(
+                "{kernel}: buffer {} of {size} bytes exceeds the device's storage-buffer range of {} bytes",
+                b.name(),
+                info.max_storage_buffer_range
+            )));
+        }
+        if size == 0
+            || offset + size > b.size()
+            || !offset.is_multiple_of(info.min_storage_buffer_offset_alignment)
         {
-            return Err(Error::TooLarge(format!(
-                "dispatch of {} with {} buffers and {} push words (expects {} and {})",
-                d.kernel.info.name,
-                d.buffers.len(),
-                d.push.len(),
-                d.kernel.info.bindings,
-                d.kernel.info.push_constant_words
+            return Err(Error::InvalidArgument(format!(
+                "{kernel}: range {offset}+{size} of buffer {} ({} bytes) is empty, out of bounds or misaligned",
+                b.name(),
+                b.size()
             )));
-        }
-        if d.groups[0] > max[0] || d.groups[1] > max[1] {
-            return Err(Error::TooLarge(format!(
-                "{}: {}x{} workgroups exceed the device's {}x{}",
-                d.kernel.info.name, d.groups[0], d.groups[1], max[0], max[1]
-            )));
-        }
-        if d.ranges.as_ref().is_some_and(|r| r.len() != d.buffers.len()) {
-            return Err(Error::TooLarge(format!(
-                "dispatch of {}: {} ranges for {} buffers",
-                d.kernel.info.name,
-                d.ranges.as_ref().map_or(0, Vec::len),
-                d.buffers.len()
-            )));
-        }
-        for (i, b) in d.buffers.iter().enumerate() {
-            let (offset, size) = d.range(i);
-            if size > u64::from(s.info.max_storage_buffer_range) {
-                return Err(Error::TooLarge(format!(
-                    "{}: buffer {} of {} bytes exceeds the device's storage-buffer range of {} bytes",
-                    d.kernel.info.name,
-                    b.name(),
-                    size,
-                    s.info.max_storage_buffer_range
-                )));
-            }
-            if size == 0
-                || offset + size > b.size()
-                || !offset.is_multiple_of(s.info.min_storage_buffer_offset_alignment)
-            {
-                return Err(Error::TooLarge(format!(
-                    "{}: range {offset}+{size} of buffer {} ({} bytes) is empty, out of bounds or misaligned",
-                    d.kernel.info.name,
-                    b.name(),
-                    b.size()
-                )));
-            }
         }
     }
+    Ok(())
+}
+
+/// A descriptor pool with one set per dispatch and room for all their
+/// bindings.
+fn create_descriptor_pool(ctx: &Context, dispatches: &[Dispatch<'_>]) -> Result<vk::DescriptorPool> {
     let descriptors: u32 = dispatches.iter().map(|d| d.kernel.info.bindings).sum();
     let sizes = [vk::DescriptorPoolSize::default()
         .ty(vk::DescriptorType::STORAGE_BUFFER)
@@ -500,120 +525,137 @@ fn run_inner(ctx: &Context, dispatches: &[Dispatch<'_>], timestamps: Option<vk::
         .max_sets(dispatches.len() as u32)
         .pool_sizes(&sizes);
     // SAFETY: the device is valid and the create info lives for the call.
-    let pool = unsafe { s.device.create_descriptor_pool(&pool_info, None) }
-        .map_err(vk_error("vkCreateDescriptorPool"))?;
-    let result = (|| {
-        let layouts: Vec<vk::DescriptorSetLayout> = dispatches.iter().map(|d| d.kernel.set_layout).collect();
-        let alloc = vk::DescriptorSetAllocateInfo::default()
-            .descriptor_pool(pool)
-            .set_layouts(&layouts);
-        // SAFETY: pool and layouts belong to this device; the pool has room for every set.
-        let sets = unsafe { s.device.allocate_descriptor_sets(&alloc) }
-            .map_err(vk_error("vkAllocateDescriptorSets"))?;
-        let infos: Vec<Vec<vk::DescriptorBufferInfo>> = dispatches
-            .iter()
-            .map(|d| {
-                d.buffers
-                    .iter()
-                    .enumerate()
-                    .map(|(i, b)| {
-                        let (offset, size) = d.range(i);
-                        vk::DescriptorBufferInfo::default()
-                            .buffer(b.buffer)
-                            .offset(offset)
-                            .range(size)
-                    })
-                    .collect()
-            })
-            .collect();
-        let writes: Vec<vk::WriteDescriptorSet<'_>> = sets
-            .iter()
-            .zip(&infos)
-            .flat_map(|(set, infos)| {
-                infos.iter().enumerate().map(move |(b, info)| {
-                    vk::WriteDescriptorSet::default()
-                        .dst_set(*set)
-                        .dst_binding(b as u32)
-                        .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                        .buffer_info(std::slice::from_ref(info))
+    unsafe { ctx.shared.device.create_descriptor_pool(&pool_info, None) }
+        .map_err(vk_error("vkCreateDescriptorPool"))
+}
+
+/// Allocates each dispatch's descriptor set from `pool` and points its
+/// bindings at the dispatch's buffer ranges.
+fn write_descriptor_sets(
+    ctx: &Context,
+    pool: vk::DescriptorPool,
+    dispatches: &[Dispatch<'_>],
+) -> Result<Vec<vk::DescriptorSet>> {
+    let s = &ctx.shared;
+    let layouts: Vec<vk::DescriptorSetLayout> = dispatches.iter().map(|d| d.kernel.set_layout).collect();
+    let alloc = vk::DescriptorSetAllocateInfo::default()
+        .descriptor_pool(pool)
+        .set_layouts(&layouts);
+    // SAFETY: pool and layouts belong to this device; the pool has room for every set.
+    let sets =
+        unsafe { s.device.allocate_descriptor_sets(&alloc) }.map_err(vk_error("vkAllocateDescriptorSets"))?;
+    let infos: Vec<Vec<vk::DescriptorBufferInfo>> = dispatches
+        .iter()
+        .map(|d| {
+            d.buffers
+                .iter()
+                .enumerate()
+                .map(|(i, b)| {
+                    let (offset, size) = d.range(i);
+                    vk::DescriptorBufferInfo::default()
+                        .buffer(b.buffer)
+                        .offset(offset)
+                        .range(size)
                 })
-            })
-            .collect();
-        // SAFETY: every set, buffer and info is valid and lives for the call.
-        unsafe { s.device.update_descriptor_sets(&writes, &[]) };
-        submit(ctx, "compute dispatch", |cmd| {
-            if let Some(pool) = timestamps {
-                // SAFETY: the pool belongs to this device and holds 2 queries per dispatch.
-                unsafe {
-                    s.device
-                        .cmd_reset_query_pool(cmd, pool, 0, 2 * dispatches.len() as u32)
-                };
-            }
-            for (i, (d, set)) in dispatches.iter().zip(&sets).enumerate() {
-                if i > 0 {
-                    compute_barrier(ctx, cmd);
-                }
-                if let Some(pool) = timestamps {
-                    // SAFETY: query 2i is reset above and written once.
-                    unsafe {
-                        s.device.cmd_write_timestamp(
-                            cmd,
-                            vk::PipelineStageFlags::TOP_OF_PIPE,
-                            pool,
-                            2 * i as u32,
-                        )
-                    };
-                }
-                // SAFETY: the command buffer is recording and the pipeline belongs to this device.
-                unsafe {
-                    s.device
-                        .cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, d.kernel.pipeline)
-                };
-                // SAFETY: the set matches the pipeline layout's set 0.
-                unsafe {
-                    s.device.cmd_bind_descriptor_sets(
-                        cmd,
-                        vk::PipelineBindPoint::COMPUTE,
-                        d.kernel.layout,
-                        0,
-                        &[*set],
-                        &[],
-                    )
-                };
-                if !d.push.is_empty() {
-                    // SAFETY: the range matches the layout's push-constant range.
-                    unsafe {
-                        s.device.cmd_push_constants(
-                            cmd,
-                            d.kernel.layout,
-                            vk::ShaderStageFlags::COMPUTE,
-                            0,
-                            bytemuck::cast_slice(&d.push),
-                        )
-                    };
-                }
-                // SAFETY: the grid was checked against the device limits above.
-                unsafe { s.device.cmd_dispatch(cmd, d.groups[0], d.groups[1], 1) };
-                if let Some(pool) = timestamps {
-                    // SAFETY: query 2i+1 is reset above and written once.
-                    unsafe {
-                        s.device.cmd_write_timestamp(
-                            cmd,
-                            vk::PipelineStageFlags::BOTTOM_OF_PIPE,
-                            pool,
-                            2 * i as u32 + 1,
-                        )
-                    };
-                }
-            }
+                .collect()
         })
-    })();
-    if s.hung.load(Ordering::Acquire) {
-        return result; // the work may still use the pool's sets: leaked
+        .collect();
+    let writes: Vec<vk::WriteDescriptorSet<'_>> = sets
+        .iter()
+        .zip(&infos)
+        .flat_map(|(set, infos)| {
+            infos.iter().enumerate().map(move |(b, info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(*set)
+                    .dst_binding(b as u32)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .buffer_info(std::slice::from_ref(info))
+            })
+        })
+        .collect();
+    // SAFETY: every set, buffer and info is valid and lives for the call.
+    unsafe { s.device.update_descriptor_sets(&writes, &[]) };
+    Ok(sets)
+}
+
+/// Records the dispatches into `cmd` in order, a barrier between
+/// consecutive ones, each between two timestamps when `timestamps` is given.
+fn record(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    dispatches: &[Dispatch<'_>],
+    sets: &[vk::DescriptorSet],
+    timestamps: Option<vk::QueryPool>,
+) {
+    let s = &ctx.shared;
+    if let Some(pool) = timestamps {
+        // SAFETY: the pool belongs to this device and holds 2 queries per dispatch.
+        unsafe {
+            s.device
+                .cmd_reset_query_pool(cmd, pool, 0, 2 * dispatches.len() as u32)
+        };
     }
-    // SAFETY: the submission has completed, so no set from the pool is in use.
-    unsafe { s.device.destroy_descriptor_pool(pool, None) };
-    result
+    for (i, (d, set)) in dispatches.iter().zip(sets).enumerate() {
+        if i > 0 {
+            compute_barrier(ctx, cmd);
+        }
+        let query = 2 * i as u32;
+        write_timestamp(ctx, cmd, timestamps, vk::PipelineStageFlags::TOP_OF_PIPE, query);
+        record_dispatch(ctx, cmd, d, *set);
+        write_timestamp(
+            ctx,
+            cmd,
+            timestamps,
+            vk::PipelineStageFlags::BOTTOM_OF_PIPE,
+            query + 1,
+        );
+    }
+}
+
+/// Writes timestamp `query` of `pool` at `stage`, if there is a pool.
+fn write_timestamp(
+    ctx: &Context,
+    cmd: vk::CommandBuffer,
+    pool: Option<vk::QueryPool>,
+    stage: vk::PipelineStageFlags,
+    query: u32,
+) {
+    if let Some(pool) = pool {
+        // SAFETY: the query was reset at the start of the recording and is written once.
+        unsafe { ctx.shared.device.cmd_write_timestamp(cmd, stage, pool, query) };
+    }
+}
+
+/// Records one dispatch: its pipeline, descriptor set, push constants and grid.
+fn record_dispatch(ctx: &Context, cmd: vk::CommandBuffer, d: &Dispatch<'_>, set: vk::DescriptorSet) {
+    let device = &ctx.shared.device;
+    // SAFETY: the command buffer is recording and the pipeline belongs to this device.
+    unsafe { device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, d.kernel.pipeline) };
+    // SAFETY: the set matches the pipeline layout's set 0.
+    unsafe {
+        device.cmd_bind_descriptor_sets(
+            cmd,
+            vk::PipelineBindPoint::COMPUTE,
+            d.kernel.layout,
+            0,
+            &[set],
+            &[],
+        )
+    };
+    if !d.push.is_empty() {
+        // SAFETY: the range matches the layout's push-constant range (checked in `validate`).
+        unsafe {
+            device.cmd_push_constants(
+                cmd,
+                d.kernel.layout,
+                vk::ShaderStageFlags::COMPUTE,
+                0,
+                bytemuck::cast_slice(&d.push),
+            )
+        };
+    }
+    // SAFETY: the grid was checked against the device limits in `validate`.
+    unsafe { device.cmd_dispatch(cmd, d.groups[0], d.groups[1], 1) };
 }
 
 #[cfg(test)]
