@@ -16,6 +16,9 @@ use crate::scene::world::Scene;
 use glam::{Vec2, Vec3};
 use std::path::Path;
 
+/// Each object's name and its triangles' range.
+type Objects<'a> = Vec<(&'a str, std::ops::Range<usize>)>;
+
 impl Scene {
     pub(crate) fn assemble(
         mesh: RawMesh,
@@ -26,115 +29,9 @@ impl Scene {
         description_hash: u64,
     ) -> Result<Self> {
         let mut warnings = mesh.warnings.clone();
-        let materials: Vec<Material> = mesh
-            .materials
-            .iter()
-            .zip(&mesh.kd_maps)
-            .map(|(m, &map)| convert_material(m, map, &mesh.path, &mut warnings))
-            .collect::<Result<_>>()?;
-        let mut materials = materials;
-        let default_material = materials.len() as u32;
-        materials.push(Material::default_diffuse());
-
-        let mut triangles = Vec::new();
-        let mut degenerate = 0usize;
-        // Each object's name and triangle range.
-        let mut objects = Vec::with_capacity(mesh.models.len());
-        for model in &mesh.models {
-            let first = triangles.len();
-            let m = &model.mesh;
-            let pos = &m.positions;
-            if let Some(i) = pos.iter().position(|c| !c.is_finite()) {
-                return Err(Error::Geometry {
-                    path: mesh.path.clone(),
-                    message: format!(
-                        "object '{}': vertex {} has a non-finite coordinate",
-                        model.name,
-                        i / 3 + 1
-                    ),
-                });
-            }
-            let vertex = |i: u32| {
-                let i = i as usize * 3;
-                Vec3::new(pos[i], pos[i + 1], pos[i + 2])
-            };
-            let normal_at = |i: u32| {
-                let i = i as usize * 3;
-                m.normals.get(i..i + 3).map(|n| Vec3::new(n[0], n[1], n[2]))
-            };
-            // OBJ's `v` points up the image; image space's down.
-            let uv_at = |i: u32| {
-                let i = i as usize * 2;
-                m.texcoords.get(i..i + 2).map(|t| Vec2::new(t[0], 1.0 - t[1]))
-            };
-            let material = m
-                .material_id
-                .filter(|&id| id < mesh.materials.len())
-                .map_or(default_material, |id| id as u32);
-            for f in m.indices.chunks_exact(3) {
-                let v = [vertex(f[0]), vertex(f[1]), vertex(f[2])];
-                let cross = (v[1] - v[0]).cross(v[2] - v[0]);
-                let len = cross.length();
-                if len.is_nan() || len <= 0.0 || !len.is_finite() {
-                    degenerate += 1;
-                    continue;
-                }
-                let normal = cross / len;
-                let vertex_normals = match (normal_at(f[0]), normal_at(f[1]), normal_at(f[2])) {
-                    (Some(a), Some(b), Some(c)) => {
-                        let ns = [a, b, c].map(|n| n.normalize_or_zero());
-                        ns.iter().all(|n| n.length_squared() > 0.5).then_some(ns)
-                    }
-                    _ => None,
-                };
-                let uvs = match (uv_at(f[0]), uv_at(f[1]), uv_at(f[2])) {
-                    (Some(a), Some(b), Some(c)) if a.is_finite() && b.is_finite() && c.is_finite() => {
-                        Some([a, b, c])
-                    }
-                    _ => None,
-                };
-                triangles.push(Triangle {
-                    vertices: v,
-                    normal,
-                    vertex_normals,
-                    uvs,
-                    material,
-                    area: 0.5 * len,
-                });
-            }
-            let textured = materials[material as usize].kd_map.is_some();
-            if textured && triangles[first..].iter().any(|t| t.uvs.is_none()) {
-                warnings.push(format!(
-                    "{}: object '{}': material '{}' has a texture but the object has no texture \
-                     coordinates (vt / TEXCOORD): it reads the texture's top left corner",
-                    mesh.path.display(),
-                    model.name,
-                    materials[material as usize].name
-                ));
-            }
-            objects.push((model.name.as_str(), first..triangles.len()));
-        }
-        if degenerate > 0 {
-            warnings.push(format!(
-                "{}: dropped {degenerate} degenerate triangle(s): zero area, or an area beyond a 32-bit float's range (coordinates so far apart that their products overflow)",
-                mesh.path.display()
-            ));
-        }
-        if triangles.is_empty() {
-            return Err(Error::Geometry {
-                path: mesh.path.clone(),
-                message: "no triangle has a finite, non-zero area (each has zero area, or coordinates so far apart that their products overflow a 32-bit float): nothing to render".into(),
-            });
-        }
-
-        let mut bounds_min = Vec3::splat(f32::INFINITY);
-        let mut bounds_max = Vec3::splat(f32::NEG_INFINITY);
-        for t in &triangles {
-            for v in t.vertices {
-                bounds_min = bounds_min.min(v);
-                bounds_max = bounds_max.max(v);
-            }
-        }
+        let materials = convert_materials(&mesh, &mut warnings)?;
+        let (triangles, objects) = build_triangles(&mesh, &materials, &mut warnings)?;
+        let (bounds_min, bounds_max) = bounds(&triangles);
         let lights: Vec<u32> = (0..triangles.len() as u32)
             .filter(|&t| materials[triangles[t as usize].material as usize].is_emissive())
             .collect();
@@ -162,45 +59,16 @@ impl Scene {
                 path: mesh.path.clone(),
             });
         }
-        let light_distribution = Distribution::new(
-            lights
-                .iter()
-                .map(|&t| {
-                    let tri = &triangles[t as usize];
-                    let ke = materials[tri.material as usize].ke;
-                    f64::from(tri.area) * f64::from(ke.x + ke.y + ke.z) / 3.0
-                })
-                .chain(delta_lights.iter().map(DeltaLight::weight))
-                .chain(environment.iter().map(Environment::weight)),
-        );
-
-        // Photon flux is carried in 32-bit floats: the emitted power must
-        // stay far from their range (area × radiance; radiance is bounded by
-        // MAX_RADIANCE, so only a vast scene gets here).
-        let power = light_distribution.total() * std::f64::consts::PI;
-        if power.is_nan() || power > MAX_POWER {
-            return Err(Error::Geometry {
-                path: mesh.path.clone(),
-                message: format!(
-                    "the lights emit {power:e} W in all, above {MAX_POWER:e}, beyond which photon flux \
-                     overflows 32-bit floats: scale the scene or its emission down"
-                ),
-            });
-        }
-
+        let light_distribution = light_distribution(
+            &triangles,
+            &materials,
+            &lights,
+            &delta_lights,
+            environment.as_ref(),
+            &mesh.path,
+        )?;
         let camera = build_camera(cam, bounds_min, bounds_max, description_path)?;
-        let background = Vec3::from(cam.background.unwrap_or([0.0; 3]));
-        if !background.is_finite()
-            || background.min_element() < 0.0
-            || background.max_element() > MAX_RADIANCE
-        {
-            return Err(Error::SceneDescription {
-                path: description_path.to_owned(),
-                message: format!(
-                    "camera.background must be finite, non-negative and at most {MAX_RADIANCE:e}"
-                ),
-            });
-        }
+        let background = build_background(cam, description_path)?;
         warnings.extend(facing_away(
             &objects, &triangles, &materials, camera.eye, &mesh.path,
         ));
@@ -225,6 +93,195 @@ impl Scene {
             bvh,
         })
     }
+}
+
+/// The mesh's materials converted, then the default diffuse one (last: the
+/// material of faces that name none).
+fn convert_materials(mesh: &RawMesh, warnings: &mut Vec<String>) -> Result<Vec<Material>> {
+    let mut materials: Vec<Material> = mesh
+        .materials
+        .iter()
+        .zip(&mesh.kd_maps)
+        .map(|(m, &map)| convert_material(m, map, &mesh.path, warnings))
+        .collect::<Result<_>>()?;
+    materials.push(Material::default_diffuse());
+    Ok(materials)
+}
+
+/// Every object's triangles, degenerate ones dropped (with one warning for
+/// them all), and each object's name and triangle range; an error for a
+/// non-finite vertex or when no triangle is left.
+fn build_triangles<'m>(
+    mesh: &'m RawMesh,
+    materials: &[Material],
+    warnings: &mut Vec<String>,
+) -> Result<(Vec<Triangle>, Objects<'m>)> {
+    let mut triangles = Vec::new();
+    let mut degenerate = 0usize;
+    let mut objects = Vec::with_capacity(mesh.models.len());
+    for model in &mesh.models {
+        let first = triangles.len();
+        let material = object_triangles(mesh, model, materials, &mut triangles, &mut degenerate)?;
+        let textured = materials[material as usize].kd_map.is_some();
+        if textured && triangles[first..].iter().any(|t| t.uvs.is_none()) {
+            warnings.push(format!(
+                "{}: object '{}': material '{}' has a texture but the object has no texture \
+                 coordinates (vt / TEXCOORD): it reads the texture's top left corner",
+                mesh.path.display(),
+                model.name,
+                materials[material as usize].name
+            ));
+        }
+        objects.push((model.name.as_str(), first..triangles.len()));
+    }
+    if degenerate > 0 {
+        warnings.push(format!(
+            "{}: dropped {degenerate} degenerate triangle(s): zero area, or an area beyond a 32-bit float's range (coordinates so far apart that their products overflow)",
+            mesh.path.display()
+        ));
+    }
+    if triangles.is_empty() {
+        return Err(Error::Geometry {
+            path: mesh.path.clone(),
+            message: "no triangle has a finite, non-zero area (each has zero area, or coordinates so far apart that their products overflow a 32-bit float): nothing to render".into(),
+        });
+    }
+    Ok((triangles, objects))
+}
+
+/// Appends `model`'s triangles to `triangles` (counting the degenerate ones
+/// dropped in `degenerate`) and returns its material: the mesh's material
+/// it names, else the default (the last of `materials`).
+fn object_triangles(
+    mesh: &RawMesh,
+    model: &tobj::Model,
+    materials: &[Material],
+    triangles: &mut Vec<Triangle>,
+    degenerate: &mut usize,
+) -> Result<u32> {
+    let m = &model.mesh;
+    let pos = &m.positions;
+    if let Some(i) = pos.iter().position(|c| !c.is_finite()) {
+        return Err(Error::Geometry {
+            path: mesh.path.clone(),
+            message: format!(
+                "object '{}': vertex {} has a non-finite coordinate",
+                model.name,
+                i / 3 + 1
+            ),
+        });
+    }
+    let vertex = |i: u32| {
+        let i = i as usize * 3;
+        Vec3::new(pos[i], pos[i + 1], pos[i + 2])
+    };
+    let normal_at = |i: u32| {
+        let i = i as usize * 3;
+        m.normals.get(i..i + 3).map(|n| Vec3::new(n[0], n[1], n[2]))
+    };
+    // OBJ's `v` points up the image; image space's down.
+    let uv_at = |i: u32| {
+        let i = i as usize * 2;
+        m.texcoords.get(i..i + 2).map(|t| Vec2::new(t[0], 1.0 - t[1]))
+    };
+    let default_material = materials.len() as u32 - 1;
+    let material = m
+        .material_id
+        .filter(|&id| id < mesh.materials.len())
+        .map_or(default_material, |id| id as u32);
+    for f in m.indices.chunks_exact(3) {
+        let v = [vertex(f[0]), vertex(f[1]), vertex(f[2])];
+        let cross = (v[1] - v[0]).cross(v[2] - v[0]);
+        let len = cross.length();
+        if len.is_nan() || len <= 0.0 || !len.is_finite() {
+            *degenerate += 1;
+            continue;
+        }
+        let normal = cross / len;
+        let vertex_normals = match (normal_at(f[0]), normal_at(f[1]), normal_at(f[2])) {
+            (Some(a), Some(b), Some(c)) => {
+                let ns = [a, b, c].map(|n| n.normalize_or_zero());
+                ns.iter().all(|n| n.length_squared() > 0.5).then_some(ns)
+            }
+            _ => None,
+        };
+        let uvs = match (uv_at(f[0]), uv_at(f[1]), uv_at(f[2])) {
+            (Some(a), Some(b), Some(c)) if a.is_finite() && b.is_finite() && c.is_finite() => Some([a, b, c]),
+            _ => None,
+        };
+        triangles.push(Triangle {
+            vertices: v,
+            normal,
+            vertex_normals,
+            uvs,
+            material,
+            area: 0.5 * len,
+        });
+    }
+    Ok(material)
+}
+
+/// The box of the triangles' vertices: (min, max).
+fn bounds(triangles: &[Triangle]) -> (Vec3, Vec3) {
+    let mut bounds_min = Vec3::splat(f32::INFINITY);
+    let mut bounds_max = Vec3::splat(f32::NEG_INFINITY);
+    for t in triangles {
+        for v in t.vertices {
+            bounds_min = bounds_min.min(v);
+            bounds_max = bounds_max.max(v);
+        }
+    }
+    (bounds_min, bounds_max)
+}
+
+/// The distribution photons are emitted by: the emissive triangles (`lights`)
+/// by power, then the delta lights, then the environment; an error when the
+/// total power is beyond what 32-bit photon flux can carry.
+fn light_distribution(
+    triangles: &[Triangle],
+    materials: &[Material],
+    lights: &[u32],
+    delta_lights: &[DeltaLight],
+    environment: Option<&Environment>,
+    mesh_path: &Path,
+) -> Result<Distribution> {
+    let light_distribution = Distribution::new(
+        lights
+            .iter()
+            .map(|&t| {
+                let tri = &triangles[t as usize];
+                let ke = materials[tri.material as usize].ke;
+                f64::from(tri.area) * f64::from(ke.x + ke.y + ke.z) / 3.0
+            })
+            .chain(delta_lights.iter().map(DeltaLight::weight))
+            .chain(environment.into_iter().map(Environment::weight)),
+    );
+    // Photon flux is carried in 32-bit floats: the emitted power must
+    // stay far from their range (area × radiance; radiance is bounded by
+    // MAX_RADIANCE, so only a vast scene gets here).
+    let power = light_distribution.total() * std::f64::consts::PI;
+    if power.is_nan() || power > MAX_POWER {
+        return Err(Error::Geometry {
+            path: mesh_path.to_owned(),
+            message: format!(
+                "the lights emit {power:e} W in all, above {MAX_POWER:e}, beyond which photon flux \
+                 overflows 32-bit floats: scale the scene or its emission down"
+            ),
+        });
+    }
+    Ok(light_distribution)
+}
+
+/// `camera.background` (black when absent), checked.
+fn build_background(cam: &CameraDescription, path: &Path) -> Result<Vec3> {
+    let background = Vec3::from(cam.background.unwrap_or([0.0; 3]));
+    if !background.is_finite() || background.min_element() < 0.0 || background.max_element() > MAX_RADIANCE {
+        return Err(Error::SceneDescription {
+            path: path.to_owned(),
+            message: format!("camera.background must be finite, non-negative and at most {MAX_RADIANCE:e}"),
+        });
+    }
+    Ok(background)
 }
 
 /// A point, spot or directional light from its `[[light]]` table (the
