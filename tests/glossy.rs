@@ -13,7 +13,6 @@ mod common;
 
 use common::*;
 use glam::Vec3;
-use simppm::integrators::ppm::GlossyMode;
 use simppm::{Integrator, RenderSettings, Scene};
 
 const SIZE: u32 = 32;
@@ -121,22 +120,16 @@ fn check(scene: &Scene, what: &str) {
     };
     let (a, b) = (path(1), path(2));
     // Camera paths continued through every glossy surface; (the default)
-    // caustic photons gathered on the rough ones as well; every photon
-    // gathered there, the paths ending.
+    // caustic photons gathered on the rough ones as well.
     let rough = RenderSettings::default().glossy_gather;
-    let variants = [
-        ("continued", None, GlossyMode::Caustics),
-        ("with caustics gathered where rough", rough, GlossyMode::Caustics),
-        ("gathered where rough", rough, GlossyMode::All),
-    ];
-    for (how, glossy_gather, glossy_mode) in variants {
+    let variants = [("continued", None), ("with caustics gathered where rough", rough)];
+    for (how, glossy_gather) in variants {
         let ppm = |seed: u32| {
             render(
                 scene,
                 RenderSettings {
                     photons: 100_000,
                     glossy_gather,
-                    glossy_mode,
                     seed,
                     ..RenderSettings::default()
                 },

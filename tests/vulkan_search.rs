@@ -1139,27 +1139,27 @@ fn glossy_queries_weigh_their_photons_as_the_cpu_does() {
 /// Scenes with glossy query locations render the same image bytes with
 /// both backends (within rounding on a GPU: [`divides_exactly`]), every
 /// pass on Vulkan: the metal caustic (rough metal
-/// floor gathering caustic photons, the default) and the glossy box
-/// gathering every photon on its rough glass and metal (`GlossyMode::All`).
+/// floor gathering caustic photons) and the glossy box with its green wall
+/// made a mirror, so that caustic photons (lamp → mirror) land on its rough
+/// glass and metal, where every pixel is a glossy query location.
 #[test]
 fn glossy_scenes_render_the_same_with_both_backends() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let exact = divides_exactly(&context());
-    for (file, mode) in [
-        (
-            "scenes/metal-caustic/metal-caustic.toml",
-            simppm::integrators::ppm::GlossyMode::Caustics,
-        ),
-        (
-            "scenes/glossy-box/glossy-box.toml",
-            simppm::integrators::ppm::GlossyMode::All,
-        ),
+    for (file, mirror_wall) in [
+        ("scenes/metal-caustic/metal-caustic.toml", None),
+        ("scenes/glossy-box/glossy-box.toml", Some("green")),
     ] {
-        let scene = at_48(simppm::Scene::load(&root.join(file)).expect("scene"));
-        let settings = simppm::RenderSettings {
-            glossy_mode: mode,
-            ..simppm::RenderSettings::default()
-        };
+        let mut scene = at_48(simppm::Scene::load(&root.join(file)).expect("scene"));
+        for m in scene
+            .materials
+            .iter_mut()
+            .filter(|m| Some(m.name.as_str()) == mirror_wall)
+        {
+            m.surface = simppm::materials::material::Surface::Mirror;
+            m.ks = glam::Vec3::splat(0.9);
+        }
+        let settings = simppm::RenderSettings::default();
         let render = |backend, want| render_three_passes(&scene, &settings, backend, want, file);
         let (cpu, glossy) = render(simppm::BackendChoice::Cpu, simppm::SearchForm::Cpu);
         let (gpu, _) = render(simppm::BackendChoice::Vulkan, simppm::SearchForm::Vulkan);

@@ -58,13 +58,6 @@ impl Config {
             };
             match k {
                 "alpha" => c.settings.alpha = num()?,
-                "glossy_mode" => {
-                    c.settings.glossy_mode = match v {
-                        "all" => crate::integrators::ppm::GlossyMode::All,
-                        "caustics" => crate::integrators::ppm::GlossyMode::Caustics,
-                        _ => return Err(bad(format!("glossy_mode={v:?}: all or caustics"))),
-                    }
-                }
                 "glossy" => {
                     c.settings.glossy_gather =
                         match v {

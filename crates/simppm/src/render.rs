@@ -56,12 +56,12 @@ pub struct RenderSettings {
     /// Device memory the Vulkan search may hold (bytes); `None`: half the
     /// device heap.
     pub gpu_memory: Option<u64>,
-    /// Gather photons on rough metal and rough glass of at least this
-    /// roughness (√α, as in MTL `Pr`; `None`: on none), which ones as
-    /// `glossy_mode` says.
+    /// Gather caustic photons (every bounce since the light off a mirror
+    /// or smooth glass, at least one) on rough metal and rough glass of at
+    /// least this roughness (√α, as in MTL `Pr`; `None`: on none), the
+    /// camera paths continuing through them
+    /// ([`crate::integrators::ppm::CameraSettings::glossy_gather`]).
     pub glossy_gather: Option<f32>,
-    /// Which photons those surfaces gather ([`crate::integrators::ppm::GlossyMode`]).
-    pub glossy_mode: crate::integrators::ppm::GlossyMode,
 }
 
 impl Default for RenderSettings {
@@ -79,7 +79,6 @@ impl Default for RenderSettings {
             backend: BackendChoice::Cpu,
             gpu_memory: None,
             glossy_gather: Some(crate::integrators::ppm::DEFAULT_GLOSSY_GATHER),
-            glossy_mode: crate::integrators::ppm::GlossyMode::default(),
         }
     }
 }
@@ -264,8 +263,7 @@ impl<'a> Renderer<'a> {
     /// glass makes no caustic photons; its glossy queries would only cost).
     fn glossy_gather(&self) -> Option<f32> {
         let s = &self.settings;
-        let caustics = s.glossy_mode == crate::integrators::ppm::GlossyMode::All
-            || self.scene.materials.iter().any(|m| m.is_specular());
+        let caustics = self.scene.materials.iter().any(|m| m.is_specular());
         s.glossy_gather.filter(|_| caustics)
     }
 
@@ -278,7 +276,6 @@ impl<'a> Renderer<'a> {
             light_samples: s.light_samples,
             boundary_radius: s.boundary_correction.then(|| self.radius(k)),
             glossy_gather: self.glossy_gather(),
-            glossy_mode: s.glossy_mode,
         }
     }
 
@@ -290,7 +287,6 @@ impl<'a> Renderer<'a> {
             max_depth: s.max_depth,
             direct: s.direct,
             glossy_gather: self.glossy_gather(),
-            glossy_mode: s.glossy_mode,
         }
     }
 

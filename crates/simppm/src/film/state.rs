@@ -64,7 +64,9 @@ impl Fingerprint {
             // continue through every glossy surface.
             if let Some(r) = s.glossy_gather {
                 pairs.push(("glossy_gather", format!("{r} ({:08x})", r.to_bits())));
-                pairs.push(("glossy_mode", format!("{:?}", s.glossy_mode).to_lowercase()));
+                // The one mode left (states written with the removed
+                // `all` still differ here).
+                pairs.push(("glossy_mode", "caustics".to_string()));
             }
             if s.direct == crate::integrators::ppm::DirectLight::Nee {
                 pairs.push(("light_samples", s.light_samples.to_string()));

@@ -141,7 +141,7 @@ pub fn camera_pass(scene: &Scene, pass: u32, settings: &CameraSettings) -> Camer
 }
 
 /// Where a camera path stands against the caustic photons of the glossy
-/// query locations it made ([`GlossyMode::Caustics`]).
+/// query locations it made.
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum CausticChain {
     /// No gathering glossy vertex since the last other non-specular one.
@@ -171,7 +171,6 @@ fn trace_camera_path(
         light_samples,
         boundary_radius,
         glossy_gather,
-        glossy_mode,
         ..
     } = settings;
     let mut weight = Vec3::ONE;
@@ -255,16 +254,6 @@ fn trace_camera_path(
             }
             Surface::Glossy(g) if stores_glossy_photons(m, glossy_gather) => {
                 let bsdf = bsdf_at(scene, &hit, g);
-                let gather_all = glossy_mode == GlossyMode::All;
-                // Gathering everything here: the light sample counts in
-                // full (no BSDF sample follows to weigh it against).
-                if gather_all && direct == DirectLight::Nee {
-                    let mut e = Vec3::ZERO;
-                    for _ in 0..light_samples {
-                        e += direct_glossy(scene, &hit, &bsdf, 0.0, wo, s);
-                    }
-                    emitted += weight * e / light_samples.max(1) as f32;
-                }
                 let filter = match boundary_radius {
                     Some(r) if r > 0.0 && r.is_finite() => {
                         weight
@@ -290,9 +279,6 @@ fn trace_camera_path(
                     query: q,
                     lobe: bsdf.lobe(frame.axes(), frame.to_local(wo)),
                 });
-                if gather_all {
-                    return (None, emitted);
-                }
                 let (direct, next) = glossy_vertex(scene, &hit, &g, wo, m.tf, s);
                 emitted += weight * direct;
                 chain = CausticChain::Gathered;
@@ -392,24 +378,12 @@ pub struct CameraSettings {
     /// the filters uncorrected.
     pub boundary_radius: Option<f32>,
     /// Make glossy query locations on rough metal and rough glass of at
-    /// least this roughness (√α, as in MTL `Pr`); `None`: none.
-    pub glossy_gather: Option<f32>,
-    /// Which photons those gather, and whether the camera path goes on.
-    pub glossy_mode: GlossyMode,
-}
-
-/// What a glossy query location gathers ([`CameraSettings::glossy_gather`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum GlossyMode {
-    /// Every photon that arrives after at least one bounce; the camera path
-    /// ends there.
-    All,
-    /// Caustic photons only (every bounce since the light specular, at
-    /// least one); the camera path goes on through the surface as it would
+    /// least this roughness (√α, as in MTL `Pr`; `None`: none). They gather
+    /// the caustic photons (every bounce since the light specular, at least
+    /// one); the camera path goes on through the surface as it would
     /// without gathering, and leaves the light it finds through specular
     /// surfaces alone (the photons carry it).
-    #[default]
-    Caustics,
+    pub glossy_gather: Option<f32>,
 }
 
 /// Directions per query location that [`boundary_fraction`] probes.
@@ -546,11 +520,10 @@ pub struct PhotonSettings {
     pub max_depth: u32,
     /// Whether photons straight from the lights are stored.
     pub direct: DirectLight,
-    /// Also store photons on glossy surfaces of at least this roughness
-    /// (see [`CameraSettings::glossy_gather`]).
+    /// Also store caustic photons (every bounce since the light specular,
+    /// at least one) on glossy surfaces of at least this roughness (see
+    /// [`CameraSettings::glossy_gather`]).
     pub glossy_gather: Option<f32>,
-    /// Which ones ([`GlossyMode`]).
-    pub glossy_mode: GlossyMode,
 }
 
 /// Traces the photon paths of pass `pass` and returns the stored photons.
@@ -582,7 +555,6 @@ pub fn photon_pass_into(scene: &Scene, pass: u32, settings: &PhotonSettings, buf
         max_depth,
         direct,
         glossy_gather,
-        glossy_mode,
     } = settings;
     let chunks = count.div_ceil(PHOTON_CHUNK);
     let pass_seed = hash_words(&[seed, PHOTON_STREAM, pass]);
@@ -602,7 +574,6 @@ pub fn photon_pass_into(scene: &Scene, pass: u32, settings: &PhotonSettings, buf
                 diffuse: out,
                 glossy,
                 glossy_gather,
-                caustics_only: glossy_mode == GlossyMode::Caustics,
             };
             for i in begin..end {
                 let mut s = PathSampler::new(i as u64, pass_seed);
@@ -624,7 +595,6 @@ struct PhotonSink<'a> {
     diffuse: &'a mut Vec<Photon>,
     glossy: &'a mut Vec<Photon>,
     glossy_gather: Option<f32>,
-    caustics_only: bool,
 }
 
 /// Radiance at the glossy query locations of a pass on the CPU:
@@ -753,13 +723,7 @@ fn trace_photon(
                             depth,
                         ));
                     }
-                } else if stores_glossy_photons(m, out.glossy_gather)
-                    && if out.caustics_only {
-                        depth > 0 && specular_only
-                    } else {
-                        depth > 0 || direct == DirectLight::Photons
-                    }
-                {
+                } else if stores_glossy_photons(m, out.glossy_gather) && depth > 0 && specular_only {
                     out.glossy.push(Photon::new(
                         hit.position.to_array(),
                         hit.shading_normal.to_array(),
