@@ -1,7 +1,10 @@
 //! Integrators: the progressive photon mapper's camera and photon passes
 //! ([`ppm`]), the reference path tracer ([`path`]), and what they share:
 //! next-event estimation with multiple importance sampling ([`direct`]) and
-//! the scattering at one path vertex ([`vertex`]).
+//! one path vertex with the scattering there ([`vertex`]: a
+//! [`vertex::PathRay`] traced to a [`vertex::PathVertex`], whose
+//! operations give the next ray), on which camera paths, photon paths and
+//! path-traced paths all walk.
 
 pub mod direct;
 pub mod path;

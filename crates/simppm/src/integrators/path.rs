@@ -5,8 +5,8 @@
 //! vertices both count, weighted by multiple importance sampling.
 
 use crate::integrators::direct::{direct_glossy, direct_light, EmissionWeight};
-use crate::integrators::vertex::{bsdf_at, diffuse_bounce, sample_glossy, sampling_normal};
-use crate::materials::material::{scatter_specular, Surface};
+use crate::integrators::vertex::{PathRay, PathVertex, Scatter};
+use crate::materials::material::Surface;
 use crate::sampling::{hash_words, PathSampler};
 use crate::scene::Scene;
 use glam::Vec3;
@@ -34,79 +34,86 @@ pub fn path_pass(scene: &Scene, pass: u32, seed: u32, max_depth: u32) -> Vec<[f3
         .collect()
 }
 
-fn radiance(scene: &Scene, mut origin: Vec3, mut dir: Vec3, s: &mut PathSampler, max_depth: u32) -> Vec3 {
+fn radiance(scene: &Scene, origin: Vec3, dir: Vec3, s: &mut PathSampler, max_depth: u32) -> Vec3 {
     let mut l = Vec3::ZERO;
-    let mut weight = Vec3::ONE;
+    let mut ray = PathRay {
+        origin,
+        dir,
+        weight: Vec3::ONE,
+    };
     let mut emission = EmissionWeight::Full;
     let mut diffuse_bounces = 0;
     // `bounce` scattering events so far: emission seen now closes a path of
     // `bounce` bounces, a light sample here one of `bounce + 1`.
     for bounce in 0..=max_depth {
-        let Some(hit) = scene.intersect(origin, dir) else {
-            l += weight * scene.escaped(dir) * emission.weight(scene, dir, None);
+        let Some(mut v) = ray.trace(scene, bounce) else {
+            l += ray.escaped_radiance(scene, emission);
             break;
         };
-        let m = &scene.materials[hit.material as usize];
-        if hit.front && m.is_emissive() {
-            l += weight * m.ke * emission.weight(scene, dir, Some(&hit));
+        if let Some(e) = v.emitted_radiance(scene, emission) {
+            l += e;
         }
         if bounce == max_depth {
             break;
         }
-        match m.surface {
-            Surface::Diffuse => {
-                let kd = scene.reflectance(&hit);
-                if !hit.front || kd.max_element() <= 0.0 {
-                    break;
-                }
-                let f = kd / PI;
-                l += weight * f * direct_light(scene, &hit, s);
-                // Continue with a cosine-weighted bounce: f·cos/pdf = kd.
-                if !roulette(&mut weight, &mut diffuse_bounces, s) {
-                    break;
-                }
-                weight *= kd;
-                let Some(d) = diffuse_bounce(&hit, s) else {
-                    break;
-                };
-                dir = d;
-                emission = EmissionWeight::Skip;
-            }
-            Surface::Glossy(g) => {
-                let bsdf = bsdf_at(scene, &hit, g);
-                let wo = -dir;
-                l += weight * direct_glossy(scene, &hit, &bsdf, 1.0, wo, s);
-                if !roulette(&mut weight, &mut diffuse_bounces, s) {
-                    break;
-                }
-                let Some(b) = sample_glossy(&hit, &bsdf, wo, m.tf, s) else {
-                    break;
-                };
-                weight *= b.weight * b.radiance_scale;
-                dir = b.direction;
-                emission = EmissionWeight::Mis {
-                    position: hit.position,
-                    normal: sampling_normal(&hit, wo),
-                    pdf: b.pdf,
-                };
-            }
-            Surface::Mirror | Surface::Dielectric => {
-                let kind = m.surface.specular().expect("a specular surface");
-                let e = scatter_specular(kind, m, dir, hit.shading_normal, hit.front, s.next_1d());
-                weight *= e.weight * e.radiance_scale;
-                if kind == crate::materials::material::Specular::Mirror {
-                    weight *= scene.specular_tint(&hit);
-                }
-                dir = e.direction;
-                emission = EmissionWeight::Full;
-            }
-        }
-        if weight.max_element() <= 0.0 {
+        let Some(next) = scatter(scene, &mut v, &mut l, &mut diffuse_bounces, s) else {
+            break;
+        };
+        ray = v.next(next.direction, next.weight);
+        if ray.weight.max_element() <= 0.0 {
             break;
         }
-        origin = hit.position;
+        emission = next.emission;
     }
     l
+}
+
+/// The light sample at vertex `v` into `l` and the way on (`None`: the path
+/// ends there); Russian roulette folded into `v.weight`.
+fn scatter(
+    scene: &Scene,
+    v: &mut PathVertex<'_>,
+    l: &mut Vec3,
+    bounces: &mut u32,
+    s: &mut PathSampler,
+) -> Option<Scatter> {
+    match v.material.surface {
+        Surface::Diffuse => {
+            let kd = v.reflectance(scene);
+            if !v.hit.front || kd.max_element() <= 0.0 {
+                return None;
+            }
+            let f = kd / PI;
+            *l += v.weight * f * direct_light(scene, &v.hit, s);
+            // Continue with a cosine-weighted bounce: f·cos/pdf = kd.
+            if !roulette(&mut v.weight, bounces, s) {
+                return None;
+            }
+            Some(Scatter {
+                direction: v.diffuse_bounce(s)?,
+                weight: kd,
+                emission: EmissionWeight::Skip,
+            })
+        }
+        Surface::Glossy(g) => {
+            let bsdf = v.bsdf(scene, g);
+            *l += v.weight * direct_glossy(scene, &v.hit, &bsdf, 1.0, v.wo, s);
+            if !roulette(&mut v.weight, bounces, s) {
+                return None;
+            }
+            v.glossy_scatter(&bsdf, v.material.tf, s)
+        }
+        Surface::Mirror | Surface::Dielectric => {
+            let e = v.specular(scene, s);
+            // The weight times `weight · radiance_scale`, then the tint.
+            v.weight *= e.weight * e.radiance_scale;
+            Some(Scatter {
+                direction: e.direction,
+                weight: e.tint,
+                emission: EmissionWeight::Full,
+            })
+        }
+    }
 }
 
 /// Russian roulette after [`ROULETTE_AFTER`] non-specular bounces: `false`
