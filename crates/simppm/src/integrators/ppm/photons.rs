@@ -147,6 +147,7 @@ fn trace_photon(
 /// A photon path's first ray: a light chosen by power; on an area light a
 /// point uniform and a direction cosine-weighted; the flux of one of
 /// `count` paths. `None` where the light emits nothing this way.
+#[inline(always)]
 fn emit(scene: &Scene, s: &mut PathSampler, count: usize) -> Option<PathRay> {
     let (li, pdf) = scene.light_distribution.sample(s.next_1d());
     let (u, v) = (s.next2(), s.next2());
@@ -178,6 +179,7 @@ fn emit(scene: &Scene, s: &mut PathSampler, count: usize) -> Option<PathRay> {
 /// A photon at a diffuse vertex: stored (after a bounce, or always with
 /// [`DirectLight::Photons`]), then a cosine-weighted bounce with Russian
 /// roulette on the reflectance. The way on: direction and flux factor.
+#[inline(always)]
 fn diffuse(
     scene: &Scene,
     v: &mut PathVertex<'_>,
@@ -213,6 +215,7 @@ fn diffuse(
 /// queries gather on stores it where it is a caustic photon
 /// (`specular_only`). Then a BSDF sample with Russian roulette on its
 /// weight.
+#[inline(always)]
 fn glossy(
     scene: &Scene,
     v: &PathVertex<'_>,
@@ -248,6 +251,7 @@ fn glossy(
 
 /// A photon off a mirror or smooth glass, Russian roulette on the event's
 /// weight.
+#[inline(always)]
 fn specular(scene: &Scene, v: &PathVertex<'_>, s: &mut PathSampler) -> Option<(Vec3, Vec3)> {
     let e = v.specular(scene, s);
     let w = e.flux_weight();
