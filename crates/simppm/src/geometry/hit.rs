@@ -40,3 +40,26 @@ pub struct SurfaceHit {
     /// Ray distance.
     pub t: f32,
 }
+
+/// Whether world directions `wo` and `wi` lie on the same sides of the
+/// geometric surface as the shading frame says (both above or both below
+/// for a reflection, opposite for a transmission).
+#[inline]
+pub fn consistent(hit: &SurfaceHit, wo: Vec3, wi: Vec3) -> bool {
+    let ng = hit.geometric_normal;
+    let ns = hit.shading_normal;
+    let geometric = wo.dot(ng) * wi.dot(ng);
+    let shading = wo.dot(ns) * wi.dot(ns);
+    geometric * shading > 0.0
+}
+
+/// The normal about which light samples at a glossy vertex are drawn: the
+/// shading normal turned to `wo`'s side.
+#[inline]
+pub fn sampling_normal(hit: &SurfaceHit, wo: Vec3) -> Vec3 {
+    if wo.dot(hit.shading_normal) >= 0.0 {
+        hit.shading_normal
+    } else {
+        -hit.shading_normal
+    }
+}

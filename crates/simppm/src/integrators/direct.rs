@@ -3,8 +3,8 @@
 //! importance sampling against BSDF samples (Veach 1997, the power
 //! heuristic), and the direct light at diffuse and glossy vertices.
 
+use crate::geometry::hit::{consistent, sampling_normal};
 use crate::geometry::{Frame, SurfaceHit};
-use crate::integrators::vertex::{consistent, sampling_normal};
 use crate::materials::microfacet::Glossy;
 use crate::sampling::{uniform_triangle, PathSampler};
 use crate::scene::world::Scene;

@@ -17,6 +17,7 @@
 //! Everything here is by value on the stack: no allocation, no dynamic
 //! dispatch in the hot loops.
 
+use crate::geometry::hit::{consistent, sampling_normal};
 use crate::geometry::{Frame, SurfaceHit};
 use crate::integrators::direct::EmissionWeight;
 use crate::materials::material::{scatter_specular, Material, Specular};
@@ -156,7 +157,7 @@ impl PathVertex<'_> {
     }
 
     /// The normal about which light samples at this glossy vertex are
-    /// drawn ([`sampling_normal`]).
+    /// drawn ([`crate::geometry::hit::sampling_normal`]).
     #[inline]
     pub fn sampling_normal(&self) -> Vec3 {
         sampling_normal(&self.hit, self.wo)
@@ -263,29 +264,6 @@ pub fn bsdf_at(scene: &Scene, hit: &SurfaceHit, g: Glossy) -> Glossy {
             fresnel: ConductorFresnel::Schlick(f0 * scene.specular_tint(hit)),
         },
         other => other,
-    }
-}
-
-/// Whether world directions `wo` and `wi` lie on the same sides of the
-/// geometric surface as the shading frame says (both above or both below
-/// for a reflection, opposite for a transmission).
-#[inline]
-pub(crate) fn consistent(hit: &SurfaceHit, wo: Vec3, wi: Vec3) -> bool {
-    let ng = hit.geometric_normal;
-    let ns = hit.shading_normal;
-    let geometric = wo.dot(ng) * wi.dot(ng);
-    let shading = wo.dot(ns) * wi.dot(ns);
-    geometric * shading > 0.0
-}
-
-/// The normal about which light samples at a glossy vertex are drawn: the
-/// shading normal turned to `wo`'s side.
-#[inline]
-pub fn sampling_normal(hit: &SurfaceHit, wo: Vec3) -> Vec3 {
-    if wo.dot(hit.shading_normal) >= 0.0 {
-        hit.shading_normal
-    } else {
-        -hit.shading_normal
     }
 }
 
