@@ -220,7 +220,7 @@ fn photon_bounces_read_the_texture_a_textured_furnace() {
 /// The same plane as a `.glb`: the PNG in the binary chunk, a sampler that
 /// clamps, coordinates in TEXCOORD_1 as the material's `texCoord` says
 /// (TEXCOORD_0 holds nonsense), a base colour factor of ½ on top.
-fn write_glb(path: &Path, sampler: &str, png: &[u8], metallic: f32, info_extra: &str) {
+fn write_glb(path: &Path, sampler: &str, png: &[u8], metallic: f32, roughness: f32, info_extra: &str) {
     let mut bin = Vec::new();
     for p in [
         [-1.0f32, 0.0, -1.0],
@@ -279,7 +279,6 @@ fn write_glb(path: &Path, sampler: &str, png: &[u8], metallic: f32, info_extra: 
 }}"#,
         png.len(),
         bin.len(),
-        roughness = if metallic > 0.0 { 0.0 } else { 1.0 },
     );
     let glb = glb(json.as_bytes(), &bin);
     std::fs::write(path, glb).expect("write glb");
@@ -293,6 +292,7 @@ fn a_glb_base_colour_texture_shows_in_place_times_its_factor() {
         r#"{"wrapS": 33071, "wrapT": 33071}"#,
         &quadrant_png(),
         0.0,
+        1.0,
         "",
     );
     let toml = dir.path().join("plane.toml");
@@ -313,6 +313,7 @@ fn a_glb_base_colour_texture_shows_in_place_times_its_factor() {
         r#"{"wrapS": 33071, "wrapT": 33071}"#,
         &quadrant_png(),
         1.0,
+        0.0,
         "",
     );
     let scene = Scene::load(&toml).expect("metal glb scene");
@@ -327,11 +328,87 @@ fn a_glb_base_colour_texture_shows_in_place_times_its_factor() {
         r#"{"wrapS": 33071, "wrapT": 33071}"#,
         &quadrant_png(),
         0.0,
+        1.0,
         r#", "extensions": {"KHR_texture_transform": {"rotation": 3.14159265, "offset": [1.0, 1.0]}}"#,
     );
     let scene = Scene::load(&toml).expect("transformed glb scene");
     assert!(scene.warnings.is_empty(), "{:?}", scene.warnings);
     assert_all_integrators_show_quadrants(&scene, 2.0, "glb KHR_texture_transform", |q| 3 - q);
+}
+
+/// Per quadrant (the border rows and columns left out), the mean colour.
+fn quadrant_means(image: &[[f32; 3]]) -> [[f64; 3]; 4] {
+    let mut sums = [[0.0f64; 3]; 4];
+    let mut counts = [0usize; 4];
+    for j in (0..16).filter(|j| !matches!(j, 7 | 8)) {
+        for i in (0..16).filter(|i| !matches!(i, 7 | 8)) {
+            let q = (j / 8) * 2 + i / 8;
+            for c in 0..3 {
+                sums[q][c] += f64::from(image[j * 16 + i][c]);
+            }
+            counts[q] += 1;
+        }
+    }
+    sums.map(|s| s.map(|v| v / counts[0] as f64))
+}
+
+/// A rough textured metal: camera paths that continue through it weigh their
+/// light samples and bounces by the textured BSDF (the tint looked up at the
+/// hit), as the path tracer does. Regression: the photon mapper's camera
+/// paths used the untextured BSDF there, so the plate came out the uniform
+/// factor colour while the path tracer showed the texture.
+#[test]
+fn camera_paths_through_a_rough_textured_metal_see_its_texture() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    write_glb(
+        &dir.path().join("plane.glb"),
+        r#"{"wrapS": 33071, "wrapT": 33071}"#,
+        &quadrant_png(),
+        1.0,
+        0.5,
+        "",
+    );
+    let toml = dir.path().join("plane.toml");
+    std::fs::write(
+        &toml,
+        format!("obj = \"plane.glb\"\n[camera]\n{TOP_CAMERA}\n[environment]\ncolor = [4.0, 4.0, 4.0]\n"),
+    )
+    .expect("toml");
+    let scene = Scene::load(&toml).expect("rough metal glb scene");
+    let ppm = quadrant_means(&render(
+        &scene,
+        RenderSettings {
+            photons: 20_000,
+            ..RenderSettings::default()
+        },
+        32,
+    ));
+    let path = quadrant_means(&render(
+        &scene,
+        RenderSettings {
+            integrator: Integrator::Path,
+            ..RenderSettings::default()
+        },
+        64,
+    ));
+    for q in 0..4 {
+        for c in 0..3 {
+            let (a, b) = (ppm[q][c], path[q][c]);
+            assert!(
+                (a - b).abs() < 0.05 * b,
+                "quadrant {q} channel {c}: photon mapper {a}, path tracer {b}"
+            );
+        }
+    }
+    // The texture shows: the red quadrant is red, the blue one blue, in the
+    // texture's proportions (a near-normal view of a metal reflects about
+    // its colour at normal incidence).
+    let (red, blue) = (path[0], path[2]);
+    let want = f64::from(linear(QUADRANTS[0][0]) / linear(QUADRANTS[0][2]));
+    assert!(
+        (red[0] / red[2] / want - 1.0).abs() < 0.15 && (blue[2] / blue[0] / want - 1.0).abs() < 0.15,
+        "red quadrant {red:?}, blue quadrant {blue:?}: the texture's ratio is {want}"
+    );
 }
 
 #[test]
@@ -382,7 +459,7 @@ fn bad_textures_name_their_file_and_the_problem() {
     );
     // glTF: a corrupt embedded image, an image file that is not there, a
     // data URI that is not base64.
-    write_glb(&d.join("bad.glb"), "{}", b"not a png at all", 0.0, "");
+    write_glb(&d.join("bad.glb"), "{}", b"not a png at all", 0.0, 1.0, "");
     let e = Scene::load(&d.join("bad.glb")).expect_err("bad glb").to_string();
     assert!(e.contains("bad.glb") && e.contains("image 0"), "{e}");
     for (name, uri, expect) in [

@@ -224,11 +224,11 @@ impl CameraPath<'_> {
             Surface::Glossy(g) if stores_glossy_photons(v.material, self.settings.glossy_gather) => {
                 glossy.push(self.glossy_query(v, g, s));
                 self.chain = CausticChain::Gathered;
-                self.glossy(v, &g, v.material.tf, s)
+                self.glossy(v, &v.bsdf(self.scene, g), v.material.tf, s)
             }
             Surface::Glossy(g) => {
                 self.chain = CausticChain::None;
-                self.glossy(v, &g, v.material.tf, s)
+                self.glossy(v, &v.bsdf(self.scene, g), v.material.tf, s)
             }
             Surface::Mirror | Surface::Dielectric => {
                 let e = v.specular(self.scene, s);
