@@ -25,10 +25,6 @@
 //! the [`film::Film`]. A reference path tracer ([`integrators::path`])
 //! shares the scene code.
 
-#[cfg(feature = "bench")]
-pub mod bench_quality;
-#[cfg(feature = "bench")]
-pub mod bench_search;
 pub mod error;
 pub mod film;
 pub mod geometry;

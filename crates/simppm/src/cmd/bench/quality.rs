@@ -6,13 +6,13 @@
 //!
 //! Only render time counts: the clock stops while an image is compared.
 
-use crate::error::{Error, Result};
-use crate::film::compare::{compare, ImageError};
-use crate::integrators::ppm::DirectLight;
-use crate::io::image::{read_exr, write_exr};
-use crate::render::{Integrator, RenderSettings, Renderer};
-use crate::scene::Scene;
-use std::path::{Path, PathBuf};
+use simppm::error::{Error, Result};
+use simppm::film::compare::{compare, ImageError};
+use simppm::integrators::ppm::DirectLight;
+use simppm::io::image::{read_exr, write_exr};
+use simppm::render::{Integrator, RenderSettings, Renderer};
+use simppm::scene::Scene;
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 /// One configuration measured: a name and the settings it renders with.
@@ -215,7 +215,7 @@ pub fn curve(
 ) -> Result<Vec<Point>> {
     let mut settings = config.settings.clone();
     if settings.radius.is_none() && config.radius_scale != 1.0 {
-        let r0 = crate::integrators::ppm::default_radius(scene, settings.photons);
+        let r0 = simppm::integrators::ppm::default_radius(scene, settings.photons);
         settings.radius = Some(r0 * config.radius_scale);
     }
     let mut r = Renderer::new(scene, settings)?;
@@ -396,10 +396,4 @@ pub fn svg_plot(points: &[Point]) -> Result<String> {
         root.present().map_err(|e| plot_error(&e))?;
     }
     Ok(svg)
-}
-
-/// The default cache of references: `target/quality-references` under the
-/// current directory.
-pub fn default_cache() -> PathBuf {
-    PathBuf::from("target/quality-references")
 }

@@ -10,7 +10,7 @@
 //! it is included). Every method's per-query pair counts are checked against
 //! the first method's: a disagreement is an error, not a row.
 
-use crate::error::{Error, Result};
+use simppm::error::{Error, Result};
 use simppm_scheduler::{self as bfs, BfsParams, CpuBackend};
 use simppm_search::{Photon, Query, SearchParams, SearchStats};
 use std::time::Instant;

@@ -3,13 +3,16 @@
 //! feature: they bring the peers (and `kiddo`) and the plots (`plotters`),
 //! which the renderer does not need.
 
+mod quality;
+mod search;
+
 use super::bench_args::{BenchQualityArgs, BenchSearchArgs, BenchSearchOneArgs};
 use anyhow::{bail, Context, Result};
 use simppm::{RenderSettings, Renderer, Scene};
 use std::path::Path;
 
 pub(crate) fn bench_quality(args: BenchQualityArgs) -> Result<()> {
-    use simppm::bench_quality::{curve, markdown, reference, svg_plot, Config};
+    use quality::{curve, markdown, reference, svg_plot, Config};
     crate::cmd::scene_args::start_threads(args.threads)?;
     let configs = args
         .configs
@@ -99,7 +102,7 @@ pub(crate) fn bench_quality(args: BenchQualityArgs) -> Result<()> {
 }
 
 pub(crate) fn bench_search(args: BenchSearchArgs) -> Result<()> {
-    use simppm::bench_search::{Case, Method};
+    use search::{Case, Method};
     let methods = args
         .methods
         .iter()
@@ -143,7 +146,7 @@ pub(crate) fn bench_search(args: BenchSearchArgs) -> Result<()> {
             if queries == 0 || queries > 1 << 26 {
                 bail!("--synthetic-queries {queries}: between 1 and 2^26");
             }
-            cases.push(simppm::bench_search::synthetic(photons as usize, queries, 1));
+            cases.push(search::synthetic(photons as usize, queries, 1));
         }
     }
     for name in args.scenes.iter().filter(|n| !n.is_empty()) {
@@ -183,7 +186,7 @@ pub(crate) fn bench_search(args: BenchSearchArgs) -> Result<()> {
         if let Some(d) = &device {
             eprintln!("vulkan device: {d}");
         }
-        print!("{}", simppm::bench_search::markdown(&[]));
+        print!("{}", search::markdown(&[]));
     }
     let mut rows = Vec::new();
     for (ci, case) in cases.iter().enumerate() {
@@ -200,7 +203,7 @@ pub(crate) fn bench_search(args: BenchSearchArgs) -> Result<()> {
         for &t in &threads {
             // Per method, its measurement in each round (the methods take
             // turns within a round).
-            let mut measured: Vec<(Method, Vec<simppm::bench_search::Measurement>)> = Vec::new();
+            let mut measured: Vec<(Method, Vec<search::Measurement>)> = Vec::new();
             for m in (0..args.rounds).flat_map(|_| methods.iter().copied()) {
                 // The Vulkan search runs on the device and the CPU breadth-first
                 // search on one thread (it is the kernels' reference, not a fast
@@ -241,7 +244,7 @@ pub(crate) fn bench_search(args: BenchSearchArgs) -> Result<()> {
                         case.scene
                     );
                 }
-                let row: simppm::bench_search::Measurement = serde_json::from_slice(&output.stdout)
+                let row: search::Measurement = serde_json::from_slice(&output.stdout)
                     .with_context(|| format!("{} on {}: unreadable measurement", m.name(), case.scene))?;
                 match reference {
                     None => reference = Some(row.pairs_in_range),
@@ -269,9 +272,9 @@ pub(crate) fn bench_search(args: BenchSearchArgs) -> Result<()> {
                 }
             }
             for (_, runs) in measured {
-                let row = simppm::bench_search::Measurement::of_rounds(&runs);
+                let row = search::Measurement::of_rounds(&runs);
                 if !args.json {
-                    let line = simppm::bench_search::markdown(std::slice::from_ref(&row));
+                    let line = search::markdown(std::slice::from_ref(&row));
                     print!(
                         "{}",
                         line.lines().skip(2).map(|l| format!("{l}\n")).collect::<String>()
@@ -285,12 +288,12 @@ pub(crate) fn bench_search(args: BenchSearchArgs) -> Result<()> {
         println!("{}", serde_json::json!({ "cases": rows }));
     }
     if let Some(path) = &args.table {
-        simppm::io::output::write_atomically(path, simppm::bench_search::markdown(&rows).as_bytes())?;
+        simppm::io::output::write_atomically(path, search::markdown(&rows).as_bytes())?;
         eprintln!("wrote {}", path.display());
     }
     if let Some(path) = &args.plot {
         let queries = args.synthetic_queries.first().copied().unwrap_or(65536);
-        let svg = simppm::bench_search::svg_plot(&rows, "synthetic-box", queries)?;
+        let svg = search::svg_plot(&rows, "synthetic-box", queries)?;
         simppm::io::output::write_atomically(path, svg.as_bytes())?;
         eprintln!("wrote {}", path.display());
     }
@@ -298,7 +301,7 @@ pub(crate) fn bench_search(args: BenchSearchArgs) -> Result<()> {
 }
 
 pub(crate) fn bench_search_one(args: BenchSearchOneArgs) -> Result<()> {
-    use simppm::bench_search::{measure, Case, Method};
+    use search::{measure, Case, Method};
     let method = Method::parse(&args.method).with_context(|| format!("unknown method {:?}", args.method))?;
     let dump = simppm_search::dump::PassDump::read(&args.dump)?;
     let case = Case {
