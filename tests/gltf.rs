@@ -647,29 +647,72 @@ fn gpu_instancing_places_every_instance() {
     assert_eq!(centres, [[0, 0, 0], [0, 0, 20], [20, 0, 0]]);
 }
 
-/// `COLOR_0` multiplies the base colour (by its average: simppm has no
-/// per-vertex colour, and says so when it varies).
+/// `COLOR_0` multiplies the base colour per vertex, interpolated over each
+/// triangle.
 #[test]
 fn color_0_multiplies_the_base_colour() {
-    for (colors, kd, warned) in [
-        ([[1.0f32, 0.5, 0.25]; 4], [0.5f32, 0.25, 0.125], false),
-        (
-            [[1.0, 1.0, 1.0], [0.0; 3], [1.0; 3], [0.0; 3]],
-            [0.25, 0.25, 0.25],
-            true,
-        ),
-    ] {
-        let dir = tempfile::tempdir().expect("tempdir");
-        let path = write_gltf(dir.path(), |j, b| {
-            with_accessor(j, b, &floats(colors.as_flattened()), 5126, 4, "VEC3");
-            *j = j.replacen(r#"{"POSITION": 0}"#, r#"{"POSITION": 0, "COLOR_0": 2}"#, 1);
-        });
-        let scene = Scene::load(&path).expect("coloured glTF");
-        let m = &scene.materials[scene.triangles[0].material as usize];
-        assert!((m.kd - Vec3::from(kd)).abs().max_element() < 1e-6, "kd {}", m.kd);
-        let warning = scene.warnings.iter().any(|w| w.contains("COLOR_0 varies"));
-        assert_eq!(warning, warned, "{:?}", scene.warnings);
+    // The floor is the quad (±2, 0, ±2), triangles (0, 1, 2) and (0, 2, 3);
+    // its base colour 0.5.
+    let reflectance_at = |scene: &Scene, x: f32, z: f32| {
+        let hit = scene
+            .intersect(Vec3::new(x, 1.0, z), Vec3::NEG_Y)
+            .expect("a ray down hits the floor");
+        scene.reflectance(&hit)
+    };
+    // A uniform colour: the base colour times it everywhere.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = write_gltf(dir.path(), |j, b| {
+        with_accessor(
+            j,
+            b,
+            &floats([[1.0f32, 0.5, 0.25]; 4].as_flattened()),
+            5126,
+            4,
+            "VEC3",
+        );
+        *j = j.replacen(r#"{"POSITION": 0}"#, r#"{"POSITION": 0, "COLOR_0": 2}"#, 1);
+    });
+    let scene = Scene::load(&path).expect("coloured glTF");
+    for (x, z) in [(-1.5, 1.0), (1.0, -1.5), (0.3, 0.2)] {
+        let r = reflectance_at(&scene, x, z);
+        assert!(
+            (r - Vec3::new(0.5, 0.25, 0.125)).abs().max_element() < 1e-6,
+            "at ({x}, {z}): {r}"
+        );
     }
+    // Varying colours are interpolated over each triangle: white at
+    // vertices 0 and 2, black at 1 and 3.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let colors = [[1.0f32, 1.0, 1.0], [0.0; 3], [1.0; 3], [0.0; 3]];
+    let path = write_gltf(dir.path(), |j, b| {
+        with_accessor(j, b, &floats(colors.as_flattened()), 5126, 4, "VEC3");
+        *j = j.replacen(r#"{"POSITION": 0}"#, r#"{"POSITION": 0, "COLOR_0": 2}"#, 1);
+    });
+    let scene = Scene::load(&path).expect("coloured glTF");
+    assert!(
+        !scene.warnings.iter().any(|w| w.contains("COLOR_0")),
+        "{:?}",
+        scene.warnings
+    );
+    let m = &scene.materials[scene.triangles[0].material as usize];
+    assert!(
+        (m.kd - Vec3::splat(0.5)).abs().max_element() < 1e-6,
+        "kd {}",
+        m.kd
+    );
+    // At triangle (0, 1, 2)'s centroid, the mean of white, black, white.
+    let c = reflectance_at(&scene, -2.0 / 3.0, 2.0 / 3.0);
+    assert!(
+        (c - Vec3::splat(0.5 * 2.0 / 3.0)).abs().max_element() < 1e-5,
+        "centroid {c}"
+    );
+    // Near the black vertex 1 (−2, 2) dark, near the white vertex 2 (2, 2) light.
+    let dark = reflectance_at(&scene, -1.8, 1.9);
+    let light = reflectance_at(&scene, 1.8, 1.9);
+    assert!(
+        dark.max_element() < 0.1 && light.min_element() > 0.4,
+        "dark {dark}, light {light}"
+    );
 }
 
 /// A light's `range` is ignored with one warning; a range of 0 is refused.

@@ -14,6 +14,9 @@ pub struct Triangle {
     /// Image-space texture coordinates of the vertices ([`crate::scene::texture`]),
     /// if the mesh has them.
     pub uvs: Option<[Vec2; 3]>,
+    /// Linear colours of the vertices that multiply the material's base
+    /// colour (a glTF's `COLOR_0`), if the mesh has them.
+    pub colors: Option<[Vec3; 3]>,
     /// Index into [`crate::scene::Scene::materials`].
     pub material: u32,
     /// Area.
@@ -37,6 +40,9 @@ pub struct SurfaceHit {
     pub triangle: u32,
     /// Image-space texture coordinates (zero where the mesh has none).
     pub uv: Vec2,
+    /// The vertex colour there ([`Triangle::colors`] interpolated; white
+    /// where the mesh has none).
+    pub color: Vec3,
     /// Ray distance.
     pub t: f32,
 }

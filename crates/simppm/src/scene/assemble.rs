@@ -179,6 +179,11 @@ fn object_triangles(
         let i = i as usize * 3;
         m.normals.get(i..i + 3).map(|n| Vec3::new(n[0], n[1], n[2]))
     };
+    // Vertex colours (from a glTF's COLOR_0; the OBJ loader reads none).
+    let color_at = |i: u32| {
+        let i = i as usize * 3;
+        m.vertex_color.get(i..i + 3).map(|c| Vec3::new(c[0], c[1], c[2]))
+    };
     // OBJ's `v` points up the image; image space's down.
     let uv_at = |i: u32| {
         let i = i as usize * 2;
@@ -209,11 +214,16 @@ fn object_triangles(
             (Some(a), Some(b), Some(c)) if a.is_finite() && b.is_finite() && c.is_finite() => Some([a, b, c]),
             _ => None,
         };
+        let colors = match (color_at(f[0]), color_at(f[1]), color_at(f[2])) {
+            (Some(a), Some(b), Some(c)) => Some([a, b, c]),
+            _ => None,
+        };
         triangles.push(Triangle {
             vertices: v,
             normal,
             vertex_normals,
             uvs,
+            colors,
             material,
             area: 0.5 * len,
         });

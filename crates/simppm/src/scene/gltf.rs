@@ -11,8 +11,9 @@
 //! light of that radiance; a diffuse material's or a metal's `baseColorTexture` (sRGB,
 //! PNG or JPEG, in a buffer view, a data URI or a file; its sampler's wrap
 //! modes; its `texCoord` set) times the factor → textured reflectance;
-//! `COLOR_0` multiplies the base colour by its average over the primitive
-//! (simppm has no per-vertex colour: a warning when it varies); the
+//! `COLOR_0` multiplies the base colour per vertex (interpolated over each
+//! triangle; glass takes the primitive's average into its filter, with a
+//! warning when it varies); the
 //! default morph weights (the node's, else the mesh's) move positions and
 //! normals; `EXT_mesh_gpu_instancing` places each instance.
 //! Numbers are radiometric in the renderer's units (no 683 lm/W). Other
@@ -1010,6 +1011,9 @@ struct Local {
     normals: Vec<Vec3>,
     indices: Vec<u32>,
     texcoords: Vec<f32>,
+    /// `COLOR_0` (linear RGB, 3 per vertex), empty where the primitive has
+    /// none or its material is glass (whose filter takes the mean instead).
+    colors: Vec<f32>,
     material_id: Option<usize>,
 }
 
@@ -1438,9 +1442,10 @@ impl Loader<'_> {
             return Err(err("TEXCOORD and POSITION differ in count".into()));
         }
         let mut material_id = prim.material().index();
-        if let Some(colors) = prim.get(&gltf::Semantic::Colors(0)) {
-            let n = colors.dimensions().multiplicity();
-            let values = read_floats(&colors, self.buffers).map_err(err)?;
+        let mut colors = Vec::new();
+        if let Some(accessor) = prim.get(&gltf::Semantic::Colors(0)) {
+            let n = accessor.dimensions().multiplicity();
+            let values = read_floats(&accessor, self.buffers).map_err(err)?;
             if values.len() / n != positions.len() {
                 return Err(err("COLOR_0 and POSITION differ in count".into()));
             }
@@ -1454,16 +1459,29 @@ impl Loader<'_> {
             {
                 return Err(err("COLOR_0 has a value outside 0 to 1".into()));
             }
-            let mean = rgb.iter().copied().sum::<Vec3>() / rgb.len().max(1) as f32;
-            if rgb.iter().any(|c| (*c - mean).abs().max_element() > 1e-3) {
-                self.out.warnings.push(format!(
-                    "{}: {name}: COLOR_0 varies over its vertices; simppm has no per-vertex colour, \
-                     so the base colour is multiplied by its average {:?}",
-                    self.path.display(),
-                    mean.to_array()
-                ));
+            let glass = material_id
+                .and_then(|i| self.out.materials.get(i))
+                .is_some_and(|m| m.illumination_model == Some(7));
+            if glass {
+                // Glass filters once per passage, by its material's filter:
+                // the primitive's mean colour.
+                let mean = rgb.iter().copied().sum::<Vec3>() / rgb.len().max(1) as f32;
+                if rgb.iter().any(|c| (*c - mean).abs().max_element() > 1e-3) {
+                    self.out.warnings.push(format!(
+                        "{}: {name}: COLOR_0 varies over the vertices of a glass primitive; its \
+                         transmission filter is multiplied by the average {:?}",
+                        self.path.display(),
+                        mean.to_array()
+                    ));
+                }
+                material_id = self.coloured(material_id, mean);
+            } else {
+                colors = rgb.iter().flat_map(|c| c.to_array()).collect();
+                if material_id.is_none() {
+                    // glTF's default material is white (simppm's grey).
+                    material_id = self.coloured(None, Vec3::ONE);
+                }
             }
-            material_id = self.coloured(material_id, mean);
         }
         Ok(Some(Local {
             name,
@@ -1471,6 +1489,7 @@ impl Loader<'_> {
             normals,
             indices,
             texcoords,
+            colors,
             material_id,
         }))
     }
@@ -1549,6 +1568,7 @@ impl Loader<'_> {
                 positions: positions.iter().flat_map(|p| p.to_array()).collect(),
                 normals,
                 texcoords: local.texcoords.clone(),
+                vertex_color: local.colors.clone(),
                 indices,
                 material_id: local.material_id,
                 ..Default::default()

@@ -159,6 +159,12 @@ pub(crate) fn parse_obj(
             message: "no faces found (is this an OBJ file?)".into(),
         });
     }
+    // Colours after a `v` line's coordinates are no part of the OBJ format
+    // (some tools write them); the renderer does not read them.
+    let mut models = models;
+    for m in &mut models {
+        m.mesh.vertex_color.clear();
+    }
     let mut warnings = checked.warnings;
     for (name, line) in &checked.usemtl {
         if !materials.iter().any(|m| &m.name == name) {

@@ -119,6 +119,10 @@ impl Scene {
             Some(uv) => uv[0] * (1.0 - hit.u - hit.v) + uv[1] * hit.u + uv[2] * hit.v,
             None => Vec2::ZERO,
         };
+        let color = match tri.colors {
+            Some(c) => c[0] * (1.0 - hit.u - hit.v) + c[1] * hit.u + c[2] * hit.v,
+            None => Vec3::ONE,
+        };
         SurfaceHit {
             position: origin + dir * hit.t,
             geometric_normal: ng,
@@ -127,32 +131,37 @@ impl Scene {
             material: tri.material,
             triangle: hit.triangle,
             uv,
+            color,
             t: hit.t,
         }
     }
 
     /// A metal's colour at a hit: its texture there (a glTF base colour
-    /// texture on a metal), else white; it multiplies `ks`.
+    /// texture on a metal), else white, times the vertex colour; it
+    /// multiplies `ks`.
     #[inline]
     pub fn specular_tint(&self, hit: &SurfaceHit) -> Vec3 {
         let m = &self.materials[hit.material as usize];
         match (m.kd_map, m.surface) {
             (Some(t), Surface::Mirror | Surface::Glossy(Glossy::Conductor { .. })) => {
-                self.textures[t as usize].sample(hit.uv)
+                self.textures[t as usize].sample(hit.uv) * hit.color
             }
+            (None, Surface::Mirror | Surface::Glossy(Glossy::Conductor { .. })) => hit.color,
             _ => Vec3::ONE,
         }
     }
 
     /// The diffuse reflectance at a hit: the material's `kd`, or its
-    /// texture looked up at the hit's coordinates.
+    /// texture looked up at the hit's coordinates, times the vertex colour
+    /// (white, an exact 1, where the mesh has none).
     #[inline]
     pub fn reflectance(&self, hit: &SurfaceHit) -> Vec3 {
         let m = &self.materials[hit.material as usize];
-        match m.kd_map {
+        let kd = match m.kd_map {
             Some(t) => m.kd * self.textures[t as usize].sample(hit.uv),
             None => m.kd,
-        }
+        };
+        kd * hit.color
     }
 
     /// Total area of diffuse triangles that reflect light.
