@@ -1,4 +1,5 @@
-//! The caustic of a spot light through a glass sphere: PPM converges to an
+//! The caustic of a spot light through a glass sphere: PPM and the hybrid
+//! (the path tracer with photon-mapped caustics) converge to an
 //! independent light tracer.
 //!
 //! The reference cannot be the path tracer: it lights by next-event
@@ -24,7 +25,7 @@ use common::*;
 use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use simppm::materials::material::{scatter_specular, Specular};
-use simppm::{RenderSettings, Scene};
+use simppm::{Integrator, RenderSettings, Scene};
 
 const SPOT: Vec3 = Vec3::new(0.0, 3.0, 0.0);
 const INTENSITY: f32 = 30.0;
@@ -191,7 +192,7 @@ fn floor_pixels(scene: &Scene) -> Vec<usize> {
 }
 
 #[test]
-fn ppm_converges_to_a_light_tracer_on_a_spot_caustic_through_glass() {
+fn ppm_and_hybrid_converge_to_a_light_tracer_on_a_spot_caustic_through_glass() {
     let dir = tempfile::tempdir().expect("tempdir");
     let scene = scene(dir.path());
     let pixels = floor_pixels(&scene);
@@ -260,49 +261,55 @@ fn ppm_converges_to_a_light_tracer_on_a_spot_caustic_through_glass() {
         "the light tracer is {sum_ref} where the closed form says {sum_closed}"
     );
     // PPM as by default (next-event estimation for the direct light; the
-    // caustic comes by photons in either mode) at 16, 64 and 128 passes.
-    let direct = simppm::integrators::ppm::DirectLight::Nee;
-    let mut errors = Vec::new();
-    let mut r = simppm::Renderer::new(
-        &scene,
-        RenderSettings {
-            photons: 100_000,
-            direct,
-            ..RenderSettings::default()
-        },
-    )
-    .expect("settings");
-    let t = std::time::Instant::now();
-    for passes in [16u32, 64, 128] {
-        while r.film().passes() < passes {
-            r.render_pass().expect("pass");
+    // caustic comes by photons in either mode), and the hybrid (the path
+    // tracer with the caustic photons alone), at 16, 64 and 128 passes.
+    for integrator in [Integrator::Ppm, Integrator::Hybrid] {
+        let mut errors = Vec::new();
+        let mut r = simppm::Renderer::new(
+            &scene,
+            RenderSettings {
+                integrator,
+                photons: 100_000,
+                ..RenderSettings::default()
+            },
+        )
+        .expect("settings");
+        let t = std::time::Instant::now();
+        for passes in [16u32, 64, 128] {
+            while r.film().passes() < passes {
+                r.render_pass().expect("pass");
+            }
+            let image = r.film().image();
+            let sum = |set: &[usize], f: &dyn Fn(usize) -> f64| set.iter().map(|&i| f(i)).sum::<f64>();
+            let floor_rel = sum(&pixels, &|i| lum(image[i])) / sum(&pixels, &|i| reference[i]) - 1.0;
+            let caustic_rel = sum(&caustic, &|i| lum(image[i])) / sum(&caustic, &|i| reference[i]) - 1.0;
+            let rms =
+                (sum(&pixels, &|i| (lum(image[i]) - reference[i]).powi(2)) / pixels.len() as f64).sqrt();
+            eprintln!(
+                "{integrator:?}, {passes} passes: floor mean {:+.2}%, caustic mean {:+.2}%, rms error {rms:.4}",
+                floor_rel * 100.0,
+                caustic_rel * 100.0
+            );
+            errors.push((floor_rel, caustic_rel, rms));
         }
-        let image = r.film().image();
-        let sum = |set: &[usize], f: &dyn Fn(usize) -> f64| set.iter().map(|&i| f(i)).sum::<f64>();
-        let floor_rel = sum(&pixels, &|i| lum(image[i])) / sum(&pixels, &|i| reference[i]) - 1.0;
-        let caustic_rel = sum(&caustic, &|i| lum(image[i])) / sum(&caustic, &|i| reference[i]) - 1.0;
-        let rms = (sum(&pixels, &|i| (lum(image[i]) - reference[i]).powi(2)) / pixels.len() as f64).sqrt();
-        eprintln!(
-            "{direct:?}, {passes} passes: floor mean {:+.2}%, caustic mean {:+.2}%, rms error {rms:.4}",
-            floor_rel * 100.0,
-            caustic_rel * 100.0
+        eprintln!("{integrator:?}: {:.1} s", t.elapsed().as_secs_f64());
+        // Measured (2 threads), ppm: floor +1.2%, +0.2%, +0.2%; caustic
+        // −5.9%, −4.7%, −3.9% (the radius still blurs the peak); rms 0.23,
+        // 0.17, 0.15. The hybrid: floor −1.5%, −1.3%, −1.0% (the light the
+        // floor sends back through the ball comes path-traced, noisier than
+        // photons); caustic −7.7%, −5.6%, −4.3%; rms 0.22, 0.17, 0.14.
+        let (floor_rel, caustic_rel, rms) = errors[2];
+        assert!(
+            floor_rel.abs() < 0.02,
+            "{integrator:?}: floor mean off by {floor_rel}"
         );
-        errors.push((floor_rel, caustic_rel, rms));
+        assert!(
+            caustic_rel.abs() < 0.05,
+            "{integrator:?}: caustic mean off by {caustic_rel}"
+        );
+        assert!(
+            rms < 0.8 * errors[0].2,
+            "{integrator:?}: rms error does not fall with passes: {errors:?}"
+        );
     }
-    eprintln!("ppm: {:.1} s", t.elapsed().as_secs_f64());
-    // Measured (2 threads): floor +1.2%, +0.2%, +0.2%; caustic −5.9%, −4.7%,
-    // −3.9% (the radius still blurs the peak); rms 0.23, 0.17, 0.15.
-    let (floor_rel, caustic_rel, rms) = errors[2];
-    assert!(
-        floor_rel.abs() < 0.02,
-        "{direct:?}: floor mean off by {floor_rel}"
-    );
-    assert!(
-        caustic_rel.abs() < 0.05,
-        "{direct:?}: caustic mean off by {caustic_rel}"
-    );
-    assert!(
-        rms < 0.8 * errors[0].2,
-        "{direct:?}: rms error does not fall with passes: {errors:?}"
-    );
 }

@@ -143,6 +143,30 @@ fn check(scene: &Scene, what: &str) {
             [&ppm(1), &ppm(2)],
         );
     }
+    // The hybrid: the path tracer, with the caustic photons gathered on
+    // the first diffuse, plastic or rough vertex (without mirrors and
+    // smooth glass it is the path tracer bit for bit: tests/hybrid.rs).
+    if !scene.materials.iter().any(|m| m.is_specular()) {
+        return;
+    }
+    let hybrid = |seed: u32| {
+        render(
+            scene,
+            RenderSettings {
+                integrator: Integrator::Hybrid,
+                photons: 100_000,
+                seed,
+                ..RenderSettings::default()
+            },
+            128,
+        )
+    };
+    compare_regions(
+        scene,
+        &format!("{what}, hybrid"),
+        [&a, &b],
+        [&hybrid(1), &hybrid(2)],
+    );
 }
 
 /// Asserts that the photon mapper (two independent renders) agrees with the

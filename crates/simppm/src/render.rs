@@ -2,10 +2,11 @@
 
 use crate::error::{Error, Result};
 use crate::film::Film;
+use crate::integrators::hybrid::{hybrid_pass, HybridSettings};
 use crate::integrators::path::path_pass;
 use crate::integrators::ppm::{
     camera_pass, default_radius, photon_pass, photon_pass_into, radius_squared, CameraSettings, DirectLight,
-    PhotonBuffers, PhotonSettings,
+    GlossyQuery, PhotonBuffers, PhotonSettings,
 };
 use crate::scene::Scene;
 use crate::search::{BackendChoice, SearchEngine, SearchForm};
@@ -24,6 +25,25 @@ pub enum Integrator {
     Ppm,
     /// The reference path tracer (one sample per pixel per pass).
     Path,
+    /// The path tracer with photon-mapped caustics
+    /// ([`crate::integrators::hybrid`]).
+    Hybrid,
+}
+
+impl Integrator {
+    /// Whether passes trace photons and search them.
+    pub fn uses_photons(self) -> bool {
+        self != Integrator::Path
+    }
+
+    /// The name on the command line and in states.
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Ppm => "ppm",
+            Integrator::Path => "path",
+            Integrator::Hybrid => "hybrid",
+        }
+    }
 }
 
 /// Settings of a render.
@@ -146,7 +166,7 @@ impl<'a> Renderer<'a> {
                 settings.alpha
             )));
         }
-        if settings.integrator == Integrator::Ppm && settings.photons == 0 {
+        if settings.integrator.uses_photons() && settings.photons == 0 {
             return Err(Error::Settings("--photons must be at least 1".into()));
         }
         if settings.light_samples == 0 || settings.light_samples > 1024 {
@@ -178,7 +198,7 @@ impl<'a> Renderer<'a> {
             None => default_radius(scene, settings.photons),
         };
         let cam = &scene.camera;
-        let backend = if settings.integrator == Integrator::Ppm {
+        let backend = if settings.integrator.uses_photons() {
             settings.backend
         } else {
             BackendChoice::Cpu
@@ -287,6 +307,24 @@ impl<'a> Renderer<'a> {
             max_depth: s.max_depth,
             direct: s.direct,
             glossy_gather: self.glossy_gather(),
+            caustics_only: s.integrator == Integrator::Hybrid,
+        }
+    }
+
+    /// Whether the scene makes caustic photons (it has mirrors or smooth
+    /// glass).
+    fn has_caustics(&self) -> bool {
+        self.scene.materials.iter().any(|m| m.is_specular())
+    }
+
+    fn hybrid_settings(&self, k: u32) -> HybridSettings {
+        let s = &self.settings;
+        HybridSettings {
+            seed: s.seed,
+            max_depth: s.max_depth,
+            caustics: self.has_caustics(),
+            boundary_radius: s.boundary_correction.then(|| self.radius(k)),
+            gather: self.glossy_gather(),
         }
     }
 
@@ -324,51 +362,78 @@ impl<'a> Renderer<'a> {
                 let t = Instant::now();
                 let cam = camera_pass(self.scene, k, &self.camera_settings(k));
                 report.camera = t.elapsed();
-                // Phase 2: photons from the lights.
-                let t = Instant::now();
-                let settings = self.photon_settings();
-                photon_pass_into(self.scene, k, &settings, &mut self.photon_buffers);
-                let photons = &self.photon_buffers.photons;
-                report.photon_tracing = t.elapsed();
-                // Phase 3: the simultaneous range search.
-                let t = Instant::now();
-                let radius = self.radius(k);
-                let (radiance, mut stats, form) = self.search.radiance(&cam.queries, photons, radius)?;
-                // Glossy query locations: the search whose leaves evaluate
-                // each one's BSDF, on the same backend (unless it failed).
-                let glossy_photons = &self.photon_buffers.glossy;
-                let (glossy, gstats, glossy_form) =
-                    self.search.glossy_radiance(&cam.glossy, glossy_photons, radius)?;
-                stats.add(&gstats);
-                // A pass counts as Vulkan's only if both searches ran there.
-                let form = if glossy_form == SearchForm::Vulkan {
-                    form
-                } else {
-                    SearchForm::Cpu
-                };
-                report.notices = self.search.take_notices();
-                report.search_form = Some(form);
-                self.passes_by_form[usize::from(form == SearchForm::Vulkan)] += 1;
-                report.search = t.elapsed();
-                // Phase 4: accumulate; photons and queries are dropped here.
                 let mut values = cam.emission;
-                let diffuse = cam.queries.iter().zip(&radiance);
-                for (q, l) in diffuse.chain(cam.glossy.iter().map(|g| &g.query).zip(&glossy)) {
-                    let v = &mut values[q.pixel as usize];
-                    for c in 0..3 {
-                        v[c] += l[c];
-                    }
+                self.photons_and_search(k, &cam.queries, &cam.glossy, &mut values, &mut report)?;
+                self.film.add_pass(&values);
+            }
+            Integrator::Hybrid => {
+                // Phase 1: path-traced camera paths, their query locations.
+                let t = Instant::now();
+                let cam = hybrid_pass(self.scene, k, &self.hybrid_settings(k));
+                report.camera = t.elapsed();
+                let mut values = cam.radiance;
+                if self.has_caustics() {
+                    self.photons_and_search(k, &cam.queries, &cam.glossy, &mut values, &mut report)?;
                 }
                 self.film.add_pass(&values);
-                report.radius = radius;
-                report.queries = cam.queries.len() + cam.glossy.len();
-                report.photons = photons.len() + glossy_photons.len();
-                report.glossy_queries = cam.glossy.len();
-                report.glossy_photons = glossy_photons.len();
-                report.photon_paths = s.photons;
-                report.search_stats = Some(stats);
             }
         }
         Ok(report)
+    }
+
+    /// Phases 2 to 4 of pass `k`: photons from the lights, the simultaneous
+    /// range search at the query locations, the radiance found added to
+    /// the pixels' `values`; photons and queries are dropped here.
+    fn photons_and_search(
+        &mut self,
+        k: u32,
+        queries: &[simppm_search::Query],
+        glossy_queries: &[GlossyQuery],
+        values: &mut [[f32; 3]],
+        report: &mut PassReport,
+    ) -> Result<()> {
+        // Phase 2: photons from the lights.
+        let t = Instant::now();
+        let settings = self.photon_settings();
+        photon_pass_into(self.scene, k, &settings, &mut self.photon_buffers);
+        let photons = &self.photon_buffers.photons;
+        report.photon_tracing = t.elapsed();
+        // Phase 3: the simultaneous range search.
+        let t = Instant::now();
+        let radius = self.radius(k);
+        let (radiance, mut stats, form) = self.search.radiance(queries, photons, radius)?;
+        // Glossy query locations: the search whose leaves evaluate each
+        // one's BSDF, on the same backend (unless it failed).
+        let glossy_photons = &self.photon_buffers.glossy;
+        let (glossy, gstats, glossy_form) =
+            self.search
+                .glossy_radiance(glossy_queries, glossy_photons, radius)?;
+        stats.add(&gstats);
+        // A pass counts as Vulkan's only if both searches ran there.
+        let form = if glossy_form == SearchForm::Vulkan {
+            form
+        } else {
+            SearchForm::Cpu
+        };
+        report.notices = self.search.take_notices();
+        report.search_form = Some(form);
+        self.passes_by_form[usize::from(form == SearchForm::Vulkan)] += 1;
+        report.search = t.elapsed();
+        // Phase 4: accumulate.
+        let diffuse = queries.iter().zip(&radiance);
+        for (q, l) in diffuse.chain(glossy_queries.iter().map(|g| &g.query).zip(&glossy)) {
+            let v = &mut values[q.pixel as usize];
+            for c in 0..3 {
+                v[c] += l[c];
+            }
+        }
+        report.radius = radius;
+        report.queries = queries.len() + glossy_queries.len();
+        report.photons = photons.len() + glossy_photons.len();
+        report.glossy_queries = glossy_queries.len();
+        report.glossy_photons = glossy_photons.len();
+        report.photon_paths = self.settings.photons;
+        report.search_stats = Some(stats);
+        Ok(())
     }
 }

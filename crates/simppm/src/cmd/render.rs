@@ -32,6 +32,8 @@ pub(crate) enum IntegratorArg {
     Ppm,
     /// Reference path tracer (next-event estimation).
     Path,
+    /// The path tracer with photon-mapped caustics.
+    Hybrid,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -181,6 +183,7 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
     let integrator = match args.integrator {
         IntegratorArg::Ppm => Integrator::Ppm,
         IntegratorArg::Path => Integrator::Path,
+        IntegratorArg::Hybrid => Integrator::Hybrid,
     };
     let scene = load_scene(&args.scene)?;
     let state_file = args.state.clone().unwrap_or_else(|| state_path(&args.out));
@@ -306,7 +309,7 @@ fn open_renderer<'a>(args: &RenderArgs, scene: &'a Scene, integrator: Integrator
     for notice in renderer.take_notices() {
         eprintln!("notice: {notice}");
     }
-    if integrator == Integrator::Ppm {
+    if integrator.uses_photons() {
         eprintln!("search: {}", renderer.search_backend());
     }
     Ok(renderer)
@@ -396,6 +399,12 @@ fn print_banner(args: &RenderArgs, scene: &Scene, renderer: &Renderer<'_>, integ
                 args.scene.alpha
             ),
             Integrator::Path => "path tracer, 1 sample/pixel/pass".to_string(),
+            Integrator::Hybrid => format!(
+                "hybrid (path tracer, 1 sample/pixel/pass; caustics from {} photon paths/pass, r0 = {:.4}, alpha {})",
+                args.scene.photons,
+                renderer.initial_radius(),
+                args.scene.alpha
+            ),
         },
         rayon::current_num_threads()
     );

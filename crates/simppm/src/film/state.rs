@@ -30,17 +30,11 @@ impl Fingerprint {
         let mut pairs = vec![
             ("scene", format!("{:016x}", scene.content_hash)),
             ("resolution", format!("{}x{}", cam.width, cam.height)),
-            (
-                "integrator",
-                match s.integrator {
-                    Integrator::Ppm => "ppm".to_string(),
-                    Integrator::Path => "path".to_string(),
-                },
-            ),
+            ("integrator", s.integrator.name().to_string()),
             ("seed", s.seed.to_string()),
             ("max_depth", s.max_depth.to_string()),
         ];
-        if s.integrator == Integrator::Ppm {
+        if s.integrator.uses_photons() {
             pairs.push(("photons", s.photons.to_string()));
             // Bit patterns: the radius schedule must match exactly.
             pairs.push((
@@ -52,13 +46,15 @@ impl Fingerprint {
                 ),
             ));
             pairs.push(("alpha", format!("{} ({:08x})", s.alpha, s.alpha.to_bits())));
-            pairs.push((
-                "direct",
-                match s.direct {
-                    crate::integrators::ppm::DirectLight::Nee => "nee".to_string(),
-                    crate::integrators::ppm::DirectLight::Photons => "photons".to_string(),
-                },
-            ));
+            pairs.extend((s.integrator == Integrator::Ppm).then(|| {
+                (
+                    "direct",
+                    match s.direct {
+                        crate::integrators::ppm::DirectLight::Nee => "nee".to_string(),
+                        crate::integrators::ppm::DirectLight::Photons => "photons".to_string(),
+                    },
+                )
+            }));
             pairs.push(("boundary_correction", s.boundary_correction.to_string()));
             // Absent (as in states written before it existed): paths
             // continue through every glossy surface.
@@ -68,7 +64,7 @@ impl Fingerprint {
                 // `all` still differ here).
                 pairs.push(("glossy_mode", "caustics".to_string()));
             }
-            if s.direct == crate::integrators::ppm::DirectLight::Nee {
+            if s.integrator == Integrator::Ppm && s.direct == crate::integrators::ppm::DirectLight::Nee {
                 pairs.push(("light_samples", s.light_samples.to_string()));
             }
         }

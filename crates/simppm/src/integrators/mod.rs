@@ -4,9 +4,11 @@
 //! one path vertex with the scattering there ([`vertex`]: a
 //! [`vertex::PathRay`] traced to a [`vertex::PathVertex`], whose
 //! operations give the next ray), on which camera paths, photon paths and
-//! path-traced paths all walk.
+//! path-traced paths all walk. [`hybrid`] is the path tracer with the
+//! photon mapper's caustics.
 
 pub mod direct;
+pub mod hybrid;
 pub mod path;
 pub mod ppm;
 pub mod vertex;

@@ -27,7 +27,7 @@ pub struct Config {
 }
 
 impl Config {
-    /// Parses `ppm` or `path`, optionally followed by `:key=value,...` with
+    /// Parses `ppm`, `path` or `hybrid`, optionally followed by `:key=value,...` with
     /// keys `alpha`, `radius` (scene units), `rscale` (times the default
     /// radius), `direct` (`nee` or `photons`), `lights` (light samples per
     /// query), `boundary` (`on` or `off`), `photons` (paths per pass),
@@ -38,7 +38,8 @@ impl Config {
         let integrator = match base {
             "ppm" => Integrator::Ppm,
             "path" => Integrator::Path,
-            other => return Err(bad(format!("{other:?} is neither ppm nor path"))),
+            "hybrid" => Integrator::Hybrid,
+            other => return Err(bad(format!("{other:?} is not ppm, path or hybrid"))),
         };
         let mut c = Config {
             name: text.to_string(),

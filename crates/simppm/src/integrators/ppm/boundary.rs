@@ -26,17 +26,43 @@ fn lands_photons(scene: &Scene, hit: &SurfaceHit, n: Vec3, stored: Stored) -> bo
     let stores = match stored {
         Stored::Diffuse => hit.front && m.stores_photons(),
         Stored::Glossy(min_alpha) => stores_glossy_photons(m, min_alpha),
+        Stored::Caustic(list) => caustic_list(m, hit.front, list.gather) == Some(list.glossy),
     };
     stores && c > 0.0 && c * c > simppm_search::NORMAL_COS2_MIN
 }
 
 /// Which photons a query gathers.
 #[derive(Clone, Copy, Debug)]
-pub(super) enum Stored {
+pub(crate) enum Stored {
     /// Those on diffuse surfaces and plastic bases (front sides).
     Diffuse,
     /// Those on glossy surfaces of at least this roughness (either side).
     Glossy(Option<f32>),
+    /// The hybrid's caustic photons of one list ([`caustic_list`]).
+    Caustic(CausticList),
+}
+
+/// One of the hybrid's two lists of caustic photons.
+#[derive(Clone, Copy, Debug)]
+pub struct CausticList {
+    /// The glossy list (weighed by the BSDF), or the diffuse one.
+    pub glossy: bool,
+    /// The least roughness of the rough metal and glass that gather.
+    pub gather: Option<f32>,
+}
+
+/// Which of the hybrid's lists a caustic photon landing on `m` (on its
+/// front side or not) goes to: `Some(false)` the diffuse list (a diffuse
+/// surface's front), `Some(true)` the glossy one (a plastic's front; rough
+/// metal and glass of roughness at least `gather`, either side), `None`
+/// neither (the path tracer carries the light there).
+pub fn caustic_list(m: &Material, front: bool, gather: Option<f32>) -> Option<bool> {
+    match m.surface {
+        Surface::Diffuse => (front && m.kd.max_element() > 0.0).then_some(false),
+        Surface::Glossy(Glossy::Plastic { .. }) => front.then_some(true),
+        Surface::Glossy(g) => gather.is_some_and(|r| g.alpha() >= r * r).then_some(true),
+        Surface::Mirror | Surface::Dielectric => None,
+    }
 }
 
 /// Whether photons are stored on `m` for glossy queries: a rough metal or
@@ -73,7 +99,7 @@ pub fn boundary_fraction(scene: &Scene, hit: &SurfaceHit, r: f32, u: f32) -> f32
 }
 
 /// [`boundary_fraction`] for a query that gathers the `stored` photons.
-pub(super) fn boundary_fraction_for(scene: &Scene, hit: &SurfaceHit, r: f32, u: f32, stored: Stored) -> f32 {
+pub(crate) fn boundary_fraction_for(scene: &Scene, hit: &SurfaceHit, r: f32, u: f32, stored: Stored) -> f32 {
     let ng = hit.geometric_normal;
     let ns = hit.shading_normal;
     let (t, b) = crate::sampling::basis(ng);

@@ -10,7 +10,8 @@ mod boundary;
 mod camera;
 mod photons;
 
-pub use boundary::{boundary_fraction, stores_glossy_photons};
+pub use boundary::{boundary_fraction, caustic_list, stores_glossy_photons, CausticList};
+pub(crate) use boundary::{boundary_fraction_for, Stored};
 pub use camera::{camera_pass, CameraPass, CameraSettings, GlossyQuery};
 pub use photons::{photon_pass, photon_pass_into, PhotonBuffers, PhotonSettings};
 

@@ -3,7 +3,7 @@
 //! and, as caustic photons, on the rough glossy surfaces that glossy query
 //! locations gather on.
 
-use super::boundary::stores_glossy_photons;
+use super::boundary::{caustic_list, stores_glossy_photons};
 use super::DirectLight;
 use crate::integrators::vertex::{PathRay, PathVertex};
 use crate::materials::material::Surface;
@@ -36,6 +36,11 @@ pub struct PhotonSettings {
     /// at least one) on glossy surfaces of at least this roughness (see
     /// [`super::CameraSettings::glossy_gather`]).
     pub glossy_gather: Option<f32>,
+    /// Store only caustic photons, for the hybrid integrator: each path
+    /// ends at its first diffuse or glossy hit, where it is stored (in the
+    /// list [`super::caustic_list`] names) if every bounce before was off a
+    /// mirror or smooth glass, at least one.
+    pub caustics_only: bool,
 }
 
 /// Traces the photon paths of pass `pass` and returns the stored photons.
@@ -67,6 +72,7 @@ pub fn photon_pass_into(scene: &Scene, pass: u32, settings: &PhotonSettings, buf
         max_depth,
         direct,
         glossy_gather,
+        caustics_only,
     } = settings;
     let chunks = count.div_ceil(PHOTON_CHUNK);
     let pass_seed = hash_words(&[seed, PHOTON_STREAM, pass]);
@@ -89,7 +95,11 @@ pub fn photon_pass_into(scene: &Scene, pass: u32, settings: &PhotonSettings, buf
             };
             for i in begin..end {
                 let mut s = PathSampler::new(i as u64, pass_seed);
-                trace_photon(scene, &mut s, count, max_depth, direct, &mut sink);
+                if caustics_only {
+                    trace_caustic_photon(scene, &mut s, count, max_depth, &mut sink);
+                } else {
+                    trace_photon(scene, &mut s, count, max_depth, direct, &mut sink);
+                }
             }
         });
     buffers.photons.clear();
@@ -140,6 +150,40 @@ fn trace_photon(
             return;
         };
         specular_only &= v.material.is_specular();
+        ray = v.next(dir, factor);
+    }
+}
+
+/// Traces one photon path of the hybrid integrator: through mirrors and
+/// smooth glass to its first other hit, where it is stored as a caustic
+/// photon if it bounced at least once (the path tracer carries the rest).
+fn trace_caustic_photon(
+    scene: &Scene,
+    s: &mut PathSampler,
+    count: usize,
+    max_depth: u32,
+    out: &mut PhotonSink<'_>,
+) {
+    let Some(mut ray) = emit(scene, s, count) else {
+        return;
+    };
+    for depth in 0..max_depth {
+        let Some(v) = ray.trace(scene, depth) else {
+            return;
+        };
+        if !v.material.is_specular() {
+            if depth > 0 {
+                match caustic_list(v.material, v.hit.front, out.glossy_gather) {
+                    Some(false) => out.diffuse.push(v.photon(v.weight * v.deposit_correction())),
+                    Some(true) => out.glossy.push(v.photon(v.weight * v.deposit_correction())),
+                    None => {}
+                }
+            }
+            return;
+        }
+        let Some((dir, factor)) = specular(scene, &v, s) else {
+            return;
+        };
         ray = v.next(dir, factor);
     }
 }
