@@ -1,21 +1,26 @@
 //! Path tracing with photon-mapped caustics (`--integrator hybrid`): the
-//! path tracer's camera paths, and at each path's first diffuse or rough
-//! vertex a query location that gathers the pass's caustic photons.
+//! path tracer's camera paths, and at each path's first diffuse, plastic or
+//! rough vertex a query location that gathers the pass's caustic photons.
 //!
 //! The two estimators split path space, so nothing is counted twice and
-//! nothing is weighed: a light path is a *caustic* where every bounce
-//! from the light to its first diffuse, plastic or rough (metal or glass of
-//! at least the gathering roughness) vertex is off a mirror or smooth
-//! glass, at least one. Photons carry exactly those, where that vertex is
-//! the camera path's first gathering one; the camera path leaves the light
-//! it finds through specular bounces after that vertex uncounted, and
-//! counts everything else as the path tracer does (light samples, emission
-//! found by BSDF samples with multiple importance sampling). The path
-//! tracer alone finds a caustic only when its BSDF sample happens to
-//! bounce into the light through the glass (noise, and never for a point
-//! light); the photon mapper's bias at shadow and lamp edges (light that
-//! was a path tracer's easy case) is gone, since photons carry nothing
-//! else.
+//! nothing is weighed. Take a full path from the light to the eye and its
+//! vertex `x` nearest the eye that is diffuse, plastic or rough (metal or
+//! glass of at least the gathering roughness): if the bounce just before
+//! `x` on the light's side is off a mirror or smooth glass, the path is a
+//! *caustic* at `x` and photons carry it; otherwise the path tracer does.
+//! So a photon is stored where it lands on such a surface straight after a
+//! specular bounce (whatever came before: light that bounced off a wall
+//! and then through glass too), and photon paths go on as the photon
+//! mapper's do. A camera path gathers them at its own first such vertex,
+//! and where its next bounce from there is specular it ends: all it could
+//! still find is caustic light at that vertex. Everything else (light
+//! samples, emission found by BSDF samples with multiple importance
+//! sampling, all the light that reaches the first vertex by non-specular
+//! bounces) it path-traces. The path tracer alone finds a caustic only
+//! when its BSDF sample happens to bounce into the light through the
+//! glass (noise, and never for a point light); the photon mapper's bias at
+//! shadow and lamp edges (light that was a path tracer's easy case) is
+//! gone, since photons carry nothing else.
 //!
 //! In a scene without mirrors and smooth glass there are no caustics: the
 //! pass traces no photons, searches nothing and is the path tracer's pass
@@ -109,12 +114,12 @@ pub fn hybrid_pass(scene: &Scene, pass: u32, settings: &HybridSettings) -> Hybri
 enum Chain {
     /// No gathering vertex yet.
     Before,
-    /// The last non-specular vertex gathered.
+    /// The last vertex gathered.
     Gathered,
-    /// ... and specular bounces followed: light found now is a caustic
-    /// there, which the photons carry.
-    Specular,
-    /// Past the gathering vertex and another non-specular one: everything
+    /// ... and the bounce from there is specular: what the path could find
+    /// from here on is a caustic there, which the photons carry.
+    Caustic,
+    /// Past the gathering vertex by a non-specular bounce: everything
     /// counts.
     After,
 }
@@ -170,8 +175,8 @@ impl Caustics<'_, '_> {
 }
 
 impl Gather for Caustics<'_, '_> {
-    fn counts(&self) -> bool {
-        self.chain != Chain::Specular
+    fn goes_on(&self) -> bool {
+        self.chain != Chain::Caustic
     }
 
     fn diffuse(&mut self, v: &PathVertex<'_>, kd: Vec3, s: &mut PathSampler) {
@@ -194,7 +199,7 @@ impl Gather for Caustics<'_, '_> {
 
     fn specular(&mut self) {
         if self.chain == Chain::Gathered {
-            self.chain = Chain::Specular;
+            self.chain = Chain::Caustic;
         }
     }
 }

@@ -7,8 +7,8 @@
 //! The camera paths take a `Gather`: what else a path does at its
 //! vertices. The path tracer's own is `NoGather` (nothing);
 //! [`crate::integrators::hybrid`] gathers caustic photons at a path's first
-//! diffuse or rough vertex and leaves the light that those photons carry
-//! uncounted here.
+//! diffuse or rough vertex and ends the path where all the light it could
+//! still find is those photons'.
 
 use crate::integrators::direct::{direct_glossy, direct_light, EmissionWeight};
 use crate::integrators::vertex::{PathRay, PathVertex, Scatter};
@@ -53,9 +53,9 @@ pub(crate) fn camera_ray(scene: &Scene, x: usize, y: usize, s: &mut PathSampler)
 /// What a camera path does at its vertices besides path tracing, and which
 /// light it leaves to others.
 pub(crate) trait Gather {
-    /// Whether light found by the path now (emission, the background)
-    /// counts here; `false` where another estimator carries it.
-    fn counts(&self) -> bool {
+    /// Whether the path goes on after its last vertex; `false` where
+    /// another estimator carries all the light it could still find.
+    fn goes_on(&self) -> bool {
         true
     }
     /// At the front of a diffuse vertex of reflectance `kd`, after its
@@ -96,15 +96,11 @@ pub(crate) fn radiance(
     // `bounce` bounces, a light sample here one of `bounce + 1`.
     for bounce in 0..=max_depth {
         let Some(mut v) = ray.trace(scene, bounce) else {
-            if gather.counts() {
-                l += ray.escaped_radiance(scene, emission);
-            }
+            l += ray.escaped_radiance(scene, emission);
             break;
         };
-        if gather.counts() {
-            if let Some(e) = v.emitted_radiance(scene, emission) {
-                l += e;
-            }
+        if let Some(e) = v.emitted_radiance(scene, emission) {
+            l += e;
         }
         if bounce == max_depth {
             break;
@@ -112,6 +108,9 @@ pub(crate) fn radiance(
         let Some(next) = scatter(scene, &mut v, &mut l, &mut diffuse_bounces, s, gather) else {
             break;
         };
+        if !gather.goes_on() {
+            break;
+        }
         ray = v.next(next.direction, next.weight);
         if ray.weight.max_element() <= 0.0 {
             break;

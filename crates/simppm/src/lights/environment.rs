@@ -29,12 +29,20 @@ pub struct Environment {
     /// Pixel choice for sampling: rows (marginal), then within each row.
     rows: Distribution,
     columns: Vec<Distribution>,
-    /// ∫ L dω per channel mean (W/m²/sr · sr).
-    integral: f64,
-    /// The scene's bounding sphere, which photons cover.
+    /// The scene's bounding sphere (shadow rays end beyond it, photons
+    /// start just outside it).
     centre: Vec3,
     radius: f32,
+    /// The scene's bounding box, relative to `centre`: each photon starts
+    /// in the rectangle that covers its shadow along the photon's
+    /// direction ([`Environment::footprint`]).
+    half_extent: Vec3,
+    /// The light-choice weight ([`Environment::weight`]).
+    weight: f64,
 }
+
+/// Directions [`Environment::weight`] averages the footprint over.
+const WEIGHT_SAMPLES: u64 = 4096;
 
 /// Luminance of linear Rec. 709 RGB.
 fn luminance(c: Vec3) -> f32 {
@@ -44,16 +52,21 @@ fn luminance(c: Vec3) -> f32 {
 impl Environment {
     /// An environment of `width × height` pixels of radiance (row 0 at the
     /// top; a constant colour is 1 × 1), rotated by `rotation` radians
-    /// about +y, around a scene of bounding sphere `centre`, `radius`.
-    /// Pixels must be finite and non-negative.
+    /// about +y, around a scene whose bounding box is `bounds_min` to
+    /// `bounds_max`. Pixels must be finite and non-negative.
     pub fn new(
         pixels: Vec<Vec3>,
         width: usize,
         height: usize,
         rotation: f32,
-        centre: Vec3,
-        radius: f32,
+        bounds_min: Vec3,
+        bounds_max: Vec3,
     ) -> Self {
+        let centre = (bounds_min + bounds_max) * 0.5;
+        // At least a millimetre across, so that a flat or empty box still
+        // has an area to start photons from.
+        let half_extent = ((bounds_max - bounds_min) * 0.5).max(Vec3::splat(5e-4));
+        let radius = half_extent.length();
         debug_assert_eq!(pixels.len(), width * height);
         let row_sin = |y: usize| ((y as f32 + 0.5) / height as f32 * PI).sin();
         // Constant colour: uniform in solid angle (1 × 1 map: sinθ at the
@@ -73,30 +86,56 @@ impl Environment {
             .map(|y| Distribution::new((0..width).map(|x| weight(x, y))))
             .collect();
         let rows = Distribution::new(columns.iter().map(Distribution::total));
-        // ∫ L dω = Σ L · (2π/W) · (π/H) · sinθ (midpoint rule in θ).
-        let d_omega = f64::from(2.0 * PI / width as f32 * PI / height as f32);
-        let integral = if width * height == 1 {
-            f64::from((pixels[0].x + pixels[0].y + pixels[0].z) / 3.0) * 4.0 * std::f64::consts::PI
-        } else {
-            (0..height)
-                .flat_map(|y| (0..width).map(move |x| (x, y)))
-                .map(|(x, y)| {
-                    let p = pixels[y * width + x];
-                    f64::from((p.x + p.y + p.z) / 3.0 * row_sin(y)) * d_omega
-                })
-                .sum()
-        };
-        Self {
+        let mut env = Self {
             pixels,
             width,
             height,
             rotation,
             rows,
             columns,
-            integral,
             centre,
             radius,
+            half_extent,
+            weight: 0.0,
+        };
+        env.weight = env.footprint_weight();
+        env
+    }
+
+    /// The rectangle, in the plane through the centre facing `d` (unit) and
+    /// in the axes `basis(d)`, that covers the scene's bounding box seen
+    /// along `d`: its lower corner and its two sides (a hair wide of the
+    /// box, against rounding). Every ray along `-d` that meets the scene
+    /// crosses it.
+    fn footprint(&self, d: Vec3) -> (Vec3, Vec3, [f32; 2], [f32; 2]) {
+        let (t, b) = basis(d);
+        // The box's projection onto an axis `a` reaches `Σ |a_i| h_i` each
+        // side of the centre.
+        let reach = |a: Vec3| a.abs().dot(self.half_extent) * 1.001;
+        let (rt, rb) = (reach(t), reach(b));
+        (t, b, [-rt, -rb], [2.0 * rt, 2.0 * rb])
+    }
+
+    /// `∫ L(d) A(d) dω / π`, per channel mean, with `A(d)` the footprint's
+    /// area: the flux onto the scene's bounding box, estimated from a fixed
+    /// set of directions drawn as the photons draw theirs (a light-choice
+    /// weight needs only be positive where the light is: the photons'
+    /// flux divides by the choice probability, whatever it is).
+    fn footprint_weight(&self) -> f64 {
+        let mut sum = 0.0f64;
+        for i in 0..WEIGHT_SAMPLES {
+            let mut s = PathSampler::new(i, 0x0e4f_0001);
+            let Some((d, pdf)) = self.sample_direction(&mut s) else {
+                continue;
+            };
+            if !(pdf > 0.0 && pdf.is_finite()) {
+                continue;
+            }
+            let (_, _, _, [w, h]) = self.footprint(d);
+            let l = self.radiance(d);
+            sum += f64::from((l.x + l.y + l.z) / 3.0 * w * h / pdf);
         }
+        sum / WEIGHT_SAMPLES as f64 / std::f64::consts::PI
     }
 
     /// Whether this is a single colour.
@@ -130,14 +169,12 @@ impl Environment {
     }
 
     /// Emitted power divided by π, per channel mean (the light-choice weight
-    /// in the units of an area light's `area · mean(Ke)`): the flux through
-    /// a disc of the bounding sphere's radius, `πR² ∫ L dω`, over π.
+    /// in the units of an area light's `area · mean(Ke)`): the flux onto
+    /// the scene's bounding box, `∫ L(d) A(d) dω` with `A(d)` the area of
+    /// the box's footprint seen along `d`, over π (estimated from a fixed
+    /// set of directions).
     pub fn weight(&self) -> f64 {
-        f64::from(self.disc_radius()).powi(2) * self.integral
-    }
-
-    fn disc_radius(&self) -> f32 {
-        self.radius * 1.01
+        self.weight
     }
 
     /// A direction to look in (towards the light) and its density in solid
@@ -218,23 +255,23 @@ impl Environment {
         Some((w, l_over_pdf, far))
     }
 
-    /// A photon from the environment: it starts on a disc facing the chosen
-    /// direction just outside the bounding sphere and travels into the
-    /// scene; flux / pdf of (origin, direction).
+    /// A photon from the environment: it starts just outside the bounding
+    /// sphere, in the rectangle that covers the scene's bounding box seen
+    /// along the chosen direction ([`Environment::footprint`]), and
+    /// travels into the scene; flux / pdf of (origin, direction). (A disc
+    /// covering the bounding sphere, as pbrt-v4 and Mitsuba emit from,
+    /// is larger: the photons through its rim miss the scene.)
     pub fn emit(&self, s: &mut PathSampler) -> Option<crate::lights::delta::Emission> {
         let (d, pdf) = self.sample_direction(s)?;
         if !(pdf > 0.0 && pdf.is_finite()) {
             return None;
         }
-        let r = self.disc_radius();
-        let (t, b) = basis(d);
+        let (t, b, [t0, b0], [w, h]) = self.footprint(d);
         let [a, c] = s.next2();
-        let rho = r * a.sqrt();
-        let phi = 2.0 * PI * c;
         Some(crate::lights::delta::Emission {
-            origin: self.centre + d * r + (t * phi.cos() + b * phi.sin()) * rho,
+            origin: self.centre + d * (self.radius * 1.01) + t * (t0 + w * a) + b * (b0 + h * c),
             direction: -d,
-            flux: self.radiance(d) * (PI * r * r / pdf),
+            flux: self.radiance(d) * (w * h / pdf),
         })
     }
 }
@@ -250,7 +287,7 @@ mod tests {
         let pixels: Vec<Vec3> = (0..w * h)
             .map(|i| Vec3::splat(if i % 7 == 0 { 20.0 } else { 0.5 + (i % 5) as f32 }))
             .collect();
-        let env = Environment::new(pixels, w, h, 0.7, Vec3::ZERO, 1.0);
+        let env = Environment::new(pixels, w, h, 0.7, Vec3::splat(-0.5), Vec3::splat(0.5));
         let mut total = 0.0f64;
         let n = 20_000u64;
         for i in 0..n {
@@ -270,5 +307,65 @@ mod tests {
             (estimate - 4.0 * std::f64::consts::PI).abs() < 0.03 * 4.0 * std::f64::consts::PI,
             "{estimate}"
         );
+    }
+
+    /// Photons from the footprint rectangles carry the right flux: through
+    /// a small disc facing up inside a flat box they deliver
+    /// `area · ∫ L cosθ dω` over the upper hemisphere, for a constant
+    /// colour (`π L`) and for a map (integrated over its pixels), and they
+    /// all start outside the bounding sphere.
+    #[test]
+    fn photons_from_the_footprint_deliver_the_irradiance() {
+        let (w, h) = (32, 16);
+        let map: Vec<Vec3> = (0..w * h)
+            .map(|i| Vec3::splat(if i % 11 == 0 { 9.0 } else { 0.2 + (i % 3) as f32 }))
+            .collect();
+        let (lo, hi) = (Vec3::new(-2.0, -0.1, -1.0), Vec3::new(2.0, 0.1, 1.0));
+        for (name, env) in [
+            (
+                "constant",
+                Environment::new(vec![Vec3::splat(0.8)], 1, 1, 0.0, lo, hi),
+            ),
+            ("map", Environment::new(map, w, h, 0.3, lo, hi)),
+        ] {
+            // ∫ L cosθ dω over the upper hemisphere, by a fine midpoint rule.
+            let n = 400;
+            let mut expected = 0.0f64;
+            for i in 0..n {
+                for j in 0..4 * n {
+                    let theta = (i as f32 + 0.5) / n as f32 * PI / 2.0;
+                    let phi = (j as f32 + 0.5) / (4 * n) as f32 * 2.0 * PI;
+                    let d = Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin());
+                    let l = env.radiance(d);
+                    let d_omega = theta.sin() * (PI / 2.0 / n as f32) * (2.0 * PI / (4 * n) as f32);
+                    expected += f64::from((l.x + l.y + l.z) / 3.0 * theta.cos() * d_omega);
+                }
+            }
+            let r = 0.3f32;
+            let area = f64::from(PI * r * r);
+            let photons = 400_000u64;
+            let mut delivered = 0.0f64;
+            for i in 0..photons {
+                let mut s = PathSampler::new(i, 17);
+                let Some(e) = env.emit(&mut s) else { continue };
+                assert!(
+                    (e.origin - env.centre).length() > env.radius,
+                    "{name}: starts inside"
+                );
+                // Down through the plane y = 0 within the disc.
+                if e.direction.y < 0.0 {
+                    let t = -e.origin.y / e.direction.y;
+                    let p = e.origin + e.direction * t;
+                    if p.x * p.x + p.z * p.z < r * r {
+                        delivered += f64::from((e.flux.x + e.flux.y + e.flux.z) / 3.0);
+                    }
+                }
+            }
+            let estimate = delivered / photons as f64 / area;
+            assert!(
+                (estimate / expected - 1.0).abs() < 0.03,
+                "{name}: photons deliver {estimate}, the closed form {expected}"
+            );
+        }
     }
 }

@@ -42,9 +42,7 @@ impl Scene {
             .collect::<Result<Vec<_>>>()?;
         let environment = environment.map(|(e, pixels, w, h)| {
             let rotation = e.rotation_deg.unwrap_or(0.0).to_radians();
-            let centre = (bounds_min + bounds_max) * 0.5;
-            let radius = ((bounds_max - bounds_min).length() * 0.5).max(1e-3);
-            Environment::new(pixels, w, h, rotation, centre, radius)
+            Environment::new(pixels, w, h, rotation, bounds_min, bounds_max)
         });
         if environment.is_some() && cam.background.is_some() {
             return Err(Error::SceneDescription {

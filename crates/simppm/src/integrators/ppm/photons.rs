@@ -36,10 +36,10 @@ pub struct PhotonSettings {
     /// at least one) on glossy surfaces of at least this roughness (see
     /// [`super::CameraSettings::glossy_gather`]).
     pub glossy_gather: Option<f32>,
-    /// Store only caustic photons, for the hybrid integrator: each path
-    /// ends at its first diffuse or glossy hit, where it is stored (in the
-    /// list [`super::caustic_list`] names) if every bounce before was off a
-    /// mirror or smooth glass, at least one.
+    /// Store only caustic photons, for the hybrid integrator: where a path
+    /// lands on a diffuse, plastic or rough surface straight after a bounce
+    /// off a mirror or smooth glass (in the list [`super::caustic_list`]
+    /// names).
     pub caustics_only: bool,
 }
 
@@ -142,7 +142,10 @@ fn trace_photon(
             return;
         };
         let next = match v.material.surface {
-            Surface::Diffuse => diffuse(scene, &mut v, direct, out, s),
+            Surface::Diffuse => {
+                let store = v.depth > 0 || direct == DirectLight::Photons;
+                diffuse(scene, &mut v, store, out.diffuse, s)
+            }
             Surface::Glossy(g) => glossy(scene, &v, g, direct, specular_only, out, s),
             Surface::Mirror | Surface::Dielectric => specular(scene, &v, s),
         };
@@ -154,9 +157,10 @@ fn trace_photon(
     }
 }
 
-/// Traces one photon path of the hybrid integrator: through mirrors and
-/// smooth glass to its first other hit, where it is stored as a caustic
-/// photon if it bounced at least once (the path tracer carries the rest).
+/// Traces one photon path of the hybrid integrator, storing it where it
+/// lands on a diffuse, plastic or rough surface straight after a bounce off
+/// a mirror or smooth glass (in the list [`super::caustic_list`] names);
+/// the path goes on as the photon mapper's does.
 fn trace_caustic_photon(
     scene: &Scene,
     s: &mut PathSampler,
@@ -167,23 +171,30 @@ fn trace_caustic_photon(
     let Some(mut ray) = emit(scene, s, count) else {
         return;
     };
+    // Whether the last bounce was specular (none yet: a photon straight
+    // from the light is the path tracer's).
+    let mut after_specular = false;
     for depth in 0..max_depth {
-        let Some(v) = ray.trace(scene, depth) else {
+        let Some(mut v) = ray.trace(scene, depth) else {
             return;
         };
-        if !v.material.is_specular() {
-            if depth > 0 {
-                match caustic_list(v.material, v.hit.front, out.glossy_gather) {
-                    Some(false) => out.diffuse.push(v.photon(v.weight * v.deposit_correction())),
-                    Some(true) => out.glossy.push(v.photon(v.weight * v.deposit_correction())),
-                    None => {}
+        let list = after_specular
+            .then(|| caustic_list(v.material, v.hit.front, out.glossy_gather))
+            .flatten();
+        let next = match v.material.surface {
+            Surface::Diffuse => diffuse(scene, &mut v, list == Some(false), out.diffuse, s),
+            Surface::Glossy(g) => {
+                if list == Some(true) {
+                    out.glossy.push(v.photon(v.weight * v.deposit_correction()));
                 }
+                glossy_bounce(&v, &v.bsdf(scene, g), s)
             }
-            return;
-        }
-        let Some((dir, factor)) = specular(scene, &v, s) else {
+            Surface::Mirror | Surface::Dielectric => specular(scene, &v, s),
+        };
+        let Some((dir, factor)) = next else {
             return;
         };
+        after_specular = v.material.is_specular();
         ray = v.next(dir, factor);
     }
 }
@@ -220,15 +231,17 @@ fn emit(scene: &Scene, s: &mut PathSampler, count: usize) -> Option<PathRay> {
     Some(PathRay { origin, dir, weight })
 }
 
-/// A photon at a diffuse vertex: stored (after a bounce, or always with
-/// [`DirectLight::Photons`]), then a cosine-weighted bounce with Russian
-/// roulette on the reflectance. The way on: direction and flux factor.
+/// A photon at a diffuse vertex: stored in `out` where `store` says (the
+/// photon mapper's after a bounce, or always with [`DirectLight::Photons`];
+/// the hybrid's after a specular bounce), then a cosine-weighted bounce
+/// with Russian roulette on the reflectance. The way on: direction and
+/// flux factor.
 #[inline(always)]
 fn diffuse(
     scene: &Scene,
     v: &mut PathVertex<'_>,
-    direct: DirectLight,
-    out: &mut PhotonSink<'_>,
+    store: bool,
+    out: &mut Vec<Photon>,
     s: &mut PathSampler,
 ) -> Option<(Vec3, Vec3)> {
     let kd = v.reflectance(scene);
@@ -237,8 +250,8 @@ fn diffuse(
     }
     // Flux per geometric area, seen by the shading normal.
     v.weight *= v.deposit_correction();
-    if v.depth > 0 || direct == DirectLight::Photons {
-        out.diffuse.push(v.photon(v.weight));
+    if store {
+        out.push(v.photon(v.weight));
     }
     let survive = kd.max_element().min(1.0);
     if s.next_1d() >= survive {
@@ -282,7 +295,14 @@ fn glossy(
     } else if stores_glossy_photons(v.material, out.glossy_gather) && v.depth > 0 && specular_only {
         out.glossy.push(v.photon(v.weight * v.deposit_correction()));
     }
-    let b = v.sample_glossy(&bsdf, v.material.tf, s)?;
+    glossy_bounce(v, &bsdf, s)
+}
+
+/// A photon's BSDF sample at a glossy vertex, with Russian roulette on its
+/// weight: direction and flux factor.
+#[inline(always)]
+fn glossy_bounce(v: &PathVertex<'_>, bsdf: &Glossy, s: &mut PathSampler) -> Option<(Vec3, Vec3)> {
+    let b = v.sample_glossy(bsdf, v.material.tf, s)?;
     // Flux: no (η_o/η_i)² on refraction; the adjoint shading-normal
     // correction; Russian roulette on the weight.
     let w = b.weight * v.adjoint_correction(b.direction);
