@@ -295,9 +295,8 @@ fn ppm_and_hybrid_converge_to_a_light_tracer_on_a_spot_caustic_through_glass() {
         eprintln!("{integrator:?}: {:.1} s", t.elapsed().as_secs_f64());
         // Measured (2 threads), ppm: floor +1.2%, +0.2%, +0.2%; caustic
         // −5.9%, −4.7%, −3.9% (the radius still blurs the peak); rms 0.23,
-        // 0.17, 0.15. The hybrid: floor −1.5%, −1.3%, −1.0% (the light the
-        // floor sends back through the ball comes path-traced, noisier than
-        // photons); caustic −7.7%, −5.6%, −4.3%; rms 0.22, 0.17, 0.14.
+        // 0.17, 0.15. The hybrid: floor −0.5%, −0.3%, +0.0%; caustic −7.6%,
+        // −5.4%, −4.1%; rms 0.22, 0.17, 0.14.
         let (floor_rel, caustic_rel, rms) = errors[2];
         assert!(
             floor_rel.abs() < 0.02,
