@@ -94,6 +94,15 @@ fn classes(py: Python<'_>) -> PyResult<&Vec<Py<PyType>>> {
             let namespace = PyDict::new(py);
             namespace.set_item("__module__", "simppm")?;
             namespace.set_item("__doc__", doc)?;
+            if bases.iter().any(|b| b.is(py.get_type::<PyOSError>())) {
+                // The message alone, as for the others (OSError's own
+                // `__str__` would show `[Errno 2] None: 'path'` once errno
+                // and filename are set).
+                let str_of_exception = py
+                    .get_type::<pyo3::exceptions::PyBaseException>()
+                    .getattr("__str__")?;
+                namespace.set_item("__str__", str_of_exception)?;
+            }
             let bases = PyTuple::new(py, bases)?;
             let class = py.get_type::<PyType>().call1((name, bases, namespace))?;
             Ok(class.cast_into::<PyType>()?.unbind())

@@ -79,7 +79,9 @@ fn from_numpy(py: Python<'_>, array: &Bound<'_, PyAny>, what: &str) -> PyResult<
 }
 
 /// An image given as a path (an EXR, read and checked as `simppm compare`
-/// reads it) or as an array: `(name in messages, width, height, pixels)`.
+/// reads it) or as an array: `(name in messages, width, height, pixels)`;
+/// the names make `simppm compare`'s messages (`a.exr is 4x4 but the
+/// reference b.exr is 5x4`).
 fn image_arg(
     py: Python<'_>,
     image: &Bound<'_, PyAny>,
@@ -883,7 +885,7 @@ fn compare<'py>(
     let (r_name, rw, rh, r) = image_arg(py, reference, "reference")?;
     if (w, h) != (rw, rh) {
         return Err(PyValueError::new_err(format!(
-            "{a_name} is {w}x{h} but the reference {r_name} is {rw}x{rh}"
+            "{a_name} is {w}x{h} but {r_name} is {rw}x{rh}"
         )));
     }
     let e = simppm::film::compare::compare(&a, &r);

@@ -124,7 +124,12 @@ fn check_radius(py: Python<'_>, r: f32, scene: &simppm::Scene) -> PyResult<()> {
         return fail(format!(
             "--radius {r} is larger than the scene {} (its bounding box's diagonal is {size:.6}): every \
              photon would be in range of every query; give at most {size:.6}",
-            scene.source
+            // As the command line names it: the file, or the built-in scene.
+            if scene.files.is_empty() {
+                "the built-in scene"
+            } else {
+                &scene.source
+            }
         ));
     }
     Ok(())
