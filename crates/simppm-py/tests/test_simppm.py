@@ -181,6 +181,19 @@ def test_cli_resumes_a_python_state(cli, box, tmp_path):
     assert np.array_equal(r.image(), simppm.read_exr(tmp_path / "cli.exr"))
 
 
+def test_vulkan_search_bit_identical_to_the_cli(cli, box, tmp_path):
+    r = simppm.Renderer(box, **{**FAST, "backend": "vulkan"})
+    if not r.search_backend.startswith("vulkan"):
+        # Without a Vulkan device the search falls back to the CPU (with
+        # SIMPPM_REQUIRE_VULKAN=1, as in CI, the constructor raises instead).
+        pytest.skip(f"no Vulkan device: {r.notices}")
+    run_cli(cli, "render", "--backend", "vulkan", "--threads", 2, "--photons", 20000, "--seed", 1,
+            "--passes", 1, "-o", "cli.exr", cwd=tmp_path)
+    assert r.render_pass()["search"] == "vulkan"
+    r.save(tmp_path / "py.exr")
+    assert (tmp_path / "py.exr").read_bytes() == (tmp_path / "cli.exr").read_bytes()
+
+
 # --- states: resume and merge --------------------------------------------------
 
 

@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Builds the Python module as a user installs it (docs/PYTHON.md:
+# `pip install ./crates/simppm-py`, maturin compiling the extension in
+# release against Cargo.lock) into a virtual environment of its own
+# (target/python-venv), then runs its pytest suite
+# (crates/simppm-py/tests), which compares its images with the command
+# line's (target/release/simppm, built when missing).
+# Installs what is missing: the build's system packages
+# (scripts/ensure-toolchain.sh), Debian's python3-venv, and numpy and pytest
+# from PyPI (maturin comes with pip's isolated build). Extra arguments go to
+# pytest.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+. scripts/ensure-toolchain.sh
+python=${PYTHON:-python3}
+venv=target/python-venv
+# Debian's python3 makes virtual environments only with python3-venv.
+if ! "$python" -c 'import ensurepip, venv' >/dev/null 2>&1; then
+  echo "installing python3-venv..." >&2
+  $SUDO apt-get update -q
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q python3-venv
+fi
+if ! "$venv/bin/python" -c 'import sys' >/dev/null 2>&1; then
+  rm -rf "$venv"
+  "$python" -m venv "$venv"
+fi
+py="$venv/bin/python"
+"$py" -m pip install -q --disable-pip-version-check numpy pytest
+bin=target/release/simppm
+[ -x "$bin" ] || cargo build --release --locked -p simppm
+echo "building the module: pip install ./crates/simppm-py" >&2
+# --no-deps: numpy is installed above; --force-reinstall: this tree's build
+# even where the same version is installed.
+MATURIN_PEP517_ARGS="--locked" "$py" -m pip install -q --disable-pip-version-check --force-reinstall --no-deps \
+  ./crates/simppm-py
+# The wheel carries the type stubs and the marker that they are there.
+"$py" - <<'PY'
+import importlib.metadata as md
+files = {str(f) for f in md.files("simppm")}
+missing = {"simppm/__init__.pyi", "simppm/py.typed"} - files
+assert not missing, f"the installed simppm lacks {missing}: {sorted(files)}"
+PY
+status=0
+SIMPPM_BIN="$PWD/$bin" "$py" -m pytest crates/simppm-py/tests -q -p no:cacheprovider "$@" || status=$?
+exit "$status"
