@@ -413,3 +413,23 @@ def test_ctrl_c_ends_a_long_render_with_the_image_so_far(tmp_path):
     assert 2 <= passes < 100_000
     img = simppm.read_exr(out)
     assert img.shape == (256, 256, 3) and img.mean() > 0.01
+
+
+# --- the example ------------------------------------------------------------------
+
+
+def test_convergence_example_runs(tmp_path):
+    script = REPO / "examples" / "python" / "convergence.py"
+    p = subprocess.run(
+        [sys.executable, str(script), "--scene", "cornell-box", "--time", "0.4", "--reference-time", "0.6",
+         "--threads", "2", "--out", str(tmp_path / "plot.png")],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert p.returncode == 0, p.stderr
+    assert "  ppm:" in p.stdout and " path:" in p.stdout
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        assert "matplotlib is not installed" in p.stdout
+    else:
+        assert (tmp_path / "plot.png").stat().st_size > 0
