@@ -28,7 +28,7 @@ use simppm::film::state::{Fingerprint, RenderState};
 use simppm::film::{Film, MAX_PASS};
 use simppm::Renderer as LibRenderer;
 use std::path::{Path, PathBuf};
-use std::sync::{mpsc, Arc};
+use std::sync::{mpsc, Arc, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
 /// Passes a render without a count or time renders in all, as
@@ -261,7 +261,7 @@ fn render_thread(
 }
 
 /// A render in progress: passes accumulated into a film.
-#[pyclass(module = "simppm", name = "Renderer")]
+#[pyclass(frozen, module = "simppm", name = "Renderer")]
 #[derive(Debug)]
 pub struct Renderer {
     /// The render thread's queue.
@@ -276,8 +276,14 @@ pub struct Renderer {
     search_backend: String,
     /// The last pass the render was asked for, written into states (as the
     /// command line's `--passes`/`--passes-to`).
-    target_last: Option<u32>,
-    notices: Vec<String>,
+    target_last: Mutex<Option<u32>>,
+    notices: Mutex<Vec<String>>,
+}
+
+/// `m` locked (its data stays usable after a panic elsewhere: a plain
+/// value, never left half-written).
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 /// The error of a render thread that has stopped (a panic, reported above
@@ -331,16 +337,16 @@ impl Renderer {
     }
 
     /// Renders one pass on the render thread.
-    fn pass(&mut self, py: Python<'_>) -> PyResult<simppm::PassReport> {
+    fn pass(&self, py: Python<'_>) -> PyResult<simppm::PassReport> {
         let report = self.call(py, |r| r.render_pass())?.py(py)?;
-        self.notices.extend(report.notices.iter().cloned());
+        lock(&self.notices).extend(report.notices.iter().cloned());
         Ok(report)
     }
 
     /// The last pass `render(passes, passes_to)` renders to (`None`: only
     /// the time bounds it), with the command line's checks.
     fn last_pass(
-        &mut self,
+        &self,
         py: Python<'_>,
         passes: Option<u32>,
         passes_to: Option<u32>,
@@ -381,7 +387,7 @@ impl Renderer {
             (None, Some(b)) => Some(b),
             (Some(p), None) => Some(end_of(p)?),
             (None, None) if timed => None,
-            (None, None) => Some(match self.target_last {
+            (None, None) => Some(match *lock(&self.target_last) {
                 Some(t) => t,
                 None => first
                     .checked_add(DEFAULT_PASSES - 1)
@@ -396,7 +402,7 @@ impl Renderer {
                     format!("--passes-to {b} is before the first pass {first}"),
                 ));
             }
-            self.target_last = Some(b);
+            *lock(&self.target_last) = Some(b);
         }
         Ok(last)
     }
@@ -555,8 +561,8 @@ impl Renderer {
             height,
             initial_radius: opened.initial_radius,
             search_backend: opened.search_backend,
-            target_last: None,
-            notices: opened.notices,
+            target_last: Mutex::new(None),
+            notices: Mutex::new(opened.notices),
         })
     }
 
@@ -583,7 +589,7 @@ impl Renderer {
         }
         let renderer = cls.call((scene,), settings)?.cast_into::<Self>()?;
         {
-            let mut me = renderer.borrow_mut();
+            let me = renderer.get();
             let saved = RenderState::read(&state).py(py)?;
             let fingerprint = me.call(py, |r| Fingerprint::of(r))?;
             let diff = saved.fingerprint.differences(&fingerprint);
@@ -598,7 +604,7 @@ impl Renderer {
                     ),
                 ));
             }
-            me.target_last = saved.target_last_pass;
+            *lock(&me.target_last) = saved.target_last_pass;
             let film = saved.film;
             me.call(py, move |r| r.set_film(film))?.py(py)?;
         }
@@ -608,7 +614,7 @@ impl Renderer {
     /// Renders the next pass (the GIL released) and returns what it did:
     /// pass number, radius, query and photon counts, phase times (seconds),
     /// which search ran it and its notices.
-    fn render_pass<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    fn render_pass<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         if self.next(py)? > MAX_PASS {
             return Err(settings_error(
                 py,
@@ -634,13 +640,13 @@ impl Renderer {
     /// `KeyboardInterrupt`, and the passes rendered stay in the film.
     #[pyo3(signature = (passes = None, *, time = None, passes_to = None, callback = None))]
     fn render(
-        slf: &Bound<'_, Self>,
+        &self,
+        py: Python<'_>,
         passes: Option<u32>,
         time: Option<f64>,
         passes_to: Option<u32>,
         callback: Option<Bound<'_, PyAny>>,
     ) -> PyResult<u32> {
-        let py = slf.py();
         let budget = match time {
             None => None,
             Some(t) if !(t > 0.0 && t.is_finite()) => {
@@ -654,14 +660,12 @@ impl Renderer {
             }
             Some(t) => Some(Duration::from_secs_f64(t)),
         };
-        let last = slf
-            .borrow_mut()
-            .last_pass(py, passes, passes_to, budget.is_some())?;
+        let last = self.last_pass(py, passes, passes_to, budget.is_some())?;
         let start = Instant::now();
         let mut done = 0u32;
         loop {
             py.check_signals()?;
-            let next = slf.borrow().next(py)?;
+            let next = self.next(py)?;
             if last.is_some_and(|b| next > b) || next > MAX_PASS {
                 break;
             }
@@ -672,10 +676,10 @@ impl Renderer {
                     break;
                 }
             }
-            let report = slf.borrow_mut().pass(py)?;
+            let report = self.pass(py)?;
             done += 1;
             if let Some(callback) = &callback {
-                let image = slf.borrow().image(py)?;
+                let image = self.image(py)?;
                 let answer = callback.call1((report.pass, image))?;
                 if answer.is(pyo3::types::PyBool::new(py, false)) {
                     break;
@@ -721,7 +725,7 @@ impl Renderer {
     /// for `Renderer.resume`, `merge` or `simppm render --resume`.
     fn save_state(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         self.check_output(py, "state", &path)?;
-        let target_last_pass = self.target_last;
+        let target_last_pass = *lock(&self.target_last);
         let state = self.call(py, move |r| RenderState {
             fingerprint: Fingerprint::of(r),
             film: r.film().clone(),
@@ -781,7 +785,7 @@ impl Renderer {
     /// Notices so far: a Vulkan backend that fell back to the CPU.
     #[getter]
     fn notices(&self) -> Vec<String> {
-        self.notices.clone()
+        lock(&self.notices).clone()
     }
 
     /// The scene rendered.

@@ -124,12 +124,15 @@ def test_gil_released_during_passes(box):
     r = simppm.Renderer(box, integrator="path", threads=1, backend="cpu")
     t = threading.Thread(target=r.render, kwargs=dict(passes=4))
     t.start()
-    ticks = 0
+    ticks, seen = 0, []
     while t.is_alive():
         ticks += 1
+        if ticks % 25 == 0:
+            seen.append(r.passes)  # another thread's call waits its turn
         time.sleep(0.001)
     t.join()
     assert r.passes == 4 and ticks > 20
+    assert seen == sorted(seen) and all(0 <= p <= 4 for p in seen)
 
 
 def test_threads_do_not_change_the_image(box):
