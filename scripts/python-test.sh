@@ -7,8 +7,9 @@
 # line's (target/release/simppm, built when missing).
 # Installs what is missing: the build's system packages
 # (scripts/ensure-toolchain.sh), Debian's python3-venv, and numpy and pytest
-# from PyPI (maturin comes with pip's isolated build). Extra arguments go to
-# pytest.
+# and mypy from PyPI (maturin comes with pip's isolated build); mypy's
+# stubtest checks the type stubs against the module built. Extra arguments
+# go to pytest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/ensure-toolchain.sh
@@ -25,7 +26,7 @@ if ! "$venv/bin/python" -c 'import sys' >/dev/null 2>&1; then
   "$python" -m venv "$venv"
 fi
 py="$venv/bin/python"
-"$py" -m pip install -q --disable-pip-version-check numpy pytest
+"$py" -m pip install -q --disable-pip-version-check numpy pytest mypy
 bin=target/release/simppm
 [ -x "$bin" ] || cargo build --release --locked -p simppm
 echo "building the module: pip install ./crates/simppm-py" >&2
@@ -40,6 +41,10 @@ files = {str(f) for f in md.files("simppm")}
 missing = {"simppm/__init__.pyi", "simppm/py.typed"} - files
 assert not missing, f"the installed simppm lacks {missing}: {sorted(files)}"
 PY
+echo "stubtest: simppm.pyi against the module" >&2
+(cd target && ../"$py" -m mypy.stubtest simppm --allowlist ../crates/simppm-py/stubtest-allowlist.txt)
 status=0
+# No __pycache__ in the source tree.
+export PYTHONDONTWRITEBYTECODE=1
 SIMPPM_BIN="$PWD/$bin" "$py" -m pytest crates/simppm-py/tests -q -p no:cacheprovider "$@" || status=$?
 exit "$status"

@@ -15,12 +15,32 @@ same settings give the same bytes as the command line. See docs/PYTHON.md.
 """
 
 import os
-from typing import Any, Callable, Literal, Optional, Sequence, Tuple, TypedDict, Union
+from typing import Any, Callable, Literal, Optional, Sequence, Tuple, TypedDict, Union, final
 
 import numpy as np
 import numpy.typing as npt
 
 __version__: str
+
+__all__ = [
+    "BACKENDS",
+    "BUILTIN_SCENES",
+    "INTEGRATORS",
+    "Error",
+    "IoError",
+    "ImageError",
+    "OutputError",
+    "Renderer",
+    "Scene",
+    "SceneError",
+    "SettingsError",
+    "StateError",
+    "VulkanError",
+    "__version__",
+    "compare",
+    "merge",
+    "read_exr",
+]
 
 #: The integrators ``Renderer(integrator=...)`` takes.
 INTEGRATORS: Tuple[str, ...]
@@ -59,6 +79,7 @@ class IoError(Error, OSError):
 class VulkanError(Error):
     """The Vulkan search failed and SIMPPM_REQUIRE_VULKAN=1 forbids the CPU fallback."""
 
+@final
 class Scene:
     """A loaded scene: immutable, shared by any number of renderers."""
 
@@ -93,23 +114,26 @@ class Scene:
     def files(self) -> list[str]:
         """The files the scene was read from."""
 
-class PassReport(TypedDict):
-    """What one pass did (``Renderer.render_pass``)."""
+# What one pass did (``Renderer.render_pass``); "pass" is a keyword, hence this form.
+_PassReport = TypedDict(
+    "_PassReport",
+    {
+        "pass": int,
+        "radius": float,
+        "queries": int,
+        "glossy_queries": int,
+        "photons": int,
+        "glossy_photons": int,
+        "photon_paths": int,
+        "camera_s": float,
+        "photon_tracing_s": float,
+        "search_s": float,
+        "search": Optional[Literal["cpu", "vulkan"]],
+        "notices": list[str],
+    },
+)
 
-    # "pass" is a keyword: read it as report["pass"].
-    radius: float
-    queries: int
-    glossy_queries: int
-    photons: int
-    glossy_photons: int
-    photon_paths: int
-    camera_s: float
-    photon_tracing_s: float
-    search_s: float
-    search: Optional[Literal["cpu", "vulkan"]]
-    notices: list[str]
-
-class Comparison(TypedDict):
+class _Comparison(TypedDict):
     """``compare``'s result: the keys of ``simppm compare --json``."""
 
     pixels: int
@@ -118,6 +142,7 @@ class Comparison(TypedDict):
     luminance_ratio: float
     worst_percent_share: float
 
+@final
 class Renderer:
     """A render in progress: passes accumulated into a film.
 
@@ -126,14 +151,14 @@ class Renderer:
     at once; the pass in progress still completes into the film.
     """
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         scene: Scene,
         *,
         integrator: _Integrator = "ppm",
         photons: int = 200_000,
         radius: Optional[float] = None,
-        alpha: float = 2.0 / 3.0,
+        alpha: float = 0.6666667,
         seed: int = 0,
         max_depth: int = 16,
         direct: _Direct = "nee",
@@ -144,7 +169,7 @@ class Renderer:
         backend: _Backend = "auto",
         gpu_memory: Union[int, str, None] = None,
         passes_from: int = 1,
-    ) -> None:
+    ) -> "Renderer":
         """A renderer of ``scene`` with an empty film.
 
         The settings are ``simppm render``'s flags, with their defaults:
@@ -170,7 +195,7 @@ class Renderer:
         the state's target, as ``simppm render --resume``.
         """
 
-    def render_pass(self) -> PassReport:
+    def render_pass(self) -> _PassReport:
         """Renders the next pass and returns what it did."""
 
     def render(
@@ -239,7 +264,7 @@ def merge(states: Sequence[_Path], out: Optional[_Path] = None) -> _Image:
     uninterrupted render's). With ``out`` (.exr), writes it with a PNG preview and the merged
     state beside it, as ``simppm merge -o``."""
 
-def compare(image: Union[npt.ArrayLike, _Path], reference: Union[npt.ArrayLike, _Path]) -> Comparison:
+def compare(image: Union[npt.ArrayLike, _Path], reference: Union[npt.ArrayLike, _Path]) -> _Comparison:
     """Compares an image with a reference (arrays of shape (H, W, 3) or EXR paths), as
     ``simppm compare``."""
 

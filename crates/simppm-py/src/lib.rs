@@ -146,7 +146,7 @@ impl Scene {
     /// `cornell-box` (the default, as `simppm render` without a scene),
     /// `cornell-glass` or `spot-room`.
     #[staticmethod]
-    #[pyo3(signature = (name = simppm::scene::BUILTIN_SCENES[0]))]
+    #[pyo3(signature = (name = simppm::scene::BUILTIN_SCENES[0]), text_signature = "(name='cornell-box')")]
     fn builtin(py: Python<'_>, name: &str) -> PyResult<Self> {
         let scene = simppm::Scene::builtin(name).py(py)?;
         warn_all(py, &scene.warnings)?;
@@ -471,7 +471,12 @@ impl Renderer {
         backend = "auto".to_string(),
         gpu_memory = None,
         passes_from = 1,
-    ))]
+    ),
+    // The defaults that are expressions, written out for help() and stubs.
+    text_signature = "(scene, *, integrator='ppm', photons=200000, radius=None, alpha=0.6666667, seed=0, \
+        max_depth=16, direct='nee', light_samples=1, boundary_correction=True, glossy_gather=0.3, threads=None, \
+        backend='auto', gpu_memory=None, passes_from=1)"
+    )]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
