@@ -14,7 +14,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/ensure-toolchain.sh
 python=${PYTHON:-python3}
-venv=target/python-venv
+target=${CARGO_TARGET_DIR:-target}
+venv=$target/python-venv
 # Debian's python3 makes virtual environments only with python3-venv.
 if ! "$python" -c 'import ensurepip, venv' >/dev/null 2>&1; then
   echo "installing python3-venv..." >&2
@@ -27,7 +28,7 @@ if ! "$venv/bin/python" -c 'import sys' >/dev/null 2>&1; then
 fi
 py="$venv/bin/python"
 "$py" -m pip install -q --disable-pip-version-check numpy pytest mypy
-bin=target/release/simppm
+bin=$target/release/simppm
 [ -x "$bin" ] || cargo build --release --locked -p simppm
 echo "building the module: pip install ./crates/simppm-py" >&2
 # --no-deps: numpy is installed above; --force-reinstall: this tree's build
@@ -42,9 +43,11 @@ missing = {"simppm/__init__.pyi", "simppm/py.typed"} - files
 assert not missing, f"the installed simppm lacks {missing}: {sorted(files)}"
 PY
 echo "stubtest: simppm.pyi against the module" >&2
-(cd target && ../"$py" -m mypy.stubtest simppm --allowlist ../crates/simppm-py/stubtest-allowlist.txt)
+# (From the target directory: mypy's cache goes there.)
+allowlist=$PWD/crates/simppm-py/stubtest-allowlist.txt
+(cd "$target" && python-venv/bin/python -m mypy.stubtest simppm --allowlist "$allowlist")
 status=0
 # No __pycache__ in the source tree.
 export PYTHONDONTWRITEBYTECODE=1
-SIMPPM_BIN="$PWD/$bin" "$py" -m pytest crates/simppm-py/tests -q -p no:cacheprovider "$@" || status=$?
+SIMPPM_BIN="$(realpath "$bin")" "$py" -m pytest crates/simppm-py/tests -q -p no:cacheprovider "$@" || status=$?
 exit "$status"
