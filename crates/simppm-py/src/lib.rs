@@ -10,11 +10,14 @@
 //! reference. The settings take the names and defaults of `simppm render`'s
 //! flags, and the same settings give the same bytes as the command line.
 //!
-//! Each renderer has a rayon pool of its own (`threads`), and the GIL is
-//! released while a pass renders. Ctrl-C interrupts a render between two
-//! passes: `render` raises `KeyboardInterrupt` with the passes done kept in
-//! the film. The library's errors are exceptions of the module's classes
-//! (`simppm.SceneError`, …), with the command line's messages.
+//! Each renderer has a rayon pool of its own (`threads`). The library's
+//! renderer lives on one of its workers, the render thread (a Vulkan search
+//! cannot move between threads), which runs the calls sent to it in order;
+//! Python waits for each with the GIL released, looking for signals every
+//! 20 ms. Ctrl-C raises `KeyboardInterrupt` at once, the pass in progress
+//! still completing into the film. The library's errors are exceptions of
+//! the module's classes (`simppm.SceneError`, …), with the command line's
+//! messages.
 
 mod errors;
 mod settings;
