@@ -9,11 +9,11 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use rand::{Rng, SeedableRng};
 use simppm_search::{brute_force_radiance, radiance, Photon, Query, SearchParams};
 
-fn uniform(nq: usize, np: usize) -> (Vec<Query>, Vec<Photon>) {
+fn uniform(nq: usize, np: usize, r: f32) -> (Vec<Query>, Vec<Photon>) {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
     let mut p3 = || [rng.random::<f32>(), rng.random::<f32>(), rng.random::<f32>()];
     let q = (0..nq)
-        .map(|i| Query::new(p3(), [0.0, 1.0, 0.0], i as u32, [1.0; 3]))
+        .map(|i| Query::new(p3(), [0.0, 1.0, 0.0], i as u32, [1.0; 3], r))
         .collect();
     let p = (0..np)
         .map(|_| Photon::facing(p3(), [0.0, 1.0, 0.0], [1.0; 3]))
@@ -46,23 +46,23 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.bench_function("grid_default_scene_pass1", |b| {
-        b.iter(|| simppm_search::peers::grid_radiance(&pass.queries, &pass.photons, pass.radius))
+        b.iter(|| simppm_search::peers::grid_radiance(&pass.queries, &pass.photons))
     });
     g.bench_function("kdtree_default_scene_pass1", |b| {
-        b.iter(|| simppm_search::peers::kdtree_radiance(&pass.queries, &pass.photons, pass.radius))
+        b.iter(|| simppm_search::peers::kdtree_radiance(&pass.queries, &pass.photons))
     });
-    let (q, p) = uniform(1 << 16, 1 << 18);
+    let (q, p) = uniform(1 << 16, 1 << 18, 0.01);
     g.throughput(Throughput::Elements(q.len() as u64));
     g.bench_function("recursive_uniform_64Kq_256Kp_r0.01", |b| {
         b.iter(|| radiance(&q, &p, &SearchParams::new(0.01)))
     });
-    let (q, p) = uniform(1 << 12, 1 << 14);
+    let (q, p) = uniform(1 << 12, 1 << 14, 0.03);
     g.throughput(Throughput::Elements(q.len() as u64));
     g.bench_function("recursive_uniform_4Kq_16Kp_r0.03", |b| {
         b.iter(|| radiance(&q, &p, &SearchParams::new(0.03)))
     });
     g.bench_function("brute_force_uniform_4Kq_16Kp_r0.03", |b| {
-        b.iter(|| brute_force_radiance(&q, &p, 0.03))
+        b.iter(|| brute_force_radiance(&q, &p))
     });
     g.finish();
 }

@@ -5,8 +5,9 @@
 // RADIANCE_PHOTONS in leaf order (ascending photon index, the order of the CPU
 // searches) with the photons in range that it accepts (facing its front, landed on a surface whose
 // normal agrees within 60 degrees, depth within its limit: crate::accepts, the same operations in
-// the same order), writes the sum back and adds its hit count and the pairs tested, all at its
-// own index: one writer per query, no atomics, deterministic. The host applies filter and
+// the same order) within its own radius (the fourth word of its flux sum, written back
+// unchanged), writes the sum back and adds its hit count and the pairs tested, all at its own
+// index: one writer per query, no atomics, deterministic. The host applies filter and
 // normalisation. In mode MODE_WEIGHTED the queries are glossy: a photon counts without the facing
 // test and adds its flux times the query's BSDF (its lobe record, binding 9: lobe.glsl). Twin:
 // level::radiance.
@@ -26,7 +27,7 @@ layout(std430, binding = 3) readonly buffer QueryNormals { vec4 q_normal[]; };
 layout(std430, binding = 4) readonly buffer PhotonDirections { vec4 p_dir[]; };
 // Photon flux xyz and its depth (w, as bits).
 layout(std430, binding = 5) readonly buffer PhotonFlux { vec4 p_flux[]; };
-// Per-query flux sums so far (xyz), read and written back.
+// Per-query flux sums so far (xyz) and the query's radius (w, f32), read and written back.
 layout(std430, binding = 6) buffer Sums { vec4 sums[]; };
 layout(std430, binding = 7) buffer Hits { uint hits_out[]; };
 layout(std430, binding = 8) buffer Tested { uint tested[]; };
@@ -112,8 +113,8 @@ void main() {
             lobe = load_lobe(index);
         }
     }
-    float r = uintBitsToFloat(params.radius_bits);
-    precise float r2 = r * r;
+    precise float r2 = 0.0;
+    float r = 0.0;
     precise float sx = 0.0;
     precise float sy = 0.0;
     precise float sz = 0.0;
@@ -122,6 +123,8 @@ void main() {
         sx = s.x;
         sy = s.y;
         sz = s.z;
+        r = s.w;
+        r2 = r * r;
     }
     uint hits = 0u;
     for (uint tile = p_begin; tile < p_end; tile += WG) {
@@ -178,7 +181,7 @@ void main() {
         barrier();
     }
     if (is_active) {
-        sums[index] = vec4(sx, sy, sz, 0.0);
+        sums[index] = vec4(sx, sy, sz, r);
         hits_out[index] += hits;
         tested[index] += p_end - p_begin;
     }

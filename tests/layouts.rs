@@ -118,7 +118,7 @@ fn query_and_photon_layouts_match_the_shader_header() {
         ("normal", offset_of!(Query, normal)),
         ("depth_limit", offset_of!(Query, depth_limit)),
         ("filter_weight", offset_of!(Query, filter)),
-        ("pad", offset_of!(Query, _pad)),
+        ("radius", offset_of!(Query, radius)),
     ];
     for (member, offset) in expect_query {
         assert_eq!(query.get(member).copied(), Some(offset as u32), "Query.{member}");

@@ -1,12 +1,14 @@
 //! The recursive simultaneous range search against the brute-force oracle,
 //! pair for pair (canonical form: per query, ascending photon indices), on
-//! random, clustered and degenerate inputs, and on a real dumped pass.
+//! random, clustered and degenerate inputs, and on a real dumped pass; with
+//! one radius for every query and with each query's own radius (spanning
+//! 100×).
 
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use simppm_search::{
-    brute_force_pairs, brute_force_radiance, kernel_normalization, pairs, radiance, radiance_of,
-    weighted_radiance, whole_pass_pairs, whole_pass_radiance, Photon, Query, SearchParams,
+    brute_force_pairs, brute_force_radiance, pairs, radiance, radiance_of, weighted_radiance,
+    whole_pass_pairs, whole_pass_radiance, Photon, Query, SearchParams,
 };
 
 fn random_point(rng: &mut Pcg64, lo: f32, hi: f32) -> [f32; 3] {
@@ -32,7 +34,7 @@ fn random_queries(rng: &mut Pcg64, n: usize, mut point: impl FnMut(&mut Pcg64) -
         .map(|i| {
             let p = point(rng);
             let nrm = unit(rng);
-            Query::new(p, nrm, i as u32, [rng.random(), rng.random(), rng.random()])
+            Query::new(p, nrm, i as u32, [rng.random(), rng.random(), rng.random()], 0.0)
         })
         .collect()
 }
@@ -56,10 +58,29 @@ fn clustered(centres: &[[f32; 3]], spread: f32) -> impl FnMut(&mut Pcg64) -> [f3
     }
 }
 
-/// Asserts recursive == brute force, pairs and radiance (bit for bit: both sum
-/// a query's photons in ascending index order), and that the statistics add up.
+/// [`check_exact`] with every query given the params' radius (one radius
+/// for the pass).
 fn check(queries: &[Query], photons: &[Photon], params: &SearchParams) {
-    let expected = brute_force_pairs(queries, photons, params.radius);
+    let queries: Vec<Query> = queries.iter().map(|q| q.with_radius(params.radius)).collect();
+    check_exact(&queries, photons, params);
+}
+
+/// The queries with radii log-uniform over 100× around `r` (r/10 to 10r),
+/// and the params of the largest.
+fn spread(rng: &mut Pcg64, queries: &[Query], r: f32) -> (Vec<Query>, SearchParams) {
+    let q: Vec<Query> = queries
+        .iter()
+        .map(|q| q.with_radius(r * 10f32.powf(rng.random_range(-1.0..1.0))))
+        .collect();
+    let largest = q.iter().fold(0.0f32, |m, q| m.max(q.radius));
+    (q, SearchParams::new(largest))
+}
+
+/// Asserts recursive == brute force, pairs and radiance (bit for bit: both sum
+/// a query's photons in ascending index order), and that the statistics add
+/// up; each query searches with the radius it carries.
+fn check_exact(queries: &[Query], photons: &[Photon], params: &SearchParams) {
+    let expected = brute_force_pairs(queries, photons);
     let (got, stats) = pairs(queries, photons, params);
     assert_eq!(got.len(), queries.len());
     for (q, (g, e)) in got.iter().zip(&expected).enumerate() {
@@ -70,7 +91,7 @@ fn check(queries: &[Query], photons: &[Photon], params: &SearchParams) {
     assert!(stats.pairs_tested >= stats.pairs_in_range);
 
     let (rad, rstats) = radiance(queries, photons, params);
-    let oracle = brute_force_radiance(queries, photons, params.radius);
+    let oracle = brute_force_radiance(queries, photons);
     assert_eq!(rad, oracle, "recursive radiance differs from brute force");
     assert_eq!(rstats.pairs_in_range, total);
 
@@ -105,7 +126,6 @@ fn check(queries: &[Query], photons: &[Photon], params: &SearchParams) {
             (q.position[0] - p.position[0]).abs() * p.flux[2],
         ]
     };
-    let norm = kernel_normalization(params.radius);
     let weighted: Vec<[f32; 3]> = if total == 0 {
         vec![[0.0; 3]; queries.len()]
     } else {
@@ -120,7 +140,7 @@ fn check(queries: &[Query], photons: &[Photon], params: &SearchParams) {
                         s[c] += w[c];
                     }
                 }
-                radiance_of(q, s, norm)
+                radiance_of(q, s)
             })
             .collect()
     };
@@ -154,6 +174,59 @@ fn uniform_random_sets() {
         let p = random_photons(&mut rng, np, |r| random_point(r, 0.0, 1.0));
         check(&q, &p, &SearchParams::new(r));
     }
+}
+
+/// Each query with its own radius, spanning 100×: the streamed search grows
+/// each node by its own queries' largest, the whole-pass form by the
+/// pass's largest; both equal brute force bit for bit.
+#[test]
+fn per_query_radii_on_random_sets() {
+    let mut rng = Pcg64::seed_from_u64(21);
+    for &(nq, np, r) in &[
+        (1usize, 1usize, 0.5f32),
+        (100, 1000, 0.05),
+        (3000, 5000, 0.02),
+        (2000, 20000, 0.01),
+    ] {
+        let q = random_queries(&mut rng, nq, |r| random_point(r, 0.0, 1.0));
+        let p = random_photons(&mut rng, np, |r| random_point(r, 0.0, 1.0));
+        let (q, params) = spread(&mut rng, &q, r);
+        check_exact(&q, &p, &params);
+    }
+}
+
+#[test]
+fn per_query_radii_on_clustered_sets() {
+    let mut rng = Pcg64::seed_from_u64(22);
+    let centres = [
+        [0.1, 0.1, 0.1],
+        [0.9, 0.5, 0.2],
+        [0.5, 0.5, 0.5],
+        [10.0, -3.0, 2.0],
+    ];
+    let q = random_queries(&mut rng, 4000, clustered(&centres, 0.02));
+    let p = random_photons(&mut rng, 20000, clustered(&centres[1..], 0.05));
+    for r in [0.002, 0.02] {
+        let (q, params) = spread(&mut rng, &q, r);
+        check_exact(&q, &p, &params);
+        // Radii growing along x: neighbours alike, as an adaptive radius
+        // would make them.
+        let q: Vec<Query> = q
+            .iter()
+            .map(|x| x.with_radius(r * 10f32.powf(2.0 * (x.position[0] - 0.5).clamp(-0.5, 0.5))))
+            .collect();
+        let largest = q.iter().fold(0.0f32, |m, q| m.max(q.radius));
+        check_exact(&q, &p, &SearchParams::new(largest));
+    }
+    // Some queries of radius zero among the others: they find nothing.
+    let q: Vec<Query> = q
+        .iter()
+        .enumerate()
+        .map(|(i, x)| x.with_radius(if i % 3 == 0 { 0.0 } else { 0.01 }))
+        .collect();
+    check_exact(&q, &p, &SearchParams::new(0.01));
+    let (rad, _) = radiance(&q, &p, &SearchParams::new(0.01));
+    assert!(rad.iter().step_by(3).all(|r| *r == [0.0; 3]));
 }
 
 #[test]
@@ -225,6 +298,7 @@ fn no_photons_and_no_queries() {
 fn all_queries_at_one_point() {
     let mut rng = Pcg64::seed_from_u64(6);
     let q = random_queries(&mut rng, 2000, |_| [0.25, 0.5, 0.75]);
+    let q: Vec<Query> = q.iter().map(|x| x.with_radius(0.2)).collect();
     let p = random_photons(&mut rng, 5000, |r| random_point(r, 0.0, 1.0));
     check(&q, &p, &SearchParams::new(0.2));
     // Every query sees the same photons.
@@ -251,6 +325,7 @@ fn radius_zero_finds_nothing() {
 fn radius_covering_the_scene_finds_everything() {
     let mut rng = Pcg64::seed_from_u64(8);
     let q = random_queries(&mut rng, 500, |r| random_point(r, 0.0, 1.0));
+    let q: Vec<Query> = q.iter().map(|x| x.with_radius(10.0)).collect();
     let p = random_photons(&mut rng, 800, |r| random_point(r, 0.0, 1.0));
     check(&q, &p, &SearchParams::new(10.0));
     let (got, stats) = pairs(&q, &p, &SearchParams::new(10.0));
@@ -261,7 +336,7 @@ fn radius_covering_the_scene_finds_everything() {
 #[test]
 fn photons_exactly_on_the_radius_are_excluded() {
     // Axis-aligned offsets of exactly r (representable): |x - xp| = r is not < r.
-    let q = vec![Query::new([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0, [1.0; 3])];
+    let q = vec![Query::new([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0, [1.0; 3], 0.5)];
     let p = vec![
         Photon::facing([0.5, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0; 3]),
         Photon::facing([0.0, 0.499_999_97, 0.0], [0.0, 1.0, 0.0], [1.0; 3]),
@@ -272,7 +347,7 @@ fn photons_exactly_on_the_radius_are_excluded() {
 
 #[test]
 fn back_facing_photons_do_not_contribute() {
-    let q = vec![Query::new([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0, [1.0; 3])];
+    let q = vec![Query::new([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], 0, [1.0; 3], 0.5)];
     let front = Photon::facing([0.1, 0.0, 0.0], [0.0, 1.0, 0.0], [2.0, 2.0, 2.0]);
     let back = Photon::facing([0.0, 0.0, 0.1], [0.0, -1.0, 0.0], [5.0, 5.0, 5.0]);
     let (rad, stats) = radiance(&q, &[front, back], &SearchParams::new(0.5));
@@ -288,7 +363,7 @@ fn same_answer_at_any_thread_count() {
     let mut rng = Pcg64::seed_from_u64(9);
     let q = random_queries(&mut rng, 20000, |r| random_point(r, 0.0, 1.0));
     let p = random_photons(&mut rng, 50000, |r| random_point(r, 0.0, 1.0));
-    let params = SearchParams::new(0.03);
+    let (q, params) = spread(&mut rng, &q, 0.01);
     let run = |threads| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -313,13 +388,14 @@ fn same_answer_at_any_thread_count() {
 fn blocks_spanning_several_list_chunks() {
     let mut rng = Pcg64::seed_from_u64(12);
     let q = random_queries(&mut rng, 20000, |r| random_point(r, 0.0, 1.0));
+    let q: Vec<Query> = q.iter().map(|x| x.with_radius(0.03)).collect();
     let p = random_photons(&mut rng, 60000, |r| random_point(r, 0.0, 1.0));
     let params = SearchParams {
         block_photons: 24_593,
         ..SearchParams::new(0.03)
     };
-    let expected = brute_force_pairs(&q, &p, params.radius);
-    let oracle = brute_force_radiance(&q, &p, params.radius);
+    let expected = brute_force_pairs(&q, &p);
+    let oracle = brute_force_radiance(&q, &p);
     rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
@@ -350,6 +426,7 @@ fn dumped_real_passes_of_the_default_scene() {
         let dump = PassDump::read(&path).expect("read dump");
         assert_eq!(dump.pass, pass);
         assert!(dump.queries.len() > 3000 && dump.photons.len() > 20_000);
+        assert!(dump.queries.iter().all(|q| q.radius == dump.radius));
         check(&dump.queries, &dump.photons, &SearchParams::new(dump.radius));
         // A larger radius, where leaves overlap far more.
         check(
@@ -357,5 +434,9 @@ fn dumped_real_passes_of_the_default_scene() {
             &dump.photons,
             &SearchParams::new(dump.radius * 4.0),
         );
+        // Each query its own radius, over 100× around the pass's.
+        let mut rng = Pcg64::seed_from_u64(u64::from(pass));
+        let (q, params) = spread(&mut rng, &dump.queries, dump.radius);
+        check_exact(&q, &dump.photons, &params);
     }
 }

@@ -408,7 +408,7 @@ fn segmented_boxes_of_query_records_match_the_sequential_loop() {
                     rng.random_range(-5.0..5.0),
                     rng.random_range(-5.0..5.0),
                 ];
-                simppm_search::Query::new(p, [0.0, 1.0, 0.0], i, [1.0; 3])
+                simppm_search::Query::new(p, [0.0, 1.0, 0.0], i, [1.0; 3], 0.5)
             })
             .collect();
         let words: Vec<u32> = bytemuck::cast_slice(&queries).to_vec();

@@ -53,8 +53,14 @@ fn sets(seed: u64, nq: usize, np: usize, clustered: bool) -> (Vec<Query>, Vec<Ph
             };
             // Depth limits from none to any: the acceptance rule's third test.
             let limit = [0, 1, 3, u32::MAX][rng.random_range(0..4)];
-            Query::new(point(&mut rng, clustered), n, i as u32, [rng.random(), 0.5, 0.25])
-                .with_depth_limit(limit)
+            Query::new(
+                point(&mut rng, clustered),
+                n,
+                i as u32,
+                [rng.random(), 0.5, 0.25],
+                0.0,
+            )
+            .with_depth_limit(limit)
         })
         .collect();
     let photons = (0..np)
@@ -195,9 +201,9 @@ fn assert_levels_equal(cpu: &Levels, gpu: &Levels) {
 }
 
 /// The pairs the search found, rebuilt from the leaves the GPU produced
-/// (test mode): each query's leaf photons within the radius, ascending, over
+/// (test mode): each query's leaf photons within its radius, ascending, over
 /// every photon group.
-fn pairs_from_leaves(levels: &Levels, queries: &[Query], photons: &[Photon], r: f32) -> Vec<Vec<u32>> {
+fn pairs_from_leaves(levels: &Levels, queries: &[Query], photons: &[Photon]) -> Vec<Vec<u32>> {
     let mut pairs = vec![Vec::new(); queries.len()];
     let mut seen = std::collections::HashSet::new();
     let steps = levels.iter().map(|l| l.step).max().unwrap_or(0);
@@ -229,7 +235,7 @@ fn pairs_from_leaves(levels: &Levels, queries: &[Query], photons: &[Photon], r: 
                 pairs[qi].extend(
                     (p_off..p_off + p_cnt)
                         .map(|e| (pb + lpe.words[4 * e + 3] as usize) as u32)
-                        .filter(|&p| simppm_search::in_range(q, &photons[p as usize], r * r)),
+                        .filter(|&p| simppm_search::in_range(q, &photons[p as usize])),
                 );
             }
         }
@@ -241,8 +247,8 @@ fn check(ctx: &mut VulkanSearch, queries: &[Query], photons: &[Photon], params: 
     check_with(ctx, queries, photons, params, None)
 }
 
-/// Vulkan against the twins level by level, the pairs against brute force,
-/// the radiance against the recursive search bit for bit.
+/// [`check_exact_with`], every query given the params' radius (one radius
+/// for the pass).
 fn check_with(
     ctx: &mut VulkanSearch,
     queries: &[Query],
@@ -250,16 +256,32 @@ fn check_with(
     params: &BfsParams,
     max_binding: Option<u64>,
 ) -> BfsOutput {
-    let r = params.search.radius;
+    let queries: Vec<Query> = queries
+        .iter()
+        .map(|q| q.with_radius(params.search.radius))
+        .collect();
+    check_exact_with(ctx, &queries, photons, params, max_binding)
+}
+
+/// Vulkan against the twins level by level, the pairs against brute force,
+/// the radiance against the recursive search bit for bit, each query with
+/// the radius it carries.
+fn check_exact_with(
+    ctx: &mut VulkanSearch,
+    queries: &[Query],
+    photons: &[Photon],
+    params: &BfsParams,
+    max_binding: Option<u64>,
+) -> BfsOutput {
     let (gpu, cpu_levels, gpu_levels) = run_both(ctx, queries, photons, params, max_binding);
     assert_levels_equal(&cpu_levels, &gpu_levels);
-    let want = simppm_search::brute_force_pairs(queries, photons, r);
+    let want = simppm_search::brute_force_pairs(queries, photons);
     let counts: Vec<u32> = want.iter().map(|p| p.len() as u32).collect();
     assert!(
         gpu.hits == counts,
         "per-query pair counts differ from brute force"
     );
-    let from_leaves = pairs_from_leaves(&gpu_levels, queries, photons, r);
+    let from_leaves = pairs_from_leaves(&gpu_levels, queries, photons);
     for (i, (a, b)) in from_leaves.iter().zip(&want).enumerate() {
         assert!(a == b, "query {i}: pairs differ from brute force");
     }
@@ -286,6 +308,29 @@ fn random_and_clustered_sets_match_brute_force_and_the_cpu_levels() {
     ] {
         let (q, p) = sets(seed, nq, np, clustered);
         let out = check(&mut ctx, &q, &p, &BfsParams::new(r));
+        assert!(out.stats.pairs_in_range > 0);
+    }
+}
+
+/// Each query with its own radius, log-uniform over 100× (r/10 to 10r), on
+/// random and clustered sets, also in photon groups: level by level against
+/// the twins, bit for bit against the recursive search and brute force.
+#[test]
+fn per_query_radii_match_brute_force_and_the_cpu_levels() {
+    let mut ctx = context();
+    let mut rng = Pcg64::seed_from_u64(77);
+    for (seed, clustered, nq, np, r, binding) in [
+        (21, false, 1000, 4000, 0.02f32, None),
+        (22, true, 5000, 20000, 0.005, None),
+        (23, true, 3000, 30000, 0.01, Some(64u64 << 10)),
+    ] {
+        let (q, p) = sets(seed, nq, np, clustered);
+        let q: Vec<Query> = q
+            .iter()
+            .map(|x| x.with_radius(r * 10f32.powf(rng.random_range(-1.0..1.0))))
+            .collect();
+        let largest = q.iter().fold(0.0f32, |m, x| m.max(x.radius));
+        let out = check_exact_with(&mut ctx, &q, &p, &BfsParams::new(largest), binding);
         assert!(out.stats.pairs_in_range > 0);
     }
 }
@@ -440,7 +485,7 @@ fn the_normal_rule_holds_in_every_search_form() {
     for i in 0..2000u32 {
         let o = [(i % 40) as f32, (i / 40) as f32, 0.0];
         let at = |d: [f32; 3]| [o[0] + d[0], o[1] + d[1], o[2] + d[2]];
-        queries.push(Query::new(at([0.0, 0.0, 0.0]), [0.0, 0.0, 1.0], i, [1.0; 3]).with_depth_limit(2));
+        queries.push(Query::new(at([0.0, 0.0, 0.0]), [0.0, 0.0, 1.0], i, [1.0; 3], r).with_depth_limit(2));
         // Same face, accepted.
         photons.push(Photon::new(
             at([0.03, 0.0, 0.0]),
@@ -512,7 +557,7 @@ fn the_normal_rule_holds_in_every_search_form() {
     close("recursive", &recursive);
     close(
         "brute force",
-        &simppm_search::brute_force_radiance(&queries, &photons, r),
+        &simppm_search::brute_force_radiance(&queries, &photons),
     );
     let bfs_params = BfsParams::new(r);
     let cpu = bfs::search(&mut CpuBackend::default(), &queries, &photons, &bfs_params).expect("bfs-cpu");
@@ -528,11 +573,11 @@ fn the_normal_rule_holds_in_every_search_form() {
     );
     close(
         "grid",
-        &simppm_search::peers::grid_radiance(&queries, &photons, r).radiance,
+        &simppm_search::peers::grid_radiance(&queries, &photons).radiance,
     );
     close(
         "kd-tree",
-        &simppm_search::peers::kdtree_radiance(&queries, &photons, r).radiance,
+        &simppm_search::peers::kdtree_radiance(&queries, &photons).radiance,
     );
 }
 
@@ -615,7 +660,17 @@ fn random_clustered_passes_agree_level_by_level() {
         for x in &mut q {
             squeeze(&mut x.position, &mut rng);
         }
-        let r = [1e-3f32, 0.01, 0.05, 0.3][rng.random_range(0..4)];
+        let r0 = [1e-3f32, 0.01, 0.05, 0.3][rng.random_range(0..4)];
+        // Half the passes: each query its own radius, over 100× around r0.
+        let spread = rng.random_bool(0.5);
+        for x in &mut q {
+            x.radius = if spread {
+                r0 * 10f32.powf(rng.random_range(-1.0..1.0))
+            } else {
+                r0
+            };
+        }
+        let r = q.iter().fold(0.0f32, |m, x| m.max(x.radius));
         let binding = [None, Some(24u64 << 10), Some(64 << 10)][rng.random_range(0..3)];
         let budget = [None, Some(200_000u64), Some(1)][rng.random_range(0..3)];
         let params = BfsParams {
@@ -635,7 +690,7 @@ fn random_clustered_passes_agree_level_by_level() {
         let gpu = bfs::search(&mut ctx, &q, &p, &params).expect("vulkan");
         ctx.set_max_binding_bytes(None);
         assert_no_validation_messages(&ctx);
-        let counts: Vec<u32> = simppm_search::brute_force_pairs(&q, &p, r)
+        let counts: Vec<u32> = simppm_search::brute_force_pairs(&q, &p)
             .iter()
             .map(|v| v.len() as u32)
             .collect();
@@ -643,7 +698,7 @@ fn random_clustered_passes_agree_level_by_level() {
         let agree = gpu == cpu && gpu.hits == counts && gpu.radiance == recursive;
         let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             if !agree {
-                check_with(&mut ctx, &q, &p, &params, binding);
+                check_exact_with(&mut ctx, &q, &p, &params, binding);
                 panic!("the final answers differ, but no level does");
             }
         }));
@@ -654,7 +709,7 @@ fn random_clustered_passes_agree_level_by_level() {
                 .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
                 .unwrap_or_default();
             panic!(
-                "case {case} ({nq} queries, {np} photons, r {r}, spot width {width} share {share:.2}, \
+                "case {case} ({nq} queries, {np} photons, r {r} (spread {spread}), spot width {width} share {share:.2}, \
                  binding {binding:?}, budget {budget:?}): {msg}"
             );
         }
@@ -834,6 +889,7 @@ fn leaves_of_more_photons_than_one_dispatch_sums() {
 fn a_submission_past_the_fence_timeout_is_a_typed_error_not_a_wait() {
     let mut ctx = context();
     let (q, p) = sets(5, 20_000, 200_000, false);
+    let q: Vec<Query> = q.iter().map(|x| x.with_radius(0.02)).collect();
     ctx.context()
         .set_fence_timeout(std::time::Duration::from_nanos(1));
     let t = std::time::Instant::now();
@@ -970,9 +1026,10 @@ fn million_scale_clouds() {
         ("1M queries on one point", &many, &few, 0.01),
     ] {
         let params = BfsParams::new(r);
+        let queries: &[Query] = &queries.iter().map(|x| x.with_radius(r)).collect::<Vec<_>>();
         let gpu = bfs::search(&mut ctx, queries, photons, &params).expect("vulkan");
         assert_no_validation_messages(&ctx);
-        let counts: Vec<u32> = simppm_search::brute_force_pairs(queries, photons, r)
+        let counts: Vec<u32> = simppm_search::brute_force_pairs(queries, photons)
             .iter()
             .map(|v| v.len() as u32)
             .collect();
@@ -1071,7 +1128,19 @@ fn glossy_queries_weigh_their_photons_as_the_cpu_does() {
             .collect();
         let mut rng = Pcg64::seed_from_u64(seed + 100);
         let lobes: Vec<_> = queries.iter().map(|q| random_lobe(&mut rng, q.normal)).collect();
-        let params = BfsParams::new(r);
+        // The last case: each query its own radius, over 100× around r.
+        let queries: Vec<Query> = queries
+            .iter()
+            .map(|x| {
+                let f = if binding.is_some() {
+                    10f32.powf(rng.random_range(-1.0..1.0))
+                } else {
+                    1.0
+                };
+                x.with_radius(r * f)
+            })
+            .collect();
+        let params = BfsParams::new(queries.iter().fold(0.0f32, |m, x| m.max(x.radius)));
         let weight = |q: &Query, p: &Photon| lobes[q.pixel as usize].weight(q, p);
         let (streamed, sstats) =
             simppm_search::weighted_radiance(&queries, &photons, &params.search, &weight);

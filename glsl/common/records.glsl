@@ -11,7 +11,7 @@ struct Query {
     vec3 normal;
     uint depth_limit; // most bounces a photon may have made (crate::accepts)
     vec3 filter_weight;
-    uint pad;
+    float radius; // the query's own search radius (crate::Query::radius)
 };
 
 struct Photon {

@@ -42,7 +42,7 @@ use levels::*;
 use queue::search_group;
 use simppm_search::lobe::{self, Lobe};
 use simppm_search::twins::bfs::{PHOTON_ELEMENT_WORDS, QUERY_ELEMENT_WORDS};
-use simppm_search::{kernel_normalization, Photon, Query, SearchParams, SearchStats};
+use simppm_search::{Photon, Query, SearchParams, SearchStats};
 
 /// Parameters of a breadth-first search.
 #[derive(Clone, Debug, PartialEq)]
@@ -177,7 +177,6 @@ fn search_with<B: Backend>(
         query_base: 0,
         photon_base: 0,
     };
-    let norm = kernel_normalization(r);
     let flat = |f: &dyn Fn(usize) -> [u32; 4], n: usize| -> Vec<u32> { (0..n).flat_map(f).collect() };
     for (g, qs) in queries.chunks(q_group).enumerate() {
         let base = g * q_group;
@@ -186,7 +185,12 @@ fn search_with<B: Backend>(
                 "query normals",
                 &flat(&|i| to_words(qs[i].normal, qs[i].depth_limit), qs.len()),
             )?,
-            sums: backend.upload("flux sums", &vec![0u32; 4 * qs.len()])?,
+            // Each query's flux sum starts at zero beside its own radius
+            // (the fourth word, which the radiance kernel reads).
+            sums: backend.upload(
+                "flux sums",
+                &flat(&|i| [0, 0, 0, qs[i].radius.to_bits()], qs.len()),
+            )?,
             hits: backend.upload("hits", &vec![0u32; qs.len()])?,
             tested: backend.upload("pairs tested", &vec![0u32; qs.len()])?,
             lobes: match lobes {
@@ -208,7 +212,7 @@ fn search_with<B: Backend>(
         let tested = backend.read(&acc.tested, 0, qs.len())?;
         for (i, q) in qs.iter().enumerate() {
             let f = |k: usize| f32::from_bits(sums[4 * i + k]);
-            out.radiance[base + i] = simppm_search::radiance_of(q, [f(0), f(1), f(2)], norm);
+            out.radiance[base + i] = simppm_search::radiance_of(q, [f(0), f(1), f(2)]);
             out.hits[base + i] = hits[i];
             out.stats.pairs_in_range += u64::from(hits[i]);
             out.stats.pairs_tested += u64::from(tested[i]);

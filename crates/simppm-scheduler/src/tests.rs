@@ -21,7 +21,7 @@ fn cloud(n: usize, seed: u64, clustered: bool) -> (Vec<Query>, Vec<Photon>) {
     let queries = (0..n)
         .map(|i| {
             let p = point(&mut rng);
-            Query::new(p, [0.0, 0.0, 1.0], i as u32, [0.5, 0.25, 1.0])
+            Query::new(p, [0.0, 0.0, 1.0], i as u32, [0.5, 0.25, 1.0], 0.0)
         })
         .collect();
     let photons = (0..4 * n)
@@ -38,7 +38,25 @@ fn check(queries: &[Query], photons: &[Photon], params: &BfsParams) -> BfsOutput
     check_on(&mut CpuBackend::default(), queries, photons, params)
 }
 
+/// [`check_exact`] with every query given the params' radius (one radius
+/// for the pass).
 fn check_on(
+    backend: &mut CpuBackend,
+    queries: &[Query],
+    photons: &[Photon],
+    params: &BfsParams,
+) -> BfsOutput {
+    let queries: Vec<Query> = queries
+        .iter()
+        .map(|q| q.with_radius(params.search.radius))
+        .collect();
+    check_exact(backend, &queries, photons, params)
+}
+
+/// The schedule on `backend` against the whole-pass recursive search (bit
+/// for bit, the same tree) and brute force (the pairs), each query with
+/// the radius it carries.
+fn check_exact(
     backend: &mut CpuBackend,
     queries: &[Query],
     photons: &[Photon],
@@ -48,7 +66,7 @@ fn check_on(
     let (want, stats) = simppm_search::whole_pass_radiance(queries, photons, &params.search);
     // Same photons, same order, same arithmetic: bit-identical sums.
     assert_eq!(out.radiance, want);
-    let pairs = simppm_search::brute_force_pairs(queries, photons, params.search.radius);
+    let pairs = simppm_search::brute_force_pairs(queries, photons);
     let counts: Vec<u32> = pairs.iter().map(|p| p.len() as u32).collect();
     assert_eq!(out.hits, counts);
     assert_eq!(out.stats.pairs_in_range, stats.pairs_in_range);
@@ -114,6 +132,32 @@ fn breadth_first_equals_recursive_and_brute_force() {
             let out = check(&q, &p, &BfsParams::new(radius));
             assert!(out.levels > 1);
             assert_eq!(out.batches, 0);
+        }
+    }
+}
+
+/// Each query with its own radius, log-uniform over 100× (r/10 to 10r),
+/// the boxes grown by the largest: the same answer as the whole-pass
+/// search and brute force, also in query and photon groups.
+#[test]
+fn per_query_radii_agree_with_recursive_and_brute_force() {
+    for (seed, clustered) in [(11, false), (12, true)] {
+        let (q, p) = cloud(3000, seed, clustered);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed + 100);
+        for r in [0.003f32, 0.02] {
+            let q: Vec<Query> = q
+                .iter()
+                .map(|x| x.with_radius(r * 10f32.powf(rng.random_range(-1.0..1.0))))
+                .collect();
+            let largest = q.iter().fold(0.0f32, |m, x| m.max(x.radius));
+            for bytes in [None, Some(64 << 10)] {
+                let mut backend = CpuBackend {
+                    budget: None,
+                    max_binding_bytes: bytes,
+                };
+                let out = check_exact(&mut backend, &q, &p, &BfsParams::new(largest));
+                assert!(out.stats.pairs_in_range > 0);
+            }
         }
     }
 }

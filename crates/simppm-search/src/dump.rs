@@ -6,21 +6,27 @@
 //! | offset | size | field                                             |
 //! |--------|------|---------------------------------------------------|
 //! | 0      | 8    | magic `SPPMPASS`                                  |
-//! | 8      | 4    | format version, u32 = 1                           |
+//! | 8      | 4    | format version, u32 = 2                           |
 //! | 12     | 4    | pass index k (1-based), u32                       |
-//! | 16     | 4    | search radius r_k, f32                            |
+//! | 16     | 4    | search radius r_k (the largest of the pass), f32  |
 //! | 20     | 4    | reserved, 0                                       |
 //! | 24     | 8    | query count Q, u64                                |
 //! | 32     | 8    | photon count P, u64                               |
 //! | 40     | 48·Q | queries, [`Query`] layout                         |
 //! | …      | 48·P | photons, [`Photon`] layout                        |
+//!
+//! Every query record holds its own radius ([`Query::radius`]). Version 1,
+//! written before queries carried one (their last word reserved, 0), is
+//! still read: each query then gets the header's radius.
 
 use crate::{Photon, Query};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"SPPMPASS";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
+/// The version whose queries all searched with the header's radius.
+const VERSION_GLOBAL_RADIUS: u32 = 1;
 const HEADER: usize = 40;
 
 /// A dumped pass.
@@ -28,7 +34,8 @@ const HEADER: usize = 40;
 pub struct PassDump {
     /// Pass index (1-based).
     pub pass: u32,
-    /// Search radius of the pass.
+    /// Search radius of the pass: the largest of its queries' (each query
+    /// carries its own).
     pub radius: f32,
     /// Query locations.
     pub queries: Vec<Query>,
@@ -96,7 +103,7 @@ impl PassDump {
         let u32_at = |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
         let u64_at = |o: usize| u64::from(u32_at(o)) | (u64::from(u32_at(o + 4)) << 32);
         let version = u32_at(8);
-        if version != VERSION {
+        if version != VERSION && version != VERSION_GLOBAL_RADIUS {
             return Err(bad(format!("format version {version}, expected {VERSION}")));
         }
         let (nq, np) = (u64_at(24), u64_at(32));
@@ -116,11 +123,17 @@ impl PassDump {
                 .collect()
         };
         let q_end = HEADER + 48 * nq as usize;
-        let queries = bytemuck::cast_slice::<u32, Query>(&words(HEADER..q_end)).to_vec();
+        let mut queries = bytemuck::cast_slice::<u32, Query>(&words(HEADER..q_end)).to_vec();
+        let radius = f32::from_bits(u32_at(16));
+        if version == VERSION_GLOBAL_RADIUS {
+            for q in &mut queries {
+                q.radius = radius;
+            }
+        }
         let photons = bytemuck::cast_slice::<u32, Photon>(&words(q_end..bytes.len())).to_vec();
         Ok(Self {
             pass: u32_at(12),
-            radius: f32::from_bits(u32_at(16)),
+            radius,
             queries,
             photons,
         })
@@ -178,7 +191,7 @@ mod tests {
         let d = PassDump {
             pass: 7,
             radius: 0.25,
-            queries: vec![Query::new([1.0, 2.0, 3.0], [0.0, 1.0, 0.0], 9, [0.5; 3])],
+            queries: vec![Query::new([1.0, 2.0, 3.0], [0.0, 1.0, 0.0], 9, [0.5; 3], 0.125)],
             photons: vec![Photon::facing([4.0, 5.0, 6.0], [0.0, 0.0, 1.0], [2.0; 3]); 3],
         };
         let b = d.to_bytes();
@@ -186,5 +199,11 @@ mod tests {
         assert_eq!(PassDump::from_bytes(&b, Path::new("x")).ok(), Some(d));
         assert!(PassDump::from_bytes(&b[..b.len() - 1], Path::new("x")).is_err());
         assert!(PassDump::from_bytes(b"garbage", Path::new("x")).is_err());
+        // Version 1: the queries search with the header's radius.
+        let mut v1 = b.clone();
+        v1[8..12].copy_from_slice(&1u32.to_le_bytes());
+        v1[40 + 44..40 + 48].copy_from_slice(&0u32.to_le_bytes());
+        let old = PassDump::from_bytes(&v1, Path::new("x")).expect("a version-1 dump");
+        assert_eq!(old.queries[0].radius, 0.25);
     }
 }

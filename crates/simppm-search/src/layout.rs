@@ -29,8 +29,12 @@ pub struct Query {
     pub depth_limit: u32,
     /// Path weight times the surface's diffuse BRDF (`Kd / π`), per channel.
     pub filter: [f32; 3],
-    /// Reserved, zero.
-    pub _pad: u32,
+    /// Search radius of this query in scene units: photons strictly closer
+    /// than this count ([`in_range`]), and the density estimate divides by
+    /// `π radius²` ([`crate::kernel_normalization`]). Queries of one pass may
+    /// have different radii; a search grows a query set's box by the
+    /// largest radius in it.
+    pub radius: f32,
 }
 
 /// One photon: a light path's hit on a non-specular surface.
@@ -60,17 +64,29 @@ const _: () = assert!(std::mem::align_of::<Query>() == 4);
 const _: () = assert!(std::mem::align_of::<Photon>() == 4);
 
 impl Query {
-    /// A query at `position` with the given normal, pixel and filter, that
-    /// accepts photons of any depth.
-    pub fn new(position: [f32; 3], normal: [f32; 3], pixel: u32, filter: [f32; 3]) -> Self {
+    /// A query at `position` with the given normal, pixel, filter and search
+    /// radius, that accepts photons of any depth.
+    pub fn new(position: [f32; 3], normal: [f32; 3], pixel: u32, filter: [f32; 3], radius: f32) -> Self {
         Self {
             position,
             pixel,
             normal,
             depth_limit: u32::MAX,
             filter,
-            _pad: 0,
+            radius,
         }
+    }
+
+    /// The query with its search radius set.
+    pub fn with_radius(self, radius: f32) -> Self {
+        Self { radius, ..self }
+    }
+
+    /// Its squared search radius, `radius · radius` in f32, as every search
+    /// form (and the radiance kernel) computes it.
+    #[inline(always)]
+    pub fn radius_squared(&self) -> f32 {
+        self.radius * self.radius
     }
 
     /// The query with its photon depth limit set.
@@ -117,12 +133,13 @@ pub fn distance_squared(a: [f32; 3], b: [f32; 3]) -> f32 {
     dx * dx + dy * dy + dz * dz
 }
 
-/// Whether photon `p` is in range of query `q` for squared radius `r2`:
-/// inside the open ball. The search's pair counts count these; whether the
-/// photon's flux counts is [`accepts`].
+/// Whether photon `p` is in range of query `q`: inside the open ball of the
+/// query's own radius (`|p − q|² < r_q²`, [`Query::radius_squared`]). The
+/// search's pair counts count these; whether the photon's flux counts is
+/// [`accepts`].
 #[inline(always)]
-pub fn in_range(q: &Query, p: &Photon, r2: f32) -> bool {
-    distance_squared(q.position, p.position) < r2
+pub fn in_range(q: &Query, p: &Photon) -> bool {
+    distance_squared(q.position, p.position) < q.radius_squared()
 }
 
 /// The squared cosine of the widest angle between a query's normal and a

@@ -2,7 +2,8 @@
 //!
 //! All query locations of a pass are searched at once by divide and conquer
 //! over an implicit hierarchy (Algorithm 1 of the seed paper): photons are
-//! clipped to each query set's box grown by the radius, the set is split by a
+//! clipped to each query set's box grown by the largest radius in it (every
+//! query carries its own, [`Query::radius`]), the set is split by a
 //! plane, photons within reach of both halves are replicated, and the leaves
 //! are brute-forced. Nothing in this crate knows about the renderer: it works
 //! on the flat [`Query`] and [`Photon`] arrays that the Vulkan search reads.
@@ -36,7 +37,13 @@ use streamed::Accumulate;
 /// Tuning of the recursive search.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SearchParams {
-    /// Search radius in scene units: photons strictly closer than this count.
+    /// The largest search radius of the queries, in scene units (each query
+    /// searches with its own, [`Query::radius`]; a pass of one global radius
+    /// gives every query this one). The whole-pass and breadth-first forms
+    /// grow every query box by it and scale the leaf extent by it; the
+    /// streamed form grows each node's box by the largest radius of its own
+    /// queries. A query whose radius exceeds it may miss photons in range
+    /// in the whole-pass and breadth-first forms.
     pub radius: f32,
     /// Terminate: a node with at most this many queries is a leaf when its
     /// query box is no wider than [`Self::leaf_extent`] radii...
@@ -87,7 +94,7 @@ pub struct SearchStats {
     pub photons: u64,
     /// (query, photon) pairs whose distance was computed.
     pub pairs_tested: u64,
-    /// Pairs closer than the radius.
+    /// Pairs closer than their query's radius.
     pub pairs_in_range: u64,
     /// Nodes of the implicit hierarchy visited (with a non-empty photon set).
     pub nodes: u64,
@@ -170,16 +177,30 @@ pub fn kernel_normalization(radius: f32) -> f32 {
     1.0 / (PI * radius * radius)
 }
 
+/// The normalisation of query `q`'s estimate: [`kernel_normalization`] of
+/// its own radius, or 0 for a radius that finds nothing or everything
+/// (not positive, or its square not finite), so that such a query's
+/// radiance is 0 rather than not a number.
+#[inline]
+pub fn query_normalization(q: &Query) -> f32 {
+    let r2 = q.radius_squared();
+    if r2 > 0.0 && r2.is_finite() {
+        kernel_normalization(q.radius)
+    } else {
+        0.0
+    }
+}
+
 /// Sums the flux of every photon in range of `q` that it accepts
 /// ([`accepts`]), in the order given, returning the sum and the number of
 /// photons in range.
 #[inline]
-fn gather(q: &Query, photons: &[Photon], order: impl Iterator<Item = u32>, r2: f32) -> ([f32; 3], u64) {
+fn gather(q: &Query, photons: &[Photon], order: impl Iterator<Item = u32>) -> ([f32; 3], u64) {
     let mut sum = [0.0f32; 3];
     let mut hits = 0u64;
     for p in order {
         let p = &photons[p as usize];
-        if in_range(q, p, r2) {
+        if in_range(q, p) {
             hits += 1;
             if accepts(q, p) {
                 sum[0] += p.flux[0];
@@ -191,11 +212,12 @@ fn gather(q: &Query, photons: &[Photon], order: impl Iterator<Item = u32>, r2: f
     (sum, hits)
 }
 
-/// The radiance estimate of `q` from its summed flux and the kernel
-/// normalisation `norm` ([`kernel_normalization`]): every search form ends
-/// with it, so they agree bit for bit.
+/// The radiance estimate of `q` from its summed flux and its own kernel
+/// normalisation ([`query_normalization`]): every search form ends with it,
+/// so they agree bit for bit.
 #[inline]
-pub fn radiance_of(q: &Query, flux: [f32; 3], norm: f32) -> [f32; 3] {
+pub fn radiance_of(q: &Query, flux: [f32; 3]) -> [f32; 3] {
+    let norm = query_normalization(q);
     [
         q.filter[0] * flux[0] * norm,
         q.filter[1] * flux[1] * norm,
@@ -206,19 +228,11 @@ pub fn radiance_of(q: &Query, flux: [f32; 3], norm: f32) -> [f32; 3] {
 struct RadianceLeaf<'a> {
     queries: &'a [Query],
     photons: &'a [Photon],
-    r2: f32,
-    norm: f32,
 }
 
 impl<'a> RadianceLeaf<'a> {
-    fn new(queries: &'a [Query], photons: &'a [Photon], params: &SearchParams) -> Self {
-        let r = params.radius;
-        Self {
-            queries,
-            photons,
-            r2: r * r,
-            norm: kernel_normalization(r),
-        }
+    fn new(queries: &'a [Query], photons: &'a [Photon]) -> Self {
+        Self { queries, photons }
     }
 }
 
@@ -257,7 +271,7 @@ impl RadianceLeaf<'_> {
                 ends,
             } = scratch;
             ends.clear();
-            let w = leaf.hits_of_all(queries.clone(), self.r2, hits, 0, ends);
+            let w = leaf.hits_of_all(queries.clone(), hits, 0, ends);
             slot.clear();
             slot.resize(photons.len(), u32::MAX);
             for &k in &hits[..w] {
@@ -303,7 +317,7 @@ impl Leaf for RadianceLeaf<'_> {
         let qs = queries.iter().map(|&i| &self.queries[i as usize]);
         self.add_flux(qs, out, leaf, stats);
         for (qi, o) in queries.iter().zip(out.iter_mut()) {
-            *o = radiance_of(&self.queries[*qi as usize], *o, self.norm);
+            *o = radiance_of(&self.queries[*qi as usize], *o);
         }
     }
 }
@@ -327,7 +341,7 @@ impl Accumulate for RadianceLeaf<'_> {
             let b = &mut *batch.borrow_mut();
             let h0 = b.hits_len;
             let ends_at = b.ends.len();
-            let w = leaf.hits_of_all(queries.iter(), self.r2, &mut b.hits, h0, &mut b.ends);
+            let w = leaf.hits_of_all(queries.iter(), &mut b.hits, h0, &mut b.ends);
             if w == h0 {
                 b.ends.truncate(ends_at);
                 return;
@@ -517,7 +531,6 @@ thread_local! {
 /// The leaf of [`weighted_radiance`]: the caller's weight per pair in range.
 struct WeightedLeaf<'a, W> {
     photons: &'a [Photon],
-    r2: f32,
     weight: &'a W,
 }
 
@@ -535,7 +548,7 @@ impl<W: Fn(&Query, &Photon) -> [f32; 3] + Sync> Accumulate for WeightedLeaf<'_, 
         LEAF_SCRATCH.with(|scratch| {
             let hits = &mut scratch.borrow_mut().hits;
             for (q, sum) in queries.iter().zip(acc.iter_mut()) {
-                let count = leaf.hits_into(q.position, self.r2, hits);
+                let count = leaf.hits_into(q.position, q.radius_squared(), hits);
                 for &k in &hits[..count] {
                     let w = (self.weight)(q, &self.photons[photons[k as usize] as usize]);
                     sum[0] += w[0];
@@ -551,7 +564,6 @@ impl<W: Fn(&Query, &Photon) -> [f32; 3] + Sync> Accumulate for WeightedLeaf<'_, 
 
 struct PairsLeaf<'a> {
     queries: &'a [Query],
-    r2: f32,
 }
 
 impl PairsLeaf<'_> {
@@ -567,7 +579,7 @@ impl PairsLeaf<'_> {
         let n = queries.len();
         for (q, o) in queries.zip(lists.iter_mut()) {
             let before = o.len();
-            leaf.for_each_in_range(q.position, self.r2, |k| o.push(photons[k]));
+            leaf.for_each_in_range(q.position, q.radius_squared(), |k| o.push(photons[k]));
             stats.pairs_in_range += (o.len() - before) as u64;
         }
         stats.pairs_tested += (n * photons.len()) as u64;
@@ -598,31 +610,30 @@ impl Accumulate for PairsLeaf<'_> {
 
 /// Per-query radiance by the recursive simultaneous search with photons
 /// streamed through it in blocks (the renderer's CPU path):
-/// `filter · Σ φp / (π r²)` over the photons closer than `r` that the query
-/// accepts ([`accepts`]), summed in photon order (bit for bit
+/// `filter · Σ φp / (π r_q²)` over the photons closer than the query's own
+/// radius `r_q` that it accepts ([`accepts`]), summed in photon order (bit for bit
 /// [`brute_force_radiance`]). Memory is bounded by the block, not the pass.
 pub fn radiance(
     queries: &[Query],
     photons: &[Photon],
     params: &SearchParams,
 ) -> (Vec<[f32; 3]>, SearchStats) {
-    let leaf = RadianceLeaf::new(queries, photons, params);
+    let leaf = RadianceLeaf::new(queries, photons);
     let (sums, stats) = streamed::search(queries, photons, params, &leaf);
     if stats.pairs_in_range == 0 {
-        // Nothing gathered (also: no radius, where the normalisation is
-        // not finite).
+        // Nothing gathered.
         return (vec![[0.0; 3]; queries.len()], stats);
     }
     let radiance = queries
         .iter()
         .zip(sums)
-        .map(|(q, flux)| radiance_of(q, flux, leaf.norm))
+        .map(|(q, flux)| radiance_of(q, flux))
         .collect();
     (radiance, stats)
 }
 
-/// Per-query `filter · Σ weight(q, p) / (π r²)` ([`radiance_of`]) over the photons `p` strictly closer
-/// than `r` to query `q`, by the streamed recursive search, each query's
+/// Per-query `filter · Σ weight(q, p) / (π r_q²)` ([`radiance_of`]) over the photons `p` strictly closer
+/// than its own radius `r_q` to query `q`, by the streamed recursive search, each query's
 /// terms summed in photon order (bit for bit the same sums over
 /// [`brute_force_pairs`]). The weight is called in the leaves, once per
 /// pair in range, and decides acceptance itself (zero: the photon does not
@@ -637,30 +648,19 @@ pub fn weighted_radiance<W>(
 where
     W: Fn(&Query, &Photon) -> [f32; 3] + Sync,
 {
-    let r = params.radius;
-    let leaf = WeightedLeaf {
-        photons,
-        r2: r * r,
-        weight,
-    };
+    let leaf = WeightedLeaf { photons, weight };
     let (sums, stats) = streamed::search(queries, photons, params, &leaf);
     if stats.pairs_in_range == 0 {
         return (vec![[0.0; 3]; queries.len()], stats);
     }
-    let norm = kernel_normalization(r);
-    let radiance = queries
-        .iter()
-        .zip(sums)
-        .map(|(q, s)| radiance_of(q, s, norm))
-        .collect();
+    let radiance = queries.iter().zip(sums).map(|(q, s)| radiance_of(q, s)).collect();
     (radiance, stats)
 }
 
 /// Per-query photon indices in range (ascending) by the streamed recursive
 /// search: the canonical form that tests compare with [`brute_force_pairs`].
 pub fn pairs(queries: &[Query], photons: &[Photon], params: &SearchParams) -> (Vec<Vec<u32>>, SearchStats) {
-    let r = params.radius;
-    let leaf = PairsLeaf { queries, r2: r * r };
+    let leaf = PairsLeaf { queries };
     streamed::search(queries, photons, params, &leaf)
 }
 
@@ -672,12 +672,7 @@ pub fn whole_pass_radiance(
     photons: &[Photon],
     params: &SearchParams,
 ) -> (Vec<[f32; 3]>, SearchStats) {
-    recursive::search(
-        queries,
-        photons,
-        params,
-        RadianceLeaf::new(queries, photons, params),
-    )
+    recursive::search(queries, photons, params, RadianceLeaf::new(queries, photons))
 }
 
 /// [`pairs`] by the whole-pass recursive search ([`whole_pass_radiance`]).
@@ -686,41 +681,46 @@ pub fn whole_pass_pairs(
     photons: &[Photon],
     params: &SearchParams,
 ) -> (Vec<Vec<u32>>, SearchStats) {
-    let r = params.radius;
-    let leaf = PairsLeaf { queries, r2: r * r };
+    let leaf = PairsLeaf { queries };
     recursive::search(queries, photons, params, leaf)
 }
 
-/// Per-query radiance by testing every pair: the oracle.
-pub fn brute_force_radiance(queries: &[Query], photons: &[Photon], radius: f32) -> Vec<[f32; 3]> {
+/// Per-query radiance by testing every pair, each query with its own
+/// radius: the oracle.
+pub fn brute_force_radiance(queries: &[Query], photons: &[Photon]) -> Vec<[f32; 3]> {
     use rayon::prelude::*;
-    let r2 = radius * radius;
-    if !(r2 > 0.0 && r2.is_finite()) {
-        return vec![[0.0; 3]; queries.len()];
-    }
-    let norm = kernel_normalization(radius);
     queries
         .par_iter()
         .map(|q| {
-            let (flux, _) = gather(q, photons, 0..photons.len() as u32, r2);
-            radiance_of(q, flux, norm)
+            if !usable_radius(q) {
+                return [0.0; 3];
+            }
+            let (flux, _) = gather(q, photons, 0..photons.len() as u32);
+            radiance_of(q, flux)
         })
         .collect()
 }
 
-/// Per-query photon indices in range (ascending) by testing every pair.
-pub fn brute_force_pairs(queries: &[Query], photons: &[Photon], radius: f32) -> Vec<Vec<u32>> {
+/// Per-query photon indices in range (ascending) by testing every pair,
+/// each query with its own radius.
+pub fn brute_force_pairs(queries: &[Query], photons: &[Photon]) -> Vec<Vec<u32>> {
     use rayon::prelude::*;
-    let r2 = radius * radius;
-    if !(r2 > 0.0 && r2.is_finite()) {
-        return vec![Vec::new(); queries.len()];
-    }
     queries
         .par_iter()
         .map(|q| {
+            if !usable_radius(q) {
+                return Vec::new();
+            }
             (0..photons.len() as u32)
-                .filter(|&p| in_range(q, &photons[p as usize], r2))
+                .filter(|&p| in_range(q, &photons[p as usize]))
                 .collect()
         })
         .collect()
+}
+
+/// Whether a query's radius can find anything: positive, with a finite
+/// square (the searches find nothing for the others).
+fn usable_radius(q: &Query) -> bool {
+    let r2 = q.radius_squared();
+    r2 > 0.0 && r2.is_finite()
 }

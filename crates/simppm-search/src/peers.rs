@@ -3,13 +3,15 @@
 //!
 //! - [`grid_radiance`]: a hashed uniform grid of query locations, each
 //!   photon looking up the queries of its cell (pbrt-v3/v4's SPPM and
-//!   rs_pbrt: cell size from the radius, each query inserted into every
-//!   cell its r-box overlaps, a hash table with one bucket per query);
+//!   rs_pbrt: cell size from the largest radius of the queries, each query
+//!   inserted into every cell its own r-box overlaps, a hash table with one
+//!   bucket per query);
 //! - [`kdtree_radiance`]: a kd-tree of photons (the `kiddo` crate's
-//!   immutable tree), each query doing a radius search (what Mitsuba 0.6
-//!   and appleseed do).
+//!   immutable tree), each query doing a radius search with its own radius
+//!   (what Mitsuba 0.6 and appleseed do).
 //!
-//! Both return exactly the pairs of the brute-force oracle (the kd-tree is
+//! Both take each query's own radius ([`Query::radius`]) and return exactly
+//! the pairs of the brute-force oracle (the kd-tree is
 //! asked for a radius a little larger than r and its answer filtered with
 //! the same [`in_range`] test, so rounding inside the crate cannot change
 //! the set) and the same radiance up to float summation order: the grid
@@ -17,7 +19,7 @@
 //! contiguous photon chunks, then the chunks in order; the kd-tree in the
 //! order the tree returns them.
 
-use crate::{accepts, in_range, kernel_normalization, radiance_of, Photon, Query, SearchStats};
+use crate::{accepts, in_range, radiance_of, Photon, Query, SearchStats};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -48,6 +50,11 @@ fn empty(queries: &[Query], photons: &[Photon]) -> PeerOutput {
         },
         ..PeerOutput::default()
     }
+}
+
+/// The largest radius of the queries (`-∞` for none).
+fn largest_radius(queries: &[Query]) -> f32 {
+    queries.iter().fold(f32::NEG_INFINITY, |m, q| m.max(q.radius))
 }
 
 fn usable(queries: &[Query], photons: &[Photon], radius: f32) -> bool {
@@ -97,13 +104,14 @@ impl QueryGrid {
         }
     }
 
+    /// The grid of `queries`, cells sized from `r`, the largest radius.
     fn build(queries: &[Query], r: f32) -> Self {
         let mut lo = [f32::INFINITY; 3];
         let mut hi = [f32::NEG_INFINITY; 3];
         for q in queries {
             for k in 0..3 {
-                lo[k] = lo[k].min(q.position[k] - r);
-                hi[k] = hi[k].max(q.position[k] + r);
+                lo[k] = lo[k].min(q.position[k] - q.radius);
+                hi[k] = hi[k].max(q.position[k] + q.radius);
             }
         }
         let diag = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
@@ -129,7 +137,7 @@ impl QueryGrid {
         let lists: Vec<Vec<usize>> = queries
             .par_iter()
             .map_init(Vec::new, |scratch, q| {
-                grid.buckets_of(q.position, r, scratch);
+                grid.buckets_of(q.position, q.radius, scratch);
                 scratch.clone()
             })
             .collect();
@@ -165,16 +173,16 @@ struct Sums {
 }
 
 /// Radiance by the hashed grid of query locations (see the module docs).
-pub fn grid_radiance(queries: &[Query], photons: &[Photon], radius: f32) -> PeerOutput {
+pub fn grid_radiance(queries: &[Query], photons: &[Photon]) -> PeerOutput {
     let mut out = empty(queries, photons);
+    let t = Instant::now();
+    let radius = largest_radius(queries);
     if !usable(queries, photons, radius) {
         return out;
     }
-    let t = Instant::now();
     let grid = QueryGrid::build(queries, radius);
     out.build = t.elapsed();
     let t = Instant::now();
-    let r2 = radius * radius;
     let chunks = rayon::current_num_threads().max(1);
     let chunk = photons.len().div_ceil(chunks);
     let parts: Vec<Sums> = photons
@@ -194,7 +202,7 @@ pub fn grid_radiance(queries: &[Query], photons: &[Photon], radius: f32) -> Peer
                 s.tested += list.len() as u64;
                 for &qi in list {
                     let q = &queries[qi as usize];
-                    if in_range(q, p, r2) {
+                    if in_range(q, p) {
                         s.hits[qi as usize] += 1;
                         if accepts(q, p) {
                             let f = &mut s.flux[qi as usize];
@@ -208,7 +216,6 @@ pub fn grid_radiance(queries: &[Query], photons: &[Photon], radius: f32) -> Peer
             s
         })
         .collect();
-    let norm = kernel_normalization(radius);
     let mut flux = vec![[0.0f32; 3]; queries.len()];
     for part in &parts {
         out.stats.pairs_tested += part.tested;
@@ -220,19 +227,19 @@ pub fn grid_radiance(queries: &[Query], photons: &[Photon], radius: f32) -> Peer
         }
     }
     for (i, q) in queries.iter().enumerate() {
-        out.radiance[i] = radiance_of(q, flux[i], norm);
+        out.radiance[i] = radiance_of(q, flux[i]);
     }
     out.stats.pairs_in_range = out.hits.iter().map(|&h| u64::from(h)).sum();
     out.query = t.elapsed();
     out
 }
 
-/// Radiance by a kd-tree of photons and one radius search per query (see
-/// the module docs).
-pub fn kdtree_radiance(queries: &[Query], photons: &[Photon], radius: f32) -> PeerOutput {
+/// Radiance by a kd-tree of photons and one radius search per query, with
+/// the query's own radius (see the module docs).
+pub fn kdtree_radiance(queries: &[Query], photons: &[Photon]) -> PeerOutput {
     use kiddo::{ImmutableKdTree, SquaredEuclidean};
     let mut out = empty(queries, photons);
-    if !usable(queries, photons, radius) {
+    if !usable(queries, photons, largest_radius(queries)) {
         return out;
     }
     let t = Instant::now();
@@ -242,13 +249,15 @@ pub fn kdtree_radiance(queries: &[Query], photons: &[Photon], radius: f32) -> Pe
     };
     out.build = t.elapsed();
     let t = Instant::now();
-    let r2 = radius * radius;
-    // A little more than r² (2^-10 relative), filtered exactly below.
-    let wide = r2 * (1.0 + 1.0 / 1024.0);
-    let norm = kernel_normalization(radius);
     let per_query: Vec<([f32; 3], u32)> = queries
         .par_iter()
         .map(|q| {
+            let r2 = q.radius_squared();
+            if !(r2 > 0.0 && r2.is_finite()) {
+                return ([0.0; 3], 0);
+            }
+            // A little more than r² (2^-10 relative), filtered exactly below.
+            let wide = r2 * (1.0 + 1.0 / 1024.0);
             let found = tree
                 .query(&q.position)
                 .within::<SquaredEuclidean<f32>>(wide)
@@ -258,7 +267,7 @@ pub fn kdtree_radiance(queries: &[Query], photons: &[Photon], radius: f32) -> Pe
             let mut hits = 0u32;
             for item in found {
                 let p = &photons[item.item as usize];
-                if in_range(q, p, r2) {
+                if in_range(q, p) {
                     hits += 1;
                     if accepts(q, p) {
                         flux[0] += p.flux[0];
@@ -267,7 +276,7 @@ pub fn kdtree_radiance(queries: &[Query], photons: &[Photon], radius: f32) -> Pe
                     }
                 }
             }
-            (radiance_of(q, flux, norm), hits)
+            (radiance_of(q, flux), hits)
         })
         .collect();
     for (i, (l, h)) in per_query.into_iter().enumerate() {
@@ -294,7 +303,7 @@ mod tests {
             }
         };
         let q = (0..4000)
-            .map(|i| Query::new(point(&mut rng), [0.0, 0.0, 1.0], i, [1.0, 0.5, 0.25]))
+            .map(|i| Query::new(point(&mut rng), [0.0, 0.0, 1.0], i, [1.0, 0.5, 0.25], 1.0))
             .collect();
         let p = (0..20000)
             .map(|_| {
@@ -316,18 +325,31 @@ mod tests {
     fn peers_return_the_brute_force_pairs_and_radiance() {
         for (seed, clustered) in [(1, false), (2, true)] {
             let (q, p) = sets(seed, clustered);
-            for r in [0.004f32, 0.03, 0.2] {
-                let want: Vec<u32> = crate::brute_force_pairs(&q, &p, r)
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(seed + 10);
+            // One radius for all, then radii log-uniform over 100× around it.
+            for (r, spread) in [(0.004f32, false), (0.03, false), (0.2, false), (0.03, true)] {
+                let q: Vec<Query> = q
+                    .iter()
+                    .map(|x| {
+                        let f = if spread {
+                            10f32.powf(rng.random_range(-1.0..1.0))
+                        } else {
+                            1.0
+                        };
+                        x.with_radius(r * f)
+                    })
+                    .collect();
+                let want: Vec<u32> = crate::brute_force_pairs(&q, &p)
                     .iter()
                     .map(|l| l.len() as u32)
                     .collect();
-                let radiance = crate::brute_force_radiance(&q, &p, r);
-                let grid = grid_radiance(&q, &p, r);
-                assert_eq!(grid.hits, want, "grid r={r}");
+                let radiance = crate::brute_force_radiance(&q, &p);
+                let grid = grid_radiance(&q, &p);
+                assert_eq!(grid.hits, want, "grid r={r} spread={spread}");
                 close(&grid.radiance, &radiance);
                 assert!(grid.stats.pairs_tested >= grid.stats.pairs_in_range);
-                let tree = kdtree_radiance(&q, &p, r);
-                assert_eq!(tree.hits, want, "kd-tree r={r}");
+                let tree = kdtree_radiance(&q, &p);
+                assert_eq!(tree.hits, want, "kd-tree r={r} spread={spread}");
                 close(&tree.radiance, &radiance);
             }
         }
@@ -336,10 +358,12 @@ mod tests {
     #[test]
     fn peers_handle_empty_and_degenerate_inputs() {
         let (q, p) = sets(3, false);
+        let zero: Vec<Query> = q.iter().map(|x| x.with_radius(0.0)).collect();
         for out in [
-            grid_radiance(&q, &[], 0.1),
-            kdtree_radiance(&q, &[], 0.1),
-            grid_radiance(&q, &p, 0.0),
+            grid_radiance(&q, &[]),
+            kdtree_radiance(&q, &[]),
+            grid_radiance(&zero, &p),
+            kdtree_radiance(&zero, &p),
         ] {
             assert!(out.hits.iter().all(|&h| h == 0));
         }
@@ -347,14 +371,15 @@ mod tests {
             .iter()
             .map(|x| Query {
                 position: [0.5; 3],
+                radius: 0.05,
                 ..*x
             })
             .collect();
-        let want: Vec<u32> = crate::brute_force_pairs(&same, &p, 0.05)
+        let want: Vec<u32> = crate::brute_force_pairs(&same, &p)
             .iter()
             .map(|l| l.len() as u32)
             .collect();
-        assert_eq!(grid_radiance(&same, &p, 0.05).hits, want);
-        assert_eq!(kdtree_radiance(&same, &p, 0.05).hits, want);
+        assert_eq!(grid_radiance(&same, &p).hits, want);
+        assert_eq!(kdtree_radiance(&same, &p).hits, want);
     }
 }

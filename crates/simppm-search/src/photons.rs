@@ -352,11 +352,10 @@ impl LeafPhotons {
     /// `hits[start]` on, one list after the other: pushes to `ends` where
     /// each query's list ends and returns the end of the last. One call per
     /// leaf (the room for all the lists made once, the loop over the
-    /// queries inlined).
+    /// queries inlined). Each query tests against its own radius.
     pub(crate) fn hits_of_all<'q>(
         &self,
         queries: impl ExactSizeIterator<Item = &'q crate::Query>,
-        r2: f32,
         hits: &mut Vec<u32>,
         start: usize,
         ends: &mut Vec<u32>,
@@ -367,7 +366,7 @@ impl LeafPhotons {
         }
         let mut w = start;
         for q in queries {
-            w = self.append_hits(q.position, r2, hits, w);
+            w = self.append_hits(q.position, q.radius_squared(), hits, w);
             ends.push(w as u32);
         }
         w

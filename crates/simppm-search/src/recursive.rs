@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! Integrate(Q, P):
-//!   P' = photons of P inside BBox(Q) grown by r
+//!   P' = photons of P inside BBox(Q) grown by r (the largest query radius, `SearchParams::radius`)
 //!   if Q, P' non-empty:
 //!     if Terminate(Q, P'): AddRadiance(Q, P')
 //!     else: (Q1, Q2) = Partition(Q); Integrate(Q1, P'); Integrate(Q2, P')

@@ -298,7 +298,11 @@ impl<'a> Renderer<'a> {
         PassDump {
             pass: k,
             radius: self.radius(k),
-            queries: cam.queries,
+            queries: cam
+                .queries
+                .iter()
+                .map(|q| q.with_radius(self.radius(k)))
+                .collect(),
             photons,
         }
     }

@@ -127,13 +127,15 @@ impl SearchEngine {
         radius: f32,
     ) -> Result<(Vec<[f32; 3]>, SearchStats, SearchForm)> {
         let params = self.bfs_params(radius);
+        // One radius per pass: every query searches with it.
+        let queries: Vec<Query> = queries.iter().map(|q| q.with_radius(radius)).collect();
         if let Some(v) = self.vulkan.as_deref_mut() {
-            match bfs::search(v, queries, photons, &params) {
+            match bfs::search(v, &queries, photons, &params) {
                 Ok(out) => return Ok((out.radiance, out.stats, SearchForm::Vulkan)),
                 Err(e) => self.fall_back(e)?,
             }
         }
-        let (radiance, stats) = simppm_search::radiance(queries, photons, &SearchParams::new(radius));
+        let (radiance, stats) = simppm_search::radiance(&queries, photons, &SearchParams::new(radius));
         Ok((radiance, stats, SearchForm::Cpu))
     }
 
@@ -149,6 +151,14 @@ impl SearchEngine {
         radius: f32,
     ) -> Result<(Vec<[f32; 3]>, SearchStats, SearchForm)> {
         let params = self.bfs_params(radius);
+        // One radius per pass, as for the diffuse queries.
+        let queries: Vec<GlossyQuery> = queries
+            .iter()
+            .map(|g| GlossyQuery {
+                query: g.query.with_radius(radius),
+                ..*g
+            })
+            .collect();
         if let Some(v) = self.vulkan.as_deref_mut() {
             let records: Vec<Query> = queries.iter().map(|g| g.query).collect();
             let lobes: Vec<Lobe> = queries.iter().map(|g| g.lobe).collect();
@@ -157,7 +167,7 @@ impl SearchEngine {
                 Err(e) => self.fall_back(e)?,
             }
         }
-        let (radiance, stats) = crate::integrators::ppm::glossy_radiance(queries, photons, radius);
+        let (radiance, stats) = crate::integrators::ppm::glossy_radiance(&queries, photons, radius);
         Ok((radiance, stats, SearchForm::Cpu))
     }
 }

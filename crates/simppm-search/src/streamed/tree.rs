@@ -29,7 +29,8 @@ const PARALLEL_BUILD_QUERIES: usize = 4096;
 /// One node of the query hierarchy.
 #[derive(Clone, Debug)]
 pub(super) struct Node {
-    /// Its query box grown by r: the photons it keeps.
+    /// Its query box grown by the largest radius of its queries: the
+    /// photons it keeps.
     pub(super) reach: Reach,
     /// Its children, `nodes[children]` (empty for a leaf).
     pub(super) children: std::ops::Range<u32>,
@@ -69,18 +70,37 @@ pub(super) fn split_pays(n: usize, e: f32, r: f32) -> bool {
     n as f32 * (1.0 - f) > 2.0 * f * MOVE_COST
 }
 
-/// A query as the tree build moves it: its position beside its index, so
-/// that partitioning and bounding a node's queries stream through memory
-/// instead of gathering each position by index.
+/// A query as the tree build moves it: its position and radius beside its
+/// index, so that partitioning and bounding a node's queries stream through
+/// memory instead of gathering each position by index.
 #[derive(Clone, Copy, Debug)]
 struct Item {
     p: [f32; 3],
+    r: f32,
     q: u32,
 }
 
-/// The box of `items`.
-fn bounds_of(items: &[Item]) -> Aabb {
-    Aabb::of_points(items.iter().map(|i| i.p))
+/// The box of a set of queries and the largest radius among them: what
+/// its reach is grown from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Bounds {
+    aabb: Aabb,
+    r: f32,
+}
+
+impl Bounds {
+    const EMPTY: Bounds = Bounds {
+        aabb: Aabb::EMPTY,
+        r: f32::NEG_INFINITY,
+    };
+}
+
+/// The bounds of `items`.
+fn bounds_of(items: &[Item]) -> Bounds {
+    Bounds {
+        aabb: Aabb::of_points(items.iter().map(|i| i.p)),
+        r: items.iter().fold(f32::NEG_INFINITY, |m, i| m.max(i.r)),
+    }
 }
 
 /// Reorders `items` so that those with coordinate `< plane` on `axis` come
@@ -100,7 +120,7 @@ fn bounds_of(items: &[Item]) -> Aabb {
 /// cornell-box and spot-room ×1 (2 threads, session 13; most of it had
 /// been branches mispredicted on the side, gathers of positions by index
 /// and a heap allocation per level).
-fn partition(items: &mut [Item], tmp: &mut [Item], axis: usize, plane: f32) -> (usize, Aabb, Aabb) {
+fn partition(items: &mut [Item], tmp: &mut [Item], axis: usize, plane: f32) -> (usize, Bounds, Bounds) {
     let n = items.len();
     let (mut wl, mut wh) = (0usize, n);
     for it in items.iter() {
@@ -116,17 +136,22 @@ fn partition(items: &mut [Item], tmp: &mut [Item], axis: usize, plane: f32) -> (
         let (l, h) = items.split_at(mid);
         return (mid, bounds_of(l), bounds_of(h));
     }
+    // The radius rides in the fourth lane: its maximum is the side's
+    // largest radius, at no extra cost.
     let copy = |dst: &mut [Item], src: &[Item]| {
         let (mut min, mut max) = (Vec4::INFINITY, Vec4::NEG_INFINITY);
         for (d, it) in dst.iter_mut().zip(src) {
             *d = *it;
-            let p = Vec4::new(it.p[0], it.p[1], it.p[2], 0.0);
+            let p = Vec4::new(it.p[0], it.p[1], it.p[2], it.r);
             min = min.min(p);
             max = max.max(p);
         }
-        Aabb {
-            min: min.truncate().to_array(),
-            max: max.truncate().to_array(),
+        Bounds {
+            aabb: Aabb {
+                min: min.truncate().to_array(),
+                max: max.truncate().to_array(),
+            },
+            r: max.w,
         }
     };
     let (il, ih) = items.split_at_mut(wl);
@@ -142,23 +167,26 @@ struct Builder<'a> {
 }
 
 impl Builder<'_> {
-    /// Whether a node of these queries (box `bounds`) is a leaf.
-    fn is_leaf(&self, n: usize, bounds: &Aabb, depth: u32) -> bool {
-        let (_, e) = bounds.longest_axis();
+    /// Whether a node of these queries (box and largest radius `bounds`)
+    /// is a leaf: the leaf extent and the cost of a split measured in
+    /// that radius (with one radius per pass, the pass's: the tree is the
+    /// one of a global radius).
+    fn is_leaf(&self, n: usize, bounds: &Bounds, depth: u32) -> bool {
+        let (_, e) = bounds.aabb.longest_axis();
         let p = self.params;
         n <= 1
             || e <= 0.0
             || depth >= MAX_DEPTH
-            || (n <= p.leaf_queries && e <= p.leaf_extent_limit())
-            || !split_pays(n, e, p.radius)
+            || (n <= p.leaf_queries && e <= p.leaf_extent * bounds.r)
+            || !split_pays(n, e, bounds.r)
     }
 
     /// Builds the node of queries `items` (positions `base..` of the whole
-    /// order), box `bounds`, with its subtree.
-    fn build(&mut self, items: &mut [Item], tmp: &mut [Item], base: u32, bounds: Aabb, depth: u32) -> Node {
+    /// order), bounds `bounds`, with its subtree.
+    fn build(&mut self, items: &mut [Item], tmp: &mut [Item], base: u32, bounds: Bounds, depth: u32) -> Node {
         let n = items.len() as u32;
         let mut node = Node {
-            reach: Reach::of(&bounds.grown_conservatively(self.params.radius)),
+            reach: Reach::of(&bounds.aabb.grown_conservatively(bounds.r)),
             children: 0..0,
             queries: base..base + n,
             depth,
@@ -168,11 +196,11 @@ impl Builder<'_> {
         }
         // The pieces FANOUT_LEVELS binary levels down (a piece that is a
         // leaf stops splitting): (start, length, box).
-        let mut pieces = [(0usize, 0usize, Aabb::EMPTY); MAX_CHILDREN];
+        let mut pieces = [(0usize, 0usize, Bounds::EMPTY); MAX_CHILDREN];
         pieces[0] = (0, items.len(), bounds);
         let mut count = 1;
         for level in 0..FANOUT_LEVELS {
-            let mut next = [(0usize, 0usize, Aabb::EMPTY); MAX_CHILDREN];
+            let mut next = [(0usize, 0usize, Bounds::EMPTY); MAX_CHILDREN];
             let mut w = 0;
             for &(s, len, b) in &pieces[..count] {
                 if level > 0 && self.is_leaf(len, &b, depth) {
@@ -180,12 +208,12 @@ impl Builder<'_> {
                     w += 1;
                     continue;
                 }
-                let (axis, _) = b.longest_axis();
+                let (axis, _) = b.aabb.longest_axis();
                 let (k, blo, bhi) = partition(
                     &mut items[s..s + len],
                     &mut tmp[s..s + len],
                     axis,
-                    b.midpoint(axis),
+                    b.aabb.midpoint(axis),
                 );
                 next[w] = (s, k, blo);
                 next[w + 1] = (s + k, len - k, bhi);
@@ -260,6 +288,7 @@ impl Tree {
             .enumerate()
             .map(|(i, q)| Item {
                 p: q.position,
+                r: q.radius,
                 q: i as u32,
             })
             .collect();
@@ -295,7 +324,8 @@ mod tests {
 
     /// The build's branch-free partition puts the same queries on each side
     /// as the index partition every other form uses (median fallback
-    /// included), and its boxes are those of the two sides.
+    /// included), and its boxes and largest radii are those of the two
+    /// sides.
     #[test]
     fn partition_matches_the_index_partition_and_bounds_each_side() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
@@ -316,7 +346,11 @@ mod tests {
                 let mut items: Vec<Item> = positions
                     .iter()
                     .enumerate()
-                    .map(|(i, &p)| Item { p, q: i as u32 })
+                    .map(|(i, &p)| Item {
+                        p,
+                        r: 0.01 * (1 + i % 7) as f32,
+                        q: i as u32,
+                    })
                     .collect();
                 let mut tmp = items.clone();
                 let (k, lo, hi) = partition(&mut items, &mut tmp, axis, plane);

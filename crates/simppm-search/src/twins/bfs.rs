@@ -26,7 +26,8 @@
 //!    left child first; child id and child heads per query, split counts;
 //! 4. segmented box reduction of the partitioned queries → child boxes;
 //! 5. `bfs_photon_flags` (P): each photon against both children's boxes
-//!    grown by r; two flags and a head per photon;
+//!    grown by r (the largest radius of the queries); two flags and a head
+//!    per photon;
 //! 6. two segmented exclusive scans → ranks in the left and right lists;
 //! 7. `bfs_children` (2N): child records (counts, box, stall, status:
 //!    dropped, leaf or active) and the six count columns;
@@ -57,7 +58,9 @@ pub mod push {
     pub const MODE: usize = 1;
     /// Workgroups per row of the 2-D grid (not used by the twins).
     pub const GROUPS_X: usize = 2;
-    /// Search radius, f32 bits.
+    /// The largest search radius of the queries, f32 bits: what
+    /// `bfs_photon_flags` grows the child boxes by (each query's own radius,
+    /// for its pairs, is the fourth word of its flux sum in `bfs_radiance`).
     pub const RADIUS: usize = 3;
     /// `bfs_children`: leaf threshold on queries.
     pub const LEAF_QUERIES: usize = 4;
@@ -520,10 +523,12 @@ pub fn node_compact(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
 /// word is its depth limit, the photon direction's its packed normal, the
 /// photon flux's its depth), one workgroup per work item (a chunk of WG
 /// queries of one leaf, found by binary search over the leaves' first work
-/// items). Each query continues its flux sum (`sums`, 4 words a query, the
-/// sum over earlier photon groups and dispatches; zero at first) with its
+/// items). Each query continues its flux sum (`sums`, 4 words a query: the
+/// sum over earlier photon groups and dispatches, zero at first, and the
+/// query's own radius in the fourth word, written back unchanged) with its
 /// leaf's photons `PHOTON_START ..` (at most [`RADIANCE_PHOTONS`]
-/// of them) in range that it accepts (`crate::accepts`), in leaf order
+/// of them) in range of its radius (`|p − q|² < r_q²`) that it accepts
+/// (`crate::accepts`), in leaf order
 /// (ascending photon index), and writes it back, adding its hit count and
 /// the photons it tested to `hits` and `tested`, all at its own index.
 /// In mode [`mode::WEIGHTED`] the queries are glossy: a photon counts by
@@ -535,8 +540,6 @@ pub fn node_compact(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
 pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
     let _ = groups;
     let items = push[push::N];
-    let r = f(push[push::RADIUS]);
-    let r2 = r * r;
     let leaves_n = push[push::LEAVES] as usize;
     let start = push[push::PHOTON_START] as usize;
     let (inputs, out) = b.split_at_mut(6);
@@ -586,6 +589,8 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
             let normal = v3(q_normal, index);
             let depth_limit = q_normal[index * 4 + 3];
             let mut sum = v3(&sums[0], index);
+            let r = f(sums[0][index * 4 + 3]);
+            let r2 = r * r;
             let mut hits = 0u32;
             for e in p_off + start..p_off + end {
                 let p = v3(leaf_pe, e);
@@ -614,7 +619,6 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
             for k in 0..3 {
                 sums[0][index * 4 + k] = sum[k].to_bits();
             }
-            sums[0][index * 4 + 3] = 0;
             hits_out[0][index] = hits_out[0][index].wrapping_add(hits);
             tested[0][index] = tested[0][index].wrapping_add((end - start) as u32);
         }

@@ -74,6 +74,11 @@ pub(crate) struct BenchSearchArgs {
     /// Print where the Vulkan search spends its host time, per operation.
     #[arg(long)]
     pub(crate) profile: bool,
+    /// Per-query radii: each case is also searched with its queries' radii spread over
+    /// `S`× (log-uniform in [r/S, r] by a hash of the query index, r the pass radius; every
+    /// method given the same radii), once per value; 1 is the one global radius.
+    #[arg(long, value_delimiter = ',', default_value = "1")]
+    pub(crate) radius_spread: Vec<f64>,
 }
 
 #[derive(Args, Debug)]

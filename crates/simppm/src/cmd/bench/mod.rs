@@ -181,6 +181,17 @@ pub(crate) fn bench_search(args: BenchSearchArgs) -> Result<()> {
             radius: dump.radius,
         });
     }
+    if let Some(bad) = args.radius_spread.iter().find(|s| !(**s >= 1.0 && s.is_finite())) {
+        bail!("--radius-spread {bad}: spreads must be at least 1");
+    }
+    let cases: Vec<Case> = cases
+        .iter()
+        .flat_map(|c| {
+            args.radius_spread
+                .iter()
+                .map(|&s| search::spread_radii(c, s as f32))
+        })
+        .collect();
     let scratch = tempfile::tempdir().context("cannot create a scratch directory for the cases")?;
     if !args.json {
         if let Some(d) = &device {

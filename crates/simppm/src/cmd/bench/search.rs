@@ -76,8 +76,39 @@ pub struct Case {
     pub queries: Vec<Query>,
     /// Photons.
     pub photons: Vec<Photon>,
-    /// Search radius.
+    /// The largest search radius of its queries (each query carries its
+    /// own).
     pub radius: f32,
+}
+
+/// `case` with its queries' radii spread over `spread`×: query `i` gets
+/// `r · spread^(−u_i)`, `r` the case's radius and `u_i` in [0, 1) a hash of
+/// `i` (log-uniform in [r/spread, r], neighbours unrelated: a rule that
+/// does not follow the photon density, so no method is favoured by it).
+/// A spread of 1 is the case itself; the scene name says the spread.
+pub fn spread_radii(case: &Case, spread: f32) -> Case {
+    if spread == 1.0 {
+        return case.clone();
+    }
+    let queries = case
+        .queries
+        .iter()
+        .enumerate()
+        .map(|(i, q)| {
+            let mut h = (i as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+            h ^= h >> 31;
+            h = h.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            h ^= h >> 29;
+            let u = (h >> 40) as f32 / (1u64 << 24) as f32;
+            q.with_radius(case.radius * spread.powf(-u))
+        })
+        .collect();
+    Case {
+        scene: format!("{} (radii r/{spread}..r)", case.scene),
+        queries,
+        photons: case.photons.clone(),
+        radius: case.radius,
+    }
 }
 
 /// One row of the results.
@@ -223,16 +254,16 @@ fn run_method(method: Method, case: &Case, vulkan: Option<&mut Vulkan>) -> Resul
     };
     Ok(match method {
         Method::Grid => peer(
-            simppm_search::peers::grid_radiance(&case.queries, &case.photons, case.radius),
+            simppm_search::peers::grid_radiance(&case.queries, &case.photons),
             true,
         ),
         Method::KdTree => peer(
-            simppm_search::peers::kdtree_radiance(&case.queries, &case.photons, case.radius),
+            simppm_search::peers::kdtree_radiance(&case.queries, &case.photons),
             false,
         ),
         Method::BruteForce => {
-            let pairs = simppm_search::brute_force_pairs(&case.queries, &case.photons, case.radius);
-            let _ = simppm_search::brute_force_radiance(&case.queries, &case.photons, case.radius);
+            let pairs = simppm_search::brute_force_pairs(&case.queries, &case.photons);
+            let _ = simppm_search::brute_force_radiance(&case.queries, &case.photons);
             let stats = SearchStats {
                 queries: case.queries.len() as u64,
                 photons: case.photons.len() as u64,
@@ -381,10 +412,11 @@ pub fn synthetic(photons: usize, queries: usize, seed: u64) -> Case {
         n[axis] = 1.0 - 2.0 * side;
         (p, n)
     };
+    let radius = (64.0 * 6.0 / (std::f64::consts::PI * photons.max(1) as f64)).sqrt() as f32;
     let qs = (0..queries)
         .map(|i| {
             let (p, n) = on_face();
-            Query::new(p, n, i as u32, [0.5, 0.5, 0.5])
+            Query::new(p, n, i as u32, [0.5, 0.5, 0.5], radius)
         })
         .collect();
     let ps = (0..photons)
@@ -393,7 +425,6 @@ pub fn synthetic(photons: usize, queries: usize, seed: u64) -> Case {
             Photon::facing(p, n, [1e-3, 1e-3, 1e-3])
         })
         .collect();
-    let radius = (64.0 * 6.0 / (std::f64::consts::PI * photons.max(1) as f64)).sqrt() as f32;
     Case {
         scene: "synthetic-box".to_string(),
         queries: qs,

@@ -342,6 +342,7 @@ impl CameraPath<'_> {
             v.hit.shading_normal.to_array(),
             self.pixel,
             filter.to_array(),
+            0.0, // radius: the search engine gives each query the pass's (crate::search)
         )
         .with_depth_limit(self.settings.max_depth - 1 - v.depth)
     }
