@@ -5,7 +5,7 @@
 //! halves separated in time. The query half (partition the set by a plane,
 //! recurse) depends on the queries alone, so it runs **once per pass**: it
 //! builds the hierarchy (each node its query range and its query box grown
-//! by r). The photon half (clip the node's photons to each child's reach,
+//! by the largest radius of its queries). The photon half (clip the node's photons to each child's reach,
 //! replicating where reaches overlap; brute-force the leaves) then runs
 //! **per block** of [`BLOCK`] photons, depth-first down that hierarchy.
 //!
