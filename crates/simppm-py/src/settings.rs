@@ -9,7 +9,11 @@ use simppm::{BackendChoice, Integrator, RenderSettings};
 
 /// The integrators by name, as `--integrator` takes them. A new
 /// [`Integrator`] is one more line here (and in simppm.pyi's `Literal`).
-pub(crate) const INTEGRATORS: &[(&str, Integrator)] = &[("ppm", Integrator::Ppm), ("path", Integrator::Path)];
+pub(crate) const INTEGRATORS: &[(&str, Integrator)] = &[
+    ("ppm", Integrator::Ppm),
+    ("path", Integrator::Path),
+    ("hybrid", Integrator::Hybrid),
+];
 
 /// The search backends by name, as `--backend` takes them.
 pub(crate) const BACKENDS: &[(&str, BackendChoice)] = &[

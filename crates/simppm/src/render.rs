@@ -294,6 +294,7 @@ impl<'a> Renderer<'a> {
             max_depth: s.max_depth,
             direct: s.direct,
             light_samples: s.light_samples,
+            radius: self.radius(k),
             boundary_radius: s.boundary_correction.then(|| self.radius(k)),
             glossy_gather: self.glossy_gather(),
         }
@@ -323,6 +324,7 @@ impl<'a> Renderer<'a> {
             seed: s.seed,
             max_depth: s.max_depth,
             caustics: self.has_caustics(),
+            radius: self.radius(k),
             boundary_radius: s.boundary_correction.then(|| self.radius(k)),
             gather: self.glossy_gather(),
         }
@@ -336,11 +338,7 @@ impl<'a> Renderer<'a> {
         PassDump {
             pass: k,
             radius: self.radius(k),
-            queries: cam
-                .queries
-                .iter()
-                .map(|q| q.with_radius(self.radius(k)))
-                .collect(),
+            queries: cam.queries,
             photons,
         }
     }

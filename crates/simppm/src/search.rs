@@ -116,7 +116,8 @@ impl SearchEngine {
         }
     }
 
-    /// Per-query radiance of one pass, and which search computed it. A
+    /// Per-query radiance of one pass (each query searching within its own
+    /// radius, `radius` the largest of them), and which search computed it. A
     /// Vulkan failure mid-render (device lost or hung, out of memory) falls
     /// back to the CPU for this and later passes with a notice, or is an
     /// error under `SIMPPM_REQUIRE_VULKAN=1`.
@@ -127,15 +128,13 @@ impl SearchEngine {
         radius: f32,
     ) -> Result<(Vec<[f32; 3]>, SearchStats, SearchForm)> {
         let params = self.bfs_params(radius);
-        // One radius per pass: every query searches with it.
-        let queries: Vec<Query> = queries.iter().map(|q| q.with_radius(radius)).collect();
         if let Some(v) = self.vulkan.as_deref_mut() {
-            match bfs::search(v, &queries, photons, &params) {
+            match bfs::search(v, queries, photons, &params) {
                 Ok(out) => return Ok((out.radiance, out.stats, SearchForm::Vulkan)),
                 Err(e) => self.fall_back(e)?,
             }
         }
-        let (radiance, stats) = simppm_search::radiance(&queries, photons, &SearchParams::new(radius));
+        let (radiance, stats) = simppm_search::radiance(queries, photons, &SearchParams::new(radius));
         Ok((radiance, stats, SearchForm::Cpu))
     }
 
@@ -151,14 +150,6 @@ impl SearchEngine {
         radius: f32,
     ) -> Result<(Vec<[f32; 3]>, SearchStats, SearchForm)> {
         let params = self.bfs_params(radius);
-        // One radius per pass, as for the diffuse queries.
-        let queries: Vec<GlossyQuery> = queries
-            .iter()
-            .map(|g| GlossyQuery {
-                query: g.query.with_radius(radius),
-                ..*g
-            })
-            .collect();
         if let Some(v) = self.vulkan.as_deref_mut() {
             let records: Vec<Query> = queries.iter().map(|g| g.query).collect();
             let lobes: Vec<Lobe> = queries.iter().map(|g| g.lobe).collect();
@@ -167,7 +158,7 @@ impl SearchEngine {
                 Err(e) => self.fall_back(e)?,
             }
         }
-        let (radiance, stats) = crate::integrators::ppm::glossy_radiance(&queries, photons, radius);
+        let (radiance, stats) = crate::integrators::ppm::glossy_radiance(queries, photons, radius);
         Ok((radiance, stats, SearchForm::Cpu))
     }
 }

@@ -47,6 +47,8 @@ pub struct HybridSettings {
     pub max_depth: u32,
     /// Make query locations (the scene has mirrors or smooth glass).
     pub caustics: bool,
+    /// The pass's search radius: each query's.
+    pub radius: f32,
     /// The pass's search radius, for the boundary correction of the
     /// queries' flux; `None` leaves it uncorrected.
     pub boundary_radius: Option<f32>,
@@ -169,6 +171,7 @@ impl Caustics<'_, '_> {
             v.hit.shading_normal.to_array(),
             self.pixel,
             filter.to_array(),
+            self.settings.radius,
         )
         .with_depth_limit(self.settings.max_depth - 1 - v.depth)
     }

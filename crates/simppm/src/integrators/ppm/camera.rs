@@ -58,6 +58,8 @@ pub struct CameraSettings {
     /// Light samples (shadow rays) per query location with
     /// [`DirectLight::Nee`].
     pub light_samples: u32,
+    /// The pass's search radius: each query's.
+    pub radius: f32,
     /// The pass's search radius, for [`super::boundary_fraction`]; `None`
     /// leaves the filters uncorrected.
     pub boundary_radius: Option<f32>,
@@ -342,7 +344,7 @@ impl CameraPath<'_> {
             v.hit.shading_normal.to_array(),
             self.pixel,
             filter.to_array(),
-            0.0, // radius: the search engine gives each query the pass's (crate::search)
+            self.settings.radius,
         )
         .with_depth_limit(self.settings.max_depth - 1 - v.depth)
     }
