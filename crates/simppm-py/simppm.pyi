@@ -156,7 +156,7 @@ class Renderer:
         scene: Scene,
         *,
         integrator: _Integrator = "ppm",
-        photons: int = 200_000,
+        photons: Optional[int] = None,
         radius: Optional[float] = None,
         alpha: float = 0.6666667,
         seed: int = 0,
@@ -173,7 +173,8 @@ class Renderer:
         """A renderer of ``scene`` with an empty film.
 
         The settings are ``simppm render``'s flags, with their defaults:
-        ``integrator`` ("ppm" or "path"), ``photons`` per pass, ``radius`` (r0 in
+        ``integrator`` ("ppm", "path" or "hybrid"), ``photons`` per pass (None:
+        200 000, or one per pixel for "hybrid"), ``radius`` (r0 in
         scene units; None: from the scene), ``alpha`` (radius schedule), ``seed``,
         ``max_depth`` (at most 1024), ``direct`` ("nee" or "photons"),
         ``light_samples``, ``boundary_correction``, ``glossy_gather`` (a roughness

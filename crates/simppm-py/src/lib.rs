@@ -461,7 +461,7 @@ impl Renderer {
         scene,
         *,
         integrator = "ppm".to_string(),
-        photons = 200_000,
+        photons = None,
         radius = None,
         alpha = f64::from(simppm::integrators::ppm::DEFAULT_ALPHA),
         seed = 0,
@@ -476,7 +476,7 @@ impl Renderer {
         passes_from = 1,
     ),
     // The defaults that are expressions, written out for help() and stubs.
-    text_signature = "(scene, *, integrator='ppm', photons=200000, radius=None, alpha=0.6666667, seed=0, \
+    text_signature = "(scene, *, integrator='ppm', photons=None, radius=None, alpha=0.6666667, seed=0, \
         max_depth=16, direct='nee', light_samples=1, boundary_correction=True, glossy_gather=0.3, threads=None, \
         backend='auto', gpu_memory=None, passes_from=1)"
     )]
@@ -485,7 +485,7 @@ impl Renderer {
         py: Python<'_>,
         scene: Bound<'_, Scene>,
         integrator: String,
-        photons: usize,
+        photons: Option<usize>,
         radius: Option<f64>,
         alpha: f64,
         seed: u32,

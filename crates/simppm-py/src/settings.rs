@@ -26,14 +26,7 @@ pub(crate) const BACKENDS: &[(&str, BackendChoice)] = &[
 pub(crate) const DIRECT: &[(&str, DirectLight)] =
     &[("nee", DirectLight::Nee), ("photons", DirectLight::Photons)];
 
-/// The longest light path `max_depth` accepts, as `--max-depth`.
-const MAX_DEPTH: u32 = 1024;
-
-/// The largest radius in absolute terms, as `--radius`.
-const MAX_RADIUS: f32 = 1e15;
-
-/// The smallest `gpu_memory`, as `--gpu-memory`.
-const MIN_GPU_MEMORY: u64 = 64 << 10;
+use simppm::options::MAX_DEPTH;
 
 /// The value `name` stands for in `table`; a `ValueError` listing the
 /// valid names otherwise.
@@ -83,7 +76,8 @@ pub(crate) enum SizeArg {
 #[derive(Debug)]
 pub(crate) struct Args {
     pub(crate) integrator: String,
-    pub(crate) photons: usize,
+    /// `None`: the command line's default for the integrator.
+    pub(crate) photons: Option<usize>,
     pub(crate) radius: Option<f64>,
     pub(crate) alpha: f64,
     pub(crate) seed: u32,
@@ -108,71 +102,25 @@ fn f32_of(py: Python<'_>, flag: &str, v: f64) -> PyResult<f32> {
     Ok(v as f32)
 }
 
-/// `--radius r` within [`MAX_RADIUS`] and the scene's size (the command
-/// line's check and messages).
+/// `--radius r` within the library's bounds and the scene's size (the
+/// command line's check and messages).
 fn check_radius(py: Python<'_>, r: f32, scene: &simppm::Scene) -> PyResult<()> {
-    let size = f64::from((scene.bounds_max - scene.bounds_min).length());
-    let fail = |m: String| Err(settings_error(py, m));
-    if !(r.is_finite() && r > 0.0) {
-        return fail(format!(
-            "--radius must be a positive number of scene units, got {r}"
-        ));
-    }
-    if r > MAX_RADIUS {
-        return fail(format!(
-            "--radius {r:e} is too large: at most {MAX_RADIUS:e} scene units (beyond, its square and the \
-             density estimate's 1/(pi r^2) leave the range of 32-bit floats and the photons' light vanishes)"
-        ));
-    }
-    if f64::from(r) > size {
-        return fail(format!(
-            "--radius {r} is larger than the scene {} (its bounding box's diagonal is {size:.6}): every \
-             photon would be in range of every query; give at most {size:.6}",
-            // As the command line names it: the file, or the built-in scene.
-            if scene.files.is_empty() {
-                "the built-in scene"
-            } else {
-                &scene.source
-            }
-        ));
-    }
-    Ok(())
+    // As the command line names it: the file, or the built-in scene.
+    let name = if scene.files.is_empty() {
+        "the built-in scene"
+    } else {
+        &scene.source
+    };
+    simppm::options::check_radius(r, scene, name).map_err(|e| settings_error(py, e.to_string()))
 }
 
 /// A byte count as `--gpu-memory` takes it.
 fn parse_size(py: Python<'_>, size: &SizeArg) -> PyResult<u64> {
-    let fail = |m: String| Err(settings_error(py, format!("gpu_memory: {m}")));
-    let bytes = match size {
-        SizeArg::Bytes(b) => *b as f64,
-        SizeArg::Text(text) => {
-            let t = text.trim();
-            let t = t.strip_suffix("iB").or_else(|| t.strip_suffix('B')).unwrap_or(t);
-            let (number, shift) = match t.chars().last().map(|c| c.to_ascii_uppercase()) {
-                Some('K') => (&t[..t.len() - 1], 10),
-                Some('M') => (&t[..t.len() - 1], 20),
-                Some('G') => (&t[..t.len() - 1], 30),
-                Some('T') => (&t[..t.len() - 1], 40),
-                _ => (t, 0),
-            };
-            let Ok(value) = number.trim().parse::<f64>() else {
-                return fail(format!("{text:?} is not a size (e.g. 512M, 4G, 1500000)"));
-            };
-            value * (1u64 << shift) as f64
-        }
+    let checked = match size {
+        SizeArg::Bytes(b) => simppm::options::check_memory_size(*b as f64, &b.to_string()),
+        SizeArg::Text(text) => simppm::options::parse_memory_size(text),
     };
-    if bytes.is_nan() || bytes < 1.0 {
-        return fail(format!("{size:?} is not a positive size"));
-    }
-    if bytes >= 1.8e19 {
-        return fail(format!("{size:?} is too large (at most 16E bytes)"));
-    }
-    if bytes < MIN_GPU_MEMORY as f64 {
-        return fail(format!(
-            "{size:?} is too small: give the Vulkan search at least 64K (below, every search would be one \
-             brute-force leaf)"
-        ));
-    }
-    Ok(bytes as u64)
+    checked.map_err(|e| settings_error(py, format!("gpu_memory: {e}")))
 }
 
 impl Args {
@@ -212,7 +160,9 @@ impl Args {
         // adds keeps its default here.
         let mut s = RenderSettings::default();
         s.integrator = integrator;
-        s.photons = self.photons;
+        s.photons = self
+            .photons
+            .unwrap_or_else(|| simppm::render::default_photons(integrator, scene));
         s.radius = radius;
         s.alpha = f32_of(py, "--alpha", self.alpha)?;
         s.seed = self.seed;

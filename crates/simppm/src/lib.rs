@@ -13,11 +13,12 @@
 //! | [`materials`] | surfaces, Fresnel, microfacet BSDFs |
 //! | [`lights`] | point, spot, directional lights and the environment |
 //! | [`scene`] | scene files (TOML, OBJ/MTL, glTF), textures, the camera, the loaded [`Scene`] |
-//! | [`integrators`] | the photon mapper's passes, the path tracer, next-event estimation, path vertices |
+//! | [`integrators`] | the photon mapper's passes, the path tracer, the hybrid, next-event estimation, path vertices |
 //! | [`search`] | the range-search engine (CPU or Vulkan) a pass runs on |
 //! | [`film`] | the accumulating image, render states, image comparison, the live viewer |
 //! | [`io`] | image files and the rules every output follows |
 //! | [`render`] | the [`Renderer`]: one pass as named phases |
+//! | [`options`] | checks of options the command line and the Python module share |
 //!
 //! One pass ([`render::Renderer::render_pass`]): query locations from the
 //! camera ([`integrators::ppm::camera_pass`]), photons from the lights
@@ -32,6 +33,7 @@ pub mod integrators;
 pub mod io;
 pub mod lights;
 pub mod materials;
+pub mod options;
 pub mod render;
 pub mod sampling;
 pub mod scene;

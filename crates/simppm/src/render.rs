@@ -18,6 +18,23 @@ use std::time::{Duration, Instant};
 /// docs/ESTIMATOR.md for the measurement).
 pub const DEFAULT_LIGHT_SAMPLES: u32 = 1;
 
+/// Photon paths per pass of the photon mapper by default.
+pub const DEFAULT_PHOTONS: usize = 200_000;
+
+/// Photon paths per pass by default for `integrator` on `scene`: the photon
+/// mapper's [`DEFAULT_PHOTONS`]; for the hybrid, whose photons carry only
+/// the caustics beside a path-traced sample per pixel, one path per pixel
+/// (measured at equal time: 200 000 paths on a 128 × 128 image made its
+/// passes 7× the path tracer's, and its error twice the path tracer's on
+/// `scenes/metal-caustic`; one per pixel 1.2×, on `scenes/cornell-glass`
+/// 1.0×; docs/BENCHMARKS.md).
+pub fn default_photons(integrator: Integrator, scene: &Scene) -> usize {
+    match integrator {
+        Integrator::Hybrid => scene.camera.pixels(),
+        Integrator::Ppm | Integrator::Path => DEFAULT_PHOTONS,
+    }
+}
+
 /// Which estimator fills the film.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Integrator {
@@ -88,7 +105,7 @@ impl Default for RenderSettings {
     fn default() -> Self {
         Self {
             integrator: Integrator::Ppm,
-            photons: 200_000,
+            photons: DEFAULT_PHOTONS,
             radius: None,
             alpha: crate::integrators::ppm::DEFAULT_ALPHA,
             seed: 0,

@@ -66,7 +66,7 @@ pub(crate) struct RenderArgs {
     #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
     backend: BackendArg,
     /// Device memory the Vulkan search may hold, e.g. 512M or 4G (default: half the device heap).
-    #[arg(long, value_parser = parse_size)]
+    #[arg(long, value_parser = simppm::options::parse_memory_size)]
     gpu_memory: Option<u64>,
     /// Print per-pass statistics (range search counters, phase times).
     #[arg(long)]
@@ -95,41 +95,6 @@ pub(crate) struct RenderArgs {
     #[arg(long, default_value_t = 2.0)]
     display_every: f64,
 }
-
-/// A byte count: a number with an optional K, M, G or T suffix (powers of
-/// 1024; a trailing `B` or `iB` is accepted).
-fn parse_size(text: &str) -> std::result::Result<u64, String> {
-    let t = text.trim();
-    let t = t.strip_suffix("iB").or_else(|| t.strip_suffix('B')).unwrap_or(t);
-    let (number, shift) = match t.chars().last().map(|c| c.to_ascii_uppercase()) {
-        Some('K') => (&t[..t.len() - 1], 10),
-        Some('M') => (&t[..t.len() - 1], 20),
-        Some('G') => (&t[..t.len() - 1], 30),
-        Some('T') => (&t[..t.len() - 1], 40),
-        _ => (t, 0),
-    };
-    let value: f64 = number
-        .trim()
-        .parse()
-        .map_err(|_| format!("{text:?} is not a size (e.g. 512M, 4G, 1500000)"))?;
-    let bytes = value * (1u64 << shift) as f64;
-    if bytes.is_nan() || bytes < 1.0 {
-        return Err(format!("{text:?} is not a positive size"));
-    }
-    if bytes >= 1.8e19 {
-        return Err(format!("{text:?} is too large (at most 16E bytes)"));
-    }
-    if bytes < f64::from(MIN_GPU_MEMORY) {
-        return Err(format!(
-            "{text:?} is too small: give the Vulkan search at least 64K (below, every search would be one brute-force leaf)"
-        ));
-    }
-    Ok(bytes as u64)
-}
-
-/// The smallest `--gpu-memory`: far below it every search would be one
-/// brute-force leaf (64K still searches small scenes in batches).
-const MIN_GPU_MEMORY: u32 = 64 << 10;
 
 /// The last of `passes` passes from `first`, within [`MAX_PASS`].
 fn last_pass(first: u32, passes: u32, what: &str) -> Result<u32> {
@@ -394,14 +359,14 @@ fn print_banner(args: &RenderArgs, scene: &Scene, renderer: &Renderer<'_>, integ
         match integrator {
             Integrator::Ppm => format!(
                 "ppm, {} photon paths/pass, r0 = {:.4} (alpha {})",
-                args.scene.photons,
+                renderer.settings().photons,
                 renderer.initial_radius(),
                 args.scene.alpha
             ),
             Integrator::Path => "path tracer, 1 sample/pixel/pass".to_string(),
             Integrator::Hybrid => format!(
                 "hybrid (path tracer, 1 sample/pixel/pass; caustics from {} photon paths/pass, r0 = {:.4}, alpha {})",
-                args.scene.photons,
+                renderer.settings().photons,
                 renderer.initial_radius(),
                 args.scene.alpha
             ),

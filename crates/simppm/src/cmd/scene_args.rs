@@ -7,13 +7,7 @@ use simppm::integrators::ppm::DirectLight;
 use simppm::{Integrator, RenderSettings, Scene};
 use std::path::{Path, PathBuf};
 
-/// The longest light path `--max-depth` accepts, in bounces (far beyond
-/// what any scene's light still carries after that many scatterings).
-pub(crate) const MAX_DEPTH: u32 = 1024;
-
-/// The largest `--radius` in absolute terms: its square, and the density
-/// estimate's `1 / (π r²)`, stay well within 32-bit floats below it.
-pub(crate) const MAX_RADIUS: f32 = 1e15;
+use simppm::options::MAX_DEPTH;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub(crate) enum Switch {
@@ -35,9 +29,9 @@ pub(crate) enum DirectArg {
 pub(crate) struct SceneArgs {
     /// Scene: a .toml description, a .gltf/.glb (its own camera and lights) or a bare .obj (framed by a default camera).
     pub(crate) scene: Option<PathBuf>,
-    /// Photon paths per pass.
-    #[arg(long, default_value_t = 200_000)]
-    pub(crate) photons: usize,
+    /// Photon paths per pass [default: 200000; with --integrator hybrid, one per pixel].
+    #[arg(long)]
+    pub(crate) photons: Option<usize>,
     /// Initial search radius r0 in scene units (default: from scene size and pixel footprint); at most
     /// the scene's size (the diagonal of its bounding box).
     #[arg(long, value_parser = parse_f32)]
@@ -104,11 +98,13 @@ pub(crate) fn load_scene(args: &SceneArgs) -> Result<Scene> {
 /// query: the search would test every pair).
 pub(crate) fn settings(args: &SceneArgs, integrator: Integrator, scene: &Scene) -> Result<RenderSettings> {
     if let Some(r) = args.radius {
-        check_radius(r, scene_size(scene), scene_name(args))?;
+        simppm::options::check_radius(r, scene, &scene_name(args).display().to_string())?;
     }
     Ok(RenderSettings {
         integrator,
-        photons: args.photons,
+        photons: args
+            .photons
+            .unwrap_or_else(|| simppm::render::default_photons(integrator, scene)),
         radius: args.radius,
         alpha: args.alpha,
         seed: args.seed,
@@ -128,33 +124,6 @@ fn scene_name(args: &SceneArgs) -> &Path {
     args.scene
         .as_deref()
         .unwrap_or_else(|| Path::new("the built-in scene"))
-}
-
-/// The diagonal of the scene's bounding box: no two points of it are
-/// farther apart.
-fn scene_size(scene: &Scene) -> f64 {
-    f64::from((scene.bounds_max - scene.bounds_min).length())
-}
-
-/// `--radius r` within [`MAX_RADIUS`] and the scene's size `size`.
-fn check_radius(r: f32, size: f64, scene: &Path) -> Result<()> {
-    if !(r.is_finite() && r > 0.0) {
-        bail!("--radius must be a positive number of scene units, got {r}");
-    }
-    if r > MAX_RADIUS {
-        bail!(
-            "--radius {r:e} is too large: at most {MAX_RADIUS:e} scene units (beyond, its square and the \
-             density estimate's 1/(pi r^2) leave the range of 32-bit floats and the photons' light vanishes)"
-        );
-    }
-    if f64::from(r) > size {
-        bail!(
-            "--radius {r} is larger than the scene {} (its bounding box's diagonal is {size:.6}): every \
-             photon would be in range of every query; give at most {size:.6}",
-            scene.display()
-        );
-    }
-    Ok(())
 }
 
 /// `--glossy-gather`: a roughness, or `None` for `off`.
@@ -186,27 +155,4 @@ pub(crate) fn parse_f32(text: &str) -> std::result::Result<f32, String> {
         return Err(format!("{text} is beyond a 32-bit float's range (3.4e38)"));
     }
     Ok(v as f32)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn radius_within_f32_squares_and_the_scene() {
-        let p = Path::new("s.toml");
-        assert!(check_radius(0.5, 2.0, p).is_ok());
-        assert!(check_radius(2.0, 2.0, p).is_ok());
-        let e = check_radius(2.5, 2.0, p)
-            .expect_err("larger than the scene")
-            .to_string();
-        assert!(e.contains("s.toml") && e.contains("larger than the scene"), "{e}");
-        let e = check_radius(3e38, 1e30, p)
-            .expect_err("beyond f32 squares")
-            .to_string();
-        assert!(e.contains("at most 1e15"), "{e}");
-        for bad in [0.0, -1.0, f32::NAN, f32::INFINITY] {
-            assert!(check_radius(bad, 2.0, p).is_err(), "{bad}");
-        }
-    }
 }
