@@ -257,7 +257,7 @@ impl Environment {
 
     /// A photon from the environment: it starts just outside the bounding
     /// sphere, in the rectangle that covers the scene's bounding box seen
-    /// along the chosen direction ([`Environment::footprint`]), and
+    /// along the chosen direction, and
     /// travels into the scene; flux / pdf of (origin, direction). (A disc
     /// covering the bounding sphere, as pbrt-v4 and Mitsuba emit from,
     /// is larger: the photons through its rim miss the scene.)
