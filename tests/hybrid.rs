@@ -6,6 +6,8 @@
 //! spot light, which no path tracer finds, are checked against a light
 //! tracer in tests/caustic.rs.)
 
+mod common;
+
 use glam::Vec3;
 use simppm::film::Film;
 use simppm::scene::camera::Camera;
@@ -102,56 +104,77 @@ fn tile_means(img: &[[f32; 3]], w: usize, tiles: usize) -> Vec<f64> {
     sums.iter().zip(&counts).map(|(s, &c)| s / c as f64).collect()
 }
 
+/// Asserts that the hybrid (two independent renders of 256 passes) agrees
+/// with the path tracer (two of 2048) in every tile of a 4 × 4 grid within
+/// three standard errors of the difference (each side's from its two
+/// renders) plus 4% of the tile (the caustics' density estimate blurs them
+/// by the radius at this pass count); `max_depth` for both.
+fn agrees_per_tile(name: &str, scene: &Scene, w: usize, max_depth: u32) {
+    let with = |integrator, seed| RenderSettings {
+        max_depth,
+        ..settings(integrator, seed)
+    };
+    let path: Vec<Vec<f64>> = [11, 12]
+        .map(|seed| tile_means(&render(scene, with(Integrator::Path, seed), 2048), w, 4))
+        .into();
+    let hybrid: Vec<Vec<f64>> = [11, 12]
+        .map(|seed| tile_means(&render(scene, with(Integrator::Hybrid, seed), 256), w, 4))
+        .into();
+    for tile in 0..16 {
+        let (ma, mb) = (path[0][tile], path[1][tile]);
+        let (ha, hb) = (hybrid[0][tile], hybrid[1][tile]);
+        let (reference, mh) = (0.5 * (ma + mb), 0.5 * (ha + hb));
+        let sigma = (0.25 * (ma - mb).powi(2) + 0.25 * (ha - hb).powi(2)).sqrt();
+        let tolerance = 3.0 * sigma + 0.04 * reference;
+        eprintln!(
+            "{name}, depth {max_depth}, tile {tile}: hybrid {mh:.4} ({ha:.4}, {hb:.4}), path {reference:.4} \
+             ({ma:.4}, {mb:.4}), off {:+.2}%, tolerance {:.2}%",
+            (mh / reference - 1.0) * 100.0,
+            tolerance / reference * 100.0
+        );
+        assert!(
+            (mh - reference).abs() <= tolerance,
+            "{name}, depth {max_depth}, tile {tile}: hybrid {mh}, path tracer {reference} ± {tolerance}"
+        );
+    }
+}
+
 /// On every built-in scene with mirrors or glass lit by area lights or the
 /// environment (the path tracer finds those caustics, slowly), the hybrid
-/// agrees with the path tracer in every tile of a 4 × 4 grid within three
-/// standard errors of the difference (each side's from two independent
-/// renders) plus 4% of the tile (the caustics' density estimate blurs them
-/// by the radius at this pass count). Scenes lit by delta lights only
-/// through glass are left to tests/caustic.rs: the path tracer cannot see
-/// their caustics at all.
+/// agrees with the path tracer per tile ([`agrees_per_tile`]). Scenes lit
+/// by delta lights are left to tests/caustic.rs: the path tracer cannot
+/// see their caustics through glass at all.
 #[test]
 fn hybrid_converges_to_the_path_tracer_per_tile_on_the_built_in_caustic_scenes() {
     let mut checked = Vec::new();
     for (name, scene) in built_in_scenes() {
-        if !has_caustics(&scene) || scene.lights.is_empty() && scene.environment.is_none() {
+        if !has_caustics(&scene) || !scene.delta_lights.is_empty() {
             continue;
         }
-        if !scene.delta_lights.is_empty() {
-            // Their caustics are the path tracer's blind spot.
-            continue;
-        }
-        let (w, h) = (40, 30);
-        let scene = small(scene, w as u32, h as u32);
         let t = std::time::Instant::now();
-        let path: Vec<Vec<f64>> = [11, 12]
-            .map(|seed| tile_means(&render(&scene, settings(Integrator::Path, seed), 2048), w, 4))
-            .into();
-        let hybrid: Vec<Vec<f64>> = [11, 12]
-            .map(|seed| tile_means(&render(&scene, settings(Integrator::Hybrid, seed), 256), w, 4))
-            .into();
+        agrees_per_tile(&name, &small(scene, 40, 30), 40, 16);
         eprintln!("{name}: {:.1} s", t.elapsed().as_secs_f64());
-        for tile in 0..16 {
-            let (ma, mb) = (path[0][tile], path[1][tile]);
-            let (ha, hb) = (hybrid[0][tile], hybrid[1][tile]);
-            let (reference, mh) = (0.5 * (ma + mb), 0.5 * (ha + hb));
-            let sigma = (0.25 * (ma - mb).powi(2) + 0.25 * (ha - hb).powi(2)).sqrt();
-            let tolerance = 3.0 * sigma + 0.04 * reference;
-            eprintln!(
-                "{name} tile {tile}: hybrid {mh:.4} ({ha:.4}, {hb:.4}), path {reference:.4} ({ma:.4}, {mb:.4}), \
-                 off {:+.2}%, tolerance {:.2}%",
-                (mh / reference - 1.0) * 100.0,
-                tolerance / reference * 100.0
-            );
-            assert!(
-                (mh - reference).abs() <= tolerance,
-                "{name}, tile {tile}: hybrid {mh}, path tracer {reference} ± {tolerance}"
-            );
-        }
         checked.push(name);
     }
     eprintln!("checked: {checked:?}");
     assert!(checked.len() >= 2, "only {checked:?} checked");
+}
+
+/// The depth limits of the caustic photons and their queries against the
+/// path tracer's: on the glass box at 2 and 3 bounces, where the floor's
+/// caustic (lamp, into the sphere, out, the floor: 3 bounces) is cut off
+/// and just within (an off-by-one on either side moves the caustic's
+/// whole light in or out of its tiles).
+#[test]
+fn hybrid_truncates_the_same_paths_as_the_path_tracer() {
+    let (_, scene) = built_in_scenes()
+        .into_iter()
+        .find(|(n, _)| n == "cornell-glass")
+        .expect("cornell-glass");
+    let scene = small(scene, 40, 30);
+    for max_depth in [2, 3] {
+        agrees_per_tile("cornell-glass", &scene, 40, max_depth);
+    }
 }
 
 #[test]
@@ -184,4 +207,80 @@ fn hybrid_is_deterministic_across_thread_counts_and_resumes_exactly() {
     let mut film = first.film().clone();
     film.append(second.film()).expect("append");
     assert_eq!(film.image(), a, "passes 1-2 + 3-4 differ from 1-4");
+}
+
+/// A camera background is seen, never lighting, in the path tracer and the
+/// hybrid alike: a floor under a tilted mirror that shows it a bright
+/// background renders the same bytes as with a black one (the light the
+/// mirror would bring down is the background's), while the pixels that
+/// see the background (directly or in the mirror) change.
+#[test]
+fn a_background_lights_nothing_even_through_a_mirror() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let write = |name: &str, background: f32| {
+        let floor = common::quad(
+            [
+                [-2.0, 0.0, -2.0],
+                [-2.0, 0.0, 2.0],
+                [2.0, 0.0, 2.0],
+                [2.0, 0.0, -2.0],
+            ],
+            0,
+            "floor",
+        );
+        // Tilted 45° above the floor's back half, facing down and forward.
+        let mirror = common::quad(
+            [
+                [-2.0, 1.0, -2.0],
+                [2.0, 1.0, -2.0],
+                [2.0, 2.0, -1.0],
+                [-2.0, 2.0, -1.0],
+            ],
+            4,
+            "mirror",
+        );
+        let lamp = common::quad(
+            [
+                [-0.2, 3.0, -0.2],
+                [0.2, 3.0, -0.2],
+                [0.2, 3.0, 0.2],
+                [-0.2, 3.0, 0.2],
+            ],
+            8,
+            "lamp",
+        );
+        let path = common::write_scene(
+            dir.path(),
+            name,
+            &format!("{floor}{mirror}{lamp}"),
+            "newmtl floor\nKd 0.6 0.6 0.6\nnewmtl mirror\nillum 5\nKs 0.9 0.9 0.9\nnewmtl lamp\nKe 20 20 20\n",
+            &format!(
+                "eye = [0.0, 2.5, 4.0]\nlook_at = [0.0, 0.5, 0.0]\nfov_y_deg = 50\nresolution = [24, 20]\n\
+                 background = [{background}, {background}, {background}]"
+            ),
+        );
+        Scene::load(&path).expect("scene")
+    };
+    let (dark, bright) = (write("dark", 0.0), write("bright", 5.0));
+    for integrator in [Integrator::Path, Integrator::Hybrid] {
+        let a = render(&dark, settings(integrator, 4), 4);
+        let b = render(&bright, settings(integrator, 4), 4);
+        let mut seen = 0;
+        for (i, (p, q)) in a.iter().zip(&b).enumerate() {
+            let (x, y) = ((i % 24) as f32 + 0.5, (i / 24) as f32 + 0.5);
+            let cam = &dark.camera;
+            let first = dark.intersect(cam.eye, cam.direction(x, y));
+            let on_floor = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+                .iter()
+                .all(|(dx, dy)| {
+                    dark.intersect(cam.eye, cam.direction(x - 0.5 + dx, y - 0.5 + dy))
+                        .is_some_and(|h| dark.materials[h.material as usize].name == "floor")
+                });
+            if on_floor {
+                assert_eq!(p, q, "{integrator:?}: floor pixel {i} lit by the background");
+            }
+            seen += usize::from(first.is_none() && p != q);
+        }
+        assert!(seen > 0, "{integrator:?}: the background is not seen");
+    }
 }

@@ -466,6 +466,42 @@ fn every_built_in_scene_renders_the_same_with_both_backends() {
     }
 }
 
+/// The hybrid integrator's caustic searches (diffuse and glossy lists)
+/// give the same image bytes with both backends (within rounding on a GPU:
+/// [`divides_exactly`]) on every example scene with mirrors or glass,
+/// every pass of the Vulkan render on Vulkan.
+#[test]
+fn the_hybrid_renders_the_same_with_both_backends() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let exact = divides_exactly(&context());
+    let mut checked = Vec::new();
+    for name in ["cornell-glass", "glass-spot", "metal-caustic", "glossy-ring"] {
+        let file = root.join(name).join(format!("{name}.toml"));
+        let scene = at_48(simppm::Scene::load(&file).expect("scene"));
+        assert!(
+            scene.materials.iter().any(|m| m.is_specular()),
+            "{name}: no mirrors or glass, so no caustics to search"
+        );
+        let settings = simppm::RenderSettings {
+            integrator: simppm::Integrator::Hybrid,
+            ..simppm::RenderSettings::default()
+        };
+        let render = |backend, want| render_three_passes(&scene, &settings, backend, want, name).0;
+        let cpu = render(simppm::BackendChoice::Cpu, simppm::SearchForm::Cpu);
+        let gpu = render(simppm::BackendChoice::Vulkan, simppm::SearchForm::Vulkan);
+        for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
+            // Glossy queries' BSDF sums agree within rounding on a GPU whose
+            // division is not correctly rounded (`divides_exactly`).
+            assert!(
+                a.map(f32::to_bits) == b.map(f32::to_bits) || !exact && within_rounding(*a, *b),
+                "{name}: pixel {i}: cpu {a:?} vulkan {b:?}"
+            );
+        }
+        checked.push(name);
+    }
+    assert_eq!(checked.len(), 4);
+}
+
 /// The acceptance rule (`simppm_search::accepts`) in every search form: a
 /// query on the front face of a box gathers the photon beside it on the same
 /// face and one on a face tilted by 50°, but neither the photon on the

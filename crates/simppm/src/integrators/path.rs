@@ -7,7 +7,7 @@
 //! The camera paths take a `Gather`: what else a path does at its
 //! vertices. The path tracer's own is `NoGather` (nothing);
 //! [`crate::integrators::hybrid`] gathers caustic photons at a path's first
-//! diffuse or rough vertex and ends the path where all the light it could
+//! diffuse, plastic or rough vertex and ends the path where all the light it could
 //! still find is those photons'.
 
 use crate::integrators::direct::{direct_glossy, direct_light, EmissionWeight};
@@ -92,11 +92,16 @@ pub(crate) fn radiance(
     };
     let mut emission = EmissionWeight::Full;
     let mut diffuse_bounces = 0;
+    // A camera background is seen, never lighting: it counts until the path
+    // scatters off a diffuse surface (an environment lights everything).
+    let mut background_seen = true;
     // `bounce` scattering events so far: emission seen now closes a path of
     // `bounce` bounces, a light sample here one of `bounce + 1`.
     for bounce in 0..=max_depth {
         let Some(mut v) = ray.trace(scene, bounce) else {
-            l += ray.escaped_radiance(scene, emission);
+            if background_seen || scene.environment.is_some() {
+                l += ray.escaped_radiance(scene, emission);
+            }
             break;
         };
         if let Some(e) = v.emitted_radiance(scene, emission) {
@@ -111,6 +116,7 @@ pub(crate) fn radiance(
         if !gather.goes_on() {
             break;
         }
+        background_seen &= !matches!(v.material.surface, Surface::Diffuse);
         ray = v.next(next.direction, next.weight);
         if ray.weight.max_element() <= 0.0 {
             break;

@@ -117,7 +117,8 @@ impl Environment {
     }
 
     /// `∫ L(d) A(d) dω / π`, per channel mean, with `A(d)` the footprint's
-    /// area: the flux onto the scene's bounding box, estimated from a fixed
+    /// area: the flux through the rectangles that cover the scene's
+    /// bounding box, estimated from a fixed
     /// set of directions drawn as the photons draw theirs (a light-choice
     /// weight needs only be positive where the light is: the photons'
     /// flux divides by the choice probability, whatever it is).
@@ -169,9 +170,9 @@ impl Environment {
     }
 
     /// Emitted power divided by π, per channel mean (the light-choice weight
-    /// in the units of an area light's `area · mean(Ke)`): the flux onto
-    /// the scene's bounding box, `∫ L(d) A(d) dω` with `A(d)` the area of
-    /// the box's footprint seen along `d`, over π (estimated from a fixed
+    /// in the units of an area light's `area · mean(Ke)`): the flux through
+    /// the rectangles that cover the scene's bounding box, `∫ L(d) A(d) dω`
+    /// with `A(d)` the area of the box's footprint seen along `d`, over π (estimated from a fixed
     /// set of directions).
     pub fn weight(&self) -> f64 {
         self.weight
@@ -341,10 +342,12 @@ mod tests {
                     expected += f64::from((l.x + l.y + l.z) / 3.0 * theta.cos() * d_omega);
                 }
             }
-            let r = 0.3f32;
+            // A disc near the box's corner, where only rays through the
+            // rectangles' edges reach.
+            let (centre, r) = (Vec3::new(1.6, 0.0, 0.6), 0.3f32);
             let area = f64::from(PI * r * r);
             let photons = 400_000u64;
-            let mut delivered = 0.0f64;
+            let (mut sum, mut sum2) = (0.0f64, 0.0f64);
             for i in 0..photons {
                 let mut s = PathSampler::new(i, 17);
                 let Some(e) = env.emit(&mut s) else { continue };
@@ -355,16 +358,75 @@ mod tests {
                 // Down through the plane y = 0 within the disc.
                 if e.direction.y < 0.0 {
                     let t = -e.origin.y / e.direction.y;
-                    let p = e.origin + e.direction * t;
+                    let p = e.origin + e.direction * t - centre;
                     if p.x * p.x + p.z * p.z < r * r {
-                        delivered += f64::from((e.flux.x + e.flux.y + e.flux.z) / 3.0);
+                        let x = f64::from((e.flux.x + e.flux.y + e.flux.z) / 3.0) / area;
+                        sum += x;
+                        sum2 += x * x;
                     }
                 }
             }
-            let estimate = delivered / photons as f64 / area;
+            let n = photons as f64;
+            let estimate = sum / n;
+            let standard_error = ((sum2 / n - estimate * estimate) / n).sqrt();
             assert!(
-                (estimate / expected - 1.0).abs() < 0.03,
-                "{name}: photons deliver {estimate}, the closed form {expected}"
+                (estimate - expected).abs() < 4.0 * standard_error + 0.005 * expected,
+                "{name}: photons deliver {estimate} ± {standard_error}, the closed form {expected}"
+            );
+        }
+    }
+
+    /// The footprint covers the box: every corner of the bounding box,
+    /// projected along `d` onto the footprint's plane, lies inside the
+    /// rectangle, and the plane lies outside the bounding sphere, for
+    /// directions all round (and along the axes, where `basis` turns).
+    #[test]
+    fn the_footprint_covers_the_box_from_every_direction() {
+        let (lo, hi) = (Vec3::new(-2.0, -0.1, -1.0), Vec3::new(3.0, 0.4, 1.5));
+        let env = Environment::new(vec![Vec3::ONE], 1, 1, 0.0, lo, hi);
+        let mut dirs: Vec<Vec3> = (0..20_000u64)
+            .map(|i| {
+                let mut s = PathSampler::new(i, 5);
+                env.sample_direction(&mut s).expect("a direction").0
+            })
+            .collect();
+        dirs.extend([Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z]);
+        for d in dirs {
+            let (t, b, [t0, b0], [w, h]) = env.footprint(d);
+            assert!(
+                env.radius * 1.01 > (hi - lo).length() * 0.5,
+                "plane inside the box"
+            );
+            for k in 0..8 {
+                let corner = Vec3::new(
+                    if k & 1 == 0 { lo.x } else { hi.x },
+                    if k & 2 == 0 { lo.y } else { hi.y },
+                    if k & 4 == 0 { lo.z } else { hi.z },
+                ) - env.centre;
+                let (u, v) = (corner.dot(t), corner.dot(b));
+                assert!(
+                    u >= t0 && u <= t0 + w && v >= b0 && v <= b0 + h,
+                    "corner {k} at ({u}, {v}) outside [{t0}, {}] × [{b0}, {}] for {d}",
+                    t0 + w,
+                    b0 + h
+                );
+            }
+            // Tight: some corner reaches each side within the margin.
+            let reach = |a: Vec3| {
+                (0..8)
+                    .map(|k| {
+                        let c = Vec3::new(
+                            if k & 1 == 0 { lo.x } else { hi.x },
+                            if k & 2 == 0 { lo.y } else { hi.y },
+                            if k & 4 == 0 { lo.z } else { hi.z },
+                        ) - env.centre;
+                        c.dot(a)
+                    })
+                    .fold(f32::MIN, f32::max)
+            };
+            assert!(
+                reach(t) > 0.99 * (t0 + w) && reach(b) > 0.99 * (b0 + h),
+                "loose for {d}"
             );
         }
     }
