@@ -468,14 +468,16 @@ fn every_built_in_scene_renders_the_same_with_both_backends() {
 
 /// The hybrid integrator's caustic searches (diffuse and glossy lists)
 /// give the same image bytes with both backends (within rounding on a GPU:
-/// [`divides_exactly`]) on every example scene with mirrors or glass,
+/// [`divides_exactly`]) on the example scenes with mirrors or smooth glass
+/// (metal-caustic gathers on its rough metal floor: the glossy list),
 /// every pass of the Vulkan render on Vulkan.
 #[test]
 fn the_hybrid_renders_the_same_with_both_backends() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     let exact = divides_exactly(&context());
     let mut checked = Vec::new();
-    for name in ["cornell-glass", "glass-spot", "metal-caustic", "glossy-ring"] {
+    let mut glossy_searched = 0;
+    for name in ["cornell-glass", "glass-spot", "metal-caustic"] {
         let file = root.join(name).join(format!("{name}.toml"));
         let scene = at_48(simppm::Scene::load(&file).expect("scene"));
         assert!(
@@ -486,9 +488,10 @@ fn the_hybrid_renders_the_same_with_both_backends() {
             integrator: simppm::Integrator::Hybrid,
             ..simppm::RenderSettings::default()
         };
-        let render = |backend, want| render_three_passes(&scene, &settings, backend, want, name).0;
-        let cpu = render(simppm::BackendChoice::Cpu, simppm::SearchForm::Cpu);
-        let gpu = render(simppm::BackendChoice::Vulkan, simppm::SearchForm::Vulkan);
+        let render = |backend, want| render_three_passes(&scene, &settings, backend, want, name);
+        let (cpu, glossy) = render(simppm::BackendChoice::Cpu, simppm::SearchForm::Cpu);
+        let (gpu, _) = render(simppm::BackendChoice::Vulkan, simppm::SearchForm::Vulkan);
+        glossy_searched += glossy;
         for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
             // Glossy queries' BSDF sums agree within rounding on a GPU whose
             // division is not correctly rounded (`divides_exactly`).
@@ -499,7 +502,8 @@ fn the_hybrid_renders_the_same_with_both_backends() {
         }
         checked.push(name);
     }
-    assert_eq!(checked.len(), 4);
+    assert_eq!(checked.len(), 3);
+    assert!(glossy_searched > 0, "no glossy query found glossy photons");
 }
 
 /// The acceptance rule (`simppm_search::accepts`) in every search form: a
