@@ -241,6 +241,23 @@ fn ppm_converges_to_the_path_tracer_on_a_caustic_on_rough_metal() {
     check(&scene, "metal floor Pr 0.8 under a glass ball");
 }
 
+/// A glass ball's caustic on a plastic floor: the photon mapper gathers on
+/// the plastic's base, the hybrid on the whole plastic (its glossy list,
+/// weighed by the full BSDF, coat included), the path tracer finds it by
+/// hitting the lamp through the glass.
+#[test]
+fn ppm_and_hybrid_converge_to_the_path_tracer_on_a_caustic_on_plastic() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = scene(
+        dir.path(),
+        "plastic-caustic",
+        "Kd 0.7 0.7 0.7",
+        "illum 7\nNi 1.5",
+        "Kd 0.5 0.5 0.5\nKs 0.5 0.5 0.5\nNs 100",
+    );
+    check(&scene, "plastic floor Ns 100 under a glass ball");
+}
+
 #[test]
 fn material_tables_make_named_materials_glossy_and_bad_ones_name_the_problem() {
     let dir = tempfile::tempdir().expect("tempdir");
