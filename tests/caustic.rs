@@ -261,15 +261,20 @@ fn ppm_and_hybrid_converge_to_a_light_tracer_on_a_spot_caustic_through_glass() {
         "the light tracer is {sum_ref} where the closed form says {sum_closed}"
     );
     // PPM as by default (next-event estimation for the direct light; the
-    // caustic comes by photons in either mode), and the hybrid (the path
-    // tracer with the caustic photons alone), at 16, 64 and 128 passes.
-    for integrator in [Integrator::Ppm, Integrator::Hybrid] {
+    // caustic comes by photons in either mode), the hybrid (the path
+    // tracer with the caustic photons alone) and vertex connection and
+    // merging, at 16, 64 and 128 passes.
+    for integrator in [Integrator::Ppm, Integrator::Hybrid, Integrator::Vcm] {
         let mut errors = Vec::new();
         let mut r = simppm::Renderer::new(
             &scene,
             RenderSettings {
                 integrator,
-                photons: 100_000,
+                photons: if integrator == Integrator::Vcm {
+                    scene.camera.pixels()
+                } else {
+                    100_000
+                },
                 ..RenderSettings::default()
             },
         )
@@ -296,7 +301,9 @@ fn ppm_and_hybrid_converge_to_a_light_tracer_on_a_spot_caustic_through_glass() {
         // Measured (2 threads), ppm: floor +1.2%, +0.2%, +0.2%; caustic
         // −5.9%, −4.7%, −3.9% (the radius still blurs the peak); rms 0.23,
         // 0.17, 0.15. The hybrid: floor −0.5%, −0.3%, +0.0%; caustic −7.6%,
-        // −5.4%, −4.1%; rms 0.22, 0.17, 0.14.
+        // −5.4%, −4.1%; rms 0.22, 0.17, 0.14. VCM (one light path per
+        // pixel): floor +0.6% throughout; caustic −4.4%, −1.9%, −1.0%; rms
+        // 0.18, 0.10, 0.07 (in 0.3 s against ppm's 7.6 s).
         let (floor_rel, caustic_rel, rms) = errors[2];
         assert!(
             floor_rel.abs() < 0.02,

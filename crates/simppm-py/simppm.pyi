@@ -51,7 +51,7 @@ BUILTIN_SCENES: Tuple[str, ...]
 
 _Path = Union[str, "os.PathLike[str]"]
 _Image = npt.NDArray[np.float32]
-_Integrator = Literal["ppm", "path", "hybrid"]
+_Integrator = Literal["ppm", "path", "hybrid", "vcm"]
 _Backend = Literal["auto", "cpu", "vulkan"]
 _Direct = Literal["nee", "photons"]
 

@@ -13,6 +13,7 @@ pub(crate) const INTEGRATORS: &[(&str, Integrator)] = &[
     ("ppm", Integrator::Ppm),
     ("path", Integrator::Path),
     ("hybrid", Integrator::Hybrid),
+    ("vcm", Integrator::Vcm),
 ];
 
 /// The search backends by name, as `--backend` takes them.

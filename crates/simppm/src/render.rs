@@ -8,6 +8,7 @@ use crate::integrators::ppm::{
     camera_pass, default_radius, photon_pass, photon_pass_into, radius_squared, CameraSettings, DirectLight,
     GlossyQuery, PhotonBuffers, PhotonSettings,
 };
+use crate::integrators::vcm::{vcm_pass, VcmSettings};
 use crate::scene::Scene;
 use crate::search::{BackendChoice, SearchEngine, SearchForm};
 use simppm_search::dump::PassDump;
@@ -30,7 +31,7 @@ pub const DEFAULT_PHOTONS: usize = 200_000;
 /// 1.0×; docs/BENCHMARKS.md).
 pub fn default_photons(integrator: Integrator, scene: &Scene) -> usize {
     match integrator {
-        Integrator::Hybrid => scene.camera.pixels(),
+        Integrator::Hybrid | Integrator::Vcm => scene.camera.pixels(),
         Integrator::Ppm | Integrator::Path => DEFAULT_PHOTONS,
     }
 }
@@ -45,6 +46,10 @@ pub enum Integrator {
     /// The path tracer with photon-mapped caustics
     /// ([`crate::integrators::hybrid`]).
     Hybrid,
+    /// Vertex connection and merging ([`crate::integrators::vcm`]): path
+    /// tracing, light tracing, connections and photon merging weighed
+    /// against each other.
+    Vcm,
 }
 
 impl Integrator {
@@ -59,6 +64,7 @@ impl Integrator {
             Integrator::Ppm => "ppm",
             Integrator::Path => "path",
             Integrator::Hybrid => "hybrid",
+            Integrator::Vcm => "vcm",
         }
     }
 }
@@ -212,10 +218,12 @@ impl<'a> Renderer<'a> {
                     "--radius must be a positive number of scene units, got {r}"
                 )))
             }
+            None if settings.integrator == Integrator::Vcm => crate::integrators::vcm::default_radius(scene),
             None => default_radius(scene, settings.photons),
         };
         let cam = &scene.camera;
-        let backend = if settings.integrator.uses_photons() {
+        // Vertex merging runs on the CPU search for now.
+        let backend = if settings.integrator.uses_photons() && settings.integrator != Integrator::Vcm {
             settings.backend
         } else {
             BackendChoice::Cpu
@@ -395,6 +403,32 @@ impl<'a> Renderer<'a> {
                     self.photons_and_search(k, &cam.queries, &cam.glossy, &mut values, &mut report)?;
                 }
                 self.film.add_pass(&values);
+            }
+            Integrator::Vcm => {
+                let settings = VcmSettings {
+                    seed: s.seed,
+                    max_depth: s.max_depth,
+                    radius: self.radius(k),
+                    light_paths: s.photons,
+                    merge: true,
+                };
+                let out = vcm_pass(self.scene, k, &settings);
+                report.camera = out.camera_time;
+                report.photon_tracing = out.light_time;
+                report.search = out.merge_time;
+                report.radius = settings.radius;
+                report.queries = out.camera_vertices;
+                report.photons = out.light_vertices;
+                report.photon_paths = s.photons;
+                report.search_stats = Some(out.search_stats);
+                report.search_form = Some(SearchForm::Cpu);
+                if k == 1 && s.backend == BackendChoice::Vulkan {
+                    report
+                        .notices
+                        .push("vcm merges on the CPU search; --backend vulkan is not used by it yet".into());
+                }
+                self.passes_by_form[0] += 1;
+                self.film.add_pass(&out.values);
             }
         }
         Ok(report)

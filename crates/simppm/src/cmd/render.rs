@@ -34,6 +34,9 @@ pub(crate) enum IntegratorArg {
     Path,
     /// The path tracer with photon-mapped caustics.
     Hybrid,
+    /// Vertex connection and merging: path tracing, light tracing,
+    /// connections and photon merging weighed against each other.
+    Vcm,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -149,6 +152,7 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
         IntegratorArg::Ppm => Integrator::Ppm,
         IntegratorArg::Path => Integrator::Path,
         IntegratorArg::Hybrid => Integrator::Hybrid,
+        IntegratorArg::Vcm => Integrator::Vcm,
     };
     let scene = load_scene(&args.scene)?;
     let state_file = args.state.clone().unwrap_or_else(|| state_path(&args.out));
@@ -366,6 +370,12 @@ fn print_banner(args: &RenderArgs, scene: &Scene, renderer: &Renderer<'_>, integ
             Integrator::Path => "path tracer, 1 sample/pixel/pass".to_string(),
             Integrator::Hybrid => format!(
                 "hybrid (path tracer, 1 sample/pixel/pass; caustics from {} photon paths/pass, r0 = {:.4}, alpha {})",
+                renderer.settings().photons,
+                renderer.initial_radius(),
+                args.scene.alpha
+            ),
+            Integrator::Vcm => format!(
+                "vcm, {} light paths/pass, merging r0 = {:.4} (alpha {})",
                 renderer.settings().photons,
                 renderer.initial_radius(),
                 args.scene.alpha

@@ -125,6 +125,29 @@ impl DeltaLight {
         }
     }
 
+    /// The density with which [`DeltaLight::emit`] draws a photon leaving
+    /// in direction `dir` (unit): for a point or spot light, in solid angle
+    /// (0 outside a spot's outer cone); for a directional light, the area
+    /// density of its start on the disc it is emitted from.
+    pub fn emission_pdf(&self, dir: Vec3) -> f32 {
+        match *self {
+            DeltaLight::Point { .. } => 1.0 / (4.0 * PI),
+            DeltaLight::Spot {
+                direction, cos_outer, ..
+            } => {
+                if dir.dot(direction) >= cos_outer {
+                    1.0 / (2.0 * PI * (1.0 - cos_outer))
+                } else {
+                    0.0
+                }
+            }
+            DeltaLight::Directional { radius, .. } => {
+                let r = radius * 1.01;
+                1.0 / (PI * r * r)
+            }
+        }
+    }
+
     /// A photon from this light for the sample values `u`.
     pub fn emit(&self, u: [f32; 2]) -> Emission {
         match *self {

@@ -116,6 +116,19 @@ impl Environment {
         (t, b, [-rt, -rb], [2.0 * rt, 2.0 * rb])
     }
 
+    /// The area of the rectangle photons along `-d` start from
+    /// ([`Environment::emit`]).
+    pub fn footprint_area(&self, d: Vec3) -> f32 {
+        let (_, _, _, [w, h]) = self.footprint(d);
+        w * h
+    }
+
+    /// The far end of a shadow ray from `x` towards the environment in
+    /// direction `w` (beyond the scene's bounding sphere).
+    pub fn far_point(&self, x: Vec3, w: Vec3) -> Vec3 {
+        x + w * (2.0 * self.radius + (x - self.centre).length())
+    }
+
     /// `∫ L(d) A(d) dω / π`, per channel mean, with `A(d)` the footprint's
     /// area: the flux through the rectangles that cover the scene's
     /// bounding box, estimated from a fixed

@@ -64,4 +64,30 @@ impl Camera {
     pub fn forward(&self) -> Vec3 {
         self.forward
     }
+
+    /// Distance from the eye to the image plane on which a pixel is one
+    /// unit square (`height / (2 tan(fov/2))`): a camera ray's density in
+    /// solid angle is `d² / cos³θ` per pixel, θ off the view axis.
+    pub fn image_plane_distance(&self) -> f32 {
+        self.height as f32 / (2.0 * self.tan_half)
+    }
+
+    /// Where the point `p` appears on the image: `(x, y)` in pixels from
+    /// the top left corner, as [`Camera::direction`] takes them, and the
+    /// cosine between the view axis and the direction to `p`; `None` where
+    /// `p` lies behind the eye or outside the image.
+    pub fn project(&self, p: Vec3) -> Option<(f32, f32, f32)> {
+        let d = (p - self.eye).normalize();
+        let cos = d.dot(self.forward);
+        if cos.is_nan() || cos <= 0.0 {
+            return None;
+        }
+        let aspect = self.width as f32 / self.height as f32;
+        let sx = d.dot(self.right) / (cos * self.tan_half * aspect);
+        let sy = d.dot(self.up) / (cos * self.tan_half);
+        let x = (sx + 1.0) * 0.5 * self.width as f32;
+        let y = (1.0 - sy) * 0.5 * self.height as f32;
+        let inside = (0.0..self.width as f32).contains(&x) && (0.0..self.height as f32).contains(&y);
+        inside.then_some((x, y, cos))
+    }
 }

@@ -27,7 +27,7 @@ pub struct Config {
 }
 
 impl Config {
-    /// Parses `ppm`, `path` or `hybrid`, optionally followed by `:key=value,...` with
+    /// Parses `ppm`, `path`, `hybrid` or `vcm`, optionally followed by `:key=value,...` with
     /// keys `alpha`, `radius` (scene units), `rscale` (times the default
     /// radius), `direct` (`nee` or `photons`), `lights` (light samples per
     /// query), `boundary` (`on` or `off`), `photons` (paths per pass),
@@ -39,7 +39,8 @@ impl Config {
             "ppm" => Integrator::Ppm,
             "path" => Integrator::Path,
             "hybrid" => Integrator::Hybrid,
-            other => return Err(bad(format!("{other:?} is not ppm, path or hybrid"))),
+            "vcm" => Integrator::Vcm,
+            other => return Err(bad(format!("{other:?} is not ppm, path, hybrid or vcm"))),
         };
         let mut c = Config {
             name: text.to_string(),

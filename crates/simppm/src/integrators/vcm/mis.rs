@@ -1,0 +1,209 @@
+//! The multiple importance sampling weights of vertex connection and
+//! merging, carried along each subpath as three running quantities
+//! (Georgiev, Křivánek, Davidovič and Slusallek 2012, "Light transport
+//! simulation with vertex connection and merging", and Georgiev's
+//! technical report "Implementing vertex connection and merging").
+//!
+//! A full path of `k` vertices can be made by many techniques: the camera
+//! path finding the light, a light sample at any camera vertex, a
+//! connection between any pair of subpath vertices, the light path
+//! reaching the camera, and a merge at any non-specular vertex. Its weight
+//! under one of them is that technique's density over the sum of all of
+//! theirs (powered: [`mis`]). The densities differ only in which side
+//! sampled each vertex, so the sum factors into what each subpath carries:
+//! at a subpath's vertex `i`,
+//!
+//! - `dvcm`: the reverse density of the vertex before, over the density of
+//!   this subpath reaching `i` (the terms in which the other side's light
+//!   sample or connection ends at `i`),
+//! - `dvc`: the same sum over the connections and hits further back,
+//! - `dvm`: the same sum over the merges further back,
+//!
+//! each updated by [`Partial::arrive`] at a hit and [`Partial::scatter`] at
+//! a bounce. Densities are in solid angle at the vertex that samples,
+//! converted by the cosine at the receiving vertex and the squared
+//! distance. Russian roulette is left out of every density (as pbrt-v4's
+//! bidirectional path tracer does): the weights still sum to one over the
+//! techniques, so the estimate is unbiased, only less well balanced where
+//! roulette ends paths.
+
+/// The power heuristic's exponent 2 applied to a density or a ratio of
+/// densities.
+#[inline(always)]
+pub fn mis(x: f32) -> f32 {
+    x * x
+}
+
+/// The constants of one pass's weights: the merging radius against the
+/// number of light paths.
+#[derive(Clone, Copy, Debug)]
+pub struct Factors {
+    /// `mis(η)`, `η = π r² N_L`: a merge's density over a connection's.
+    pub vm: f32,
+    /// `mis(1/η)`.
+    pub vc: f32,
+    /// Light paths per pass, `N_L`.
+    pub light_paths: f32,
+}
+
+impl Factors {
+    /// The factors for merging radius `radius` and `light_paths` light
+    /// paths, with merging or without (its density zero: bidirectional
+    /// path tracing).
+    pub fn new(radius: f32, light_paths: usize, merge: bool) -> Self {
+        let eta = std::f32::consts::PI * radius * radius * light_paths as f32;
+        Self {
+            vm: if merge { mis(eta) } else { 0.0 },
+            vc: mis(1.0 / eta),
+            light_paths: light_paths as f32,
+        }
+    }
+}
+
+/// The running partial sums of a subpath at its last vertex (see the
+/// module documentation).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Partial {
+    /// The other side's light sample or connection ending here.
+    pub dvcm: f32,
+    /// Connections and hits further back.
+    pub dvc: f32,
+    /// Merges further back.
+    pub dvm: f32,
+}
+
+impl Partial {
+    /// A camera path's start: `N_L / p_cam` (a light path that reached the
+    /// camera is one of `N_L`), nothing further back.
+    pub fn camera(camera_pdf: f32, f: &Factors) -> Self {
+        Self {
+            dvcm: mis(f.light_paths / camera_pdf),
+            dvc: 0.0,
+            dvm: 0.0,
+        }
+    }
+
+    /// A light path's start: `direct` the density (with the light's choice)
+    /// with which a light sample picks its start, `emission` that of
+    /// emitting it (start and direction, choice included), `cos` the
+    /// cosine there for a light with area (its density converts to the
+    /// first hit) and 1 for the environment, `None` for a light that no
+    /// camera path can find (without area or extent in direction).
+    pub fn light(direct: f32, emission: f32, cos: Option<f32>, f: &Factors) -> Self {
+        let dvc = cos.map_or(0.0, |c| mis(c / emission));
+        Self {
+            dvcm: mis(direct / emission),
+            dvc,
+            dvm: dvc * f.vc,
+        }
+    }
+
+    /// Arrival at a vertex `distance2` (squared) from the last one (`None`
+    /// for a first segment from the environment or a directional light,
+    /// whose densities need no distance) where the path meets the surface
+    /// at cosine `cos` to its shading normal.
+    #[inline]
+    pub fn arrive(&mut self, distance2: Option<f32>, cos: f32) {
+        if let Some(d2) = distance2 {
+            self.dvcm *= mis(d2);
+        }
+        let c = mis(cos);
+        self.dvcm /= c;
+        self.dvc /= c;
+        self.dvm /= c;
+    }
+
+    /// A non-specular bounce: the new direction at cosine `cos` drawn with
+    /// density `forward`, the way back with density `reverse`.
+    #[inline]
+    pub fn scatter(&mut self, cos: f32, forward: f32, reverse: f32, f: &Factors) {
+        let g = mis(cos / forward);
+        let r = mis(reverse);
+        let (dvcm, dvc, dvm) = (self.dvcm, self.dvc, self.dvm);
+        self.dvc = g * (dvc * r + dvcm + f.vm);
+        self.dvm = g * (dvm * r + dvcm * f.vc + 1.0);
+        self.dvcm = mis(1.0 / forward);
+    }
+
+    /// A mirror or smooth glass: no technique ends here; the densities of
+    /// the two directions are the same delta and cancel.
+    #[inline]
+    pub fn specular(&mut self, cos: f32) {
+        let c = mis(cos);
+        self.dvcm = 0.0;
+        self.dvc *= c;
+        self.dvm *= c;
+    }
+}
+
+/// The weight of emission a camera path finds: `direct` the density of a
+/// light sample picking the point (area measure; solid angle for the
+/// environment), `emission` that of emitting a light path from it
+/// towards the camera path.
+#[inline]
+pub fn hit_weight(cam: &Partial, direct: f32, emission: f32) -> f32 {
+    1.0 / (1.0 + mis(direct) * cam.dvcm + mis(emission) * cam.dvc)
+}
+
+/// The weight of a light sample at a camera vertex: `bsdf` and `reverse`
+/// the BSDF's densities towards the light and back, `direct` the light
+/// sample's density in solid angle (infinite for a light without area),
+/// `emission_ratio` the density of emitting a light path that reaches the
+/// camera vertex over the light sample's (cosine at the vertex included).
+#[inline]
+pub fn light_sample_weight(
+    cam: &Partial,
+    bsdf: f32,
+    reverse: f32,
+    direct: f32,
+    emission_ratio: f32,
+    f: &Factors,
+) -> f32 {
+    let w_light = if direct.is_finite() {
+        mis(bsdf / direct)
+    } else {
+        0.0
+    };
+    let w_camera = mis(emission_ratio) * (f.vm + cam.dvcm + cam.dvc * mis(reverse));
+    1.0 / (w_light + 1.0 + w_camera)
+}
+
+/// The weight of a connection between a camera vertex and a light vertex:
+/// `cam_to_light` the camera vertex's BSDF density of reaching the light
+/// vertex (area measure there), `light_to_cam` the converse, `cam_reverse`
+/// and `light_reverse` each vertex's BSDF density back along its own
+/// subpath given the connection.
+#[inline]
+pub fn connection_weight(
+    cam: &Partial,
+    light: &Partial,
+    cam_to_light: f32,
+    light_to_cam: f32,
+    cam_reverse: f32,
+    light_reverse: f32,
+    f: &Factors,
+) -> f32 {
+    let w_light = mis(cam_to_light) * (f.vm + light.dvcm + light.dvc * mis(light_reverse));
+    let w_camera = mis(light_to_cam) * (f.vm + cam.dvcm + cam.dvc * mis(cam_reverse));
+    1.0 / (w_light + 1.0 + w_camera)
+}
+
+/// The weight of a light vertex reaching the camera: `camera` the density
+/// of a camera path reaching the vertex (area measure), `reverse` the
+/// vertex's BSDF density back along the light path given the camera's
+/// direction.
+#[inline]
+pub fn camera_weight(light: &Partial, camera: f32, reverse: f32, f: &Factors) -> f32 {
+    let w_light = mis(camera / f.light_paths) * (f.vm + light.dvcm + light.dvc * mis(reverse));
+    1.0 / (w_light + 1.0)
+}
+
+/// The weight of merging a light vertex at a camera vertex:
+/// `cam_forward` the camera vertex's BSDF density of the light vertex's
+/// direction, `cam_reverse` the converse.
+#[inline]
+pub fn merge_weight(cam: &Partial, light: &Partial, cam_forward: f32, cam_reverse: f32, f: &Factors) -> f32 {
+    let w_light = light.dvcm * f.vc + light.dvm * mis(cam_forward);
+    let w_camera = cam.dvcm * f.vc + cam.dvm * mis(cam_reverse);
+    1.0 / (w_light + 1.0 + w_camera)
+}

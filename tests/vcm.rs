@@ -1,0 +1,208 @@
+//! Vertex connection and merging against the path tracer on every
+//! built-in scene: without merging (bidirectional path tracing, unbiased)
+//! within noise per tile; with it, within noise and the merging's bias;
+//! deterministic across thread counts, a resumed render equal to an
+//! uninterrupted one.
+
+use glam::Vec3;
+use simppm::integrators::vcm::{vcm_pass, VcmSettings};
+use simppm::scene::camera::Camera;
+use simppm::{Integrator, RenderSettings, Renderer, Scene};
+use std::path::PathBuf;
+
+fn built_in_scenes() -> Vec<(String, Scene)> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&root)
+        .expect("scenes/")
+        .map(|e| e.expect("entry").path())
+        .collect();
+    dirs.sort();
+    dirs.iter()
+        .map(|d| {
+            let name = d.file_name().expect("name").to_string_lossy().into_owned();
+            let scene = Scene::load(&d.join(format!("{name}.toml"))).expect("scene loads");
+            (name, scene)
+        })
+        .collect()
+}
+
+/// `scene` seen by its own camera at `width` × `height` pixels.
+fn small(mut scene: Scene, width: u32, height: u32) -> Scene {
+    let c = scene.camera.clone();
+    scene.camera = Camera::new(c.eye, c.look_at, Vec3::Y, c.fov_y_deg, width, height);
+    scene
+}
+
+/// The luminance means of `tiles` × `tiles` tiles of a `w`-wide image.
+fn tile_means(img: &[[f64; 3]], w: usize, tiles: usize) -> Vec<f64> {
+    let h = img.len() / w;
+    let mut sums = vec![0.0f64; tiles * tiles];
+    let mut counts = vec![0usize; tiles * tiles];
+    for (i, p) in img.iter().enumerate() {
+        let (x, y) = (i % w, i / w);
+        let t = (y * tiles / h) * tiles + x * tiles / w;
+        sums[t] += (p[0] + p[1] + p[2]) / 3.0;
+        counts[t] += 1;
+    }
+    sums.iter().zip(&counts).map(|(s, &c)| s / c as f64).collect()
+}
+
+/// The mean of `passes` passes of the path tracer.
+fn path_image(scene: &Scene, seed: u32, passes: u32, max_depth: u32) -> Vec<[f64; 3]> {
+    let settings = RenderSettings {
+        integrator: Integrator::Path,
+        seed,
+        max_depth,
+        ..RenderSettings::default()
+    };
+    let mut r = Renderer::new(scene, settings).expect("settings");
+    for _ in 0..passes {
+        r.render_pass().expect("pass");
+    }
+    r.film().image().iter().map(|p| p.map(f64::from)).collect()
+}
+
+/// The mean of `passes` passes of vertex connection and merging with the
+/// given techniques (merging at a fixed radius `radius`).
+fn vcm_image(
+    scene: &Scene,
+    seed: u32,
+    passes: u32,
+    max_depth: u32,
+    merge: bool,
+    radius: f32,
+) -> Vec<[f64; 3]> {
+    let settings = VcmSettings {
+        seed,
+        max_depth,
+        radius,
+        light_paths: scene.camera.pixels(),
+        merge,
+    };
+    let mut sum = vec![[0.0f64; 3]; scene.camera.pixels()];
+    for k in 1..=passes {
+        let out = vcm_pass(scene, k, &settings);
+        for (s, v) in sum.iter_mut().zip(&out.values) {
+            for c in 0..3 {
+                s[c] += f64::from(v[c]);
+            }
+        }
+    }
+    sum.iter().map(|s| s.map(|v| v / f64::from(passes))).collect()
+}
+
+/// Asserts that two pairs of independent renders agree per tile of a
+/// 4 × 4 grid within three standard errors of their difference plus
+/// `slack` of the tile.
+fn agree(name: &str, what: &str, a: [&[f64]; 2], b: [&[f64]; 2], slack: f64) {
+    for tile in 0..a[0].len() {
+        let (a0, a1, b0, b1) = (a[0][tile], a[1][tile], b[0][tile], b[1][tile]);
+        let (ma, mb) = (0.5 * (a0 + a1), 0.5 * (b0 + b1));
+        let sigma = (0.25 * (a0 - a1).powi(2) + 0.25 * (b0 - b1).powi(2)).sqrt();
+        let tolerance = 3.0 * sigma + slack * mb + 1e-4;
+        eprintln!(
+            "{name}, tile {tile}: {what} {ma:.4} ({a0:.4}, {a1:.4}), path {mb:.4} ({b0:.4}, {b1:.4}), off {:+.2}%, \
+             tolerance {:.2}%",
+            (ma / mb - 1.0) * 100.0,
+            tolerance / mb * 100.0
+        );
+        assert!(
+            (ma - mb).abs() <= tolerance,
+            "{name}, tile {tile}: {what} {ma}, path tracer {mb} ± {tolerance}"
+        );
+    }
+}
+
+/// Whether the path tracer is a reference here: not with spot lights,
+/// whose caustics (through glass, off rough metal) it finds only by
+/// fireflies if at all (tests/caustic.rs checks those against a light
+/// tracer).
+fn path_traceable(scene: &Scene) -> bool {
+    scene.delta_lights.is_empty()
+}
+
+fn render(scene: &Scene, settings: RenderSettings, passes: u32) -> Vec<[f64; 3]> {
+    let mut r = Renderer::new(scene, settings).expect("settings");
+    for _ in 0..passes {
+        r.render_pass().expect("pass");
+    }
+    r.film().image().iter().map(|p| p.map(f64::from)).collect()
+}
+
+/// The render's settings with one light path per pixel of `scene` (the
+/// command line's default).
+fn vcm_settings(scene: &Scene, seed: u32) -> RenderSettings {
+    RenderSettings {
+        integrator: Integrator::Vcm,
+        seed,
+        photons: scene.camera.pixels(),
+        ..RenderSettings::default()
+    }
+}
+
+/// Without merging the estimator is bidirectional path tracing: unbiased,
+/// so it agrees with the path tracer on every built-in scene whose light
+/// the path tracer finds (the camera paths' light samples, hits and
+/// connections, and light tracing into the camera, weighed by the
+/// recursive MIS weights; the module's unit test checks the weights on the
+/// scenes with spot lights too). With merging (through the render's own
+/// pass loop and radius schedule, from a radius of a hundredth of the
+/// scene) it agrees within noise and the merging's bias.
+#[test]
+fn vcm_and_its_connections_alone_agree_with_the_path_tracer_on_every_built_in_scene() {
+    let mut tested = 0;
+    for (name, scene) in built_in_scenes() {
+        if !path_traceable(&scene) {
+            continue;
+        }
+        let scene = small(scene, 32, 24);
+        let w = 32;
+        let path: Vec<Vec<f64>> = [1, 2]
+            .map(|seed| tile_means(&path_image(&scene, seed, 2048, 16), w, 4))
+            .into();
+        let bdpt: Vec<Vec<f64>> = [1, 2]
+            .map(|seed| tile_means(&vcm_image(&scene, seed, 512, 16, false, 0.01), w, 4))
+            .into();
+        agree(&name, "bdpt", [&bdpt[0], &bdpt[1]], [&path[0], &path[1]], 0.02);
+        let settings = |seed| RenderSettings {
+            radius: Some(0.01 * scene.diagonal()),
+            ..vcm_settings(&scene, seed)
+        };
+        let vcm: Vec<Vec<f64>> = [1, 2]
+            .map(|seed| tile_means(&render(&scene, settings(seed), 512), w, 4))
+            .into();
+        agree(&name, "vcm", [&vcm[0], &vcm[1]], [&path[0], &path[1]], 0.025);
+        tested += 1;
+    }
+    assert!(tested >= 5, "{tested} scenes");
+}
+
+/// The image is the same bytes at any thread count, and a render resumed
+/// from its film equals the uninterrupted one.
+#[test]
+fn vcm_is_deterministic_across_threads_and_resumes_exactly() {
+    let scene = small(Scene::builtin("cornell-glass").expect("scene"), 40, 30);
+    let run = |threads: usize, passes: u32| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool")
+            .install(|| {
+                let mut r = Renderer::new(&scene, vcm_settings(&scene, 7)).expect("settings");
+                for _ in 0..passes {
+                    r.render_pass().expect("pass");
+                }
+                r.film().clone()
+            })
+    };
+    let one = run(1, 4);
+    let two = run(2, 4);
+    assert_eq!(one.image(), two.image(), "1 and 2 threads differ");
+    let mut resumed = Renderer::new(&scene, vcm_settings(&scene, 7)).expect("settings");
+    resumed.set_film(run(2, 2)).expect("film");
+    for _ in 0..2 {
+        resumed.render_pass().expect("pass");
+    }
+    assert_eq!(resumed.film().image(), one.image(), "resumed differs");
+    assert_ne!(run(1, 3).image(), one.image());
+}
