@@ -173,9 +173,9 @@ class Renderer:
         """A renderer of ``scene`` with an empty film.
 
         The settings are ``simppm render``'s flags, with their defaults:
-        ``integrator`` ("ppm", "path" or "hybrid"), ``photons`` per pass (None:
-        200 000, or one per pixel for "hybrid"), ``radius`` (r0 in
-        scene units; None: from the scene), ``alpha`` (radius schedule), ``seed``,
+        ``integrator`` ("ppm", "path", "hybrid" or "vcm"), ``photons`` (light
+        paths) per pass (None: 200 000, or one per pixel for "hybrid" and
+        "vcm"), ``radius`` (r0 in scene units; None: from the scene), ``alpha`` (radius schedule), ``seed``,
         ``max_depth`` (at most 1024), ``direct`` ("nee" or "photons"),
         ``light_samples``, ``boundary_correction``, ``glossy_gather`` (a roughness
         from 0 to 1, or None/"off"), ``threads``, ``backend`` ("auto", "cpu",

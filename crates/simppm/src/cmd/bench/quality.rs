@@ -24,6 +24,10 @@ pub struct Config {
     pub settings: RenderSettings,
     /// Multiplies the default initial radius (when no radius is given).
     pub radius_scale: f32,
+    /// Photon (light) paths per pass as given; `None`: the integrator's
+    /// default for the scene, as the command line's
+    /// ([`simppm::render::default_photons`]).
+    pub photons: Option<usize>,
 }
 
 impl Config {
@@ -49,6 +53,7 @@ impl Config {
                 ..RenderSettings::default()
             },
             radius_scale: 1.0,
+            photons: None,
         };
         for kv in rest.split(',').filter(|s| !s.is_empty()) {
             let (k, v) = kv
@@ -84,9 +89,10 @@ impl Config {
                         .map_err(|_| bad(format!("lights={v:?} is not a count")))?
                 }
                 "photons" => {
-                    c.settings.photons = v
-                        .parse()
-                        .map_err(|_| bad(format!("photons={v:?} is not a count")))?
+                    c.photons = Some(
+                        v.parse()
+                            .map_err(|_| bad(format!("photons={v:?} is not a count")))?,
+                    )
                 }
                 "direct" => {
                     c.settings.direct = match v {
@@ -216,8 +222,15 @@ pub fn curve(
     mut progress: impl FnMut(&Point),
 ) -> Result<Vec<Point>> {
     let mut settings = config.settings.clone();
+    settings.photons = config
+        .photons
+        .unwrap_or_else(|| simppm::render::default_photons(settings.integrator, scene));
     if settings.radius.is_none() && config.radius_scale != 1.0 {
-        let r0 = simppm::integrators::ppm::default_radius(scene, settings.photons);
+        let r0 = if settings.integrator == simppm::Integrator::Vcm {
+            simppm::integrators::vcm::default_radius(scene)
+        } else {
+            simppm::integrators::ppm::default_radius(scene, settings.photons)
+        };
         settings.radius = Some(r0 * config.radius_scale);
     }
     let mut r = Renderer::new(scene, settings)?;
