@@ -5,6 +5,7 @@
 //! uninterrupted one.
 
 use glam::Vec3;
+use simppm::integrators::vcm::mis::Mask;
 use simppm::integrators::vcm::{vcm_pass, VcmSettings};
 use simppm::scene::camera::Camera;
 use simppm::{Integrator, RenderSettings, Renderer, Scene};
@@ -64,24 +65,16 @@ fn path_image(scene: &Scene, seed: u32, passes: u32, max_depth: u32) -> Vec<[f64
 
 /// The mean of `passes` passes of vertex connection and merging with the
 /// given techniques (merging at a fixed radius `radius`).
-fn vcm_image(
-    scene: &Scene,
-    seed: u32,
-    passes: u32,
-    max_depth: u32,
-    merge: bool,
-    radius: f32,
-) -> Vec<[f64; 3]> {
+fn vcm_image(scene: &Scene, seed: u32, passes: u32, masks: &[Mask], radius: f32) -> Vec<[f64; 3]> {
     let settings = VcmSettings {
         seed,
-        max_depth,
+        max_depth: 16,
         radius,
         light_paths: scene.camera.pixels(),
-        merge,
     };
     let mut sum = vec![[0.0f64; 3]; scene.camera.pixels()];
     for k in 1..=passes {
-        let out = vcm_pass(scene, k, &settings);
+        let out = vcm_pass(scene, k, &settings, masks);
         for (s, v) in sum.iter_mut().zip(&out.values) {
             for c in 0..3 {
                 s[c] += f64::from(v[c]);
@@ -147,7 +140,9 @@ fn vcm_settings(scene: &Scene, seed: u32) -> RenderSettings {
 /// recursive MIS weights; the module's unit test checks the weights on the
 /// scenes with spot lights too). With merging (through the render's own
 /// pass loop and radius schedule, from a radius of a hundredth of the
-/// scene) it agrees within noise and the merging's bias.
+/// scene) it agrees within noise and the merging's bias; and so it does
+/// with a mask of techniques per pixel (the four there are, side by side),
+/// since each full path's weights are taken over its own pixel's.
 #[test]
 fn vcm_and_its_connections_alone_agree_with_the_path_tracer_on_every_built_in_scene() {
     let mut tested = 0;
@@ -157,13 +152,42 @@ fn vcm_and_its_connections_alone_agree_with_the_path_tracer_on_every_built_in_sc
         }
         let scene = small(scene, 32, 24);
         let w = 32;
+        let bdpt_masks = vec![
+            Mask {
+                connect: true,
+                merge: false,
+            };
+            scene.camera.pixels()
+        ];
         let path: Vec<Vec<f64>> = [1, 2]
             .map(|seed| tile_means(&path_image(&scene, seed, 2048, 16), w, 4))
             .into();
         let bdpt: Vec<Vec<f64>> = [1, 2]
-            .map(|seed| tile_means(&vcm_image(&scene, seed, 512, 16, false, 0.01), w, 4))
+            .map(|seed| tile_means(&vcm_image(&scene, seed, 512, &bdpt_masks, 0.01), w, 4))
             .into();
         agree(&name, "bdpt", [&bdpt[0], &bdpt[1]], [&path[0], &path[1]], 0.02);
+        // Every pixel with its own techniques: the four masks in 2 × 2
+        // blocks, so that each tile holds all four.
+        let mixed: Vec<Mask> = (0..scene.camera.pixels())
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                Mask {
+                    connect: (x / 2) % 2 == 0,
+                    merge: (y / 2) % 2 == 0,
+                }
+            })
+            .collect();
+        let radius = 0.01 * scene.diagonal();
+        let masked: Vec<Vec<f64>> = [1, 2]
+            .map(|seed| tile_means(&vcm_image(&scene, seed, 1024, &mixed, radius), w, 4))
+            .into();
+        agree(
+            &name,
+            "per-pixel masks",
+            [&masked[0], &masked[1]],
+            [&path[0], &path[1]],
+            0.025,
+        );
         let settings = |seed| RenderSettings {
             radius: Some(0.01 * scene.diagonal()),
             ..vcm_settings(&scene, seed)

@@ -375,7 +375,10 @@ def test_compare_errors(tmp_path):
 
 INTERRUPTED = textwrap.dedent(
     """
-    import sys, time, simppm
+    import signal, sys, time, simppm
+    # Python leaves SIGINT ignored where its parent ignored it (a job started
+    # in the background by a non-interactive shell): Ctrl-C raises here.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     r = simppm.Renderer(simppm.Scene.builtin(), photons=200_000, threads=2, backend="cpu")
     def started(k, img):
         if k == 2:
@@ -400,6 +403,10 @@ def test_ctrl_c_ends_a_long_render_with_the_image_so_far(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
+    # A child that never ends (a lost signal) fails the test instead of
+    # hanging it.
+    watchdog = threading.Timer(120, child.kill)
+    watchdog.start()
     try:
         assert child.stdout.readline().strip() == "RENDERING", child.stderr.read()
         sent = time.monotonic()
@@ -410,6 +417,7 @@ def test_ctrl_c_ends_a_long_render_with_the_image_so_far(tmp_path):
         assert child.wait(timeout=10) == 0, child.stderr.read()
         ended = time.monotonic() - sent
     finally:
+        watchdog.cancel()
         child.kill()
     assert raised < 1.0, f"KeyboardInterrupt {raised:.2f} s after SIGINT"
     assert ended < 1.0, f"the process ended {ended:.2f} s after SIGINT"

@@ -8,6 +8,7 @@ use crate::integrators::ppm::{
     camera_pass, default_radius, photon_pass, photon_pass_into, radius_squared, CameraSettings, DirectLight,
     GlossyQuery, PhotonBuffers, PhotonSettings,
 };
+use crate::integrators::vcm::mis::Mask;
 use crate::integrators::vcm::{vcm_pass, VcmSettings};
 use crate::scene::Scene;
 use crate::search::{BackendChoice, SearchEngine, SearchForm};
@@ -410,9 +411,9 @@ impl<'a> Renderer<'a> {
                     max_depth: s.max_depth,
                     radius: self.radius(k),
                     light_paths: s.photons,
-                    merge: true,
                 };
-                let out = vcm_pass(self.scene, k, &settings);
+                let masks = vec![Mask::ALL; self.scene.camera.pixels()];
+                let out = vcm_pass(self.scene, k, &settings, &masks);
                 report.camera = out.camera_time;
                 report.photon_tracing = out.light_time;
                 report.search = out.merge_time;

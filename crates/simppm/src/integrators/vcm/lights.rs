@@ -7,7 +7,7 @@
 //! sampled by its map alone (not about the receiving normal, so that a
 //! light path's densities do not depend on where it lands).
 
-use super::mis::{Factors, Partial};
+use super::mis::{Factors, LightPartial};
 use super::positive;
 use crate::geometry::SurfaceHit;
 use crate::integrators::vertex::PathRay;
@@ -24,7 +24,7 @@ pub struct Start {
     /// start and direction (one path's, not divided by the path count).
     pub ray: PathRay,
     /// The partial weights at the light.
-    pub partial: Partial,
+    pub partial: LightPartial,
     /// Whether the first segment comes from infinitely far (the
     /// environment, a directional light): no distance in its densities.
     pub infinite: bool,
@@ -99,7 +99,7 @@ pub fn emit(scene: &Scene, s: &mut PathSampler, f: &Factors) -> Option<Start> {
     }
     Some(Start {
         ray: PathRay { origin, dir, weight },
-        partial: Partial::light(direct, emission, cos, f),
+        partial: LightPartial::start(direct, emission, cos, f),
         infinite,
     })
 }

@@ -34,6 +34,48 @@ pub fn mis(x: f32) -> f32 {
     x * x
 }
 
+/// Which techniques a pixel's full paths use besides the camera path's
+/// hits and light samples (always on): the connections of its camera
+/// vertices with light vertices and the light vertices reaching it from
+/// the camera's side (light tracing), and merging. Every weight of a full
+/// path is taken over the techniques of its pixel's mask, so a mask per
+/// pixel keeps the estimate unbiased (but for merging's own bias): with
+/// neither, the pixel is path-traced (light samples and BSDF samples
+/// weighed against each other).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Mask {
+    /// Connections and light tracing.
+    pub connect: bool,
+    /// Merging.
+    pub merge: bool,
+}
+
+impl Mask {
+    /// Every technique.
+    pub const ALL: Mask = Mask {
+        connect: true,
+        merge: true,
+    };
+
+    #[inline(always)]
+    fn c(self) -> f32 {
+        if self.connect {
+            1.0
+        } else {
+            0.0
+        }
+    }
+
+    #[inline(always)]
+    fn m(self) -> f32 {
+        if self.merge {
+            1.0
+        } else {
+            0.0
+        }
+    }
+}
+
 /// The constants of one pass's weights: the merging radius against the
 /// number of light paths.
 #[derive(Clone, Copy, Debug)]
@@ -48,23 +90,24 @@ pub struct Factors {
 
 impl Factors {
     /// The factors for merging radius `radius` and `light_paths` light
-    /// paths, with merging or without (its density zero: bidirectional
-    /// path tracing).
-    pub fn new(radius: f32, light_paths: usize, merge: bool) -> Self {
+    /// paths.
+    pub fn new(radius: f32, light_paths: usize) -> Self {
         let eta = std::f32::consts::PI * radius * radius * light_paths as f32;
         Self {
-            vm: if merge { mis(eta) } else { 0.0 },
+            vm: mis(eta),
             vc: mis(1.0 / eta),
             light_paths: light_paths as f32,
         }
     }
 }
 
-/// The running partial sums of a subpath at its last vertex (see the
-/// module documentation).
+/// A camera subpath's running partial sums at its last vertex, over the
+/// techniques of its pixel's [`Mask`] (see the module documentation).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Partial {
-    /// The other side's light sample or connection ending here.
+    /// The other side's light sample or connection ending here (light
+    /// tracing at the first vertex); for a light subpath's
+    /// [`LightPartial::eval`], that technique's term where the mask has it.
     pub dvcm: f32,
     /// Connections and hits further back.
     pub dvc: f32,
@@ -83,32 +126,12 @@ impl Partial {
         }
     }
 
-    /// A light path's start: `direct` the density (with the light's choice)
-    /// with which a light sample picks its start, `emission` that of
-    /// emitting it (start and direction, choice included), `cos` the
-    /// cosine there for a light with area (its density converts to the
-    /// first hit) and 1 for the environment, `None` for a light that no
-    /// camera path can find (without area or extent in direction).
-    pub fn light(direct: f32, emission: f32, cos: Option<f32>, f: &Factors) -> Self {
-        let dvc = cos.map_or(0.0, |c| mis(c / emission));
-        Self {
-            dvcm: mis(direct / emission),
-            dvc,
-            dvm: dvc * f.vc,
-        }
-    }
-
-    /// Arrival at a vertex `distance2` (squared) from the last one (`None`
-    /// for a first segment from the environment or a directional light,
-    /// whose densities need no distance) where the path meets the surface
-    /// at cosine `cos` to its shading normal.
+    /// Arrival at a vertex `distance2` (squared) from the last one where
+    /// the path meets the surface at cosine `cos` to its shading normal.
     #[inline]
-    pub fn arrive(&mut self, distance2: Option<f32>, cos: f32) {
-        if let Some(d2) = distance2 {
-            self.dvcm *= mis(d2);
-        }
+    pub fn arrive(&mut self, distance2: f32, cos: f32) {
         let c = mis(cos);
-        self.dvcm /= c;
+        self.dvcm *= mis(distance2) / c;
         self.dvc /= c;
         self.dvm /= c;
     }
@@ -116,11 +139,11 @@ impl Partial {
     /// A non-specular bounce: the new direction at cosine `cos` drawn with
     /// density `forward`, the way back with density `reverse`.
     #[inline]
-    pub fn scatter(&mut self, cos: f32, forward: f32, reverse: f32, f: &Factors) {
+    pub fn scatter(&mut self, cos: f32, forward: f32, reverse: f32, f: &Factors, mask: Mask) {
         let g = mis(cos / forward);
         let r = mis(reverse);
-        let (dvcm, dvc, dvm) = (self.dvcm, self.dvc, self.dvm);
-        self.dvc = g * (dvc * r + dvcm + f.vm);
+        let (dvcm, dvc, dvm) = (mask.c() * self.dvcm, self.dvc, self.dvm);
+        self.dvc = g * (dvc * r + dvcm + mask.m() * f.vm);
         self.dvm = g * (dvm * r + dvcm * f.vc + 1.0);
         self.dvcm = mis(1.0 / forward);
     }
@@ -133,6 +156,99 @@ impl Partial {
         self.dvcm = 0.0;
         self.dvc *= c;
         self.dvm *= c;
+    }
+}
+
+/// A light subpath's running partial sums, by the kind of technique each
+/// term stands for, since the mask that decides which count is the pixel's
+/// whose camera path meets the light path (not known while it is traced):
+/// `[0]` the camera path's hit and the light sample, `[1]` connections and
+/// light tracing, `[2]` merges.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LightPartial {
+    dvcm: f32,
+    /// Whether `dvcm` is a light sample's term (at the first vertex).
+    sample: bool,
+    dvc: [f32; 3],
+    dvm: [f32; 3],
+}
+
+impl LightPartial {
+    /// A light path's start: `direct` the density (with the light's
+    /// choice) with which a light sample picks its start, `emission` that
+    /// of emitting it (start and direction, choice included), `cos` the
+    /// cosine there for a light with area (its density converts to the
+    /// first hit) and 1 for the environment, `None` for a light that no
+    /// camera path can find (without area or extent in direction).
+    pub fn start(direct: f32, emission: f32, cos: Option<f32>, f: &Factors) -> Self {
+        let dvc = cos.map_or(0.0, |c| mis(c / emission));
+        Self {
+            dvcm: mis(direct / emission),
+            sample: true,
+            dvc: [dvc, 0.0, 0.0],
+            dvm: [dvc * f.vc, 0.0, 0.0],
+        }
+    }
+
+    /// Arrival at a vertex `distance2` (squared) from the last one (`None`
+    /// for a first segment from the environment or a directional light,
+    /// whose densities need no distance) at cosine `cos`.
+    #[inline]
+    pub fn arrive(&mut self, distance2: Option<f32>, cos: f32) {
+        if let Some(d2) = distance2 {
+            self.dvcm *= mis(d2);
+        }
+        let c = mis(cos);
+        self.dvcm /= c;
+        for k in 0..3 {
+            self.dvc[k] /= c;
+            self.dvm[k] /= c;
+        }
+    }
+
+    /// A non-specular bounce ([`Partial::scatter`]).
+    #[inline]
+    pub fn scatter(&mut self, cos: f32, forward: f32, reverse: f32, f: &Factors) {
+        let g = mis(cos / forward);
+        let r = mis(reverse);
+        let k = usize::from(!self.sample);
+        let mut src = [0.0f32; 3];
+        src[k] = self.dvcm;
+        src[2] = f.vm;
+        for j in 0..3 {
+            self.dvc[j] = g * (self.dvc[j] * r + src[j]);
+        }
+        let mut src = [0.0f32; 3];
+        src[k] = self.dvcm * f.vc;
+        src[2] = 1.0;
+        for j in 0..3 {
+            self.dvm[j] = g * (self.dvm[j] * r + src[j]);
+        }
+        self.dvcm = mis(1.0 / forward);
+        self.sample = false;
+    }
+
+    /// A mirror or smooth glass ([`Partial::specular`]).
+    #[inline]
+    pub fn specular(&mut self, cos: f32) {
+        let c = mis(cos);
+        self.dvcm = 0.0;
+        self.sample = false;
+        for k in 0..3 {
+            self.dvc[k] *= c;
+            self.dvm[k] *= c;
+        }
+    }
+
+    /// The partial sums over the techniques of `mask`.
+    #[inline]
+    pub fn eval(&self, mask: Mask) -> Partial {
+        let (c, m) = (mask.c(), mask.m());
+        Partial {
+            dvcm: if self.sample { self.dvcm } else { c * self.dvcm },
+            dvc: self.dvc[0] + c * self.dvc[1] + m * self.dvc[2],
+            dvm: self.dvm[0] + c * self.dvm[1] + self.dvm[2],
+        }
     }
 }
 
@@ -158,21 +274,24 @@ pub fn light_sample_weight(
     direct: f32,
     emission_ratio: f32,
     f: &Factors,
+    mask: Mask,
 ) -> f32 {
     let w_light = if direct.is_finite() {
         mis(bsdf / direct)
     } else {
         0.0
     };
-    let w_camera = mis(emission_ratio) * (f.vm + cam.dvcm + cam.dvc * mis(reverse));
+    let w_camera = mis(emission_ratio) * (mask.m() * f.vm + mask.c() * cam.dvcm + cam.dvc * mis(reverse));
     1.0 / (w_light + 1.0 + w_camera)
 }
 
-/// The weight of a connection between a camera vertex and a light vertex:
+/// The weight of a connection between a camera vertex and a light vertex
+/// (`light` its [`LightPartial::eval`] for the pixel's mask):
 /// `cam_to_light` the camera vertex's BSDF density of reaching the light
 /// vertex (area measure there), `light_to_cam` the converse, `cam_reverse`
 /// and `light_reverse` each vertex's BSDF density back along its own
 /// subpath given the connection.
+#[allow(clippy::too_many_arguments)]
 #[inline]
 pub fn connection_weight(
     cam: &Partial,
@@ -182,28 +301,38 @@ pub fn connection_weight(
     cam_reverse: f32,
     light_reverse: f32,
     f: &Factors,
+    mask: Mask,
 ) -> f32 {
-    let w_light = mis(cam_to_light) * (f.vm + light.dvcm + light.dvc * mis(light_reverse));
-    let w_camera = mis(light_to_cam) * (f.vm + cam.dvcm + cam.dvc * mis(cam_reverse));
+    let vm = mask.m() * f.vm;
+    let w_light = mis(cam_to_light) * (vm + light.dvcm + light.dvc * mis(light_reverse));
+    let w_camera = mis(light_to_cam) * (vm + mask.c() * cam.dvcm + cam.dvc * mis(cam_reverse));
     1.0 / (w_light + 1.0 + w_camera)
 }
 
-/// The weight of a light vertex reaching the camera: `camera` the density
-/// of a camera path reaching the vertex (area measure), `reverse` the
-/// vertex's BSDF density back along the light path given the camera's
-/// direction.
+/// The weight of a light vertex reaching the camera (`light` its
+/// [`LightPartial::eval`] for the pixel's mask): `camera` the density of a
+/// camera path reaching the vertex (area measure), `reverse` the vertex's
+/// BSDF density back along the light path given the camera's direction.
 #[inline]
-pub fn camera_weight(light: &Partial, camera: f32, reverse: f32, f: &Factors) -> f32 {
-    let w_light = mis(camera / f.light_paths) * (f.vm + light.dvcm + light.dvc * mis(reverse));
+pub fn camera_weight(light: &Partial, camera: f32, reverse: f32, f: &Factors, mask: Mask) -> f32 {
+    let w_light = mis(camera / f.light_paths) * (mask.m() * f.vm + light.dvcm + light.dvc * mis(reverse));
     1.0 / (w_light + 1.0)
 }
 
-/// The weight of merging a light vertex at a camera vertex:
+/// The weight of merging a light vertex (`light` its
+/// [`LightPartial::eval`] for the pixel's mask) at a camera vertex:
 /// `cam_forward` the camera vertex's BSDF density of the light vertex's
 /// direction, `cam_reverse` the converse.
 #[inline]
-pub fn merge_weight(cam: &Partial, light: &Partial, cam_forward: f32, cam_reverse: f32, f: &Factors) -> f32 {
+pub fn merge_weight(
+    cam: &Partial,
+    light: &Partial,
+    cam_forward: f32,
+    cam_reverse: f32,
+    f: &Factors,
+    mask: Mask,
+) -> f32 {
     let w_light = light.dvcm * f.vc + light.dvm * mis(cam_forward);
-    let w_camera = cam.dvcm * f.vc + cam.dvm * mis(cam_reverse);
+    let w_camera = mask.c() * cam.dvcm * f.vc + cam.dvm * mis(cam_reverse);
     1.0 / (w_light + 1.0 + w_camera)
 }

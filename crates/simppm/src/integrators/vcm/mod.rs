@@ -39,7 +39,8 @@ use bsdf::{specular_bounce, VertexBsdf};
 use glam::Vec3;
 use lights::{area_hit, emit, environment_hit, sample_direct};
 use mis::{
-    camera_weight, connection_weight, hit_weight, light_sample_weight, merge_weight, Factors, Partial,
+    camera_weight, connection_weight, hit_weight, light_sample_weight, merge_weight, Factors, LightPartial,
+    Mask, Partial,
 };
 use rayon::prelude::*;
 use simppm_search::{Photon, Query, SearchParams, SearchStats, NORMAL_COS2_MIN};
@@ -85,8 +86,6 @@ pub struct VcmSettings {
     pub radius: f32,
     /// Light paths per pass, `N_L`.
     pub light_paths: usize,
-    /// Merging (without it: bidirectional path tracing).
-    pub merge: bool,
 }
 
 /// A light path's vertex on a non-specular surface.
@@ -99,7 +98,7 @@ pub struct LightVertex {
     /// The path's weight arriving here (one path's flux over its density).
     pub weight: Vec3,
     /// The partial MIS weights arriving here.
-    pub partial: Partial,
+    pub partial: LightPartial,
     /// Scattering events between the light and here.
     pub depth: u32,
 }
@@ -149,12 +148,33 @@ impl LightPaths {
     }
 }
 
-/// Renders pass `pass`.
-pub fn vcm_pass(scene: &Scene, pass: u32, settings: &VcmSettings) -> VcmPass {
-    let f = Factors::new(settings.radius, settings.light_paths, settings.merge);
-    let ctx = Context { scene, settings, f };
+/// Renders pass `pass`, each pixel with the techniques of its mask in
+/// `masks` (one per pixel; with neither connections nor merging anywhere,
+/// no light path is traced).
+///
+/// # Panics
+/// Where `masks` is not one per pixel.
+pub fn vcm_pass(scene: &Scene, pass: u32, settings: &VcmSettings, masks: &[Mask]) -> VcmPass {
+    assert_eq!(masks.len(), scene.camera.pixels(), "one mask per pixel");
+    let f = Factors::new(settings.radius, settings.light_paths);
+    let ctx = Context {
+        scene,
+        settings,
+        f,
+        masks,
+    };
     let t = Instant::now();
-    let (paths, splats) = ctx.light_paths(pass);
+    let (paths, splats) = if masks.iter().any(|m| m.connect || m.merge) {
+        ctx.light_paths(pass)
+    } else {
+        (
+            LightPaths {
+                vertices: Vec::new(),
+                ends: vec![0; settings.light_paths],
+            },
+            Vec::new(),
+        )
+    };
     let light_time = t.elapsed();
 
     let t = Instant::now();
@@ -188,7 +208,7 @@ pub fn vcm_pass(scene: &Scene, pass: u32, settings: &VcmSettings) -> VcmPass {
     let camera_time = t.elapsed();
 
     let t = Instant::now();
-    let search_stats = if settings.merge {
+    let search_stats = if !cams.is_empty() {
         ctx.merge(&cams, &paths.vertices, &mut values)
     } else {
         SearchStats::default()
@@ -220,6 +240,7 @@ struct Context<'a> {
     scene: &'a Scene,
     settings: &'a VcmSettings,
     f: Factors,
+    masks: &'a [Mask],
 }
 
 impl Context<'_> {
@@ -320,6 +341,15 @@ impl Context<'_> {
         let cam = &self.scene.camera;
         let y = v.bsdf.hit.position;
         let (px, py, cos_cam) = cam.project(y)?;
+        let (x, y_px) = (
+            (px as usize).min(cam.width as usize - 1),
+            (py as usize).min(cam.height as usize - 1),
+        );
+        let pixel = y_px * cam.width as usize + x;
+        let mask = self.masks[pixel];
+        if !mask.connect {
+            return None;
+        }
         let to = cam.eye - y;
         let d2 = to.length_squared();
         let w = to / d2.sqrt();
@@ -330,16 +360,10 @@ impl Context<'_> {
         let dp = cam.image_plane_distance();
         // A camera path's density of reaching y, per unit pixel area.
         let camera_pdf = dp * dp / (cos_cam * cos_cam * cos_cam) * v.bsdf.cos(w) / d2;
-        let mw = camera_weight(&v.partial, camera_pdf, e.pdf_l, &self.f);
+        let mw = camera_weight(&v.partial.eval(mask), camera_pdf, e.pdf_l, &self.f, mask);
         let value =
             v.weight * e.f * (v.bsdf.light_correction(v.wl, w) * camera_pdf / self.f.light_paths * mw);
-        let (x, y) = (
-            (px as usize).min(cam.width as usize - 1),
-            (py as usize).min(cam.height as usize - 1),
-        );
-        value
-            .is_finite()
-            .then(|| ((y * cam.width as usize + x) as u32, value.to_array()))
+        value.is_finite().then(|| (pixel as u32, value.to_array()))
     }
 
     /// Pixel `(x, y)`'s camera path: the radiance it finds, its merging
@@ -358,6 +382,7 @@ impl Context<'_> {
         let dir = camera_ray(scene, x, y, s);
         let cos = dir.dot(cam.forward());
         let dp = cam.image_plane_distance();
+        let mask = self.masks[pixel];
         let mut partial = Partial::camera(dp * dp / (cos * cos * cos), f);
         let mut ray = PathRay {
             origin: cam.eye,
@@ -388,7 +413,7 @@ impl Context<'_> {
             let m = &scene.materials[hit.material as usize];
             let we = -ray.dir;
             let d2 = (hit.position - ray.origin).length_squared();
-            partial.arrive(Some(d2), we.dot(hit.shading_normal).abs());
+            partial.arrive(d2, we.dot(hit.shading_normal).abs());
             if hit.front && m.is_emissive() {
                 let w = match (depth, area_hit(scene, &hit, ray.dir)) {
                     (0, _) | (_, None) => 1.0,
@@ -413,13 +438,15 @@ impl Context<'_> {
             let Some(bsdf) = VertexBsdf::new(scene, &hit, m, we) else {
                 break;
             };
-            l += ray.weight * self.light_sample(&bsdf, we, &partial, s);
-            for v in light {
-                if depth + v.depth + 2 <= st.max_depth {
-                    l += ray.weight * self.connect(&bsdf, we, &partial, v);
+            l += ray.weight * self.light_sample(&bsdf, we, &partial, mask, s);
+            if mask.connect {
+                for v in light {
+                    if depth + v.depth + 2 <= st.max_depth {
+                        l += ray.weight * self.connect(&bsdf, we, &partial, v, mask);
+                    }
                 }
             }
-            if st.merge {
+            if mask.merge {
                 merges.push(CameraVertex {
                     bsdf,
                     we,
@@ -441,7 +468,7 @@ impl Context<'_> {
             let Some(x) = bsdf.sample_camera(we, s) else {
                 break;
             };
-            partial.scatter(x.cos, x.forward, x.reverse, f);
+            partial.scatter(x.cos, x.forward, x.reverse, f, mask);
             ray = PathRay {
                 origin: hit.position,
                 dir: x.dir,
@@ -455,7 +482,14 @@ impl Context<'_> {
     }
 
     /// A light sample at the camera vertex `bsdf` (seen from `we`).
-    fn light_sample(&self, bsdf: &VertexBsdf, we: Vec3, partial: &Partial, s: &mut PathSampler) -> Vec3 {
+    fn light_sample(
+        &self,
+        bsdf: &VertexBsdf,
+        we: Vec3,
+        partial: &Partial,
+        mask: Mask,
+        s: &mut PathSampler,
+    ) -> Vec3 {
         let x = bsdf.hit.position;
         let Some(d) = sample_direct(self.scene, x, s) else {
             return Vec3::ZERO;
@@ -467,12 +501,20 @@ impl Context<'_> {
             return Vec3::ZERO;
         }
         let cos = bsdf.cos(d.w);
-        let w = light_sample_weight(partial, e.pdf_l, e.pdf_e, d.pdf, d.emission_ratio * cos, &self.f);
+        let w = light_sample_weight(
+            partial,
+            e.pdf_l,
+            e.pdf_e,
+            d.pdf,
+            d.emission_ratio * cos,
+            &self.f,
+            mask,
+        );
         e.f * d.li * (cos * w)
     }
 
     /// The connection of a camera vertex with light vertex `v`.
-    fn connect(&self, bsdf: &VertexBsdf, we: Vec3, partial: &Partial, v: &LightVertex) -> Vec3 {
+    fn connect(&self, bsdf: &VertexBsdf, we: Vec3, partial: &Partial, v: &LightVertex, mask: Mask) -> Vec3 {
         let x = bsdf.hit.position;
         let to = v.bsdf.hit.position - x;
         let d2 = to.length_squared();
@@ -492,12 +534,13 @@ impl Context<'_> {
         let (cc, cl) = (bsdf.cos(w), v.bsdf.cos(w));
         let mw = connection_weight(
             partial,
-            &v.partial,
+            &v.partial.eval(mask),
             ec.pdf_l * cl / d2,
             el.pdf_e * cc / d2,
             ec.pdf_e,
             el.pdf_l,
             &self.f,
+            mask,
         );
         let g = cc * cl * v.bsdf.light_correction(v.wl, -w) / d2;
         ec.f * el.f * v.weight * (g * mw)
@@ -552,7 +595,8 @@ impl Context<'_> {
             let Some(e) = c.bsdf.eval(c.we, v.wl) else {
                 return [0.0; 3];
             };
-            let mw = merge_weight(&c.partial, &v.partial, e.pdf_l, e.pdf_e, f);
+            let mask = self.masks[c.pixel as usize];
+            let mw = merge_weight(&c.partial, &v.partial.eval(mask), e.pdf_l, e.pdf_e, f, mask);
             (e.f * v.weight * (v.bsdf.deposit(v.wl) * mw)).to_array()
         };
         let (radiance, stats) =

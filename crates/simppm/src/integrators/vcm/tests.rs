@@ -8,12 +8,14 @@
 //! ends with the same [`Partial`] updates the integrator makes, and each
 //! technique's weight is evaluated as the integrator evaluates it: the
 //! camera path finding the light, the light sample, every connection,
-//! light tracing, and a merge at every non-specular vertex.
+//! light tracing, and a merge at every non-specular vertex, for each mask
+//! of techniques a pixel can have.
 
 use super::bsdf::VertexBsdf;
 use super::lights::{area_hit, environment_hit, sample_direct, start_densities};
 use super::mis::{
-    camera_weight, connection_weight, hit_weight, light_sample_weight, merge_weight, Factors, Partial,
+    camera_weight, connection_weight, hit_weight, light_sample_weight, merge_weight, Factors, LightPartial,
+    Mask, Partial,
 };
 use crate::geometry::SurfaceHit;
 use crate::materials::material::Material;
@@ -99,8 +101,9 @@ fn draw<'s>(scene: &'s Scene, s: &mut PathSampler, max: usize) -> Option<(Vec<Ve
     Some((path, end))
 }
 
-/// The sum of the weights of every technique that makes the path.
-fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors) -> Option<f64> {
+/// The sum of the weights of every technique of `mask` that makes the
+/// path.
+fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors, mask: Mask) -> Option<f64> {
     let cam = &scene.camera;
     let k = path.len();
     // Points along the full path from the eye: P[0] the eye, P[1..=k] the
@@ -130,7 +133,7 @@ fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors) -
         let v = &path[j - 1];
         let we = toward(j, j - 1);
         c.arrive(
-            Some((p[j] - p[j - 1]).length_squared()),
+            (p[j] - p[j - 1]).length_squared(),
             we.dot(v.hit.shading_normal).abs(),
         );
         cams.push(c);
@@ -139,7 +142,7 @@ fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors) -
             None => c.specular(l.dot(v.hit.shading_normal).abs()),
             Some(b) => {
                 let e = b.eval(we, l)?;
-                c.scatter(b.cos(l), e.pdf_l, e.pdf_e, f);
+                c.scatter(b.cos(l), e.pdf_l, e.pdf_e, f, mask);
             }
         }
     }
@@ -156,8 +159,8 @@ fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors) -
         1.0
     };
     let (direct, emission, cos, _) = start_densities(scene, end.light, end.pick, leave, cos_light);
-    let mut l = Partial::light(direct, emission, cos, f);
-    let mut lights = vec![Partial::default(); k + 1];
+    let mut l = LightPartial::start(direct, emission, cos, f);
+    let mut lights = vec![LightPartial::default(); k + 1];
     for j in (1..=k).rev() {
         let v = &path[j - 1];
         let wl = light_dir(j);
@@ -186,7 +189,7 @@ fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors) -
             return None;
         }
         at.arrive(
-            Some((hit.position - p[k]).length_squared()),
+            (hit.position - p[k]).length_squared(),
             end.w.dot(hit.shading_normal).abs(),
         );
         let (direct, emission) = area_hit(scene, &hit, end.w)?;
@@ -206,9 +209,10 @@ fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors) -
         end.sample_pdf,
         end.emission_ratio * cos,
         f,
+        mask,
     ));
     // Connections of camera vertex j with light vertex j + 1.
-    for j in 1..k {
+    for j in (1..k).filter(|_| mask.connect) {
         let (Some(bc), Some(bl)) = (path[j - 1].bsdf, path[j].bsdf) else {
             continue;
         };
@@ -219,28 +223,36 @@ fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors) -
         let (cc, cl) = (bc.cos(w), bl.cos(w));
         sum += f64::from(connection_weight(
             &cams[j],
-            &lights[j + 1],
+            &lights[j + 1].eval(mask),
             ec.pdf_l * cl / d2,
             el.pdf_e * cc / d2,
             ec.pdf_e,
             el.pdf_l,
             f,
+            mask,
         ));
     }
     // Light tracing: the light subpath reaches vertex 1 and the eye.
-    if let Some(b) = path[0].bsdf {
+    if let Some(b) = path[0].bsdf.filter(|_| mask.connect) {
         let w = toward(1, 0);
         let e = b.eval(w, light_dir(1))?;
         let d2 = (p[1] - p[0]).length_squared();
         let camera_pdf = dp * dp / (cos0 * cos0 * cos0) * b.cos(w) / d2;
-        sum += f64::from(camera_weight(&lights[1], camera_pdf, e.pdf_l, f));
+        sum += f64::from(camera_weight(&lights[1].eval(mask), camera_pdf, e.pdf_l, f, mask));
     }
     // Merges at every non-specular vertex.
-    if f.vm > 0.0 {
+    if mask.merge {
         for j in 1..=k {
             let Some(b) = path[j - 1].bsdf else { continue };
             let e = b.eval(toward(j, j - 1), light_dir(j))?;
-            sum += f64::from(merge_weight(&cams[j], &lights[j], e.pdf_l, e.pdf_e, f));
+            sum += f64::from(merge_weight(
+                &cams[j],
+                &lights[j].eval(mask),
+                e.pdf_l,
+                e.pdf_e,
+                f,
+                mask,
+            ));
         }
     }
     Some(sum)
@@ -258,20 +270,21 @@ fn the_weights_of_all_techniques_sum_to_one_on_every_built_in_scene() {
     for name in names {
         let scene = Scene::load(&root.join(&name).join(format!("{name}.toml"))).expect("scene");
         let n = scene.camera.pixels();
-        for merge in [true, false] {
-            let f = Factors::new(0.01 * scene.diagonal(), n, merge);
+        let f = Factors::new(0.01 * scene.diagonal(), n);
+        for (connect, merge) in [(true, true), (true, false), (false, true), (false, false)] {
+            let mask = Mask { connect, merge };
             let (mut tested, mut specular, mut kinds) = (0, 0, [0usize; 3]);
             for i in 0..60_000u64 {
                 let mut s = PathSampler::new(i, 0x5eed);
                 let Some((path, end)) = draw(&scene, &mut s, 6) else {
                     continue;
                 };
-                let Some(sum) = weight_sum(&scene, &path, &end, &f) else {
+                let Some(sum) = weight_sum(&scene, &path, &end, &f, mask) else {
                     continue;
                 };
                 assert!(
                     (sum - 1.0).abs() < 1e-4,
-                    "{name}, merge {merge}, path {i} of {} vertices: weights sum to {sum}",
+                    "{name}, {mask:?}, path {i} of {} vertices: weights sum to {sum}",
                     path.len()
                 );
                 tested += 1;
@@ -286,7 +299,7 @@ fn the_weights_of_all_techniques_sum_to_one_on_every_built_in_scene() {
             }
             assert!(tested >= 1000, "{name}: only {tested} full paths tested");
             eprintln!(
-                "{name}, merge {merge}: {tested} paths, {specular} through mirrors or glass, by light kind \
+                "{name}, {mask:?}: {tested} paths, {specular} through mirrors or glass, by light kind \
                  (area, without area, environment) {kinds:?}"
             );
         }
