@@ -30,7 +30,7 @@ pub struct Start {
     pub infinite: bool,
 }
 
-/// The densities a light path's start carries ([`Partial::light`]) for
+/// The densities a light path's start carries ([`LightPartial::start`]) for
 /// light `light` of the scene's light distribution (chosen with
 /// probability `pick`), leaving in direction `dir` at cosine `cos` to an
 /// area light's normal: the light sample's density of the start, the
