@@ -8,34 +8,9 @@
 
 mod common;
 
-use glam::Vec3;
+use common::{built_in_scenes, small};
 use simppm::film::Film;
-use simppm::scene::camera::Camera;
 use simppm::{Integrator, RenderSettings, Renderer, Scene};
-use std::path::PathBuf;
-
-fn built_in_scenes() -> Vec<(String, Scene)> {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes");
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&root)
-        .expect("scenes/")
-        .map(|e| e.expect("entry").path())
-        .collect();
-    dirs.sort();
-    dirs.iter()
-        .map(|d| {
-            let name = d.file_name().expect("name").to_string_lossy().into_owned();
-            let scene = Scene::load(&d.join(format!("{name}.toml"))).expect("scene loads");
-            (name, scene)
-        })
-        .collect()
-}
-
-/// `scene` seen by its own camera at `width` × `height` pixels.
-fn small(mut scene: Scene, width: u32, height: u32) -> Scene {
-    let c = scene.camera.clone();
-    scene.camera = Camera::new(c.eye, c.look_at, Vec3::Y, c.fov_y_deg, width, height);
-    scene
-}
 
 fn settings(integrator: Integrator, seed: u32) -> RenderSettings {
     RenderSettings {

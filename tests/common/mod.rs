@@ -1,5 +1,5 @@
 //! Helpers shared by the integration tests: scenes written to temporary
-//! directories, and image comparisons.
+//! directories, the built-in scenes, and image comparisons.
 
 #![allow(dead_code)]
 
@@ -137,4 +137,29 @@ pub fn rmse(a: &[[f32; 3]], b: &[[f32; 3]]) -> f64 {
         .map(|(x, y)| (0..3).map(|c| f64::from(x[c] - y[c]).powi(2)).sum::<f64>())
         .sum();
     (s / (3 * a.len()) as f64).sqrt()
+}
+
+/// Every built-in scene (`scenes/NAME/NAME.toml`), by name, sorted.
+pub fn built_in_scenes() -> Vec<(String, Scene)> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&root)
+        .expect("scenes/")
+        .map(|e| e.expect("entry").path())
+        .collect();
+    dirs.sort();
+    dirs.iter()
+        .map(|d| {
+            let name = d.file_name().expect("name").to_string_lossy().into_owned();
+            let scene = Scene::load(&d.join(format!("{name}.toml"))).expect("scene loads");
+            (name, scene)
+        })
+        .collect()
+}
+
+/// `scene` seen by its own camera at `width` × `height` pixels.
+pub fn small(mut scene: Scene, width: u32, height: u32) -> Scene {
+    let c = scene.camera.clone();
+    scene.camera =
+        simppm::scene::camera::Camera::new(c.eye, c.look_at, glam::Vec3::Y, c.fov_y_deg, width, height);
+    scene
 }
