@@ -51,7 +51,7 @@ fn vcm_image(scene: &Scene, seed: u32, passes: u32, masks: &[Mask], radius: f32)
     };
     let mut sum = vec![[0.0f64; 3]; scene.camera.pixels()];
     for k in 1..=passes {
-        let out = vcm_pass(scene, k, &settings, masks);
+        let out = vcm_pass(scene, k, &settings, Some(masks));
         for (s, v) in sum.iter_mut().zip(&out.values) {
             for c in 0..3 {
                 s[c] += f64::from(v[c]);
@@ -179,31 +179,109 @@ fn vcm_and_its_connections_alone_agree_with_the_path_tracer_on_every_built_in_sc
 }
 
 /// The image is the same bytes at any thread count, and a render resumed
-/// from its film equals the uninterrupted one.
+/// from its film equals the uninterrupted one: resumed inside the pilot
+/// passes, and after them (where the resumed render renders the pilot
+/// passes again for the statistics its masks are chosen from).
 #[test]
 fn vcm_is_deterministic_across_threads_and_resumes_exactly() {
     let scene = small(Scene::builtin("cornell-glass").expect("scene"), 40, 30);
+    let settings = RenderSettings {
+        pilot_passes: 3,
+        ..vcm_settings(&scene, 7)
+    };
     let run = |threads: usize, passes: u32| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .expect("pool")
             .install(|| {
-                let mut r = Renderer::new(&scene, vcm_settings(&scene, 7)).expect("settings");
+                let mut r = Renderer::new(&scene, settings.clone()).expect("settings");
                 for _ in 0..passes {
                     r.render_pass().expect("pass");
                 }
                 r.film().clone()
             })
     };
-    let one = run(1, 4);
-    let two = run(2, 4);
+    let one = run(1, 6);
+    let two = run(2, 6);
     assert_eq!(one.image(), two.image(), "1 and 2 threads differ");
-    let mut resumed = Renderer::new(&scene, vcm_settings(&scene, 7)).expect("settings");
-    resumed.set_film(run(2, 2)).expect("film");
-    for _ in 0..2 {
-        resumed.render_pass().expect("pass");
+    for from in [2, 4] {
+        let mut resumed = Renderer::new(&scene, settings.clone()).expect("settings");
+        resumed.set_film(run(2, from)).expect("film");
+        for _ in from..6 {
+            resumed.render_pass().expect("pass");
+        }
+        assert_eq!(
+            resumed.film().image(),
+            one.image(),
+            "resumed after {from} passes differs"
+        );
     }
-    assert_eq!(resumed.film().image(), one.image(), "resumed differs");
-    assert_ne!(run(1, 3).image(), one.image());
+    assert_ne!(run(1, 5).image(), one.image());
+    // The masks chosen matter: without pilot passes (every technique
+    // everywhere) the image differs.
+    let mut all = Renderer::new(
+        &scene,
+        RenderSettings {
+            pilot_passes: 0,
+            ..settings.clone()
+        },
+    )
+    .expect("settings");
+    for _ in 0..6 {
+        all.render_pass().expect("pass");
+    }
+    assert_ne!(all.film().image(), one.image(), "the masks changed nothing");
+}
+
+/// A pilot pass weighs every camera path under all four masks at once;
+/// each of its lanes is the pass that mask would have rendered everywhere,
+/// from the same samples: per pixel the luminance of that pass (within
+/// float rounding of sums taken in another order), on every built-in
+/// scene. So each lane is as unbiased as its mask's render, and its
+/// variance over pilot passes is that render's.
+#[test]
+fn each_pilot_lane_is_the_pass_its_mask_renders() {
+    use simppm::integrators::vcm::efficiency::luminance;
+    for (name, scene) in built_in_scenes() {
+        let scene = small(scene, 24, 18);
+        let settings = VcmSettings {
+            seed: 3,
+            max_depth: 16,
+            radius: 0.05 * scene.diagonal(),
+            light_paths: scene.camera.pixels(),
+        };
+        let pilot = vcm_pass(&scene, 2, &settings, None);
+        let lanes = pilot.pilot.as_ref().expect("a pilot pass reports its lanes");
+        for (k, mask) in Mask::EVERY.into_iter().enumerate() {
+            let out = vcm_pass(&scene, 2, &settings, Some(&vec![mask; scene.camera.pixels()]));
+            let (mut worst, mut total) = (0.0f64, 0.0f64);
+            for (p, (lane, v)) in lanes.iter().zip(&out.values).enumerate() {
+                let want = f64::from(luminance(glam::Vec3::from(*v)));
+                let got = f64::from(lane.lum[k]);
+                let off = (got - want).abs() / (want.abs() + 1e-3);
+                assert!(
+                    off < 1e-3,
+                    "{name}, mask {}, pixel {p}: lane {got}, pass {want}",
+                    mask.name()
+                );
+                worst = worst.max(off);
+                total += want;
+            }
+            eprintln!(
+                "{name}, mask {}: worst relative difference {worst:.1e}, sum {total:.3}",
+                mask.name()
+            );
+        }
+        let image = vcm_pass(
+            &scene,
+            2,
+            &settings,
+            Some(&vec![Mask::ALL; scene.camera.pixels()]),
+        );
+        assert_eq!(
+            pilot.values, image.values,
+            "{name}: the pilot's image is every technique's"
+        );
+    }
 }

@@ -165,6 +165,7 @@ class Renderer:
         light_samples: int = 1,
         boundary_correction: bool = True,
         glossy_gather: Union[float, Literal["off"], None] = 0.3,
+        pilot_passes: int = 8,
         threads: Optional[int] = None,
         backend: _Backend = "auto",
         gpu_memory: Union[int, str, None] = None,
@@ -178,7 +179,8 @@ class Renderer:
         "vcm"), ``radius`` (r0 in scene units; None: from the scene), ``alpha`` (radius schedule), ``seed``,
         ``max_depth`` (at most 1024), ``direct`` ("nee" or "photons"),
         ``light_samples``, ``boundary_correction``, ``glossy_gather`` (a roughness
-        from 0 to 1, or None/"off"), ``threads``, ``backend`` ("auto", "cpu",
+        from 0 to 1, or None/"off"), ``pilot_passes`` ("vcm": the passes that
+        choose each pixel's techniques; 0: all everywhere), ``threads``, ``backend`` ("auto", "cpu",
         "vulkan"), ``gpu_memory`` (bytes, or "512M", "4G"), ``passes_from`` (the
         first pass, for splitting a render; see ``merge``).
 

@@ -470,6 +470,7 @@ impl Renderer {
         light_samples = simppm::render::DEFAULT_LIGHT_SAMPLES,
         boundary_correction = true,
         glossy_gather = Some(GlossyArg::Roughness(f64::from(simppm::integrators::ppm::DEFAULT_GLOSSY_GATHER))),
+        pilot_passes = simppm::render::DEFAULT_PILOT_PASSES,
         threads = None,
         backend = "auto".to_string(),
         gpu_memory = None,
@@ -477,7 +478,8 @@ impl Renderer {
     ),
     // The defaults that are expressions, written out for help() and stubs.
     text_signature = "(scene, *, integrator='ppm', photons=None, radius=None, alpha=0.6666667, seed=0, \
-        max_depth=16, direct='nee', light_samples=1, boundary_correction=True, glossy_gather=0.3, threads=None, \
+        max_depth=16, direct='nee', light_samples=1, boundary_correction=True, glossy_gather=0.3, pilot_passes=8, \
+        threads=None, \
         backend='auto', gpu_memory=None, passes_from=1)"
     )]
     #[allow(clippy::too_many_arguments)]
@@ -494,6 +496,7 @@ impl Renderer {
         light_samples: u32,
         boundary_correction: bool,
         glossy_gather: Option<GlossyArg>,
+        pilot_passes: u32,
         threads: Option<usize>,
         backend: String,
         gpu_memory: Option<SizeArg>,
@@ -525,6 +528,7 @@ impl Renderer {
             light_samples,
             boundary_correction,
             glossy_gather,
+            pilot_passes,
             backend,
             gpu_memory,
         };
@@ -557,6 +561,7 @@ impl Renderer {
         settings.set_item("light_samples", s.light_samples)?;
         settings.set_item("boundary_correction", s.boundary_correction)?;
         settings.set_item("glossy_gather", s.glossy_gather)?;
+        settings.set_item("pilot_passes", s.pilot_passes)?;
         settings.set_item("threads", threads)?;
         settings.set_item("backend", settings::name_of(BACKENDS, &s.backend))?;
         settings.set_item("gpu_memory", s.gpu_memory)?;

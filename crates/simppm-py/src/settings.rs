@@ -87,6 +87,7 @@ pub(crate) struct Args {
     pub(crate) light_samples: u32,
     pub(crate) boundary_correction: bool,
     pub(crate) glossy_gather: Option<GlossyArg>,
+    pub(crate) pilot_passes: u32,
     pub(crate) backend: String,
     pub(crate) gpu_memory: Option<SizeArg>,
 }
@@ -174,6 +175,7 @@ impl Args {
         s.backend = backend;
         s.gpu_memory = self.gpu_memory.as_ref().map(|g| parse_size(py, g)).transpose()?;
         s.glossy_gather = glossy_gather;
+        s.pilot_passes = self.pilot_passes;
         Ok(s)
     }
 }

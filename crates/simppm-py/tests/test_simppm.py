@@ -83,6 +83,7 @@ def test_defaults_are_the_cli_flags(box):
     assert s["light_samples"] == 1 and s["boundary_correction"] is True
     assert s["alpha"] == pytest.approx(2 / 3) and s["glossy_gather"] == pytest.approx(0.3)
     assert s["radius"] is None and s["threads"] is None and s["gpu_memory"] is None
+    assert s["pilot_passes"] == 8
 
 
 def test_render_to_numpy(box):

@@ -528,19 +528,22 @@ thread_local! {
     };
 }
 
-/// The leaf of [`weighted_radiance`]: the caller's weight per pair in range.
+/// The leaf of [`weighted_sums`]: the caller's `N` sums per pair in range.
 struct WeightedLeaf<'a, W> {
     photons: &'a [Photon],
     weight: &'a W,
 }
 
-impl<W: Fn(&Query, &Photon) -> [f32; 3] + Sync> Accumulate for WeightedLeaf<'_, W> {
-    type Acc = [f32; 3];
+impl<const N: usize, W: Fn(&Query, &Photon) -> [f32; N] + Sync> Accumulate for WeightedLeaf<'_, W>
+where
+    [f32; N]: Default,
+{
+    type Acc = [f32; N];
     fn run(
         &self,
         _first: usize,
         queries: &[Query],
-        acc: &mut [[f32; 3]],
+        acc: &mut [[f32; N]],
         leaf: &LeafPhotons,
         stats: &mut LeafStats,
     ) {
@@ -551,9 +554,9 @@ impl<W: Fn(&Query, &Photon) -> [f32; 3] + Sync> Accumulate for WeightedLeaf<'_, 
                 let count = leaf.hits_into(q.position, q.radius_squared(), hits);
                 for &k in &hits[..count] {
                     let w = (self.weight)(q, &self.photons[photons[k as usize] as usize]);
-                    sum[0] += w[0];
-                    sum[1] += w[1];
-                    sum[2] += w[2];
+                    for (s, w) in sum.iter_mut().zip(w) {
+                        *s += w;
+                    }
                 }
                 stats.pairs_in_range += count as u64;
             }
@@ -655,6 +658,25 @@ where
     }
     let radiance = queries.iter().zip(sums).map(|(q, s)| radiance_of(q, s)).collect();
     (radiance, stats)
+}
+
+/// Per-query sums `Σ weight(q, p)` of `N` numbers over the photons `p` in
+/// range of query `q`, as [`weighted_radiance`] makes them (the same
+/// search, the same order) but neither filtered nor normalized: for a
+/// caller that needs more than one sum per pair (vertex merging's
+/// estimates under several technique masks, and its count of pairs).
+pub fn weighted_sums<const N: usize, W>(
+    queries: &[Query],
+    photons: &[Photon],
+    params: &SearchParams,
+    weight: &W,
+) -> (Vec<[f32; N]>, SearchStats)
+where
+    W: Fn(&Query, &Photon) -> [f32; N] + Sync,
+    [f32; N]: Default,
+{
+    let leaf = WeightedLeaf { photons, weight };
+    streamed::search(queries, photons, params, &leaf)
 }
 
 /// Per-query photon indices in range (ascending) by the streamed recursive

@@ -8,6 +8,7 @@ use crate::integrators::ppm::{
     camera_pass, default_radius, photon_pass, photon_pass_into, radius_squared, CameraSettings, DirectLight,
     GlossyQuery, PhotonBuffers, PhotonSettings,
 };
+use crate::integrators::vcm::efficiency::Pilot;
 use crate::integrators::vcm::mis::Mask;
 use crate::integrators::vcm::{vcm_pass, VcmSettings};
 use crate::scene::Scene;
@@ -19,6 +20,12 @@ use std::time::{Duration, Instant};
 /// Light samples per query location and pass by default (see
 /// docs/ESTIMATOR.md for the measurement).
 pub const DEFAULT_LIGHT_SAMPLES: u32 = 1;
+
+/// Vertex connection and merging's pilot passes by default: its first
+/// passes, which weigh every sample under every mask of techniques, from
+/// which each pixel's mask is chosen for the passes after
+/// ([`crate::integrators::vcm::efficiency`]).
+pub const DEFAULT_PILOT_PASSES: u32 = 8;
 
 /// Photon paths per pass of the photon mapper by default.
 pub const DEFAULT_PHOTONS: usize = 200_000;
@@ -106,6 +113,9 @@ pub struct RenderSettings {
     /// camera paths continuing through them
     /// ([`crate::integrators::ppm::CameraSettings::glossy_gather`]).
     pub glossy_gather: Option<f32>,
+    /// Vertex connection and merging's pilot passes
+    /// ([`DEFAULT_PILOT_PASSES`]); 0: every technique at every pixel.
+    pub pilot_passes: u32,
 }
 
 impl Default for RenderSettings {
@@ -123,6 +133,7 @@ impl Default for RenderSettings {
             backend: BackendChoice::Cpu,
             gpu_memory: None,
             glossy_gather: Some(crate::integrators::ppm::DEFAULT_GLOSSY_GATHER),
+            pilot_passes: DEFAULT_PILOT_PASSES,
         }
     }
 }
@@ -172,6 +183,10 @@ pub struct Renderer<'a> {
     passes_by_form: [u32; 2],
     /// Whether the search opened on Vulkan.
     opened_on_vulkan: bool,
+    /// Vertex connection and merging's pilot statistics and, once chosen,
+    /// each pixel's mask.
+    pilot: Pilot,
+    masks: Option<Vec<Mask>>,
 }
 
 impl<'a> Renderer<'a> {
@@ -239,6 +254,8 @@ impl<'a> Renderer<'a> {
             opened_on_vulkan: search.is_vulkan(),
             search,
             passes_by_form: [0; 2],
+            pilot: Pilot::new(cam.width, cam.height),
+            masks: None,
         })
     }
 
@@ -406,18 +423,12 @@ impl<'a> Renderer<'a> {
                 self.film.add_pass(&values);
             }
             Integrator::Vcm => {
-                let settings = VcmSettings {
-                    seed: s.seed,
-                    max_depth: s.max_depth,
-                    radius: self.radius(k),
-                    light_paths: s.photons,
-                };
-                let masks = vec![Mask::ALL; self.scene.camera.pixels()];
-                let out = vcm_pass(self.scene, k, &settings, &masks);
+                let out = self.vcm_pass(k, &mut report);
+                let s = &self.settings;
                 report.camera = out.camera_time;
                 report.photon_tracing = out.light_time;
                 report.search = out.merge_time;
-                report.radius = settings.radius;
+                report.radius = self.radius(k);
                 report.queries = out.camera_vertices;
                 report.photons = out.light_vertices;
                 report.photon_paths = s.photons;
@@ -433,6 +444,72 @@ impl<'a> Renderer<'a> {
             }
         }
         Ok(report)
+    }
+
+    fn vcm_settings(&self, k: u32) -> VcmSettings {
+        let s = &self.settings;
+        VcmSettings {
+            seed: s.seed,
+            max_depth: s.max_depth,
+            radius: self.radius(k),
+            light_paths: s.photons,
+        }
+    }
+
+    /// Vertex connection and merging's pass `k`: a pilot pass (its
+    /// statistics summed) within the pilot passes, after them one with
+    /// each pixel's chosen mask. A render that starts or resumes past pass
+    /// 1 first renders the pilot passes it lacks, for their statistics
+    /// alone, so its masks are those of an uninterrupted render.
+    fn vcm_pass(&mut self, k: u32, report: &mut PassReport) -> crate::integrators::vcm::VcmPass {
+        let pilots = self.settings.pilot_passes;
+        let rebuild = |this: &mut Self, upto: u32, report: &mut PassReport| {
+            let from = this.pilot.passes() + 1;
+            if from > upto {
+                return;
+            }
+            let t = Instant::now();
+            while this.pilot.passes() < upto {
+                let j = this.pilot.passes() + 1;
+                let out = vcm_pass(this.scene, j, &this.vcm_settings(j), None);
+                this.pilot
+                    .add(out.pilot.as_deref().unwrap_or_default(), out.light_cost);
+            }
+            report.notices.push(format!(
+                "vcm: rendered pilot passes {from}..{upto} again for their statistics ({:.1} s; \
+                 the film starts at pass {})",
+                t.elapsed().as_secs_f64(),
+                this.film.first_pass()
+            ));
+        };
+        if k <= pilots {
+            rebuild(self, k - 1, report);
+            let out = vcm_pass(self.scene, k, &self.vcm_settings(k), None);
+            if self.pilot.passes() == k - 1 {
+                self.pilot
+                    .add(out.pilot.as_deref().unwrap_or_default(), out.light_cost);
+            }
+            return out;
+        }
+        if self.masks.is_none() {
+            rebuild(self, pilots, report);
+            let masks = if pilots == 0 {
+                vec![Mask::ALL; self.scene.camera.pixels()]
+            } else {
+                let d = self.pilot.decide();
+                report.notices.push(format!(
+                    "vcm: techniques per pixel after {pilots} pilot passes: {}",
+                    d.summary()
+                ));
+                // The pilot's sums are not needed again (a resumed render
+                // rebuilds them): their memory goes back.
+                self.pilot = Pilot::new(0, 0);
+                d.masks
+            };
+            self.masks = Some(masks);
+        }
+        let masks = self.masks.as_deref().unwrap_or_default();
+        vcm_pass(self.scene, k, &self.vcm_settings(k), Some(masks))
     }
 
     /// Phases 2 to 4 of pass `k`: photons from the lights, the simultaneous

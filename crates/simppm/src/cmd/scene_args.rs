@@ -55,6 +55,11 @@ pub(crate) struct SceneArgs {
     /// Divide each query's photons by the part of its disk on its own surface (creases and edges found by short rays).
     #[arg(long, value_enum, default_value_t = Switch::On)]
     pub(crate) boundary_correction: Switch,
+    /// Passes of --integrator vcm that weigh every sample under each choice of techniques (path
+    /// tracing alone, with connections, with merging, with both) before each pixel keeps the one that
+    /// pays best; 0: every technique at every pixel.
+    #[arg(long, default_value_t = simppm::render::DEFAULT_PILOT_PASSES)]
+    pub(crate) pilot_passes: u32,
     /// Gather caustic photons (light through mirrors and smooth glass) on rough metal and rough glass of
     /// at least this roughness (0 to 1, as in MTL Pr and [[material]] tables), each weighted by the BSDF;
     /// camera paths continue through every glossy surface. `off`: gather on none.
@@ -116,6 +121,7 @@ pub(crate) fn settings(args: &SceneArgs, integrator: Integrator, scene: &Scene) 
         light_samples: args.light_samples,
         boundary_correction: args.boundary_correction == Switch::On,
         glossy_gather: args.glossy_gather.0,
+        pilot_passes: args.pilot_passes,
         ..RenderSettings::default()
     })
 }

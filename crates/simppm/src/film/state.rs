@@ -64,6 +64,9 @@ impl Fingerprint {
                 // `all` still differ here).
                 pairs.push(("glossy_mode", "caustics".to_string()));
             }
+            if s.integrator == Integrator::Vcm {
+                pairs.push(("pilot_passes", s.pilot_passes.to_string()));
+            }
             if s.integrator == Integrator::Ppm && s.direct == crate::integrators::ppm::DirectLight::Nee {
                 pairs.push(("light_samples", s.light_samples.to_string()));
             }

@@ -57,6 +57,41 @@ impl Mask {
         merge: true,
     };
 
+    /// The camera path's hits and light samples alone (path tracing).
+    pub const NONE: Mask = Mask {
+        connect: false,
+        merge: false,
+    };
+
+    /// The four masks, each at its [`Mask::index`].
+    pub const EVERY: [Mask; 4] = [
+        Mask::NONE,
+        Mask {
+            connect: true,
+            merge: false,
+        },
+        Mask {
+            connect: false,
+            merge: true,
+        },
+        Mask::ALL,
+    ];
+
+    /// Its position in [`Mask::EVERY`]: bit 0 connections, bit 1 merging.
+    pub fn index(self) -> usize {
+        usize::from(self.connect) | usize::from(self.merge) << 1
+    }
+
+    /// Whether its pixel needs the pass's light paths.
+    pub fn needs_light_paths(self) -> bool {
+        self.connect || self.merge
+    }
+
+    /// Its name in reports: `path`, `connect`, `merge` or `all`.
+    pub fn name(self) -> &'static str {
+        ["path", "connect", "merge", "all"][self.index()]
+    }
+
     #[inline(always)]
     fn c(self) -> f32 {
         if self.connect {

@@ -20,12 +20,18 @@
 //!   search's weighted leaves evaluate the camera vertex's BSDF and the
 //!   pair's weight.
 //!
+//! Which of those a pixel uses is its [`Mask`]: a pilot pass weighs every
+//! sample under all four masks at once ([`Lanes`]) and reports per pixel
+//! what each mask's estimate and cost would have been, from which
+//! [`efficiency`] chooses each pixel's mask for the passes after.
+//!
 //! The radius shrinks pass by pass as the photon mapper's does, so merging
 //! (biased, consistent) takes ever less of the weight where the other
 //! techniques converge, and carries the paths only it can find (caustics
 //! seen through specular surfaces, lamps behind glass).
 
 pub mod bsdf;
+pub mod efficiency;
 pub mod lights;
 pub mod mis;
 #[cfg(test)]
@@ -36,6 +42,7 @@ use crate::integrators::vertex::PathRay;
 use crate::sampling::{hash_words, PathSampler};
 use crate::scene::Scene;
 use bsdf::{specular_bounce, VertexBsdf};
+use efficiency::{luminance, Cost, PilotSample};
 use glam::Vec3;
 use lights::{area_hit, emit, environment_hit, sample_direct};
 use mis::{
@@ -43,7 +50,7 @@ use mis::{
     Mask, Partial,
 };
 use rayon::prelude::*;
-use simppm_search::{Photon, Query, SearchParams, SearchStats, NORMAL_COS2_MIN};
+use simppm_search::{query_normalization, Photon, Query, SearchParams, SearchStats, NORMAL_COS2_MIN};
 use std::time::{Duration, Instant};
 
 /// Domain-separation tags of the camera and light paths' sample streams.
@@ -52,6 +59,10 @@ const LIGHT_STREAM: u32 = 0x0076_c311;
 /// Light paths traced per parallel task (fixed: the vertex and splat
 /// order does not depend on the thread count).
 const LIGHT_CHUNK: usize = 1024;
+
+/// A chunk of light paths as traced: its vertices, each path's end in
+/// them, its light-tracing splats, its segments traced.
+type LightChunk = (Vec<LightVertex>, Vec<u32>, Vec<Splat>, u64);
 /// A camera path's Russian roulette starts after this many non-specular
 /// bounces (as the path tracer's).
 const ROULETTE_AFTER: u32 = 3;
@@ -110,7 +121,10 @@ struct CameraVertex {
     /// The unit direction back towards the eye.
     we: Vec3,
     weight: Vec3,
+    /// The partial sums of the image's mask.
     partial: Partial,
+    /// In a pilot pass, those of merging alone ([`Mask::EVERY`]`[2]`).
+    partial_merge: Partial,
     depth: u32,
     pixel: u32,
 }
@@ -120,6 +134,12 @@ struct CameraVertex {
 pub struct VcmPass {
     /// Per-pixel estimate of the pass.
     pub values: Vec<[f32; 3]>,
+    /// In a pilot pass, per pixel: each mask's estimate and cost.
+    pub pilot: Option<Vec<PilotSample>>,
+    /// The cost of the pass's light paths (shared by every pixel that
+    /// needs them; [`Cost`] units): their segments traced, and their
+    /// vertices stored for merging.
+    pub light_cost: [f32; 2],
     /// Light vertices stored (the photons merged).
     pub light_vertices: usize,
     /// Camera vertices that merged (the queries).
@@ -134,11 +154,13 @@ pub struct VcmPass {
     pub search_stats: SearchStats,
 }
 
-/// The pass's light paths: vertices in path order, where each path's
-/// vertices end, and the light-tracing splats.
+/// The pass's light paths: vertices in path order, and where each path's
+/// vertices end.
 struct LightPaths {
     vertices: Vec<LightVertex>,
     ends: Vec<u32>,
+    /// Segments traced.
+    segments: u64,
 }
 
 impl LightPaths {
@@ -148,29 +170,115 @@ impl LightPaths {
     }
 }
 
+/// A light vertex connected to the camera: the pixel, the value added to
+/// the image, and (pilot) each mask's luminance.
+#[derive(Clone, Copy, Debug)]
+struct Splat {
+    pixel: u32,
+    rgb: [f32; 3],
+    lum: [f32; 4],
+}
+
+/// The masks one camera path is weighed under: its pixel's alone, or in a
+/// pilot pass all four ([`Mask::EVERY`], the image taking [`Mask::ALL`]).
+#[derive(Clone, Copy, Debug)]
+struct Lanes {
+    masks: [Mask; 4],
+    n: usize,
+    image: usize,
+}
+
+impl Lanes {
+    fn one(mask: Mask) -> Self {
+        Self {
+            masks: [mask; 4],
+            n: 1,
+            image: 0,
+        }
+    }
+
+    const PILOT: Lanes = Lanes {
+        masks: Mask::EVERY,
+        n: 4,
+        image: 3,
+    };
+
+    /// Whether any lane connects.
+    fn connect(&self) -> bool {
+        self.masks[..self.n].iter().any(|m| m.connect)
+    }
+
+    /// Whether any lane merges.
+    fn merge(&self) -> bool {
+        self.masks[..self.n].iter().any(|m| m.merge)
+    }
+}
+
+/// A camera path's findings: the image's radiance, and per lane its
+/// luminance and cost.
+#[derive(Clone, Copy, Debug, Default)]
+struct Tally {
+    rgb: Vec3,
+    lum: [f32; 4],
+    cost: [f32; 4],
+}
+
+impl Tally {
+    /// Adds contribution `c` weighted per lane by `w`.
+    #[inline]
+    fn add(&mut self, lanes: &Lanes, c: Vec3, mut w: impl FnMut(usize) -> f32) {
+        let y = luminance(c);
+        for k in 0..lanes.n {
+            let wk = w(k);
+            if k == lanes.image {
+                self.rgb += c * wk;
+            }
+            self.lum[k] += y * wk;
+        }
+    }
+
+    /// Adds `cost` to the lanes `which` selects.
+    #[inline]
+    fn charge(&mut self, lanes: &Lanes, cost: f32, which: impl Fn(Mask) -> bool) {
+        for k in 0..lanes.n {
+            if which(lanes.masks[k]) {
+                self.cost[k] += cost;
+            }
+        }
+    }
+}
+
 /// Renders pass `pass`, each pixel with the techniques of its mask in
 /// `masks` (one per pixel; with neither connections nor merging anywhere,
-/// no light path is traced).
+/// no light path is traced), or with `masks` `None` a pilot pass: every
+/// technique in the image, and per pixel what each mask would have given
+/// and cost ([`VcmPass::pilot`]).
 ///
 /// # Panics
 /// Where `masks` is not one per pixel.
-pub fn vcm_pass(scene: &Scene, pass: u32, settings: &VcmSettings, masks: &[Mask]) -> VcmPass {
-    assert_eq!(masks.len(), scene.camera.pixels(), "one mask per pixel");
+pub fn vcm_pass(scene: &Scene, pass: u32, settings: &VcmSettings, masks: Option<&[Mask]>) -> VcmPass {
+    let pixels = scene.camera.pixels();
+    let all = vec![Mask::ALL; if masks.is_none() { pixels } else { 0 }];
+    let pilot = masks.is_none();
+    let masks = masks.unwrap_or(&all);
+    assert_eq!(masks.len(), pixels, "one mask per pixel");
     let f = Factors::new(settings.radius, settings.light_paths);
     let ctx = Context {
         scene,
         settings,
         f,
         masks,
+        pilot,
     };
     let t = Instant::now();
-    let (paths, splats) = if masks.iter().any(|m| m.connect || m.merge) {
+    let (paths, splats) = if masks.iter().any(|m| m.needs_light_paths()) {
         ctx.light_paths(pass)
     } else {
         (
             LightPaths {
                 vertices: Vec::new(),
                 ends: vec![0; settings.light_paths],
+                segments: 0,
             },
             Vec::new(),
         )
@@ -180,7 +288,7 @@ pub fn vcm_pass(scene: &Scene, pass: u32, settings: &VcmSettings, masks: &[Mask]
     let t = Instant::now();
     let cam = &scene.camera;
     let width = cam.width as usize;
-    let rows: Vec<(Vec<[f32; 3]>, Vec<CameraVertex>)> = (0..cam.height as usize)
+    let rows: Vec<(Vec<Tally>, Vec<CameraVertex>)> = (0..cam.height as usize)
         .into_par_iter()
         .map(|y| {
             let mut merges = Vec::new();
@@ -193,39 +301,55 @@ pub fn vcm_pass(scene: &Scene, pass: u32, settings: &VcmSettings, masks: &[Mask]
                     );
                     let light = paths.path(pixel % settings.light_paths);
                     ctx.camera_path(pixel, x, y, light, &mut s, &mut merges)
-                        .to_array()
                 })
                 .collect();
             (row, merges)
         })
         .collect();
-    let mut values = Vec::with_capacity(cam.pixels());
+    let mut tallies = Vec::with_capacity(pixels);
     let mut cams = Vec::new();
     for (row, merges) in rows {
-        values.extend(row);
+        tallies.extend(row);
         cams.extend(merges);
     }
     let camera_time = t.elapsed();
 
     let t = Instant::now();
-    let search_stats = if !cams.is_empty() {
-        ctx.merge(&cams, &paths.vertices, &mut values)
-    } else {
-        SearchStats::default()
-    };
+    let search_stats = ctx.merge(&cams, &paths.vertices, &mut tallies);
     let merge_time = t.elapsed();
 
     let t = Instant::now();
     for chunk in &splats {
-        for &(pixel, v) in chunk {
-            let p = &mut values[pixel as usize];
-            for c in 0..3 {
-                p[c] += v[c];
+        for sp in chunk {
+            let p = &mut tallies[sp.pixel as usize];
+            p.rgb += Vec3::from(sp.rgb);
+            for k in 0..4 {
+                p.lum[k] += sp.lum[k];
+            }
+            if pilot {
+                // A splat is a shadow ray of the lanes that connect.
+                p.cost[1] += Cost::SHADOW;
+                p.cost[3] += Cost::SHADOW;
             }
         }
     }
+    let values = tallies.iter().map(|t| t.rgb.to_array()).collect();
+    let pilot = pilot.then(|| {
+        tallies
+            .iter()
+            .map(|t| PilotSample {
+                lum: t.lum,
+                cost: t.cost,
+            })
+            .collect()
+    });
     VcmPass {
         values,
+        pilot,
+        light_cost: [
+            paths.segments as f32 * Cost::LIGHT_RAY,
+            paths.vertices.len() as f32 * Cost::PHOTON,
+        ],
         light_vertices: paths.vertices.len(),
         camera_vertices: cams.len(),
         light_time: light_time + t.elapsed(),
@@ -241,51 +365,65 @@ struct Context<'a> {
     settings: &'a VcmSettings,
     f: Factors,
     masks: &'a [Mask],
+    /// A pilot pass: every camera path weighed under all four masks.
+    pilot: bool,
 }
 
 impl Context<'_> {
+    fn lanes(&self, pixel: usize) -> Lanes {
+        if self.pilot {
+            Lanes::PILOT
+        } else {
+            Lanes::one(self.masks[pixel])
+        }
+    }
+
     /// Traces the pass's light paths: their vertices, and per chunk of
     /// paths the light-tracing splats in path order.
-    #[allow(clippy::type_complexity)]
-    fn light_paths(&self, pass: u32) -> (LightPaths, Vec<Vec<(u32, [f32; 3])>>) {
+    fn light_paths(&self, pass: u32) -> (LightPaths, Vec<Vec<Splat>>) {
         let n = self.settings.light_paths;
         let seed = hash_words(&[self.settings.seed, LIGHT_STREAM, pass]);
-        let chunks: Vec<(Vec<LightVertex>, Vec<u32>, Vec<(u32, [f32; 3])>)> = (0..n.div_ceil(LIGHT_CHUNK))
+        let chunks: Vec<LightChunk> = (0..n.div_ceil(LIGHT_CHUNK))
             .into_par_iter()
             .map(|c| {
-                let (mut vertices, mut ends, mut splats) = (Vec::new(), Vec::new(), Vec::new());
+                let (mut vertices, mut ends, mut splats, mut segments) =
+                    (Vec::new(), Vec::new(), Vec::new(), 0);
                 for i in c * LIGHT_CHUNK..((c + 1) * LIGHT_CHUNK).min(n) {
                     let mut s = PathSampler::new(i as u64, seed);
-                    self.light_path(&mut s, &mut vertices, &mut splats);
+                    segments += self.light_path(&mut s, &mut vertices, &mut splats);
                     ends.push(vertices.len() as u32);
                 }
-                (vertices, ends, splats)
+                (vertices, ends, splats, segments)
             })
             .collect();
         let mut paths = LightPaths {
             vertices: Vec::new(),
             ends: Vec::with_capacity(n),
+            segments: 0,
         };
         let mut splats = Vec::with_capacity(chunks.len());
-        for (v, e, s) in chunks {
+        for (v, e, s, segments) in chunks {
             let base = paths.vertices.len() as u32;
             paths.ends.extend(e.iter().map(|&x| x + base));
             paths.vertices.extend(v);
+            paths.segments += segments;
             splats.push(s);
         }
         (paths, splats)
     }
 
-    /// One light path: its vertices stored, each connected to the camera.
-    fn light_path(&self, s: &mut PathSampler, out: &mut Vec<LightVertex>, splats: &mut Vec<(u32, [f32; 3])>) {
+    /// One light path: its vertices stored, each connected to the camera;
+    /// returns the segments traced.
+    fn light_path(&self, s: &mut PathSampler, out: &mut Vec<LightVertex>, splats: &mut Vec<Splat>) -> u64 {
         let (scene, st, f) = (self.scene, self.settings, &self.f);
         let Some(start) = emit(scene, s, f) else {
-            return;
+            return 0;
         };
         let (mut ray, mut partial) = (start.ray, start.partial);
         for depth in 0..st.max_depth {
+            let segments = u64::from(depth) + 1;
             let Some(hit) = scene.intersect(ray.origin, ray.dir) else {
-                return;
+                return segments;
             };
             let m = &scene.materials[hit.material as usize];
             let wl = -ray.dir;
@@ -298,7 +436,7 @@ impl Context<'_> {
                 (dir, w, None)
             } else {
                 let Some(bsdf) = VertexBsdf::new(scene, &hit, m, wl) else {
-                    return;
+                    return segments;
                 };
                 let v = LightVertex {
                     bsdf,
@@ -313,16 +451,16 @@ impl Context<'_> {
                 out.push(v);
                 // A deeper vertex would complete only paths too long.
                 if depth + 1 >= st.max_depth {
-                    return;
+                    return segments;
                 }
                 let Some(x) = bsdf.sample_light(wl, s) else {
-                    return;
+                    return segments;
                 };
                 (x.dir, x.weight, Some(x))
             };
             let survive = factor.max_element().min(1.0);
             if !positive(survive) || s.next_1d() >= survive {
-                return;
+                return segments;
             }
             if let Some(x) = cos {
                 partial.scatter(x.cos, x.forward, x.reverse, f);
@@ -333,11 +471,13 @@ impl Context<'_> {
                 weight: ray.weight * factor / survive,
             };
         }
+        u64::from(st.max_depth)
     }
 
-    /// Light vertex `v` connected to the eye: the pixel and the value
-    /// added to it, if it is seen.
-    fn to_camera(&self, v: &LightVertex) -> Option<(u32, [f32; 3])> {
+    /// Light vertex `v` connected to the eye, if its pixel connects: the
+    /// splat (in a pilot pass also where it adds nothing: it counts as a
+    /// shadow ray of its pixel).
+    fn to_camera(&self, v: &LightVertex) -> Option<Splat> {
         let cam = &self.scene.camera;
         let y = v.bsdf.hit.position;
         let (px, py, cos_cam) = cam.project(y)?;
@@ -346,28 +486,49 @@ impl Context<'_> {
             (py as usize).min(cam.height as usize - 1),
         );
         let pixel = y_px * cam.width as usize + x;
-        let mask = self.masks[pixel];
-        if !mask.connect {
+        let lanes = self.lanes(pixel);
+        if !lanes.connect() {
             return None;
         }
+        let mut splat = Splat {
+            pixel: pixel as u32,
+            rgb: [0.0; 3],
+            lum: [0.0; 4],
+        };
+        let none = self.pilot.then_some(splat);
         let to = cam.eye - y;
         let d2 = to.length_squared();
         let w = to / d2.sqrt();
-        let e = v.bsdf.eval(w, v.wl)?;
+        let Some(e) = v.bsdf.eval(w, v.wl) else {
+            return none;
+        };
         if self.scene.occluded(y, cam.eye) {
-            return None;
+            return none;
         }
         let dp = cam.image_plane_distance();
         // A camera path's density of reaching y, per unit pixel area.
         let camera_pdf = dp * dp / (cos_cam * cos_cam * cos_cam) * v.bsdf.cos(w) / d2;
-        let mw = camera_weight(&v.partial.eval(mask), camera_pdf, e.pdf_l, &self.f, mask);
-        let value =
-            v.weight * e.f * (v.bsdf.light_correction(v.wl, w) * camera_pdf / self.f.light_paths * mw);
-        value.is_finite().then(|| (pixel as u32, value.to_array()))
+        let value = v.weight * e.f * (v.bsdf.light_correction(v.wl, w) * camera_pdf / self.f.light_paths);
+        if !value.is_finite() {
+            return none;
+        }
+        let y = luminance(value);
+        for k in 0..lanes.n {
+            let mask = lanes.masks[k];
+            if !mask.connect {
+                continue;
+            }
+            let mw = camera_weight(&v.partial.eval(mask), camera_pdf, e.pdf_l, &self.f, mask);
+            if k == lanes.image {
+                splat.rgb = (value * mw).to_array();
+            }
+            splat.lum[k] = y * mw;
+        }
+        Some(splat)
     }
 
-    /// Pixel `(x, y)`'s camera path: the radiance it finds, its merging
-    /// vertices appended to `merges`.
+    /// Pixel `(x, y)`'s camera path: what it finds, its merging vertices
+    /// appended to `merges`.
     fn camera_path(
         &self,
         pixel: usize,
@@ -376,57 +537,65 @@ impl Context<'_> {
         light: &[LightVertex],
         s: &mut PathSampler,
         merges: &mut Vec<CameraVertex>,
-    ) -> Vec3 {
+    ) -> Tally {
         let (scene, st, f) = (self.scene, self.settings, &self.f);
         let cam = &scene.camera;
         let dir = camera_ray(scene, x, y, s);
         let cos = dir.dot(cam.forward());
         let dp = cam.image_plane_distance();
-        let mask = self.masks[pixel];
-        let mut partial = Partial::camera(dp * dp / (cos * cos * cos), f);
+        let lanes = self.lanes(pixel);
+        let mut partial = [Partial::camera(dp * dp / (cos * cos * cos), f); 4];
         let mut ray = PathRay {
             origin: cam.eye,
             dir,
             weight: Vec3::ONE,
         };
-        let mut l = Vec3::ZERO;
+        let mut t = Tally::default();
         // A camera background is seen, never lighting (as the path
         // tracer's): it counts until the path scatters off a diffuse
         // surface.
         let mut background_seen = true;
         let mut bounces = 0;
         for depth in 0..=st.max_depth {
+            t.charge(&lanes, Cost::RAY, |_| true);
             let Some(hit) = scene.intersect(ray.origin, ray.dir) else {
                 if scene.environment.is_some() {
-                    let w = if depth == 0 {
-                        1.0
+                    let c = ray.weight * scene.escaped(ray.dir);
+                    if depth == 0 {
+                        t.add(&lanes, c, |_| 1.0);
                     } else {
                         let (direct, emission) = environment_hit(scene, ray.dir);
-                        hit_weight(&partial, direct, emission)
-                    };
-                    l += ray.weight * scene.escaped(ray.dir) * w;
+                        t.add(&lanes, c, |k| hit_weight(&partial[k], direct, emission));
+                    }
                 } else if background_seen {
-                    l += ray.weight * scene.escaped(ray.dir);
+                    t.add(&lanes, ray.weight * scene.escaped(ray.dir), |_| 1.0);
                 }
                 break;
             };
             let m = &scene.materials[hit.material as usize];
             let we = -ray.dir;
             let d2 = (hit.position - ray.origin).length_squared();
-            partial.arrive(d2, we.dot(hit.shading_normal).abs());
+            let cos_in = we.dot(hit.shading_normal).abs();
+            for p in &mut partial[..lanes.n] {
+                p.arrive(d2, cos_in);
+            }
             if hit.front && m.is_emissive() {
-                let w = match (depth, area_hit(scene, &hit, ray.dir)) {
-                    (0, _) | (_, None) => 1.0,
-                    (_, Some((direct, emission))) => hit_weight(&partial, direct, emission),
-                };
-                l += ray.weight * m.ke * w;
+                let c = ray.weight * m.ke;
+                match (depth, area_hit(scene, &hit, ray.dir)) {
+                    (0, _) | (_, None) => t.add(&lanes, c, |_| 1.0),
+                    (_, Some((direct, emission))) => {
+                        t.add(&lanes, c, |k| hit_weight(&partial[k], direct, emission));
+                    }
+                }
             }
             if depth == st.max_depth {
                 break;
             }
             if m.is_specular() {
                 let (dir, w, cos) = specular_bounce(scene, &hit, m, we, false, s);
-                partial.specular(cos);
+                for p in &mut partial[..lanes.n] {
+                    p.specular(cos);
+                }
                 ray = PathRay {
                     origin: hit.position,
                     dir,
@@ -438,20 +607,23 @@ impl Context<'_> {
             let Some(bsdf) = VertexBsdf::new(scene, &hit, m, we) else {
                 break;
             };
-            l += ray.weight * self.light_sample(&bsdf, we, &partial, mask, s);
-            if mask.connect {
+            self.light_sample(&bsdf, we, &partial, &lanes, ray.weight, s, &mut t);
+            if lanes.connect() {
                 for v in light {
                     if depth + v.depth + 2 <= st.max_depth {
-                        l += ray.weight * self.connect(&bsdf, we, &partial, v, mask);
+                        t.charge(&lanes, Cost::CONNECT, |m| m.connect);
+                        self.connect(&bsdf, we, &partial, &lanes, v, ray.weight, &mut t);
                     }
                 }
             }
-            if mask.merge {
+            if lanes.merge() {
+                t.charge(&lanes, Cost::QUERY, |m| m.merge);
                 merges.push(CameraVertex {
                     bsdf,
                     we,
                     weight: ray.weight,
-                    partial,
+                    partial: partial[lanes.image],
+                    partial_merge: partial[if self.pilot { 2 } else { lanes.image }],
                     depth,
                     pixel: pixel as u32,
                 });
@@ -468,7 +640,9 @@ impl Context<'_> {
             let Some(x) = bsdf.sample_camera(we, s) else {
                 break;
             };
-            partial.scatter(x.cos, x.forward, x.reverse, f, mask);
+            for k in 0..lanes.n {
+                partial[k].scatter(x.cos, x.forward, x.reverse, f, lanes.masks[k]);
+            }
             ray = PathRay {
                 origin: hit.position,
                 dir: x.dir,
@@ -478,77 +652,100 @@ impl Context<'_> {
                 break;
             }
         }
-        l
+        t
     }
 
-    /// A light sample at the camera vertex `bsdf` (seen from `we`).
+    /// A light sample at the camera vertex `bsdf` (seen from `we`, the
+    /// camera path's weight `weight`).
+    #[allow(clippy::too_many_arguments)]
     fn light_sample(
         &self,
         bsdf: &VertexBsdf,
         we: Vec3,
-        partial: &Partial,
-        mask: Mask,
+        partial: &[Partial; 4],
+        lanes: &Lanes,
+        weight: Vec3,
         s: &mut PathSampler,
-    ) -> Vec3 {
+        t: &mut Tally,
+    ) {
         let x = bsdf.hit.position;
         let Some(d) = sample_direct(self.scene, x, s) else {
-            return Vec3::ZERO;
+            return;
         };
         let Some(e) = bsdf.eval(we, d.w) else {
-            return Vec3::ZERO;
+            return;
         };
+        t.charge(lanes, Cost::SHADOW, |_| true);
         if self.scene.occluded(x, d.far) {
-            return Vec3::ZERO;
+            return;
         }
         let cos = bsdf.cos(d.w);
-        let w = light_sample_weight(
-            partial,
-            e.pdf_l,
-            e.pdf_e,
-            d.pdf,
-            d.emission_ratio * cos,
-            &self.f,
-            mask,
-        );
-        e.f * d.li * (cos * w)
+        let c = weight * e.f * d.li * cos;
+        t.add(lanes, c, |k| {
+            light_sample_weight(
+                &partial[k],
+                e.pdf_l,
+                e.pdf_e,
+                d.pdf,
+                d.emission_ratio * cos,
+                &self.f,
+                lanes.masks[k],
+            )
+        });
     }
 
     /// The connection of a camera vertex with light vertex `v`.
-    fn connect(&self, bsdf: &VertexBsdf, we: Vec3, partial: &Partial, v: &LightVertex, mask: Mask) -> Vec3 {
+    #[allow(clippy::too_many_arguments)]
+    fn connect(
+        &self,
+        bsdf: &VertexBsdf,
+        we: Vec3,
+        partial: &[Partial; 4],
+        lanes: &Lanes,
+        v: &LightVertex,
+        weight: Vec3,
+        t: &mut Tally,
+    ) {
         let x = bsdf.hit.position;
         let to = v.bsdf.hit.position - x;
         let d2 = to.length_squared();
         if !(d2 > 0.0 && d2.is_finite()) {
-            return Vec3::ZERO;
+            return;
         }
         let w = to / d2.sqrt();
         let Some(ec) = bsdf.eval(we, w) else {
-            return Vec3::ZERO;
+            return;
         };
         let Some(el) = v.bsdf.eval(-w, v.wl) else {
-            return Vec3::ZERO;
+            return;
         };
         if self.scene.occluded(x, v.bsdf.hit.position) {
-            return Vec3::ZERO;
+            return;
         }
         let (cc, cl) = (bsdf.cos(w), v.bsdf.cos(w));
-        let mw = connection_weight(
-            partial,
-            &v.partial.eval(mask),
-            ec.pdf_l * cl / d2,
-            el.pdf_e * cc / d2,
-            ec.pdf_e,
-            el.pdf_l,
-            &self.f,
-            mask,
-        );
         let g = cc * cl * v.bsdf.light_correction(v.wl, -w) / d2;
-        ec.f * el.f * v.weight * (g * mw)
+        let c = weight * ec.f * el.f * v.weight * g;
+        t.add(lanes, c, |k| {
+            let mask = lanes.masks[k];
+            if !mask.connect {
+                return 0.0;
+            }
+            connection_weight(
+                &partial[k],
+                &v.partial.eval(mask),
+                ec.pdf_l * cl / d2,
+                el.pdf_e * cc / d2,
+                ec.pdf_e,
+                el.pdf_l,
+                &self.f,
+                mask,
+            )
+        });
     }
 
     /// Merges the camera vertices `cams` with the light vertices through
-    /// the range search, adding to their pixels' `values`.
-    fn merge(&self, cams: &[CameraVertex], lights: &[LightVertex], values: &mut [[f32; 3]]) -> SearchStats {
+    /// the range search, adding to their pixels' tallies.
+    fn merge(&self, cams: &[CameraVertex], lights: &[LightVertex], tallies: &mut [Tally]) -> SearchStats {
         let (st, f) = (self.settings, &self.f);
         if cams.is_empty() || lights.is_empty() {
             return SearchStats::default();
@@ -557,12 +754,11 @@ impl Context<'_> {
             .iter()
             .enumerate()
             .map(|(i, c)| {
-                let filter = c.weight / f.light_paths;
                 Query::new(
                     c.bsdf.hit.position.to_array(),
                     c.bsdf.hit.shading_normal.to_array(),
                     i as u32,
-                    filter.to_array(),
+                    [1.0; 3],
                     st.radius,
                 )
             })
@@ -581,30 +777,56 @@ impl Context<'_> {
                 )
             })
             .collect();
-        let weight = |q: &Query, p: &Photon| -> [f32; 3] {
+        let pilot = self.pilot;
+        // Per pair: the image's value (RGB), in a pilot pass merging
+        // alone's luminance, and 1 (the pairs counted).
+        let weight = |q: &Query, p: &Photon| -> [f32; 5] {
             let c = &cams[q.pixel as usize];
             let v = &lights[p._pad1 as usize];
+            let none = [0.0, 0.0, 0.0, 0.0, 1.0];
             if c.depth + v.depth + 1 > st.max_depth {
-                return [0.0; 3];
+                return none;
             }
             // Only light on the same surface (as the photon mapper's rule).
             let n = c.bsdf.hit.geometric_normal.dot(v.bsdf.hit.geometric_normal);
             if n <= 0.0 || n * n <= NORMAL_COS2_MIN {
-                return [0.0; 3];
+                return none;
             }
             let Some(e) = c.bsdf.eval(c.we, v.wl) else {
-                return [0.0; 3];
+                return none;
             };
-            let mask = self.masks[c.pixel as usize];
-            let mw = merge_weight(&c.partial, &v.partial.eval(mask), e.pdf_l, e.pdf_e, f, mask);
-            (e.f * v.weight * (v.bsdf.deposit(v.wl) * mw)).to_array()
+            let mask = if pilot {
+                Mask::ALL
+            } else {
+                self.masks[c.pixel as usize]
+            };
+            let light = v.partial.eval(mask);
+            let mw = merge_weight(&c.partial, &light, e.pdf_l, e.pdf_e, f, mask);
+            let value = c.weight * e.f * v.weight * v.bsdf.deposit(v.wl);
+            let rgb = value * mw;
+            let alone = if pilot {
+                let m = Mask::EVERY[2];
+                luminance(value) * merge_weight(&c.partial_merge, &v.partial.eval(m), e.pdf_l, e.pdf_e, f, m)
+            } else {
+                0.0
+            };
+            [rgb.x, rgb.y, rgb.z, alone, 1.0]
         };
-        let (radiance, stats) =
-            simppm_search::weighted_radiance(&queries, &photons, &SearchParams::new(st.radius), &weight);
-        for (c, r) in cams.iter().zip(&radiance) {
-            let p = &mut values[c.pixel as usize];
-            for k in 0..3 {
-                p[k] += r[k];
+        let (sums, stats) =
+            simppm_search::weighted_sums(&queries, &photons, &SearchParams::new(st.radius), &weight);
+        for ((c, q), s) in cams.iter().zip(&queries).zip(&sums) {
+            let norm = query_normalization(q) / f.light_paths;
+            let t = &mut tallies[c.pixel as usize];
+            let rgb = Vec3::new(s[0], s[1], s[2]) * norm;
+            t.rgb += rgb;
+            if pilot {
+                t.lum[3] += luminance(rgb);
+                t.lum[2] += s[3] * norm;
+                for k in [2, 3] {
+                    t.cost[k] += s[4] * Cost::PAIR;
+                }
+            } else {
+                t.lum[0] += luminance(rgb);
             }
         }
         stats
