@@ -21,7 +21,7 @@
 //!   pair's weight.
 //!
 //! Which of those a pixel uses is its [`Mask`]: a pilot pass weighs every
-//! sample under all four masks at once ([`Lanes`]) and reports per pixel
+//! sample under all four masks at once (`Lanes`) and reports per pixel
 //! what each mask's estimate and cost would have been, from which
 //! [`efficiency`] chooses each pixel's mask for the passes after.
 //!
