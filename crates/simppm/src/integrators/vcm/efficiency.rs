@@ -22,12 +22,21 @@
 //! coordinate descent on its linearisation (a pixel picks the mask
 //! minimising `w V / A + C / B` for the current totals `A` and `B`), then
 //! against every pixel path-traced, where no light path need be traced at
-//! all. Variances and costs are averaged over a 5 × 5 window (a pixel's
-//! own few pilot samples are too noisy to choose by), and a mask whose
-//! estimate strays from the all-techniques one by more than its noise
-//! explains is charged for the straying as variance: a path tracer that
-//! missed a caustic in the pilot shows its miss as a low mean, not as
-//! variance.
+//! all, which wins unless the choice is predicted better by a margin
+//! (`PATH_MARGIN`). Variances and costs are averaged over a 5 × 5 window
+//! (a pixel's own few pilot samples are too noisy to choose by), and each
+//! mask's variance is scaled by how much faster than `1 / n` its error
+//! falls (`Pilot::gains`).
+//!
+//! A mask may miss light outright: the path tracer cannot sample a point
+//! light seen through glass, and in the pilot shows the miss as a low
+//! mean, not as variance. So a mask's straying from another lane (`STRAY`),
+//! less what the difference's noise explains, is charged as the variance
+//! that bias would be at a render's length: each mask against every
+//! technique over the 5 × 5 window, and the path tracer against
+//! connections over wider windows (17 × 17, 65 × 65) where the straying
+//! is more than three standard deviations, for dim light found only as
+//! rare splats, at 4096 passes.
 
 use super::mis::Mask;
 use crate::film::compare::REL_MSE_EPSILON;
@@ -86,6 +95,8 @@ pub struct Pilot {
     passes: u32,
     sum: Vec<[f64; 4]>,
     sum2: Vec<[f64; 4]>,
+    /// Per pair of [`STRAY`]: the sum of the squared differences of its
+    /// two lanes.
     diff2: Vec<[f64; 4]>,
     /// Per batch size of [`BATCHES`]: the running sum of the batch under
     /// way, and the sum of the squares of the batches done.
@@ -139,6 +150,38 @@ const HORIZON: f64 = 256.0;
 const MAX_SLOPE: f64 = 0.5;
 /// The largest gain believed either way.
 const MAX_GAIN: f64 = 16.0;
+/// The pairs of lanes `(k, r, scales, z2, horizon)` whose difference shows
+/// light lane `k` misses, measured over windows of the half sides
+/// `scales`, charged where its square exceeds `z2` times its variance, as
+/// variance at `horizon` passes. Each mask against every technique over
+/// the 5 × 5 window, charged whatever its significance (less what noise
+/// explains; merging's own bias at edges counts too); the path tracer
+/// against connections (both unbiased, so a difference is light the path
+/// tracer cannot sample: a point light through glass) over wider windows,
+/// where dim light found only as rare splats adds up to a significant
+/// miss, charged where significant as a bias that stays.
+const STRAY: [(usize, usize, &[usize], f64, f64); 4] = [
+    (0, 3, &[WINDOW], 0.0, HORIZON),
+    (1, 3, &[WINDOW], 0.0, HORIZON),
+    (2, 3, &[WINDOW], 0.0, HORIZON),
+    (0, 1, &[8, 32], STRAY_Z2, BIAS_HORIZON),
+];
+/// The widest window a significant straying's size is measured over.
+const MAGNITUDE_WINDOW: usize = 8;
+/// The squared number of standard deviations a straying must exceed.
+const STRAY_Z2: f64 = 9.0;
+/// The render length, in passes, at which a significant straying of the
+/// path tracer from connections is charged as variance (`passes ·
+/// straying²`): longer than [`HORIZON`], as that bias does not go away
+/// with time. Against every technique a straying may be merging's own
+/// bias (at edges, shrinking with the radius), charged at [`HORIZON`].
+const BIAS_HORIZON: f64 = 4096.0;
+/// How much better than every pixel path-traced the choice must be
+/// predicted to be to be taken: the prediction from a few pilot passes
+/// errs, and on plain light most against the path tracer (its error falls
+/// faster with passes than 8 passes show, and the light paths a mixed
+/// choice needs cost more than their counts say).
+const PATH_MARGIN: f64 = 0.7;
 /// Rounds of the coordinate descent at most.
 const ROUNDS: usize = 16;
 
@@ -173,15 +216,14 @@ impl Pilot {
     pub fn add(&mut self, samples: &[PilotSample], light_cost: [f32; 2]) {
         assert_eq!(samples.len(), self.sum.len(), "one pilot sample per pixel");
         for (i, p) in samples.iter().enumerate() {
-            let all = f64::from(p.lum[3]);
-            let all = if all.is_finite() { all } else { 0.0 };
-            for k in 0..4 {
-                // A non-finite sample (a degenerate path) counts as none.
-                let l = f64::from(p.lum[k]);
-                let l = if l.is_finite() { l } else { 0.0 };
+            // A non-finite sample (a degenerate path) counts as none.
+            let lum = p.lum.map(|l| if l.is_finite() { f64::from(l) } else { 0.0 });
+            for (q, (k, r, _, _, _)) in STRAY.into_iter().enumerate() {
+                self.diff2[i][q] += (lum[k] - lum[r]) * (lum[k] - lum[r]);
+            }
+            for (k, l) in lum.into_iter().enumerate() {
                 self.sum[i][k] += l;
                 self.sum2[i][k] += l * l;
-                self.diff2[i][k] += (l - all) * (l - all);
                 for b in 0..2 {
                     self.batch[b][i][k] += l;
                 }
@@ -250,11 +292,16 @@ impl Pilot {
 
     /// Averages `per_pixel` over each pixel's window.
     fn window(&self, per_pixel: &[[f64; 4]]) -> Vec<[f64; 4]> {
+        self.window_of(per_pixel, WINDOW)
+    }
+
+    /// Averages `per_pixel` over each pixel's window of half side `r`.
+    fn window_of(&self, per_pixel: &[[f64; 4]], r: usize) -> Vec<[f64; 4]> {
         let (w, h) = (self.width, self.height);
         let mut rows = vec![[0.0; 4]; w * h];
         for y in 0..h {
             for x in 0..w {
-                let (a, b) = (x.saturating_sub(WINDOW), (x + WINDOW).min(w - 1));
+                let (a, b) = (x.saturating_sub(r), (x + r).min(w - 1));
                 let mut s = [0.0; 4];
                 for v in &per_pixel[y * w + a..=y * w + b] {
                     for k in 0..4 {
@@ -266,7 +313,7 @@ impl Pilot {
         }
         let mut out = vec![[0.0; 4]; w * h];
         for y in 0..h {
-            let (a, b) = (y.saturating_sub(WINDOW), (y + WINDOW).min(h - 1));
+            let (a, b) = (y.saturating_sub(r), (y + r).min(h - 1));
             for x in 0..w {
                 let mut s = [0.0; 4];
                 for yy in a..=b {
@@ -314,35 +361,68 @@ impl Pilot {
             .iter()
             .map(|m| 1.0 / (m[3] * m[3] + REL_MSE_EPSILON))
             .collect();
-        let vd: Vec<[f64; 4]> = self
-            .sum
-            .iter()
-            .zip(&self.diff2)
-            .map(|(s, d2)| {
-                let mut v = [0.0; 4];
-                for k in 0..4 {
-                    let d = s[k] - s[3];
-                    v[k] = ((d2[k] - d * d / n) / (n - 1.0)).max(0.0);
-                }
-                v
-            })
-            .collect();
-        let vd = self.window(&vd);
         let gains = self.gains(&weight);
         for v in &mut var {
             for k in 0..4 {
                 v[k] /= gains[k];
             }
         }
-        for (i, (v, m)) in var.iter_mut().zip(&mean).enumerate() {
-            let (x, y) = (i % w, i / w);
-            let span = |c: usize, len: usize| (c + WINDOW).min(len - 1) - c.saturating_sub(WINDOW) + 1;
-            let samples = n * (span(x, w) * span(y, h)) as f64;
-            for k in 0..3 {
-                // The squared straying less what the difference's own
-                // noise explains, per sample: the bias it shows.
-                let d = m[k] - m[3];
-                v[k] = v[k].max(samples * (d * d - vd[i][k] / samples).max(0.0));
+        // Per pair of lanes: each pixel's difference of means, and the
+        // variance of one pass's difference.
+        let diff: Vec<[f64; 4]> = self
+            .sum
+            .iter()
+            .map(|s| {
+                let mut d = [0.0; 4];
+                for (q, (k, r, _, _, _)) in STRAY.into_iter().enumerate() {
+                    d[q] = (s[k] - s[r]) / n;
+                }
+                d
+            })
+            .collect();
+        let vd: Vec<[f64; 4]> = self
+            .sum
+            .iter()
+            .zip(&self.diff2)
+            .map(|(s, d2)| {
+                let mut v = [0.0; 4];
+                for (q, (k, r, _, _, _)) in STRAY.into_iter().enumerate() {
+                    let d = s[k] - s[r];
+                    v[q] = ((d2[q] - d * d / n) / (n - 1.0)).max(0.0);
+                }
+                v
+            })
+            .collect();
+        let mut scales: Vec<usize> = STRAY.iter().flat_map(|p| p.2.iter().copied()).collect();
+        scales.push(MAGNITUDE_WINDOW);
+        scales.sort_unstable();
+        scales.dedup();
+        let windows: Vec<_> = scales
+            .iter()
+            .map(|&r| (r, self.window_of(&diff, r), self.window_of(&vd, r)))
+            .collect();
+        let at = |r: usize| windows.iter().find(|w| w.0 == r).expect("every scale windowed");
+        for (i, v) in var.iter_mut().enumerate() {
+            // Samples behind a window's mean: its pixels' pilot passes.
+            let samples = |r: usize| {
+                let span = |c: usize, len: usize| (c + r).min(len - 1) - c.saturating_sub(r) + 1;
+                n * (span(i % w, w) * span(i / w, h)) as f64
+            };
+            for (q, (k, _, rs, z2, horizon)) in STRAY.into_iter().enumerate() {
+                let Some(&r) = rs.iter().find(|&&r| {
+                    let (_, d, vd) = at(r);
+                    d[i][q] * d[i][q] * samples(r) > z2 * vd[i][q]
+                }) else {
+                    continue;
+                };
+                // How much is missing here: over a window no wider than
+                // MAGNITUDE_WINDOW (a wide window's mean is diluted
+                // near a small caustic, and far from it is not this
+                // pixel's), less what noise explains.
+                let m = r.min(MAGNITUDE_WINDOW);
+                let (_, d, vd) = at(m);
+                let missing = (d[i][q] * d[i][q] - vd[i][q] / samples(m)).max(0.0);
+                v[k] = v[k].max(horizon * missing);
             }
         }
         let light_cost = self.light_cost / n;
@@ -379,7 +459,7 @@ impl Pilot {
         }
         let none = vec![0usize; pixels];
         let (a_none, b_none) = totals(&none);
-        if a_none * b_none <= a * b {
+        if a_none * b_none * PATH_MARGIN <= a * b {
             (masks, a, b) = (none, a_none, b_none);
         }
         let mut counts = [0; 4];
@@ -484,6 +564,51 @@ mod tests {
         // once light paths are traced anyway (the path tracer's own
         // window reaches two pixels into the caustic).
         assert!(d.counts[0] > 0, "{}", d.summary());
+    }
+
+    #[test]
+    fn dim_light_only_light_paths_find_is_not_path_traced_either() {
+        // Light the path tracer cannot sample (a point light seen through
+        // glass), dim and spread over the image, found by the light paths
+        // as rare bright splats: per pixel and pass a 2% chance of 2.5
+        // (a mean of 0.05 over the 0.5 both find). Per pixel and window
+        // its miss is noise; over a wider window it is not.
+        let p = pilot(
+            8,
+            |j, p| {
+                let u = uniform(u64::from(j) << 32 | p as u64);
+                let base = 0.5 + 0.1 * (uniform(u64::from(j) << 33 | p as u64) - 0.5) as f32;
+                let v = base + if u < 0.02 { 2.5 } else { 0.0 };
+                [base, v, v, v]
+            },
+            COSTS,
+        );
+        let d = p.decide();
+        assert!(
+            d.counts[0] < (SIDE * SIDE) as usize / 10,
+            "a 10% darker image path-traced: {}",
+            d.summary()
+        );
+    }
+
+    #[test]
+    fn independent_noise_in_each_lane_is_not_taken_for_missed_light() {
+        // Each lane its own unbiased noise: the path tracer's a little
+        // noisier, at a third of the cost of connections. Its straying
+        // from the all-techniques lane is noise and must not be charged.
+        let p = pilot(
+            8,
+            |j, p| {
+                let noise = |lane: u64, amp: f32| {
+                    amp * (uniform(u64::from(j) << 40 | lane << 32 | p as u64) - 0.5) as f32
+                };
+                let (a, b) = (0.5 + noise(0, 0.6), 0.5 + noise(1, 0.5));
+                [a, b, b, b]
+            },
+            [10.0, 12.0, 13.0, 14.0],
+        );
+        let d = p.decide();
+        assert_eq!(d.counts[0], (SIDE * SIDE) as usize, "{}", d.summary());
     }
 
     #[test]
