@@ -285,3 +285,71 @@ fn each_pilot_lane_is_the_pass_its_mask_renders() {
         );
     }
 }
+
+/// The light a pilot pass counts as missed by the path tracer and by
+/// connections (from the kinds of each path's vertices) is what their
+/// lanes lack against every technique's: per pass, the image's total
+/// missed light and the lanes' total gap agree within noise (and
+/// merging's bias, at a small radius), on every built-in scene; where
+/// the lights can all be hit (area lights, the environment) nothing is
+/// missed at all.
+#[test]
+fn the_light_a_mask_misses_is_its_lanes_gap() {
+    let passes = 48u32;
+    let mut tested = 0;
+    for (name, scene) in built_in_scenes() {
+        let scene = small(scene, 24, 18);
+        let settings = VcmSettings {
+            seed: 5,
+            max_depth: 16,
+            radius: 0.005 * scene.diagonal(),
+            light_paths: scene.camera.pixels(),
+        };
+        // Per pass and lane (path tracer, connections): the image's
+        // total gap to every technique's, and the total missed.
+        let (mut gap, mut missed) = (vec![[0.0f64; 2]; 0], vec![[0.0f64; 2]; 0]);
+        let mut image = 0.0f64;
+        for j in 1..=passes {
+            let out = vcm_pass(&scene, j, &settings, None);
+            let lanes = out.pilot.expect("a pilot pass reports its lanes");
+            let (mut g, mut m) = ([0.0f64; 2], [0.0f64; 2]);
+            for s in &lanes {
+                for k in 0..2 {
+                    g[k] += f64::from(s.lum[3] - s.lum[k]);
+                    m[k] += f64::from(s.missed[k]);
+                }
+                image += f64::from(s.lum[3]);
+            }
+            gap.push(g);
+            missed.push(m);
+        }
+        let image = image / f64::from(passes);
+        if path_traceable(&scene) && scene.delta_lights.is_empty() {
+            assert!(
+                missed.iter().all(|m| m == &[0.0; 2]),
+                "{name}: light missed where every light can be hit"
+            );
+        }
+        for k in 0..2 {
+            // The mean and standard error of the per-pass difference.
+            let d: Vec<f64> = gap.iter().zip(&missed).map(|(g, m)| g[k] - m[k]).collect();
+            let n = f64::from(passes);
+            let mean = d.iter().sum::<f64>() / n;
+            let se = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+            let total = missed.iter().map(|m| m[k]).sum::<f64>() / n;
+            let lane = ["path", "connect"][k];
+            eprintln!(
+                "{name}, {lane}: missed {total:.4} ({:.2}% of {image:.3}), gap less missed {mean:+.4} ± {se:.4}",
+                100.0 * total / image
+            );
+            assert!(
+                mean.abs() <= 4.0 * se + 0.01 * image,
+                "{name}, {lane}: the lane's gap to every technique is {mean:+.4} ± {se:.4} beyond what it misses \
+                 ({total:.4})"
+            );
+            tested += usize::from(total > 0.01 * image);
+        }
+    }
+    // The spot-lit scenes make the test: light the path tracer misses.
+    assert!(tested >= 2, "only {tested} lanes miss light");
+}

@@ -18,7 +18,8 @@
 //! render of `n` passes has error `A / n` and time `B · n`, `A` the
 //! pixels' variances weighed as the relative squared error weighs them
 //! (`1 / (μ² + ε)`), `B` the cost of a pass, so at equal time its error is
-//! `A · B / T`. Each pixel's mask is chosen to minimise `A · B`: by
+//! `A · B / T`. Each pixel's mask (path tracing, connections, or every
+//! technique: `CHOICES`) is chosen to minimise `A · B`: by
 //! coordinate descent on its linearisation (a pixel picks the mask
 //! minimising `w V / A + C / B` for the current totals `A` and `B`), then
 //! against every pixel path-traced, where no light path need be traced at
@@ -29,14 +30,23 @@
 //! falls (`Pilot::gains`).
 //!
 //! A mask may miss light outright: the path tracer cannot sample a point
-//! light seen through glass, and in the pilot shows the miss as a low
-//! mean, not as variance. So a mask's straying from another lane (`STRAY`),
-//! less what the difference's noise explains, is charged as the variance
-//! that bias would be at a render's length: each mask against every
-//! technique over the 5 × 5 window, and the path tracer against
-//! connections over wider windows (17 × 17, 65 × 65) where the straying
-//! is more than three standard deviations, for dim light found only as
-//! rare splats, at 4096 passes.
+//! light seen through glass, connections cannot draw a caustic seen
+//! through glass, and in a mask's own lane such a miss shows as a low
+//! mean, not as variance. So the pilot also counts, per pixel, the light
+//! of the image that the path tracer and connections cannot draw at all
+//! (from the kinds of each path's vertices, [`super::mis::LightReach`]),
+//! and each such miss, less what its noise explains, is charged as the
+//! variance its bias would be at a long render's length (`BIAS_HORIZON`
+//! passes): measured over the 5 × 5 window, or where it is more than
+//! three standard deviations over a wider window (17 × 17, 65 × 65; dim
+//! light found only as rare splats), over a window of up to 17 × 17.
+//!
+//! A lane's mean may also stray from every technique's by more than what
+//! it misses and what noise explains: its variance is underestimated (its
+//! rare bright samples did not come in the window's pilot passes) or a
+//! merging lane's bias differs. That straying is charged as the variance
+//! it would be at the horizon's 256 passes, where it is larger than the
+//! lane's measured variance.
 
 use super::mis::Mask;
 use crate::film::compare::REL_MSE_EPSILON;
@@ -83,6 +93,10 @@ pub struct PilotSample {
     pub lum: [f32; 4],
     /// Its cost in [`Cost`] units.
     pub cost: [f32; 4],
+    /// The luminance of the image (every technique's) from paths the path
+    /// tracer (`[0]`) and connections (`[1]`) cannot draw (merging, and
+    /// so every technique, draws every path).
+    pub missed: [f32; 2],
 }
 
 /// The sums over pilot passes `1..=passes` (a render's first passes)
@@ -95,9 +109,12 @@ pub struct Pilot {
     passes: u32,
     sum: Vec<[f64; 4]>,
     sum2: Vec<[f64; 4]>,
-    /// Per pair of [`STRAY`]: the sum of the squared differences of its
-    /// two lanes.
-    diff2: Vec<[f64; 4]>,
+    /// The sums of [`PilotSample::missed`] and its squares.
+    missed: Vec<[f64; 2]>,
+    missed2: Vec<[f64; 2]>,
+    /// Per mask but every technique: the sum of the squares of its
+    /// straying from every technique's lane beyond what it misses.
+    stray2: Vec<[f64; 3]>,
     /// Per batch size of [`BATCHES`]: the running sum of the batch under
     /// way, and the sum of the squares of the batches done.
     batch: [Vec<[f64; 4]>; 2],
@@ -150,31 +167,20 @@ const HORIZON: f64 = 256.0;
 const MAX_SLOPE: f64 = 0.5;
 /// The largest gain believed either way.
 const MAX_GAIN: f64 = 16.0;
-/// The pairs of lanes `(k, r, scales, z2, horizon)` whose difference shows
-/// light lane `k` misses, measured over windows of the half sides
-/// `scales`, charged where its square exceeds `z2` times its variance, as
-/// variance at `horizon` passes. Each mask against every technique over
-/// the 5 × 5 window, charged whatever its significance (less what noise
-/// explains; merging's own bias at edges counts too); the path tracer
-/// against connections (both unbiased, so a difference is light the path
-/// tracer cannot sample: a point light through glass) over wider windows,
-/// where dim light found only as rare splats adds up to a significant
-/// miss, charged where significant as a bias that stays.
-const STRAY: [(usize, usize, &[usize], f64, f64); 4] = [
-    (0, 3, &[WINDOW], 0.0, HORIZON),
-    (1, 3, &[WINDOW], 0.0, HORIZON),
-    (2, 3, &[WINDOW], 0.0, HORIZON),
-    (0, 1, &[8, 32], STRAY_Z2, BIAS_HORIZON),
-];
-/// The widest window a significant straying's size is measured over.
+/// The half sides of the wider windows over which a missed light too dim
+/// to show over the 5 × 5 window is sought (light found only as rare
+/// splats adds up to a significant miss there).
+const WIDE_WINDOWS: [usize; 2] = [8, 32];
+/// The widest window a miss's size is measured over (a wider window's
+/// mean is diluted near a small caustic, and far from it is not this
+/// pixel's).
 const MAGNITUDE_WINDOW: usize = 8;
-/// The squared number of standard deviations a straying must exceed.
-const STRAY_Z2: f64 = 9.0;
-/// The render length, in passes, at which a significant straying of the
-/// path tracer from connections is charged as variance (`passes ·
-/// straying²`): longer than [`HORIZON`], as that bias does not go away
-/// with time. Against every technique a straying may be merging's own
-/// bias (at edges, shrinking with the radius), charged at [`HORIZON`].
+/// The squared number of standard deviations a miss must exceed over a
+/// wider window.
+const MISS_Z2: f64 = 9.0;
+/// The render length, in passes, at which a mask's missed light is
+/// charged as variance (`passes · missed²`): longer than [`HORIZON`], as
+/// that bias does not go away with time.
 const BIAS_HORIZON: f64 = 4096.0;
 /// How much better than every pixel path-traced the choice must be
 /// predicted to be to be taken: the prediction from a few pilot passes
@@ -182,6 +188,16 @@ const BIAS_HORIZON: f64 = 4096.0;
 /// faster with passes than 8 passes show, and the light paths a mixed
 /// choice needs cost more than their counts say).
 const PATH_MARGIN: f64 = 0.7;
+/// The masks a pixel may take ([`Mask::index`]): not merging without
+/// connections. Merging alone saves only the connections' cost over every
+/// technique (a seventh of it on cornell-box), and its variance is the one
+/// a few pilot passes underestimate most: rare bright merges of caustic
+/// photons after a camera path's diffuse bounce, which connections
+/// otherwise carry. Measured on glass-spot at 30 s against 300 s of every
+/// technique: rel MSE 5.0e-3 with it, 4.0e-3 without (its pixels single
+/// bright sparkles on the floor); cornell-glass the same either way
+/// (4.3e-3, 4.2e-3). The pilot still weighs its lane.
+const CHOICES: [usize; 3] = [0, 1, 3];
 /// Rounds of the coordinate descent at most.
 const ROUNDS: usize = 16;
 
@@ -195,7 +211,9 @@ impl Pilot {
             passes: 0,
             sum: vec![[0.0; 4]; n],
             sum2: vec![[0.0; 4]; n],
-            diff2: vec![[0.0; 4]; n],
+            missed: vec![[0.0; 2]; n],
+            missed2: vec![[0.0; 2]; n],
+            stray2: vec![[0.0; 3]; n],
             batch: [vec![[0.0; 4]; n], vec![[0.0; 4]; n]],
             batch2: [vec![[0.0; 4]; n], vec![[0.0; 4]; n]],
             cost: vec![[0.0; 4]; n],
@@ -217,9 +235,16 @@ impl Pilot {
         assert_eq!(samples.len(), self.sum.len(), "one pilot sample per pixel");
         for (i, p) in samples.iter().enumerate() {
             // A non-finite sample (a degenerate path) counts as none.
-            let lum = p.lum.map(|l| if l.is_finite() { f64::from(l) } else { 0.0 });
-            for (q, (k, r, _, _, _)) in STRAY.into_iter().enumerate() {
-                self.diff2[i][q] += (lum[k] - lum[r]) * (lum[k] - lum[r]);
+            let finite = |l: f32| if l.is_finite() { f64::from(l) } else { 0.0 };
+            let lum = p.lum.map(finite);
+            let missed = p.missed.map(finite);
+            for (k, m) in missed.into_iter().enumerate() {
+                self.missed[i][k] += m;
+                self.missed2[i][k] += m * m;
+            }
+            for k in 0..3 {
+                let d = lum[k] - lum[3] + missed.get(k).copied().unwrap_or(0.0);
+                self.stray2[i][k] += d * d;
             }
             for (k, l) in lum.into_iter().enumerate() {
                 self.sum[i][k] += l;
@@ -367,62 +392,69 @@ impl Pilot {
                 v[k] /= gains[k];
             }
         }
-        // Per pair of lanes: each pixel's difference of means, and the
-        // variance of one pass's difference.
-        let diff: Vec<[f64; 4]> = self
-            .sum
+        // Each pixel's missed light per pass, and its variance, over
+        // every window a miss is sought or measured over.
+        let widen =
+            |v: &[[f64; 2]]| -> Vec<[f64; 4]> { v.iter().map(|m| [m[0] / n, m[1] / n, 0.0, 0.0]).collect() };
+        let missed = widen(&self.missed);
+        let missed_var: Vec<[f64; 4]> = self
+            .missed
             .iter()
-            .map(|s| {
-                let mut d = [0.0; 4];
-                for (q, (k, r, _, _, _)) in STRAY.into_iter().enumerate() {
-                    d[q] = (s[k] - s[r]) / n;
-                }
-                d
+            .zip(&self.missed2)
+            .map(|(s, s2)| {
+                let v = |k: usize| ((s2[k] - s[k] * s[k] / n) / (n - 1.0)).max(0.0);
+                [v(0), v(1), 0.0, 0.0]
             })
             .collect();
-        let vd: Vec<[f64; 4]> = self
-            .sum
-            .iter()
-            .zip(&self.diff2)
-            .map(|(s, d2)| {
-                let mut v = [0.0; 4];
-                for (q, (k, r, _, _, _)) in STRAY.into_iter().enumerate() {
-                    let d = s[k] - s[r];
-                    v[q] = ((d2[q] - d * d / n) / (n - 1.0)).max(0.0);
-                }
-                v
-            })
-            .collect();
-        let mut scales: Vec<usize> = STRAY.iter().flat_map(|p| p.2.iter().copied()).collect();
-        scales.push(MAGNITUDE_WINDOW);
+        let mut scales = vec![WINDOW, MAGNITUDE_WINDOW];
+        scales.extend(WIDE_WINDOWS);
         scales.sort_unstable();
         scales.dedup();
         let windows: Vec<_> = scales
             .iter()
-            .map(|&r| (r, self.window_of(&diff, r), self.window_of(&vd, r)))
+            .map(|&r| (r, self.window_of(&missed, r), self.window_of(&missed_var, r)))
             .collect();
         let at = |r: usize| windows.iter().find(|w| w.0 == r).expect("every scale windowed");
+        // Each mask's straying from every technique's lane beyond what it
+        // misses, and the variance of one pass's straying.
+        let missed_of = |p: usize, k: usize| self.missed[p].get(k).copied().unwrap_or(0.0);
+        let (stray, stray_var): (Vec<[f64; 4]>, Vec<[f64; 4]>) = (0..pixels)
+            .map(|p| {
+                let (s, s2) = (&self.sum[p], &self.stray2[p]);
+                let (mut d, mut v) = ([0.0; 4], [0.0; 4]);
+                for k in 0..3 {
+                    let t = s[k] - s[3] + missed_of(p, k);
+                    d[k] = t / n;
+                    v[k] = ((s2[k] - t * t / n) / (n - 1.0)).max(0.0);
+                }
+                (d, v)
+            })
+            .unzip();
+        let (stray, stray_var) = (self.window(&stray), self.window(&stray_var));
         for (i, v) in var.iter_mut().enumerate() {
             // Samples behind a window's mean: its pixels' pilot passes.
             let samples = |r: usize| {
                 let span = |c: usize, len: usize| (c + r).min(len - 1) - c.saturating_sub(r) + 1;
                 n * (span(i % w, w) * span(i / w, h)) as f64
             };
-            for (q, (k, _, rs, z2, horizon)) in STRAY.into_iter().enumerate() {
-                let Some(&r) = rs.iter().find(|&&r| {
-                    let (_, d, vd) = at(r);
-                    d[i][q] * d[i][q] * samples(r) > z2 * vd[i][q]
-                }) else {
-                    continue;
-                };
-                // How much is missing here: over a window no wider than
-                // MAGNITUDE_WINDOW (a wide window's mean is diluted
-                // near a small caustic, and far from it is not this
-                // pixel's), less what noise explains.
-                let m = r.min(MAGNITUDE_WINDOW);
-                let (_, d, vd) = at(m);
-                let missing = (d[i][q] * d[i][q] - vd[i][q] / samples(m)).max(0.0);
-                v[k] = v[k].max(horizon * missing);
+            for k in 0..3 {
+                let d2 = (stray[i][k] * stray[i][k] - stray_var[i][k] / samples(WINDOW)).max(0.0);
+                v[k] = v[k].max(HORIZON * d2);
+            }
+            for k in 0..2 {
+                // Over the narrowest window where the miss is
+                // significant (at most MAGNITUDE_WINDOW), or over the
+                // 5 × 5 window.
+                let r = [WINDOW, WIDE_WINDOWS[0], WIDE_WINDOWS[1]]
+                    .into_iter()
+                    .find(|&r| {
+                        let (_, m, mv) = at(r);
+                        m[i][k] * m[i][k] * samples(r) > MISS_Z2 * mv[i][k]
+                    })
+                    .map_or(WINDOW, |r| r.min(MAGNITUDE_WINDOW));
+                let (_, m, mv) = at(r);
+                let bias2 = (m[i][k] * m[i][k] - mv[i][k] / samples(r)).max(0.0);
+                v[k] += BIAS_HORIZON * bias2;
             }
         }
         let light_cost = self.light_cost / n;
@@ -448,7 +480,9 @@ impl Pilot {
             let mut changed = false;
             for (p, m) in masks.iter_mut().enumerate() {
                 let score = |k: usize| weight[p] * var[p][k] / a + cost[p][k] / b;
-                let best = (0..4).fold(0, |best, k| if score(k) < score(best) { k } else { best });
+                let best = CHOICES
+                    .into_iter()
+                    .fold(0, |best, k| if score(k) < score(best) { k } else { best });
                 changed |= best != *m;
                 *m = best;
             }
@@ -495,12 +529,24 @@ mod tests {
     const SIDE: u32 = 48;
 
     /// A pilot of `passes` passes over a `SIDE`² image whose pixel `p`
-    /// reads `lum(pass, p)` per mask at the costs `cost`.
+    /// reads `lum(pass, p)` per mask at the costs `cost`, the path tracer
+    /// and connections missing nothing.
     fn pilot(passes: u32, lum: impl Fn(u32, usize) -> [f32; 4], cost: [f32; 4]) -> Pilot {
+        pilot_missing(passes, |j, p| (lum(j, p), [0.0; 2]), cost)
+    }
+
+    /// A pilot whose pixel `p` reads `lum(pass, p)`, each mask's estimate
+    /// and the light the path tracer and connections miss.
+    fn pilot_missing(passes: u32, lum: impl Fn(u32, usize) -> ([f32; 4], [f32; 2]), cost: [f32; 4]) -> Pilot {
         let n = (SIDE * SIDE) as usize;
         let mut pilot = Pilot::new(SIDE, SIDE);
         for j in 1..=passes {
-            let samples: Vec<PilotSample> = (0..n).map(|p| PilotSample { lum: lum(j, p), cost }).collect();
+            let samples: Vec<PilotSample> = (0..n)
+                .map(|p| {
+                    let (lum, missed) = lum(j, p);
+                    PilotSample { lum, cost, missed }
+                })
+                .collect();
             pilot.add(&samples, [50.0 * n as f32, 10.0 * n as f32]);
         }
         pilot
@@ -536,34 +582,74 @@ mod tests {
         assert!((d.gain - 3.0 / 74.0).abs() < 1e-9, "gain {}", d.gain);
     }
 
-    #[test]
-    fn a_caustic_the_path_tracer_misses_is_not_path_traced() {
-        // In the middle square the path tracer reads nothing (it missed
-        // the caustic in every pilot pass), the other masks read 1 with
-        // little noise: its low noise must not win it those pixels.
-        let caustic = |p: usize| {
-            let (x, y) = (p as u32 % SIDE, p as u32 / SIDE);
-            (16..32).contains(&x) && (16..32).contains(&y)
-        };
-        let p = pilot(
+    /// Whether pixel `p` is in the middle square of the image.
+    fn middle(p: usize) -> bool {
+        let (x, y) = (p as u32 % SIDE, p as u32 / SIDE);
+        (16..32).contains(&x) && (16..32).contains(&y)
+    }
+
+    /// The masks chosen for a caustic in the middle square that reads
+    /// `1 + noise` there (`0.3 + noise / amp` outside, every mask alike),
+    /// seen by the masks as `inside` says (their estimates and misses).
+    fn caustic(amp: f32, inside: impl Fn(f32) -> ([f32; 4], [f32; 2])) -> Decision {
+        pilot_missing(
             8,
             |j, p| {
-                let noise = 0.02 * (uniform(u64::from(j) << 32 | p as u64) - 0.5) as f32;
-                let v = if caustic(p) { 1.0 } else { 0.3 } + noise;
-                [if caustic(p) { 0.0 } else { v }, v, v, v]
+                let noise = amp * (uniform(u64::from(j) << 32 | p as u64) - 0.5) as f32;
+                if middle(p) {
+                    inside(1.0 + noise)
+                } else {
+                    ([0.3 + 0.1 * noise; 4], [0.0; 2])
+                }
             },
             COSTS,
-        );
-        let d = p.decide();
+        )
+        .decide()
+    }
+
+    /// Asserts `ok` of every mask in the middle square.
+    fn in_the_middle(d: &Decision, ok: impl Fn(Mask) -> bool) {
         for (p, m) in d.masks.iter().enumerate() {
-            if caustic(p) {
-                assert_ne!(*m, Mask::NONE, "pixel {p} path-traced: {}", d.summary());
-            }
+            assert!(!middle(p) || ok(*m), "pixel {p}: {}", d.summary());
         }
+    }
+
+    #[test]
+    fn a_caustic_the_path_tracer_misses_is_not_path_traced() {
+        // In the middle square the path tracer reads nothing (it cannot
+        // draw the caustic), the other masks read 1 with little noise:
+        // its low noise must not win it those pixels.
+        let d = caustic(0.02, |v| ([0.0, v, v, v], [v, 0.0]));
+        in_the_middle(&d, |m| m != Mask::NONE);
         // Outside, all masks agree: the cheapest connections pay there
         // once light paths are traced anyway (the path tracer's own
         // window reaches two pixels into the caustic).
         assert!(d.counts[0] > 0, "{}", d.summary());
+    }
+
+    #[test]
+    fn a_small_miss_is_charged_as_a_bias_that_stays() {
+        // The path tracer misses 3% of every pixel's light and costs a
+        // twentieth of connections and their light paths: charged as the
+        // bias it is (it does not fall with passes), the miss outweighs
+        // the saving; taken for the lanes' straying alone (the miss not
+        // counted), it does not.
+        let lum = |j: u32, p: usize| {
+            let v = 0.5 + 0.3 * (uniform(u64::from(j) << 32 | p as u64) - 0.5) as f32;
+            [v, v + 0.015, v + 0.015, v + 0.015]
+        };
+        let counted = pilot_missing(8, |j, p| (lum(j, p), [0.015, 0.0]), COSTS).decide();
+        assert_eq!(counted.counts[0], 0, "{}", counted.summary());
+        let blind = pilot(8, lum, COSTS).decide();
+        assert_eq!(blind.counts[0], (SIDE * SIDE) as usize, "{}", blind.summary());
+    }
+
+    #[test]
+    fn a_caustic_connections_miss_is_merged() {
+        // A caustic seen through glass: only merging draws it; the path
+        // tracer and connections read nothing there.
+        let d = caustic(0.3, |v| ([0.0, 0.0, v, v], [v, v]));
+        in_the_middle(&d, |m| m.merge);
     }
 
     #[test]
@@ -573,13 +659,14 @@ mod tests {
         // as rare bright splats: per pixel and pass a 2% chance of 2.5
         // (a mean of 0.05 over the 0.5 both find). Per pixel and window
         // its miss is noise; over a wider window it is not.
-        let p = pilot(
+        let p = pilot_missing(
             8,
             |j, p| {
                 let u = uniform(u64::from(j) << 32 | p as u64);
                 let base = 0.5 + 0.1 * (uniform(u64::from(j) << 33 | p as u64) - 0.5) as f32;
-                let v = base + if u < 0.02 { 2.5 } else { 0.0 };
-                [base, v, v, v]
+                let splat = if u < 0.02 { 2.5 } else { 0.0 };
+                let v = base + splat;
+                ([base, v, v, v], [splat, 0.0])
             },
             COSTS,
         );

@@ -28,6 +28,9 @@ pub struct Start {
     /// Whether the first segment comes from infinitely far (the
     /// environment, a directional light): no distance in its densities.
     pub infinite: bool,
+    /// Whether a camera path can find the light (it has area, or is the
+    /// environment).
+    pub hittable: bool,
 }
 
 /// The densities a light path's start carries ([`LightPartial::start`]) for
@@ -101,6 +104,7 @@ pub fn emit(scene: &Scene, s: &mut PathSampler, f: &Factors) -> Option<Start> {
         ray: PathRay { origin, dir, weight },
         partial: LightPartial::start(direct, emission, cos, f),
         infinite,
+        hittable: cos.is_some(),
     })
 }
 

@@ -371,3 +371,73 @@ pub fn merge_weight(
     let w_camera = mask.c() * cam.dvcm * f.vc + cam.dvm * mis(cam_reverse);
     1.0 / (w_light + 1.0 + w_camera)
 }
+
+/// What a light subpath's vertices say about which techniques could have
+/// drawn a full path through it, whatever their densities: a mask may
+/// miss light outright (the path tracer cannot draw a point light seen
+/// through glass, nor connections a caustic seen through glass), and the
+/// pilot counts the light each mask misses ([`super::efficiency`]).
+///
+/// A full path's techniques (the camera at one end, the light at the
+/// other) are the camera path's hit of a light with area or of the
+/// environment, a light sample from the vertex before the light, a
+/// connection across any segment whose two ends are both non-specular
+/// (the camera counts as one: light tracing), and a merge at any
+/// non-specular vertex. So the path tracer can draw the path where the
+/// light can be hit or the vertex before it is non-specular, connections
+/// besides where any other segment has two non-specular ends, and
+/// merging wherever any technique but a light sample or hit acts: the
+/// masks that merge miss nothing.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LightReach {
+    /// The path tracer draws the light subpath's start: the light can be
+    /// hit, or its first hit is non-specular (a light sample reaches it).
+    pub path: bool,
+    /// Two consecutive vertices of the light subpath are non-specular (a
+    /// connection draws the segment between them).
+    pub edge: bool,
+    /// Whether the last vertex was non-specular.
+    last: bool,
+}
+
+impl LightReach {
+    /// A light subpath's start at a light that a camera path can hit (a
+    /// light with area, the environment) or not (a point, spot or
+    /// directional light).
+    pub fn start(hittable: bool) -> Self {
+        Self {
+            path: hittable,
+            edge: false,
+            last: false,
+        }
+    }
+
+    /// A non-specular vertex, the subpath's first hit or not.
+    #[inline]
+    pub fn diffuse(&mut self, first: bool) {
+        self.path |= first;
+        self.edge |= self.last;
+        self.last = true;
+    }
+
+    /// A mirror or smooth glass.
+    #[inline]
+    pub fn specular(&mut self) {
+        self.last = false;
+    }
+
+    /// Whether the path tracer (`[0]`) and connections (`[1]`) miss the
+    /// full paths through this light vertex made by a connection or light
+    /// tracing (`cam_edge` `None`), or by a merge with a camera vertex
+    /// whose subpath has (`cam_edge` `Some(true)`) two consecutive
+    /// non-specular vertices, the camera and the merge vertex included.
+    #[inline]
+    pub fn misses(&self, cam_edge: Option<bool>) -> [bool; 2] {
+        let path = !self.path;
+        let connect = match cam_edge {
+            None => false,
+            Some(e) => path && !self.edge && !e,
+        };
+        [path, connect]
+    }
+}

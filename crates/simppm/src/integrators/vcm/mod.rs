@@ -47,7 +47,7 @@ use glam::Vec3;
 use lights::{area_hit, emit, environment_hit, sample_direct};
 use mis::{
     camera_weight, connection_weight, hit_weight, light_sample_weight, merge_weight, Factors, LightPartial,
-    Mask, Partial,
+    LightReach, Mask, Partial,
 };
 use rayon::prelude::*;
 use simppm_search::{query_normalization, Photon, Query, SearchParams, SearchStats, NORMAL_COS2_MIN};
@@ -110,6 +110,8 @@ pub struct LightVertex {
     pub weight: Vec3,
     /// The partial MIS weights arriving here.
     pub partial: LightPartial,
+    /// Which masks can draw the full paths through it.
+    pub reach: LightReach,
     /// Scattering events between the light and here.
     pub depth: u32,
 }
@@ -125,6 +127,9 @@ struct CameraVertex {
     partial: Partial,
     /// In a pilot pass, those of merging alone ([`Mask::EVERY`]`[2]`).
     partial_merge: Partial,
+    /// Whether two consecutive vertices of its subpath, the camera and
+    /// this one included, are non-specular ([`LightReach::misses`]).
+    edge: bool,
     depth: u32,
     pixel: u32,
 }
@@ -171,12 +176,14 @@ impl LightPaths {
 }
 
 /// A light vertex connected to the camera: the pixel, the value added to
-/// the image, and (pilot) each mask's luminance.
+/// the image, and (pilot) each mask's luminance and the image's the path
+/// tracer misses.
 #[derive(Clone, Copy, Debug)]
 struct Splat {
     pixel: u32,
     rgb: [f32; 3],
     lum: [f32; 4],
+    missed: f32,
 }
 
 /// The masks one camera path is weighed under: its pixel's alone, or in a
@@ -215,23 +222,36 @@ impl Lanes {
 }
 
 /// A camera path's findings: the image's radiance, and per lane its
-/// luminance and cost.
+/// luminance and cost; in a pilot pass, the luminance of the image that
+/// the path tracer (`[0]`) and connections (`[1]`) cannot draw.
 #[derive(Clone, Copy, Debug, Default)]
 struct Tally {
     rgb: Vec3,
     lum: [f32; 4],
     cost: [f32; 4],
+    missed: [f32; 2],
 }
 
+/// A contribution every mask can draw (the path tracer's own).
+const DRAWN: [bool; 2] = [false; 2];
+
 impl Tally {
-    /// Adds contribution `c` weighted per lane by `w`.
+    /// Adds contribution `c` weighted per lane by `w`; `misses` says
+    /// which of the path tracer and connections cannot draw its path.
     #[inline]
-    fn add(&mut self, lanes: &Lanes, c: Vec3, mut w: impl FnMut(usize) -> f32) {
+    fn add(&mut self, lanes: &Lanes, c: Vec3, misses: [bool; 2], mut w: impl FnMut(usize) -> f32) {
         let y = luminance(c);
         for k in 0..lanes.n {
             let wk = w(k);
             if k == lanes.image {
                 self.rgb += c * wk;
+                if lanes.n == 4 {
+                    for (m, &miss) in self.missed.iter_mut().zip(&misses) {
+                        if miss {
+                            *m += y * wk;
+                        }
+                    }
+                }
             }
             self.lum[k] += y * wk;
         }
@@ -326,6 +346,7 @@ pub fn vcm_pass(scene: &Scene, pass: u32, settings: &VcmSettings, masks: Option<
             for k in 0..4 {
                 p.lum[k] += sp.lum[k];
             }
+            p.missed[0] += sp.missed;
             if pilot {
                 // A splat is a shadow ray of the lanes that connect.
                 p.cost[1] += Cost::SHADOW;
@@ -340,6 +361,7 @@ pub fn vcm_pass(scene: &Scene, pass: u32, settings: &VcmSettings, masks: Option<
             .map(|t| PilotSample {
                 lum: t.lum,
                 cost: t.cost,
+                missed: t.missed,
             })
             .collect()
     });
@@ -420,6 +442,7 @@ impl Context<'_> {
             return 0;
         };
         let (mut ray, mut partial) = (start.ray, start.partial);
+        let mut reach = LightReach::start(start.hittable);
         for depth in 0..st.max_depth {
             let segments = u64::from(depth) + 1;
             let Some(hit) = scene.intersect(ray.origin, ray.dir) else {
@@ -433,16 +456,19 @@ impl Context<'_> {
             let (dir, factor, cos) = if m.is_specular() {
                 let (dir, w, cos) = specular_bounce(scene, &hit, m, wl, true, s);
                 partial.specular(cos);
+                reach.specular();
                 (dir, w, None)
             } else {
                 let Some(bsdf) = VertexBsdf::new(scene, &hit, m, wl) else {
                     return segments;
                 };
+                reach.diffuse(depth == 0);
                 let v = LightVertex {
                     bsdf,
                     wl,
                     weight: ray.weight,
                     partial,
+                    reach,
                     depth,
                 };
                 if let Some(splat) = self.to_camera(&v) {
@@ -494,6 +520,7 @@ impl Context<'_> {
             pixel: pixel as u32,
             rgb: [0.0; 3],
             lum: [0.0; 4],
+            missed: 0.0,
         };
         let none = self.pilot.then_some(splat);
         let to = cam.eye - y;
@@ -521,6 +548,9 @@ impl Context<'_> {
             let mw = camera_weight(&v.partial.eval(mask), camera_pdf, e.pdf_l, &self.f, mask);
             if k == lanes.image {
                 splat.rgb = (value * mw).to_array();
+                if self.pilot && v.reach.misses(None)[0] {
+                    splat.missed = y * mw;
+                }
             }
             splat.lum[k] = y * mw;
         }
@@ -556,19 +586,22 @@ impl Context<'_> {
         // surface.
         let mut background_seen = true;
         let mut bounces = 0;
+        // Whether the last vertex was non-specular (the camera is), and
+        // whether two consecutive ones were ([`LightReach::misses`]).
+        let (mut last_diffuse, mut edge) = (true, false);
         for depth in 0..=st.max_depth {
             t.charge(&lanes, Cost::RAY, |_| true);
             let Some(hit) = scene.intersect(ray.origin, ray.dir) else {
                 if scene.environment.is_some() {
                     let c = ray.weight * scene.escaped(ray.dir);
                     if depth == 0 {
-                        t.add(&lanes, c, |_| 1.0);
+                        t.add(&lanes, c, DRAWN, |_| 1.0);
                     } else {
                         let (direct, emission) = environment_hit(scene, ray.dir);
-                        t.add(&lanes, c, |k| hit_weight(&partial[k], direct, emission));
+                        t.add(&lanes, c, DRAWN, |k| hit_weight(&partial[k], direct, emission));
                     }
                 } else if background_seen {
-                    t.add(&lanes, ray.weight * scene.escaped(ray.dir), |_| 1.0);
+                    t.add(&lanes, ray.weight * scene.escaped(ray.dir), DRAWN, |_| 1.0);
                 }
                 break;
             };
@@ -582,9 +615,9 @@ impl Context<'_> {
             if hit.front && m.is_emissive() {
                 let c = ray.weight * m.ke;
                 match (depth, area_hit(scene, &hit, ray.dir)) {
-                    (0, _) | (_, None) => t.add(&lanes, c, |_| 1.0),
+                    (0, _) | (_, None) => t.add(&lanes, c, DRAWN, |_| 1.0),
                     (_, Some((direct, emission))) => {
-                        t.add(&lanes, c, |k| hit_weight(&partial[k], direct, emission));
+                        t.add(&lanes, c, DRAWN, |k| hit_weight(&partial[k], direct, emission));
                     }
                 }
             }
@@ -596,6 +629,7 @@ impl Context<'_> {
                 for p in &mut partial[..lanes.n] {
                     p.specular(cos);
                 }
+                last_diffuse = false;
                 ray = PathRay {
                     origin: hit.position,
                     dir,
@@ -607,6 +641,8 @@ impl Context<'_> {
             let Some(bsdf) = VertexBsdf::new(scene, &hit, m, we) else {
                 break;
             };
+            edge |= last_diffuse;
+            last_diffuse = true;
             self.light_sample(&bsdf, we, &partial, &lanes, ray.weight, s, &mut t);
             if lanes.connect() {
                 for v in light {
@@ -624,6 +660,7 @@ impl Context<'_> {
                     weight: ray.weight,
                     partial: partial[lanes.image],
                     partial_merge: partial[if self.pilot { 2 } else { lanes.image }],
+                    edge,
                     depth,
                     pixel: pixel as u32,
                 });
@@ -681,7 +718,7 @@ impl Context<'_> {
         }
         let cos = bsdf.cos(d.w);
         let c = weight * e.f * d.li * cos;
-        t.add(lanes, c, |k| {
+        t.add(lanes, c, DRAWN, |k| {
             light_sample_weight(
                 &partial[k],
                 e.pdf_l,
@@ -725,7 +762,7 @@ impl Context<'_> {
         let (cc, cl) = (bsdf.cos(w), v.bsdf.cos(w));
         let g = cc * cl * v.bsdf.light_correction(v.wl, -w) / d2;
         let c = weight * ec.f * el.f * v.weight * g;
-        t.add(lanes, c, |k| {
+        t.add(lanes, c, v.reach.misses(None), |k| {
             let mask = lanes.masks[k];
             if !mask.connect {
                 return 0.0;
@@ -779,11 +816,12 @@ impl Context<'_> {
             .collect();
         let pilot = self.pilot;
         // Per pair: the image's value (RGB), in a pilot pass merging
-        // alone's luminance, and 1 (the pairs counted).
-        let weight = |q: &Query, p: &Photon| -> [f32; 5] {
+        // alone's luminance and the image's the path tracer and
+        // connections miss, and 1 (the pairs counted).
+        let weight = |q: &Query, p: &Photon| -> [f32; 7] {
             let c = &cams[q.pixel as usize];
             let v = &lights[p._pad1 as usize];
-            let none = [0.0, 0.0, 0.0, 0.0, 1.0];
+            let none = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0];
             if c.depth + v.depth + 1 > st.max_depth {
                 return none;
             }
@@ -804,13 +842,18 @@ impl Context<'_> {
             let mw = merge_weight(&c.partial, &light, e.pdf_l, e.pdf_e, f, mask);
             let value = c.weight * e.f * v.weight * v.bsdf.deposit(v.wl);
             let rgb = value * mw;
-            let alone = if pilot {
-                let m = Mask::EVERY[2];
-                luminance(value) * merge_weight(&c.partial_merge, &v.partial.eval(m), e.pdf_l, e.pdf_e, f, m)
-            } else {
-                0.0
-            };
-            [rgb.x, rgb.y, rgb.z, alone, 1.0]
+            if !pilot {
+                return [rgb.x, rgb.y, rgb.z, 0.0, 0.0, 0.0, 1.0];
+            }
+            let m = Mask::EVERY[2];
+            let alone =
+                luminance(value) * merge_weight(&c.partial_merge, &v.partial.eval(m), e.pdf_l, e.pdf_e, f, m);
+            let y = luminance(rgb);
+            let missed = v
+                .reach
+                .misses(Some(c.edge))
+                .map(|miss| if miss { y } else { 0.0 });
+            [rgb.x, rgb.y, rgb.z, alone, missed[0], missed[1], 1.0]
         };
         let (sums, stats) =
             simppm_search::weighted_sums(&queries, &photons, &SearchParams::new(st.radius), &weight);
@@ -822,8 +865,10 @@ impl Context<'_> {
             if pilot {
                 t.lum[3] += luminance(rgb);
                 t.lum[2] += s[3] * norm;
+                t.missed[0] += s[4] * norm;
+                t.missed[1] += s[5] * norm;
                 for k in [2, 3] {
-                    t.cost[k] += s[4] * Cost::PAIR;
+                    t.cost[k] += s[6] * Cost::PAIR;
                 }
             } else {
                 t.lum[0] += luminance(rgb);
