@@ -9,8 +9,10 @@
 // unchanged), writes the sum back and adds its hit count and the pairs tested, all at its own
 // index: one writer per query, no atomics, deterministic. The host applies filter and
 // normalisation. In mode MODE_WEIGHTED the queries are glossy: a photon counts without the facing
-// test and adds its flux times the query's BSDF (its lobe record, binding 9: lobe.glsl). Twin:
-// level::radiance.
+// test and adds its flux times the query's BSDF (its lobe record, binding 9: lobe.glsl). In mode
+// MODE_PAIRS each query instead lists the photons in range: the indices of those numbered (in leaf
+// order, past the hits it has counted so far) within the window [stall_levels, children) of the
+// push words go to its region of binding 11 (from its offset in binding 10); no sum is written. Twin: level::radiance.
 #version 450
 #extension GL_GOOGLE_include_directive : require
 #include "bfs.glsl"
@@ -33,6 +35,9 @@ layout(std430, binding = 7) buffer Hits { uint hits_out[]; };
 layout(std430, binding = 8) buffer Tested { uint tested[]; };
 // MODE_WEIGHTED: per query, its lobe record (LOBE_WORDS words: simppm_search::lobe::Lobe).
 layout(std430, binding = 9) readonly buffer Lobes { uint lobe_words[]; };
+// MODE_PAIRS: per query, where its photons in range start in binding 11.
+layout(std430, binding = 10) readonly buffer PairOffsets { uint pair_offsets[]; };
+layout(std430, binding = 11) writeonly buffer Pairs { uint pairs_out[]; };
 
 shared vec4 s_pos[WG];
 shared vec4 s_dir[WG];
@@ -101,6 +106,9 @@ void main() {
     uint depth_limit = 0u;
     uint index = 0u;
     bool weighted = (params.mode & MODE_WEIGHTED) != 0u;
+    bool list = (params.mode & MODE_PAIRS) != 0u;
+    uint cursor = 0u;
+    uint offset = 0u;
     Lobe lobe;
     if (is_active) {
         vec4 e = qp[q_off + local];
@@ -125,6 +133,10 @@ void main() {
         sz = s.z;
         r = s.w;
         r2 = r * r;
+        if (list) {
+            cursor = hits_out[index];
+            offset = pair_offsets[index];
+        }
     }
     uint hits = 0u;
     for (uint tile = p_begin; tile < p_end; tile += WG) {
@@ -147,7 +159,13 @@ void main() {
                 precise float dy = p.y - q.y;
                 precise float dz = p.z - q.z;
                 precise float d2 = dx * dx + dy * dy + dz * dz;
-                if (d2 < r2) {
+                if (d2 < r2 && list) {
+                    uint k = cursor + hits;
+                    if (k >= params.stall_levels && k < params.children) {
+                        pairs_out[offset + k - params.stall_levels] = floatBitsToUint(s_pos[j].w);
+                    }
+                    hits++;
+                } else if (d2 < r2) {
                     hits++;
                     vec3 dir = s_dir[j].xyz;
                     vec3 pn = s_nrm[j];
@@ -181,7 +199,9 @@ void main() {
         barrier();
     }
     if (is_active) {
-        sums[index] = vec4(sx, sy, sz, r);
+        if (!list) {
+            sums[index] = vec4(sx, sy, sz, r);
+        }
         hits_out[index] += hits;
         tested[index] += p_end - p_begin;
     }

@@ -335,6 +335,59 @@ fn per_query_radii_match_brute_force_and_the_cpu_levels() {
     }
 }
 
+/// The pairs each query lists (what vertex merging weighs on the host) on
+/// Vulkan are brute force's, in ascending photon order, and the twins':
+/// random and clustered sets with per-query radii spanning two orders of
+/// magnitude, on a device that binds little (photon groups, queries cut
+/// into runs that fit a binding), and one query whose pairs exceed a
+/// binding (listed in windows).
+#[test]
+fn the_pairs_listed_on_vulkan_are_brute_forces() {
+    let mut ctx = context();
+    let mut rng = Pcg64::seed_from_u64(78);
+    let (q, p) = sets(31, 2000, 8000, true);
+    let spread: Vec<Query> = q
+        .iter()
+        .map(|x| x.with_radius(0.01 * 10f32.powf(rng.random_range(-1.0..1.0))))
+        .collect();
+    let one = vec![q[0].with_radius(1.5)];
+    for (queries, binding) in [
+        (&spread, None),
+        (&spread, Some(32u64 << 10)),
+        (&one, Some(16 << 10)),
+    ] {
+        let largest = queries.iter().fold(0.0f32, |m, x| m.max(x.radius));
+        let params = BfsParams::new(largest);
+        ctx.set_max_binding_bytes(binding);
+        let gpu = bfs::search_pairs(&mut ctx, queries, &p, &params);
+        ctx.set_max_binding_bytes(None);
+        let gpu = gpu.expect("vulkan listing");
+        assert_no_validation_messages(&ctx);
+        let mut twins = CpuBackend {
+            budget: None,
+            max_binding_bytes: binding,
+        };
+        let cpu = bfs::search_pairs(&mut twins, queries, &p, &params).expect("cpu listing");
+        assert!(gpu == cpu, "the Vulkan listing differs from the twins'");
+        let want = simppm_search::brute_force_pairs(queries, &p);
+        for (i, w) in want.iter().enumerate() {
+            let (a, b) = (gpu.offsets[i] as usize, gpu.offsets[i + 1] as usize);
+            assert!(
+                gpu.photons[a..b] == w[..],
+                "query {i}: pairs differ from brute force"
+            );
+        }
+        assert!(!gpu.photons.is_empty());
+        if queries.len() == 1 {
+            let words = binding.map_or(u64::MAX, |b| b / 4);
+            assert!(
+                gpu.photons.len() as u64 > words,
+                "the one query's pairs fit a binding"
+            );
+        }
+    }
+}
+
 /// Real passes of every built-in scene (at 48 × 48) at three photon counts
 /// (×1, ×4, ×16) and at passes 1 and 1024 (the radius shrunk), level by level
 /// against the twins; the largest also as on a device that binds 256 KiB,
@@ -457,6 +510,61 @@ fn every_built_in_scene_renders_the_same_with_both_backends() {
         let cpu = render(simppm::BackendChoice::Cpu, simppm::SearchForm::Cpu);
         let gpu = render(simppm::BackendChoice::Vulkan, simppm::SearchForm::Vulkan);
         // The searches sum the same photons in the same order: bit for bit.
+        for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
+            assert!(
+                a.map(f32::to_bits) == b.map(f32::to_bits),
+                "{name}: pixel {i}: cpu {a:?} vulkan {b:?}"
+            );
+        }
+    }
+}
+
+/// Vertex connection and merging renders the same image bytes with both
+/// backends (its merging pairs listed by the breadth-first search on
+/// Vulkan and weighed on the host, summed in the CPU search's order) on
+/// every built-in scene and glass-spot (a spot light through glass: merging
+/// carries its caustic seen through the sphere), over its pilot passes
+/// (every technique, whose merges ran on Vulkan) and the passes with the
+/// masks chosen from them.
+#[test]
+fn vcm_renders_the_same_with_both_backends() {
+    let mut scenes: Vec<(String, simppm::Scene)> = simppm::scene::BUILTIN_SCENES
+        .iter()
+        .map(|name| {
+            (
+                name.to_string(),
+                simppm::Scene::builtin(name).expect("built-in scene"),
+            )
+        })
+        .collect();
+    let spot = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/glass-spot/glass-spot.toml");
+    scenes.push((
+        "glass-spot".into(),
+        simppm::Scene::load(&spot).expect("glass-spot loads"),
+    ));
+    for (name, scene) in scenes {
+        let scene = at_48(scene);
+        let render = |backend| {
+            let settings = simppm::RenderSettings {
+                integrator: simppm::Integrator::Vcm,
+                photons: 2304,
+                pilot_passes: 2,
+                backend,
+                ..simppm::RenderSettings::default()
+            };
+            let mut r = simppm::Renderer::new(&scene, settings).expect("settings");
+            let forms: Vec<_> = (0..4)
+                .map(|_| r.render_pass().expect("pass").search_form)
+                .collect();
+            (r.film().image(), forms)
+        };
+        let (cpu, _) = render(simppm::BackendChoice::Cpu);
+        let (gpu, forms) = render(simppm::BackendChoice::Vulkan);
+        assert_eq!(
+            forms[..2],
+            [Some(simppm::SearchForm::Vulkan); 2],
+            "{name}: the pilot passes' merges ran on the CPU"
+        );
         for (i, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
             assert!(
                 a.map(f32::to_bits) == b.map(f32::to_bits),

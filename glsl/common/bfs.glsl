@@ -36,6 +36,7 @@ uint element_index() {
 #define MODE_ROOT 1u
 #define MODE_FORCE_LEAVES 2u
 #define MODE_WEIGHTED 4u
+#define MODE_PAIRS 8u
 
 #define NODE_WORDS 12u
 #define N_Q_OFF 0u

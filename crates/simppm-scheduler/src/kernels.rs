@@ -75,7 +75,7 @@ impl LevelKernel {
             Self::PhotonScatter => 11,
             Self::QueryCompact => 6,
             Self::NodeCompact => 4,
-            Self::Radiance => 10,
+            Self::Radiance => 12,
             Self::Rebase => 1,
         }
     }

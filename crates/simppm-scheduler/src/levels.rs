@@ -72,6 +72,14 @@ pub(crate) struct Accumulators<B: Backend> {
     pub(crate) lobes: B::Buffer,
     /// Whether the queries weigh photons by their lobes.
     pub(crate) weighted: bool,
+    /// Listing pairs: where each query's photons in range start in
+    /// `pairs`, and `pairs` (placeholders otherwise).
+    pub(crate) pair_offsets: B::Buffer,
+    pub(crate) pairs: B::Buffer,
+    /// Whether the queries list their photons in range, and which of
+    /// each query's pairs (by number) the listing writes.
+    pub(crate) list: bool,
+    pub(crate) window: (u32, u32),
 }
 
 /// The push-constant words every level kernel shares (`glsl/common/bfs.glsl`).
@@ -383,9 +391,14 @@ pub(crate) fn leaf_radiance<B: Backend>(
     }
     for start in (0..records.largest_leaf).step_by(RADIANCE_PHOTONS as usize) {
         let weighted = if acc.weighted { mode::WEIGHTED } else { 0 };
-        let mut pr = pb.words(next.work, mode | weighted);
+        let list = if acc.list { mode::PAIRS } else { 0 };
+        let mut pr = pb.words(next.work, mode | weighted | list);
         pr[push::LEAVES] = next.leaves_n;
         pr[push::PHOTON_START] = start;
+        if acc.list {
+            pr[push::WINDOW_START] = acc.window.0;
+            pr[push::WINDOW_END] = acc.window.1;
+        }
         backend.run(
             LevelKernel::Radiance,
             next.work,
@@ -401,6 +414,8 @@ pub(crate) fn leaf_radiance<B: Backend>(
                 &acc.hits,
                 &acc.tested,
                 &acc.lobes,
+                &acc.pair_offsets,
+                &acc.pairs,
             ],
         )?;
     }

@@ -87,6 +87,95 @@ pub struct BfsOutput {
     pub peak_bytes: u64,
 }
 
+/// The photons in range of each query ([`search_pairs`]), in the layout of
+/// a sparse matrix's rows: query `i`'s photon indices are
+/// `photons[offsets[i] as usize..offsets[i + 1] as usize]`, in ascending
+/// order (the order of [`simppm_search::pairs`] and of the CPU searches'
+/// sums).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BfsPairs {
+    /// Per query where its photons start, and the total last.
+    pub offsets: Vec<u32>,
+    /// Photon indices.
+    pub photons: Vec<u32>,
+    /// The counters of the search (as [`search`]'s).
+    pub stats: SearchStats,
+}
+
+/// The photons in range of every query (within its own radius), by the
+/// breadth-first search on `backend`: a [`search`] counts each query's
+/// pairs, then the radiance kernel's [`simppm_search::twins::bfs::mode::PAIRS`]
+/// lists them, the queries cut into runs whose pairs fit one binding of
+/// the device (a query's photons do not depend on the other queries).
+/// What vertex merging weighs on the host (`simppm` `--integrator vcm`).
+pub fn search_pairs<B: Backend>(
+    backend: &mut B,
+    queries: &[Query],
+    photons: &[Photon],
+    params: &BfsParams,
+) -> Result<BfsPairs, B::Error> {
+    let counted = search(backend, queries, photons, params)?;
+    let mut offsets = Vec::with_capacity(queries.len() + 1);
+    let mut total = 0u32;
+    for &h in &counted.hits {
+        offsets.push(total);
+        total += h;
+    }
+    offsets.push(total);
+    let mut out = BfsPairs {
+        offsets,
+        photons: Vec::with_capacity(total as usize),
+        stats: counted.stats,
+    };
+    let max_words = (backend.max_buffer_bytes() / 4).max(64);
+    let q_group = usize::try_from(max_words / QUERY_ELEMENT_WORDS as u64).unwrap_or(usize::MAX);
+    let mut a = 0;
+    while a < queries.len() {
+        // The longest run from `a` within one query group whose pairs fit
+        // one binding (one query at least).
+        let mut b = a + 1;
+        while b < queries.len()
+            && b - a < q_group
+            && u64::from(out.offsets[b + 1] - out.offsets[a]) <= max_words
+        {
+            b += 1;
+        }
+        let base = out.offsets[a];
+        let local: Vec<u32> = out.offsets[a..=b].iter().map(|o| o - base).collect();
+        // A query alone whose pairs exceed one binding is listed in
+        // windows of a binding each.
+        let n = local[b - a];
+        let step = u32::try_from(max_words).unwrap_or(u32::MAX);
+        let mut start = 0u32;
+        loop {
+            let window = (
+                start,
+                if b - a == 1 {
+                    start.saturating_add(step)
+                } else {
+                    u32::MAX
+                },
+            );
+            let (_, listed) = search_with(
+                backend,
+                &queries[a..b],
+                None,
+                photons,
+                params,
+                None,
+                Some((&local, window)),
+            )?;
+            out.photons.extend(listed);
+            start = window.1;
+            if start >= n {
+                break;
+            }
+        }
+        a = b;
+    }
+    Ok(out)
+}
+
 /// The breadth-first search of every query against every photon on
 /// `backend`.
 pub fn search<B: Backend>(
@@ -95,7 +184,7 @@ pub fn search<B: Backend>(
     photons: &[Photon],
     params: &BfsParams,
 ) -> Result<BfsOutput, B::Error> {
-    search_with(backend, queries, None, photons, params, None)
+    Ok(search_with(backend, queries, None, photons, params, None, None)?.0)
 }
 
 /// [`search`] with an observer that receives every buffer of every level,
@@ -108,7 +197,7 @@ pub fn search_observed<B: Backend>(
     params: &BfsParams,
     observer: &mut dyn FnMut(Snapshot<'_>),
 ) -> Result<BfsOutput, B::Error> {
-    search_with(backend, queries, None, photons, params, Some(observer))
+    Ok(search_with(backend, queries, None, photons, params, Some(observer), None)?.0)
 }
 
 /// [`search`] for glossy query locations: query `i` weighs each photon in
@@ -129,9 +218,20 @@ pub fn search_weighted<B: Backend>(
     params: &BfsParams,
 ) -> Result<BfsOutput, B::Error> {
     assert_eq!(queries.len(), lobes.len(), "one lobe per glossy query");
-    search_with(backend, queries, Some(lobes), photons, params, None)
+    Ok(search_with(backend, queries, Some(lobes), photons, params, None, None)?.0)
 }
 
+/// The words a listing pass writes: its queries' pairs (`offsets`, the
+/// total last) within `window`, which is everything but for a query alone.
+fn listed_words((offsets, (lo, hi)): (&[u32], (u32, u32)), queries: usize) -> usize {
+    let total = offsets[queries];
+    (total.min(hi).saturating_sub(lo)) as usize
+}
+
+/// The search of [`search`], [`search_weighted`] and (with `list`, the
+/// queries' offsets into the pairs, the total last, and the window of
+/// each query's pairs to list; one query group) [`search_pairs`]'s
+/// listing pass, whose pairs it returns.
 fn search_with<B: Backend>(
     backend: &mut B,
     queries: &[Query],
@@ -139,7 +239,8 @@ fn search_with<B: Backend>(
     photons: &[Photon],
     params: &BfsParams,
     mut observer: Option<&mut dyn FnMut(Snapshot<'_>)>,
-) -> Result<BfsOutput, B::Error> {
+    list: Option<(&[u32], (u32, u32))>,
+) -> Result<(BfsOutput, Vec<u32>), B::Error> {
     let r = params.search.radius;
     let mut out = BfsOutput {
         radiance: vec![[0.0; 3]; queries.len()],
@@ -152,7 +253,7 @@ fn search_with<B: Backend>(
         ..BfsOutput::default()
     };
     if queries.is_empty() || photons.is_empty() || !(r > 0.0 && r.is_finite()) {
-        return Ok(out);
+        return Ok((out, Vec::new()));
     }
     let max_words = (backend.max_buffer_bytes() / 4).max(64);
     // Groups that keep every binding within the device's limit: queries
@@ -198,7 +299,15 @@ fn search_with<B: Backend>(
                 None => backend.upload("lobes (none)", &[0u32; 4])?,
             },
             weighted: lobes.is_some(),
+            pair_offsets: backend.upload("pair offsets", list.map_or(&[0; 4], |l| l.0))?,
+            pairs: backend.alloc("pairs", list.map_or(1, |l| listed_words(l, qs.len())).max(1))?,
+            list: list.is_some(),
+            window: list.map_or((0, 0), |l| l.1),
         };
+        // Listing: each photon group's photon indices are the group's own;
+        // what each query listed in it lies between its counts before and
+        // after the group, and is rebased at the end.
+        let mut listed_in = Vec::new();
         for (h, ps) in photons.chunks(p_group).enumerate() {
             sched.query_base = base;
             sched.photon_base = h * p_group;
@@ -206,6 +315,28 @@ fn search_with<B: Backend>(
                 out.groups += 1;
             }
             search_group(backend, qs, ps, &acc, &mut sched, &mut out, &mut observer)?;
+            if list.is_some() && photons.len() > p_group {
+                listed_in.push(backend.read(&acc.hits, 0, qs.len())?);
+            }
+        }
+        if let Some(l @ (offsets, (lo, _))) = list {
+            assert_eq!(qs.len(), queries.len(), "a listing pass is one query group");
+            let mut pairs = backend.read(&acc.pairs, 0, listed_words(l, qs.len()))?;
+            let mut before = vec![0u32; qs.len()];
+            for (h, after) in listed_in.iter().enumerate() {
+                let shift = (h * p_group) as u32;
+                for i in 0..qs.len() {
+                    // Those of the query's pairs numbered before[i] ..
+                    // after[i] that the window holds.
+                    let (from, to) = (before[i].max(lo), after[i].min(l.1 .1));
+                    let o = offsets[i] as usize;
+                    for k in from..to.max(from) {
+                        pairs[o + (k - lo) as usize] += shift;
+                    }
+                }
+                before.clone_from(after);
+            }
+            return Ok((out, pairs));
         }
         let sums = backend.read(&acc.sums, 0, 4 * qs.len())?;
         let hits = backend.read(&acc.hits, 0, qs.len())?;
@@ -218,5 +349,5 @@ fn search_with<B: Backend>(
             out.stats.pairs_tested += u64::from(tested[i]);
         }
     }
-    Ok(out)
+    Ok((out, Vec::new()))
 }

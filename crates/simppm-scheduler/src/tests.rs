@@ -77,6 +77,16 @@ fn check_exact(
     if out.forced_leaves == 0 && out.groups == 0 {
         assert_eq!(tree(&out.stats), tree(&stats));
     }
+    // The listing of the pairs: brute force's, query by query, in
+    // ascending photon order, with the counting search's statistics.
+    let listed = search_pairs(backend, queries, photons, params).expect("cpu");
+    assert_eq!(listed.offsets.len(), queries.len() + 1);
+    for (i, want) in pairs.iter().enumerate() {
+        let (a, b) = (listed.offsets[i] as usize, listed.offsets[i + 1] as usize);
+        assert_eq!(&listed.photons[a..b], &want[..], "query {i}'s pairs");
+    }
+    assert_eq!(listed.photons.len() as u64, out.stats.pairs_in_range);
+    assert_eq!(listed.stats, out.stats);
     out
 }
 

@@ -679,6 +679,48 @@ where
     streamed::search(queries, photons, params, &leaf)
 }
 
+/// [`weighted_sums`] over pairs found elsewhere (the breadth-first search's
+/// listing, `simppm_scheduler::search_pairs`): query `i` sums
+/// `weight(query, photon)` over `pair_photons[offsets[i]..offsets[i + 1]]`
+/// in that order, as the leaves of [`weighted_sums`] sum its photons in
+/// range (ascending), so the same pairs give the same bits.
+///
+/// # Panics
+/// If `offsets` is not one longer than `queries`, or indexes past
+/// `pair_photons`, or a pair names no photon.
+pub fn weighted_sums_of_pairs<const N: usize, W>(
+    queries: &[Query],
+    photons: &[Photon],
+    offsets: &[u32],
+    pair_photons: &[u32],
+    weight: &W,
+) -> Vec<[f32; N]>
+where
+    W: Fn(&Query, &Photon) -> [f32; N] + Sync,
+    [f32; N]: Default,
+{
+    use rayon::prelude::*;
+    assert_eq!(
+        offsets.len(),
+        queries.len() + 1,
+        "one offset per query and the total"
+    );
+    queries
+        .par_iter()
+        .enumerate()
+        .map(|(i, q)| {
+            let mut sum = <[f32; N]>::default();
+            for &p in &pair_photons[offsets[i] as usize..offsets[i + 1] as usize] {
+                let w = weight(q, &photons[p as usize]);
+                for (s, w) in sum.iter_mut().zip(w) {
+                    *s += w;
+                }
+            }
+            sum
+        })
+        .collect()
+}
+
 /// Per-query photon indices in range (ascending) by the streamed recursive
 /// search: the canonical form that tests compare with [`brute_force_pairs`].
 pub fn pairs(queries: &[Query], photons: &[Photon], params: &SearchParams) -> (Vec<Vec<u32>>, SearchStats) {

@@ -10,7 +10,7 @@ use crate::integrators::ppm::{
 };
 use crate::integrators::vcm::efficiency::Pilot;
 use crate::integrators::vcm::mis::Mask;
-use crate::integrators::vcm::{vcm_pass, VcmSettings};
+use crate::integrators::vcm::{vcm_pass_on, VcmPass, VcmSettings};
 use crate::scene::Scene;
 use crate::search::{BackendChoice, SearchEngine, SearchForm};
 use simppm_search::dump::PassDump;
@@ -238,8 +238,7 @@ impl<'a> Renderer<'a> {
             None => default_radius(scene, settings.photons),
         };
         let cam = &scene.camera;
-        // Vertex merging runs on the CPU search for now.
-        let backend = if settings.integrator.uses_photons() && settings.integrator != Integrator::Vcm {
+        let backend = if settings.integrator.uses_photons() {
             settings.backend
         } else {
             BackendChoice::Cpu
@@ -423,7 +422,7 @@ impl<'a> Renderer<'a> {
                 self.film.add_pass(&values);
             }
             Integrator::Vcm => {
-                let out = self.vcm_pass(k, &mut report);
+                let out = self.vcm_pass(k, &mut report)?;
                 let s = &self.settings;
                 report.camera = out.camera_time;
                 report.photon_tracing = out.light_time;
@@ -433,13 +432,9 @@ impl<'a> Renderer<'a> {
                 report.photons = out.light_vertices;
                 report.photon_paths = s.photons;
                 report.search_stats = Some(out.search_stats);
-                report.search_form = Some(SearchForm::Cpu);
-                if k == 1 && s.backend == BackendChoice::Vulkan {
-                    report
-                        .notices
-                        .push("vcm merges on the CPU search; --backend vulkan is not used by it yet".into());
-                }
-                self.passes_by_form[0] += 1;
+                report.search_form = Some(out.search_form);
+                report.notices.extend(self.search.take_notices());
+                self.passes_by_form[usize::from(out.search_form == SearchForm::Vulkan)] += 1;
                 self.film.add_pass(&out.values);
             }
         }
@@ -461,38 +456,19 @@ impl<'a> Renderer<'a> {
     /// each pixel's chosen mask. A render that starts or resumes past pass
     /// 1 first renders the pilot passes it lacks, for their statistics
     /// alone, so its masks are those of an uninterrupted render.
-    fn vcm_pass(&mut self, k: u32, report: &mut PassReport) -> crate::integrators::vcm::VcmPass {
+    fn vcm_pass(&mut self, k: u32, report: &mut PassReport) -> Result<VcmPass> {
         let pilots = self.settings.pilot_passes;
-        let rebuild = |this: &mut Self, upto: u32, report: &mut PassReport| {
-            let from = this.pilot.passes() + 1;
-            if from > upto {
-                return;
-            }
-            let t = Instant::now();
-            while this.pilot.passes() < upto {
-                let j = this.pilot.passes() + 1;
-                let out = vcm_pass(this.scene, j, &this.vcm_settings(j), None);
-                this.pilot
-                    .add(out.pilot.as_deref().unwrap_or_default(), out.light_cost);
-            }
-            report.notices.push(format!(
-                "vcm: rendered pilot passes {from}..{upto} again for their statistics ({:.1} s; \
-                 the film starts at pass {})",
-                t.elapsed().as_secs_f64(),
-                this.film.first_pass()
-            ));
-        };
         if k <= pilots {
-            rebuild(self, k - 1, report);
-            let out = vcm_pass(self.scene, k, &self.vcm_settings(k), None);
+            self.rebuild_pilot(k - 1, report)?;
+            let out = self.vcm_pass_with(k, None)?;
             if self.pilot.passes() == k - 1 {
                 self.pilot
                     .add(out.pilot.as_deref().unwrap_or_default(), out.light_cost);
             }
-            return out;
+            return Ok(out);
         }
         if self.masks.is_none() {
-            rebuild(self, pilots, report);
+            self.rebuild_pilot(pilots, report)?;
             let masks = if pilots == 0 {
                 vec![Mask::ALL; self.scene.camera.pixels()]
             } else {
@@ -508,8 +484,40 @@ impl<'a> Renderer<'a> {
             };
             self.masks = Some(masks);
         }
-        let masks = self.masks.as_deref().unwrap_or_default();
-        vcm_pass(self.scene, k, &self.vcm_settings(k), Some(masks))
+        let masks = self.masks.take();
+        let out = self.vcm_pass_with(k, masks.as_deref());
+        self.masks = masks;
+        out
+    }
+
+    /// Pass `k` of vertex connection and merging on the render's search,
+    /// with `masks` (`None`: a pilot pass).
+    fn vcm_pass_with(&mut self, k: u32, masks: Option<&[Mask]>) -> Result<VcmPass> {
+        let settings = self.vcm_settings(k);
+        vcm_pass_on(self.scene, k, &settings, masks, &mut self.search)
+    }
+
+    /// Renders the pilot passes `1..=upto` this renderer lacks, for their
+    /// statistics alone (a render that starts or resumes past pass 1).
+    fn rebuild_pilot(&mut self, upto: u32, report: &mut PassReport) -> Result<()> {
+        let from = self.pilot.passes() + 1;
+        if from > upto {
+            return Ok(());
+        }
+        let t = Instant::now();
+        while self.pilot.passes() < upto {
+            let j = self.pilot.passes() + 1;
+            let out = self.vcm_pass_with(j, None)?;
+            self.pilot
+                .add(out.pilot.as_deref().unwrap_or_default(), out.light_cost);
+        }
+        report.notices.push(format!(
+            "vcm: rendered pilot passes {from}..{upto} again for their statistics ({:.1} s; \
+             the film starts at pass {})",
+            t.elapsed().as_secs_f64(),
+            self.film.first_pass()
+        ));
+        Ok(())
     }
 
     /// Phases 2 to 4 of pass `k`: photons from the lights, the simultaneous

@@ -3,7 +3,7 @@
 
 use crate::error::{Error, Result};
 use crate::integrators::ppm::GlossyQuery;
-use simppm_scheduler::{self as bfs, BfsParams};
+use simppm_scheduler::{self as bfs, BfsPairs, BfsParams};
 use simppm_search::lobe::Lobe;
 use simppm_search::{Photon, Query, SearchParams, SearchStats};
 use simppm_vulkan::{Context, ContextOptions, VulkanSearch};
@@ -136,6 +136,28 @@ impl SearchEngine {
         }
         let (radiance, stats) = simppm_search::radiance(queries, photons, &SearchParams::new(radius));
         Ok((radiance, stats, SearchForm::Cpu))
+    }
+
+    /// The photons in range of each query (each within its own radius,
+    /// `radius` the largest), listed by the breadth-first search on Vulkan
+    /// for vertex merging to weigh on the host; `None` on the CPU, whose
+    /// search weighs them in its leaves (`simppm_search::weighted_sums`,
+    /// the same pairs in the same order). Failures fall back as in
+    /// [`SearchEngine::radiance`].
+    pub fn pairs(
+        &mut self,
+        queries: &[Query],
+        photons: &[Photon],
+        radius: f32,
+    ) -> Result<(Option<BfsPairs>, SearchForm)> {
+        let params = self.bfs_params(radius);
+        if let Some(v) = self.vulkan.as_deref_mut() {
+            match bfs::search_pairs(v, queries, photons, &params) {
+                Ok(out) => return Ok((Some(out), SearchForm::Vulkan)),
+                Err(e) => self.fall_back(e)?,
+            }
+        }
+        Ok((None, SearchForm::Cpu))
     }
 
     /// Per-query radiance at the glossy query locations of one pass, each

@@ -69,8 +69,14 @@ pub mod push {
     pub const PHOTON_START: usize = 4;
     /// Stall threshold (levels without shedding a photon).
     pub const STALL_LEVELS: usize = 5;
+    /// `bfs_radiance` in mode [`super::mode::PAIRS`]: the first of a
+    /// query's pairs to write (the pairs buffer holds those from here on).
+    pub const WINDOW_START: usize = 5;
     /// Children of the level (2N): the length of one count column.
     pub const CHILDREN: usize = 6;
+    /// `bfs_radiance` in mode [`super::mode::PAIRS`]: one past the last of
+    /// a query's pairs to write.
+    pub const WINDOW_END: usize = 6;
     /// `bfs_radiance`: the number of leaves.
     pub const LEAVES: usize = 7;
     /// `bfs_children`: the widest query box of a leaf of at most
@@ -92,6 +98,10 @@ pub mod mode {
     /// its BSDF record ([`crate::lobe::Lobe`], binding 9) instead of the
     /// facing test.
     pub const WEIGHTED: u32 = 4;
+    /// `bfs_radiance`: each query lists its photons in range (their
+    /// indices, binding 11, from its offset in binding 10) instead of
+    /// summing them.
+    pub const PAIRS: u32 = 8;
 }
 
 /// Node and child record layout.
@@ -519,7 +529,7 @@ pub fn node_compact(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
 }
 
 /// `bfs_radiance.comp`: buffers `[leaves, qp, leaf_pe, q_normal,
-/// p_direction, p_flux, sums, hits, tested, lobes]` (the query normal's fourth
+/// p_direction, p_flux, sums, hits, tested, lobes, pair_offsets, pairs]` (the query normal's fourth
 /// word is its depth limit, the photon direction's its packed normal, the
 /// photon flux's its depth), one workgroup per work item (a chunk of WG
 /// queries of one leaf, found by binary search over the leaves' first work
@@ -534,7 +544,13 @@ pub fn node_compact(_wg: u32, _groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
 /// In mode [`mode::WEIGHTED`] the queries are glossy: a photon counts by
 /// [`crate::lobe::accepts_glossy`] (no facing test) and adds its flux
 /// times the query's BSDF ([`crate::lobe::Lobe::eval`], [`crate::lobe::WORDS`]
-/// words a query in `lobes`); otherwise `lobes` is not read. The host multiplies each sum by the query's filter and the
+/// words a query in `lobes`); otherwise `lobes` is not read. In mode
+/// [`mode::PAIRS`] each query lists its photons in range instead: the
+/// indices (the leaf elements' fourth words) of its pairs numbered
+/// `hits[query] ..` in leaf order go to `pairs[pair_offsets[query] + k −
+/// WINDOW_START]` for the numbers `k` in [`push::WINDOW_START`,
+/// [`push::WINDOW_END`]) (a query whose pairs exceed one binding is listed
+/// in windows), and `sums` is not written. The host multiplies each sum by the query's filter and the
 /// kernel normalisation at the end (`simppm_scheduler::search`), so a search
 /// split into photon groups sums in the same order as one that is not.
 pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
@@ -548,8 +564,11 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
     );
     let (sums, rest) = out.split_at_mut(1);
     let (hits_out, rest) = rest.split_at_mut(1);
-    let (tested, lobes) = rest.split_at_mut(1);
+    let (tested, rest) = rest.split_at_mut(1);
+    let (lobes, rest) = rest.split_at_mut(1);
+    let (pair_offsets, pairs) = rest.split_at_mut(1);
     let weighted = push[push::MODE] & mode::WEIGHTED != 0;
+    let list = push[push::MODE] & mode::PAIRS != 0;
     let lobes: &[crate::lobe::Lobe] = if weighted {
         bytemuck::cast_slice(&lobes[0])
     } else {
@@ -592,11 +611,24 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
             let r = f(sums[0][index * 4 + 3]);
             let r2 = r * r;
             let mut hits = 0u32;
+            let (offset, before) = if list {
+                (pair_offsets[0][index] as usize, hits_out[0][index])
+            } else {
+                (0, 0)
+            };
+            let window = push[push::WINDOW_START]..push[push::WINDOW_END];
             for e in p_off + start..p_off + end {
                 let p = v3(leaf_pe, e);
                 let pi = leaf_pe[e * PHOTON_ELEMENT_WORDS + 3] as usize;
                 let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-                if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2 {
+                let in_range = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2;
+                if in_range && list {
+                    let k = before + hits;
+                    if window.contains(&k) {
+                        pairs[0][offset + (k - window.start) as usize] = pi as u32;
+                    }
+                    hits += 1;
+                } else if in_range {
                     hits += 1;
                     let dir = v3(p_dir, pi);
                     let pn = crate::decode_normal(p_dir[pi * 4 + 3]);
@@ -616,8 +648,10 @@ pub fn radiance(wg: u32, groups: u32, push: &[u32], b: &mut [Vec<u32>]) {
                     }
                 }
             }
-            for k in 0..3 {
-                sums[0][index * 4 + k] = sum[k].to_bits();
+            if !list {
+                for k in 0..3 {
+                    sums[0][index * 4 + k] = sum[k].to_bits();
+                }
             }
             hits_out[0][index] = hits_out[0][index].wrapping_add(hits);
             tested[0][index] = tested[0][index].wrapping_add((end - start) as u32);

@@ -37,10 +37,12 @@ pub mod mis;
 #[cfg(test)]
 mod tests;
 
+use crate::error::Result;
 use crate::integrators::path::camera_ray;
 use crate::integrators::vertex::PathRay;
 use crate::sampling::{hash_words, PathSampler};
 use crate::scene::Scene;
+use crate::search::{SearchEngine, SearchForm};
 use bsdf::{specular_bounce, VertexBsdf};
 use efficiency::{luminance, Cost, PilotSample};
 use glam::Vec3;
@@ -50,6 +52,7 @@ use mis::{
     LightReach, Mask, Partial,
 };
 use rayon::prelude::*;
+use simppm_scheduler::BfsPairs;
 use simppm_search::{query_normalization, Photon, Query, SearchParams, SearchStats, NORMAL_COS2_MIN};
 use std::time::{Duration, Instant};
 
@@ -157,6 +160,8 @@ pub struct VcmPass {
     pub merge_time: Duration,
     /// The merging search's statistics.
     pub search_stats: SearchStats,
+    /// Which search found the pairs merged.
+    pub search_form: SearchForm,
 }
 
 /// The pass's light paths: vertices in path order, and where each path's
@@ -274,9 +279,52 @@ impl Tally {
 /// technique in the image, and per pixel what each mask would have given
 /// and cost ([`VcmPass::pilot`]).
 ///
+/// Merging runs on the CPU search ([`vcm_pass_on`] takes a render's
+/// search engine).
+///
 /// # Panics
 /// Where `masks` is not one per pixel.
 pub fn vcm_pass(scene: &Scene, pass: u32, settings: &VcmSettings, masks: Option<&[Mask]>) -> VcmPass {
+    let cpu = |_: &[Query], _: &[Photon], _: f32| Ok::<_, std::convert::Infallible>((None, SearchForm::Cpu));
+    match pass_with(scene, pass, settings, masks, cpu) {
+        Ok(out) => out,
+        Err(never) => match never {},
+    }
+}
+
+/// [`vcm_pass`] with the merging pairs found by `engine` (on Vulkan: listed
+/// by the breadth-first search and weighed on the host, summed in the
+/// order the CPU search sums them, so both give the same image bit for
+/// bit).
+///
+/// # Errors
+/// A Vulkan failure where `SIMPPM_REQUIRE_VULKAN=1` forbids falling back
+/// to the CPU.
+///
+/// # Panics
+/// Where `masks` is not one per pixel.
+pub fn vcm_pass_on(
+    scene: &Scene,
+    pass: u32,
+    settings: &VcmSettings,
+    masks: Option<&[Mask]>,
+    engine: &mut SearchEngine,
+) -> Result<VcmPass> {
+    pass_with(scene, pass, settings, masks, |q, p, r| engine.pairs(q, p, r))
+}
+
+/// The pairs merging weighs (`None`: the CPU search weighs them in its
+/// leaves), and which search found them.
+type Listing = (Option<BfsPairs>, SearchForm);
+
+/// [`vcm_pass`], `pairs` listing the merging pairs.
+fn pass_with<E>(
+    scene: &Scene,
+    pass: u32,
+    settings: &VcmSettings,
+    masks: Option<&[Mask]>,
+    pairs: impl FnMut(&[Query], &[Photon], f32) -> std::result::Result<Listing, E>,
+) -> std::result::Result<VcmPass, E> {
     let pixels = scene.camera.pixels();
     let all = vec![Mask::ALL; if masks.is_none() { pixels } else { 0 }];
     let pilot = masks.is_none();
@@ -335,7 +383,7 @@ pub fn vcm_pass(scene: &Scene, pass: u32, settings: &VcmSettings, masks: Option<
     let camera_time = t.elapsed();
 
     let t = Instant::now();
-    let search_stats = ctx.merge(&cams, &paths.vertices, &mut tallies);
+    let (search_stats, search_form) = ctx.merge(&cams, &paths.vertices, &mut tallies, pairs)?;
     let merge_time = t.elapsed();
 
     let t = Instant::now();
@@ -365,7 +413,7 @@ pub fn vcm_pass(scene: &Scene, pass: u32, settings: &VcmSettings, masks: Option<
             })
             .collect()
     });
-    VcmPass {
+    Ok(VcmPass {
         values,
         pilot,
         light_cost: [
@@ -378,7 +426,8 @@ pub fn vcm_pass(scene: &Scene, pass: u32, settings: &VcmSettings, masks: Option<
         camera_time,
         merge_time,
         search_stats,
-    }
+        search_form,
+    })
 }
 
 /// A pass's shared inputs.
@@ -781,11 +830,18 @@ impl Context<'_> {
     }
 
     /// Merges the camera vertices `cams` with the light vertices through
-    /// the range search, adding to their pixels' tallies.
-    fn merge(&self, cams: &[CameraVertex], lights: &[LightVertex], tallies: &mut [Tally]) -> SearchStats {
+    /// the range search (the pairs `pairs` lists, or the CPU search's),
+    /// adding to their pixels' tallies.
+    fn merge<E>(
+        &self,
+        cams: &[CameraVertex],
+        lights: &[LightVertex],
+        tallies: &mut [Tally],
+        mut pairs: impl FnMut(&[Query], &[Photon], f32) -> std::result::Result<Listing, E>,
+    ) -> std::result::Result<(SearchStats, SearchForm), E> {
         let (st, f) = (self.settings, &self.f);
         if cams.is_empty() || lights.is_empty() {
-            return SearchStats::default();
+            return Ok((SearchStats::default(), SearchForm::Cpu));
         }
         let queries: Vec<Query> = cams
             .iter()
@@ -855,8 +911,14 @@ impl Context<'_> {
                 .map(|miss| if miss { y } else { 0.0 });
             [rgb.x, rgb.y, rgb.z, alone, missed[0], missed[1], 1.0]
         };
-        let (sums, stats) =
-            simppm_search::weighted_sums(&queries, &photons, &SearchParams::new(st.radius), &weight);
+        let (listed, form) = pairs(&queries, &photons, st.radius)?;
+        let (sums, stats) = match listed {
+            Some(l) => (
+                simppm_search::weighted_sums_of_pairs(&queries, &photons, &l.offsets, &l.photons, &weight),
+                l.stats,
+            ),
+            None => simppm_search::weighted_sums(&queries, &photons, &SearchParams::new(st.radius), &weight),
+        };
         for ((c, q), s) in cams.iter().zip(&queries).zip(&sums) {
             let norm = query_normalization(q) / f.light_paths;
             let t = &mut tallies[c.pixel as usize];
@@ -874,6 +936,6 @@ impl Context<'_> {
                 t.lum[0] += luminance(rgb);
             }
         }
-        stats
+        Ok((stats, form))
     }
 }
