@@ -3,7 +3,29 @@
 
 use clap::{Parser, Subcommand};
 
+/// `println!` for the commands' results: a closed pipe (`simppm compare …
+/// | head`) ends the process quietly, as command-line tools do, instead of
+/// panicking; any other failure to write is an error.
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout().lock(), $($t)*) {
+            $crate::stdout_failed(e);
+        }
+    }};
+}
+
 mod cmd;
+
+/// Ends the process after a failed write to standard output: quietly
+/// where the reader has gone (a closed pipe), with an error otherwise.
+fn stdout_failed(e: std::io::Error) -> ! {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        std::process::exit(0);
+    }
+    eprintln!("error: writing to standard output: {e}");
+    std::process::exit(1);
+}
 
 #[derive(Parser, Debug)]
 #[command(

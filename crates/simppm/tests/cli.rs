@@ -922,3 +922,21 @@ fn compare_reports_errors_and_refuses_bad_input() {
     assert!(r.status.success());
     c.fails(&["compare", "a.exr", "small.exr"], &["small.exr", "16x12", "8x8"]);
 }
+
+/// A reader that goes away (`simppm compare … | head`) ends the command
+/// quietly: exit status 0, no panic, nothing on standard error.
+#[test]
+fn a_closed_standard_output_ends_quietly() {
+    let c = Case::new();
+    let (reader, writer) = std::io::pipe().expect("pipe");
+    drop(reader);
+    let out = Command::new(env!("CARGO_BIN_EXE_simppm"))
+        .args(["devices"])
+        .current_dir(c.path())
+        .stdout(writer)
+        .output()
+        .expect("run simppm");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "status {}: {stderr}", out.status);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

@@ -27,10 +27,10 @@ pub(crate) fn bench_kernels(args: BenchKernelsArgs) -> Result<()> {
     let device = ctx.info().name.clone();
     if !args.json {
         eprintln!("device: {device}");
-        println!(
+        say!(
             "| kernel | elements | median | GB/s | copy GB/s | of copy | shader copy GB/s | of shader copy |"
         );
-        println!("|---|---|---|---|---|---|---|---|");
+        say!("|---|---|---|---|---|---|---|---|");
     }
     let mut results = Vec::new();
     for kernel in simppm_vulkan::bench::KERNELS {
@@ -67,7 +67,7 @@ pub(crate) fn bench_kernels(args: BenchKernelsArgs) -> Result<()> {
                     "shader_copy_gbps": t.shader_copy_gbps(),
                 }));
             } else {
-                println!(
+                say!(
                     "| {} | 2^{log2} | {:.3} ms | {:.2} | {:.2} | {:.0}% | {:.2} | {:.0}% |",
                     t.kernel,
                     t.median_s * 1e3,
@@ -81,7 +81,7 @@ pub(crate) fn bench_kernels(args: BenchKernelsArgs) -> Result<()> {
         }
     }
     if args.json {
-        println!("{}", serde_json::json!({ "device": device, "results": results }));
+        say!("{}", serde_json::json!({ "device": device, "results": results }));
     }
     Ok(())
 }

@@ -48,7 +48,7 @@ pub(crate) fn compare(args: CompareArgs) -> Result<()> {
     }
     let e = simppm::film::compare::compare(&image, &reference);
     if args.json {
-        println!(
+        say!(
             "{}",
             serde_json::json!({
                 "image": args.image.display().to_string(),
@@ -61,10 +61,10 @@ pub(crate) fn compare(args: CompareArgs) -> Result<()> {
             })
         );
     } else {
-        println!("rel MSE {:.4e}  (mean of (a-r)^2/(r^2+0.01))", e.rel_mse);
-        println!("RMSE {:.4e}", e.rmse);
-        println!("luminance ratio {:.4}", e.luminance_ratio);
-        println!(
+        say!("rel MSE {:.4e}  (mean of (a-r)^2/(r^2+0.01))", e.rel_mse);
+        say!("RMSE {:.4e}", e.rmse);
+        say!("luminance ratio {:.4}", e.luminance_ratio);
+        say!(
             "worst 1% of pixels hold {:.1}% of the rel MSE",
             100.0 * e.worst_percent_share
         );

@@ -8,7 +8,7 @@ pub(crate) fn list_devices() -> Result<()> {
         bail!("the Vulkan loader found no device with a compute queue");
     }
     for d in &devices {
-        println!(
+        say!(
             "{}: {} [{}] driver: {}; subgroup size {}{}; device-local memory {:.1} GiB; \
              max workgroups {:?}; max storage buffer {} MiB{}",
             d.index,

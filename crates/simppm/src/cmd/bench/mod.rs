@@ -85,7 +85,7 @@ pub(crate) fn bench_quality(args: BenchQualityArgs) -> Result<()> {
                 })
             })
             .collect();
-        println!(
+        say!(
             "{}",
             serde_json::json!({ "threads": rayon::current_num_threads(), "results": rows })
         );
@@ -296,7 +296,7 @@ pub(crate) fn bench_search(args: BenchSearchArgs) -> Result<()> {
         }
     }
     if args.json {
-        println!("{}", serde_json::json!({ "cases": rows }));
+        say!("{}", serde_json::json!({ "cases": rows }));
     }
     if let Some(path) = &args.table {
         simppm::io::output::write_atomically(path, search::markdown(&rows).as_bytes())?;
@@ -353,6 +353,6 @@ pub(crate) fn bench_search_one(args: BenchSearchOneArgs) -> Result<()> {
             }
         }
     }
-    println!("{}", serde_json::to_string(&row)?);
+    say!("{}", serde_json::to_string(&row)?);
     Ok(())
 }
