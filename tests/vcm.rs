@@ -286,6 +286,42 @@ fn each_pilot_lane_is_the_pass_its_mask_renders() {
     }
 }
 
+/// A pixel whose mask has neither connections nor merging is the path
+/// tracer's, bit for bit (its rule and its sample stream), on every
+/// built-in scene: where path tracing pays, vertex connection and merging
+/// costs what the path tracer does.
+#[test]
+fn a_path_traced_pixel_is_the_path_tracers() {
+    for (name, scene) in built_in_scenes() {
+        let scene = small(scene, 24, 18);
+        let settings = VcmSettings {
+            seed: 9,
+            max_depth: 16,
+            radius: 0.01 * scene.diagonal(),
+            light_paths: scene.camera.pixels(),
+        };
+        let n = scene.camera.pixels();
+        // Every other pixel path-traced, the rest with every technique.
+        let masks: Vec<Mask> = (0..n)
+            .map(|p| if p % 2 == 0 { Mask::NONE } else { Mask::ALL })
+            .collect();
+        let out = vcm_pass(&scene, 3, &settings, Some(&masks));
+        let path = simppm::integrators::path::path_pass(&scene, 3, 9, 16);
+        for p in (0..n).step_by(2) {
+            assert!(
+                out.values[p].map(f32::to_bits) == path[p].map(f32::to_bits),
+                "{name}, pixel {p}: {:?}, the path tracer's {:?}",
+                out.values[p],
+                path[p]
+            );
+        }
+        // Every pixel path-traced: the path tracer's pass, no light path.
+        let out = vcm_pass(&scene, 3, &settings, Some(&vec![Mask::NONE; n]));
+        assert!(out.values == path, "{name}: every pixel path-traced");
+        assert_eq!(out.light_vertices, 0);
+    }
+}
+
 /// The light a pilot pass counts as missed by the path tracer and by
 /// connections (from the kinds of each path's vertices) is what their
 /// lanes lack against every technique's: per pass, the image's total

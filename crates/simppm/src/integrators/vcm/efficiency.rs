@@ -5,10 +5,12 @@
 //! from estimates of each choice's variance and cost).
 //!
 //! A pilot pass draws every technique's samples and weighs each of them
-//! under all four masks at once, so that per pixel it yields four
-//! estimates of the same pixel from the same samples, each unbiased (but
-//! for merging's own bias): what the pixel would have been with
-//! connections, merging, both or neither. Over the pilot passes
+//! under the three masks with light paths at once, and traces the path
+//! tracer's own sample beside them (a pixel with neither connections nor
+//! merging is the path tracer's), so that per pixel it yields four
+//! estimates of the pixel, each unbiased (but for merging's own bias):
+//! what the pixel would have been with connections, merging, both or
+//! neither. Over the pilot passes
 //! [`Pilot`] sums per pixel each mask's estimate, its square, and its
 //! cost: counts of rays, connections, light-tracing splats, merge queries
 //! and pairs priced in [`Cost`] units (counts, not clock times, so that

@@ -38,7 +38,7 @@ pub mod mis;
 mod tests;
 
 use crate::error::Result;
-use crate::integrators::path::camera_ray;
+use crate::integrators::path::{camera_ray, path_pass, radiance as path_radiance, NoGather, PATH_STREAM};
 use crate::integrators::vertex::PathRay;
 use crate::sampling::{hash_words, PathSampler};
 use crate::scene::Scene;
@@ -330,6 +330,17 @@ fn pass_with<E>(
     let pilot = masks.is_none();
     let masks = masks.unwrap_or(&all);
     assert_eq!(masks.len(), pixels, "one mask per pixel");
+    if !pilot && masks.iter().all(|&m| m == Mask::NONE) {
+        // Every pixel path-traced: the path tracer's pass (each pixel its
+        // value below, without the tallies).
+        let t = Instant::now();
+        let values = path_pass(scene, pass, settings.seed, settings.max_depth);
+        return Ok(VcmPass {
+            values,
+            camera_time: t.elapsed(),
+            ..VcmPass::default()
+        });
+    }
     let f = Factors::new(settings.radius, settings.light_paths);
     let ctx = Context {
         scene,
@@ -363,12 +374,38 @@ fn pass_with<E>(
             let row = (0..width)
                 .map(|x| {
                     let pixel = y * width + x;
+                    // A path-traced pixel is the path tracer's: its own
+                    // rule (light samples alone at diffuse vertices) and
+                    // sample stream, the same value bit for bit.
+                    let path_traced = || {
+                        let mut s = PathSampler::new(
+                            u64::from(pass),
+                            hash_words(&[settings.seed, PATH_STREAM, pixel as u32]),
+                        );
+                        let dir = camera_ray(scene, x, y, &mut s);
+                        path_radiance(scene, cam.eye, dir, &mut s, settings.max_depth, &mut NoGather)
+                    };
+                    if !pilot && masks[pixel] == Mask::NONE {
+                        let rgb = path_traced();
+                        return Tally {
+                            rgb,
+                            lum: [luminance(rgb), 0.0, 0.0, 0.0],
+                            ..Tally::default()
+                        };
+                    }
                     let mut s = PathSampler::new(
                         u64::from(pass),
                         hash_words(&[settings.seed, CAMERA_STREAM, pixel as u32]),
                     );
                     let light = paths.path(pixel % settings.light_paths);
-                    ctx.camera_path(pixel, x, y, light, &mut s, &mut merges)
+                    let mut t = ctx.camera_path(pixel, x, y, light, &mut s, &mut merges);
+                    if pilot {
+                        // The path tracer's lane is the path tracer's own
+                        // sample (its cost counted as the camera path's
+                        // path-tracing work).
+                        t.lum[0] = luminance(path_traced());
+                    }
+                    t
                 })
                 .collect();
             (row, merges)
