@@ -85,19 +85,16 @@ fn polygon_irradiance(x: Vec3, n: Vec3, polygon: &[Vec3], le: f32) -> f32 {
     0.5 * le * sum.abs()
 }
 
-/// A 0.2 × 0.2 light of radiance 10 at height 1 facing a 40 × 40 plane of
-/// albedo 0.5. The plane's radiance is a/π · E(x) with E from Lambert's
-/// formula; the camera looks at x ≈ 0.7 from the axis, away from the light.
-#[test]
-fn small_area_light_over_a_plane_matches_the_closed_form() {
-    let dir = tempfile::tempdir().expect("tempdir");
+/// The scene of [`small_area_light_over_a_plane_matches_the_closed_form`]
+/// (written into `dir`) and each pixel's closed-form radiance.
+fn lamp_over_a_plane(dir: &std::path::Path) -> (Scene, Vec<f32>) {
     let s = 0.1;
     let light = [[-s, 1.0, -s], [s, 1.0, -s], [s, 1.0, s], [-s, 1.0, s]]; // faces -y
     let plane = [[-20., 0., -20.], [-20., 0., 20.], [20., 0., 20.], [20., 0., -20.]]; // faces +y
     let obj = quad(plane, 0, "floor") + &quad(light, 4, "lamp");
     let camera = "eye = [3.0, 1.5, 0.0]\nlook_at = [0.7, 0.0, 0.0]\nfov_y_deg = 8\nresolution = [16, 16]";
     let toml = write_scene(
-        dir.path(),
+        dir,
         "lamp",
         &obj,
         "newmtl floor\nKd 0.5 0.5 0.5\nnewmtl lamp\nKd 0 0 0\nKe 10 10 10\n",
@@ -114,6 +111,83 @@ fn small_area_light_over_a_plane_matches_the_closed_form() {
             0.5 / std::f32::consts::PI * polygon_irradiance(hit, Vec3::Y, &polygon, 10.0)
         })
         .collect();
+    (scene, expected)
+}
+
+/// Each technique of vertex connection and merging alone (weight 1, no
+/// multiple importance sampling) converges to the closed form of the small
+/// area light over a plane, where each draws each path one way: the camera
+/// path hitting the lamp, the light sample, the light path's splat into
+/// the camera, the merge (radius 0.03: its kernel bias below 0.1%); and
+/// every technique weighed together. Connections between subpath vertices
+/// draw nothing here (the plane cannot see itself): alone they give black.
+#[test]
+fn each_vcm_technique_alone_matches_the_closed_form() {
+    use simppm::integrators::vcm::mis::Mask;
+    use simppm::integrators::vcm::{vcm_pass, Technique, VcmSettings};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (scene, expected) = lamp_over_a_plane(dir.path());
+    let expected_mean = expected.iter().map(|&e| f64::from(e)).sum::<f64>() / expected.len() as f64;
+    let masks = vec![Mask::ALL; scene.camera.pixels()];
+    // (technique, light paths, passes, tolerance of the mean, of a pixel:
+    // none where a pixel's few hits of the lamp are too noisy).
+    let cases = [
+        (Some(Technique::LightSample), 1000, 64, 0.01, Some(0.1)),
+        (Some(Technique::Hit), 1000, 4096, 0.03, None),
+        (Some(Technique::LightTracing), 200_000, 32, 0.02, Some(0.3)),
+        (Some(Technique::Merge), 200_000, 32, 0.015, Some(0.25)),
+        (None, 200_000, 32, 0.01, Some(0.1)),
+        (Some(Technique::Connection), 1000, 8, 0.0, Some(0.0)),
+    ];
+    for (only, light_paths, passes, tol_mean, tol_pixel) in cases {
+        let settings = VcmSettings {
+            seed: 1,
+            max_depth: 16,
+            radius: 0.03,
+            light_paths,
+            only,
+        };
+        let mut image = vec![[0.0f32; 3]; scene.camera.pixels()];
+        for k in 1..=passes {
+            let out = vcm_pass(&scene, k, &settings, Some(&masks));
+            for (p, v) in image.iter_mut().zip(&out.values) {
+                for c in 0..3 {
+                    p[c] += v[c] / passes as f32;
+                }
+            }
+        }
+        let name = only.map_or("every technique".to_string(), |t| format!("{t:?} alone"));
+        let m = mean(&image);
+        let worst = image
+            .iter()
+            .zip(&expected)
+            .map(|(p, e)| ((p[1] - e) / e).abs())
+            .fold(0.0f32, f32::max);
+        eprintln!("vcm: {name} mean {m}, closed form {expected_mean}, worst pixel {worst:.4}");
+        if only == Some(Technique::Connection) {
+            assert!(m == 0.0, "{name}: {m} where no path has a connection");
+            continue;
+        }
+        assert!(
+            (m - expected_mean).abs() < tol_mean * expected_mean,
+            "{name}: mean {m}, closed form {expected_mean}"
+        );
+        if let Some(tol) = tol_pixel {
+            assert!(
+                f64::from(worst) < tol,
+                "{name}: a pixel {worst:.3} off the closed form"
+            );
+        }
+    }
+}
+
+/// A 0.2 × 0.2 light of radiance 10 at height 1 facing a 40 × 40 plane of
+/// albedo 0.5. The plane's radiance is a/π · E(x) with E from Lambert's
+/// formula; the camera looks at x ≈ 0.7 from the axis, away from the light.
+#[test]
+fn small_area_light_over_a_plane_matches_the_closed_form() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (scene, expected) = lamp_over_a_plane(dir.path());
     let expected_mean = expected.iter().map(|&e| f64::from(e)).sum::<f64>() / expected.len() as f64;
 
     // ~80 photons per query per pass at r = 0.03 (density N·E/Φ); 32 passes.

@@ -48,6 +48,7 @@ fn vcm_image(scene: &Scene, seed: u32, passes: u32, masks: &[Mask], radius: f32)
         max_depth: 16,
         radius,
         light_paths: scene.camera.pixels(),
+        only: None,
     };
     let mut sum = vec![[0.0f64; 3]; scene.camera.pixels()];
     for k in 1..=passes {
@@ -250,6 +251,7 @@ fn each_pilot_lane_is_the_pass_its_mask_renders() {
             max_depth: 16,
             radius: 0.05 * scene.diagonal(),
             light_paths: scene.camera.pixels(),
+            only: None,
         };
         let pilot = vcm_pass(&scene, 2, &settings, None);
         let lanes = pilot.pilot.as_ref().expect("a pilot pass reports its lanes");
@@ -299,6 +301,7 @@ fn a_path_traced_pixel_is_the_path_tracers() {
             max_depth: 16,
             radius: 0.01 * scene.diagonal(),
             light_paths: scene.camera.pixels(),
+            only: None,
         };
         let n = scene.camera.pixels();
         // Every other pixel path-traced, the rest with every technique.
@@ -340,6 +343,7 @@ fn the_light_a_mask_misses_is_its_lanes_gap() {
             max_depth: 16,
             radius: 0.005 * scene.diagonal(),
             light_paths: scene.camera.pixels(),
+            only: None,
         };
         // Per pass and lane (path tracer, connections): the image's
         // total gap to every technique's, and the total missed.

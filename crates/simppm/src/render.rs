@@ -448,6 +448,7 @@ impl<'a> Renderer<'a> {
             max_depth: s.max_depth,
             radius: self.radius(k),
             light_paths: s.photons,
+            only: None,
         }
     }
 

@@ -100,6 +100,27 @@ pub struct VcmSettings {
     pub radius: f32,
     /// Light paths per pass, `N_L`.
     pub light_paths: usize,
+    /// For tests: every full path weighed 1 by this technique and 0 by
+    /// the others instead of by multiple importance sampling (`None`).
+    /// Unbiased only where each technique draws each path one way (direct
+    /// light: one hit, light sample, light-tracing splat or merge per
+    /// path); not in pilot passes.
+    pub only: Option<Technique>,
+}
+
+/// A technique of vertex connection and merging, by kind.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Technique {
+    /// The camera path finding emission.
+    Hit,
+    /// A light sample at a camera vertex.
+    LightSample,
+    /// A camera vertex connected with a light vertex.
+    Connection,
+    /// A light vertex connected to the camera.
+    LightTracing,
+    /// A camera vertex merged with a light vertex.
+    Merge,
 }
 
 /// A light path's vertex on a non-specular surface.
@@ -478,6 +499,16 @@ struct Context<'a> {
 }
 
 impl Context<'_> {
+    /// The weight of a contribution of technique `t` whose MIS weight is
+    /// `mis` ([`VcmSettings::only`]).
+    #[inline]
+    fn weigh(&self, t: Technique, mis: f32) -> f32 {
+        match self.settings.only {
+            Some(only) if !self.pilot => f32::from(u8::from(only == t)),
+            _ => mis,
+        }
+    }
+
     fn lanes(&self, pixel: usize) -> Lanes {
         if self.pilot {
             Lanes::PILOT
@@ -631,7 +662,10 @@ impl Context<'_> {
             if !mask.connect {
                 continue;
             }
-            let mw = camera_weight(&v.partial.eval(mask), camera_pdf, e.pdf_l, &self.f, mask);
+            let mw = self.weigh(
+                Technique::LightTracing,
+                camera_weight(&v.partial.eval(mask), camera_pdf, e.pdf_l, &self.f, mask),
+            );
             if k == lanes.image {
                 splat.rgb = (value * mw).to_array();
                 if self.pilot && v.reach.misses(None)[0] {
@@ -684,7 +718,9 @@ impl Context<'_> {
                         t.add(&lanes, c, DRAWN, |_| 1.0);
                     } else {
                         let (direct, emission) = environment_hit(scene, ray.dir);
-                        t.add(&lanes, c, DRAWN, |k| hit_weight(&partial[k], direct, emission));
+                        t.add(&lanes, c, DRAWN, |k| {
+                            self.weigh(Technique::Hit, hit_weight(&partial[k], direct, emission))
+                        });
                     }
                 } else if background_seen {
                     t.add(&lanes, ray.weight * scene.escaped(ray.dir), DRAWN, |_| 1.0);
@@ -703,7 +739,9 @@ impl Context<'_> {
                 match (depth, area_hit(scene, &hit, ray.dir)) {
                     (0, _) | (_, None) => t.add(&lanes, c, DRAWN, |_| 1.0),
                     (_, Some((direct, emission))) => {
-                        t.add(&lanes, c, DRAWN, |k| hit_weight(&partial[k], direct, emission));
+                        t.add(&lanes, c, DRAWN, |k| {
+                            self.weigh(Technique::Hit, hit_weight(&partial[k], direct, emission))
+                        });
                     }
                 }
             }
@@ -805,7 +843,7 @@ impl Context<'_> {
         let cos = bsdf.cos(d.w);
         let c = weight * e.f * d.li * cos;
         t.add(lanes, c, DRAWN, |k| {
-            light_sample_weight(
+            let mis = light_sample_weight(
                 &partial[k],
                 e.pdf_l,
                 e.pdf_e,
@@ -813,7 +851,8 @@ impl Context<'_> {
                 d.emission_ratio * cos,
                 &self.f,
                 lanes.masks[k],
-            )
+            );
+            self.weigh(Technique::LightSample, mis)
         });
     }
 
@@ -853,7 +892,7 @@ impl Context<'_> {
             if !mask.connect {
                 return 0.0;
             }
-            connection_weight(
+            let mis = connection_weight(
                 &partial[k],
                 &v.partial.eval(mask),
                 ec.pdf_l * cl / d2,
@@ -862,7 +901,8 @@ impl Context<'_> {
                 el.pdf_l,
                 &self.f,
                 mask,
-            )
+            );
+            self.weigh(Technique::Connection, mis)
         });
     }
 
@@ -932,7 +972,10 @@ impl Context<'_> {
                 self.masks[c.pixel as usize]
             };
             let light = v.partial.eval(mask);
-            let mw = merge_weight(&c.partial, &light, e.pdf_l, e.pdf_e, f, mask);
+            let mw = self.weigh(
+                Technique::Merge,
+                merge_weight(&c.partial, &light, e.pdf_l, e.pdf_e, f, mask),
+            );
             let value = c.weight * e.f * v.weight * v.bsdf.deposit(v.wl);
             let rgb = value * mw;
             if !pilot {
