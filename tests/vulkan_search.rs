@@ -556,10 +556,13 @@ fn vcm_renders_the_same_with_both_backends() {
             let forms: Vec<_> = (0..4)
                 .map(|_| r.render_pass().expect("pass").search_form)
                 .collect();
-            (r.film().image(), forms)
+            (r.film().image(), forms, r.fell_back())
         };
-        let (cpu, _) = render(simppm::BackendChoice::Cpu);
-        let (gpu, forms) = render(simppm::BackendChoice::Vulkan);
+        let (cpu, _, _) = render(simppm::BackendChoice::Cpu);
+        let (gpu, forms, fell_back) = render(simppm::BackendChoice::Vulkan);
+        // Passes that merged nothing (every pixel path-traced) ran no
+        // search: no fallback to report.
+        assert!(!fell_back, "{name}: a fallback to the CPU reported ({forms:?})");
         assert_eq!(
             forms[..2],
             [Some(simppm::SearchForm::Vulkan); 2],
@@ -572,6 +575,31 @@ fn vcm_renders_the_same_with_both_backends() {
             );
         }
     }
+}
+
+/// A vertex connection and merging pass that merges nothing (every pixel
+/// path-traced) reports no search, so that a render on Vulkan whose
+/// pixels all went to the path tracer reports no fallback to the CPU; one
+/// that merges reports the Vulkan search.
+#[test]
+fn vcm_passes_that_merge_nothing_report_no_search() {
+    use simppm::integrators::vcm::mis::Mask;
+    use simppm::integrators::vcm::{vcm_pass_on, VcmSettings};
+    let scene = at_48(simppm::Scene::builtin("cornell-box").expect("built-in scene"));
+    let mut engine = simppm::SearchEngine::open(simppm::BackendChoice::Vulkan, None).expect("vulkan");
+    assert!(engine.is_vulkan(), "{:?}", engine.take_notices());
+    let settings = VcmSettings {
+        seed: 1,
+        max_depth: 16,
+        radius: 0.02,
+        light_paths: scene.camera.pixels(),
+        only: None,
+    };
+    let n = scene.camera.pixels();
+    let none = vcm_pass_on(&scene, 1, &settings, Some(&vec![Mask::NONE; n]), &mut engine).expect("pass");
+    assert_eq!(none.search_form, None);
+    let all = vcm_pass_on(&scene, 1, &settings, Some(&vec![Mask::ALL; n]), &mut engine).expect("pass");
+    assert_eq!(all.search_form, Some(simppm::SearchForm::Vulkan));
 }
 
 /// The hybrid integrator's caustic searches (diffuse and glossy lists)

@@ -165,7 +165,8 @@ pub struct PassReport {
     pub search_stats: Option<SearchStats>,
     /// Notices of the pass (a backend that fell back to the CPU).
     pub notices: Vec<String>,
-    /// Which search computed the pass (`None` for the path tracer).
+    /// Which search computed the pass (`None` for the path tracer, and for
+    /// a vertex connection and merging pass that merged nothing).
     pub search_form: Option<SearchForm>,
 }
 
@@ -432,9 +433,12 @@ impl<'a> Renderer<'a> {
                 report.photons = out.light_vertices;
                 report.photon_paths = s.photons;
                 report.search_stats = Some(out.search_stats);
-                report.search_form = Some(out.search_form);
+                report.search_form = out.search_form;
                 report.notices.extend(self.search.take_notices());
-                self.passes_by_form[usize::from(out.search_form == SearchForm::Vulkan)] += 1;
+                // A pass that merged nothing ran no search.
+                if let Some(form) = out.search_form {
+                    self.passes_by_form[usize::from(form == SearchForm::Vulkan)] += 1;
+                }
                 self.film.add_pass(&out.values);
             }
         }

@@ -181,8 +181,9 @@ pub struct VcmPass {
     pub merge_time: Duration,
     /// The merging search's statistics.
     pub search_stats: SearchStats,
-    /// Which search found the pairs merged.
-    pub search_form: SearchForm,
+    /// Which search found the pairs merged (`None`: nothing was merged,
+    /// no search ran).
+    pub search_form: Option<SearchForm>,
 }
 
 /// The pass's light paths: vertices in path order, and where each path's
@@ -915,10 +916,10 @@ impl Context<'_> {
         lights: &[LightVertex],
         tallies: &mut [Tally],
         mut pairs: impl FnMut(&[Query], &[Photon], f32) -> std::result::Result<Listing, E>,
-    ) -> std::result::Result<(SearchStats, SearchForm), E> {
+    ) -> std::result::Result<(SearchStats, Option<SearchForm>), E> {
         let (st, f) = (self.settings, &self.f);
         if cams.is_empty() || lights.is_empty() {
-            return Ok((SearchStats::default(), SearchForm::Cpu));
+            return Ok((SearchStats::default(), None));
         }
         let queries: Vec<Query> = cams
             .iter()
@@ -1016,6 +1017,6 @@ impl Context<'_> {
                 t.lum[0] += luminance(rgb);
             }
         }
-        Ok((stats, form))
+        Ok((stats, Some(form)))
     }
 }
