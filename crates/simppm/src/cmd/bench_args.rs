@@ -86,7 +86,7 @@ pub(crate) struct BenchQualityArgs {
     /// Built-in scenes by name, or scene files (.toml, .gltf/.glb, .obj).
     #[arg(long, value_delimiter = ',', default_values_t = ["cornell-box".to_string(), "cornell-glass".to_string(), "spot-room".to_string()])]
     pub(crate) scenes: Vec<String>,
-    /// Configurations, separated by `;`: ppm or path, optionally with :key=value,... (alpha, radius, rscale, direct, lights, boundary, photons, glossy).
+    /// Configurations, separated by `;`: ppm, path, hybrid or vcm, optionally with :key=value,... (alpha, radius, rscale, direct, lights, boundary, photons, glossy, pilot).
     #[arg(long, value_delimiter = ';', default_values_t = ["ppm".to_string(), "path".to_string()])]
     pub(crate) configs: Vec<String>,
     /// Checkpoints in seconds of render time (the last is each configuration's budget).

@@ -30,12 +30,16 @@ pub struct Config {
     pub photons: Option<usize>,
 }
 
+/// The keys a configuration may set.
+const KEYS: &str = "alpha, radius, rscale, direct, lights, boundary, photons, glossy, pilot";
+
 impl Config {
     /// Parses `ppm`, `path`, `hybrid` or `vcm`, optionally followed by `:key=value,...` with
     /// keys `alpha`, `radius` (scene units), `rscale` (times the default
     /// radius), `direct` (`nee` or `photons`), `lights` (light samples per
     /// query), `boundary` (`on` or `off`), `photons` (paths per pass),
-    /// `glossy` (the least roughness gathered on, or `off`).
+    /// `glossy` (the least roughness gathered on, or `off`), `pilot`
+    /// (`vcm`'s pilot passes).
     pub fn parse(text: &str) -> Result<Self> {
         let bad = |m: String| Error::Settings(format!("config {text:?}: {m}"));
         let (base, rest) = text.split_once(':').unwrap_or((text, ""));
@@ -76,6 +80,11 @@ impl Config {
                 }
                 "radius" => c.settings.radius = Some(num()?),
                 "rscale" => c.radius_scale = num()?,
+                "pilot" => {
+                    c.settings.pilot_passes = v
+                        .parse()
+                        .map_err(|_| bad(format!("pilot={v:?} is not a count")))?
+                }
                 "boundary" => {
                     c.settings.boundary_correction = match v {
                         "on" => true,
@@ -101,11 +110,7 @@ impl Config {
                         _ => return Err(bad(format!("direct={v:?}: nee or photons"))),
                     }
                 }
-                _ => {
-                    return Err(bad(format!(
-                        "unknown key {k:?} (alpha, radius, rscale, direct, lights, boundary, photons, glossy)"
-                    )))
-                }
+                _ => return Err(bad(format!("unknown key {k:?} ({KEYS})"))),
             }
         }
         if !(c.radius_scale > 0.0 && c.radius_scale.is_finite()) {
@@ -411,4 +416,30 @@ pub fn svg_plot(points: &[Point]) -> Result<String> {
         root.present().map_err(|e| plot_error(&e))?;
     }
     Ok(svg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_config_sets_the_pilot_passes_and_refuses_a_bad_count() {
+        let c = Config::parse("vcm:pilot=3,photons=5000").expect("a valid config");
+        assert_eq!(c.settings.integrator, Integrator::Vcm);
+        assert_eq!(c.settings.pilot_passes, 3);
+        assert_eq!(c.photons, Some(5000));
+        let default = Config::parse("vcm").expect("a valid config");
+        assert_eq!(
+            default.settings.pilot_passes,
+            simppm::render::DEFAULT_PILOT_PASSES
+        );
+        let bad = Config::parse("vcm:pilot=-1")
+            .expect_err("not a count")
+            .to_string();
+        assert!(bad.contains("pilot=\"-1\" is not a count"), "{bad}");
+        let unknown = Config::parse("vcm:pilots=2")
+            .expect_err("no such key")
+            .to_string();
+        assert!(unknown.contains("pilot)"), "{unknown}");
+    }
 }

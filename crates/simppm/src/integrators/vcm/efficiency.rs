@@ -135,6 +135,10 @@ pub struct Decision {
     /// The predicted error × time of a pass with these masks over that of
     /// every technique everywhere (below 1: the choice pays).
     pub gain: f64,
+    /// The predicted error × time of every pixel path-traced over that of
+    /// the best choice with light paths (below 1: the path tracer is
+    /// predicted better everywhere; it is taken below `1 / PATH_MARGIN`).
+    pub path_ratio: f64,
 }
 
 impl Decision {
@@ -151,9 +155,11 @@ impl Decision {
             })
             .collect();
         format!(
-            "{} (predicted error x time {:.2}x of all techniques)",
+            "{} (predicted error x time {:.2}x of every technique everywhere; every pixel \
+             path-traced {:.2}x of the best choice with light paths)",
             shares.join(", "),
-            self.gain
+            self.gain,
+            self.path_ratio
         )
     }
 }
@@ -364,6 +370,7 @@ impl Pilot {
                 masks: vec![Mask::ALL; pixels],
                 counts: [0, 0, 0, pixels],
                 gain: 1.0,
+                path_ratio: f64::INFINITY,
             };
         }
         let n = f64::from(self.passes);
@@ -495,6 +502,11 @@ impl Pilot {
         }
         let none = vec![0usize; pixels];
         let (a_none, b_none) = totals(&none);
+        let path_ratio = if a * b > 0.0 {
+            a_none * b_none / (a * b)
+        } else {
+            f64::INFINITY
+        };
         if a_none * b_none * PATH_MARGIN <= a * b {
             (masks, a, b) = (none, a_none, b_none);
         }
@@ -507,6 +519,7 @@ impl Pilot {
             masks: masks.into_iter().map(|m| Mask::EVERY[m]).collect(),
             counts,
             gain: if base > 0.0 { a * b / base } else { 1.0 },
+            path_ratio,
         }
     }
 }
