@@ -7,6 +7,7 @@
 mod common;
 
 use common::{built_in_scenes, small};
+use simppm::integrators::vcm::efficiency::{LIGHT_PATH_PROBE, PROBE_PASSES};
 use simppm::integrators::vcm::mis::Mask;
 use simppm::integrators::vcm::{vcm_pass, VcmSettings};
 use simppm::{Integrator, RenderSettings, Renderer, Scene};
@@ -181,58 +182,83 @@ fn vcm_and_its_connections_alone_agree_with_the_path_tracer_on_every_built_in_sc
 
 /// The image is the same bytes at any thread count, and a render resumed
 /// from its film equals the uninterrupted one: resumed inside the pilot
-/// passes, and after them (where the resumed render renders the pilot
-/// passes again for the statistics its masks are chosen from).
+/// passes, inside the probe passes and after them (where the resumed
+/// render renders the pilot and probe passes again for the statistics its
+/// masks and its share of the light paths are chosen from).
 #[test]
 fn vcm_is_deterministic_across_threads_and_resumes_exactly() {
-    let scene = small(Scene::builtin("cornell-glass").expect("scene"), 40, 30);
-    let settings = RenderSettings {
-        pilot_passes: 3,
-        ..vcm_settings(&scene, 7)
-    };
-    let run = |threads: usize, passes: u32| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("pool")
-            .install(|| {
-                let mut r = Renderer::new(&scene, settings.clone()).expect("settings");
-                for _ in 0..passes {
-                    r.render_pass().expect("pass");
-                }
-                r.film().clone()
-            })
-    };
-    let one = run(1, 6);
-    let two = run(2, 6);
-    assert_eq!(one.image(), two.image(), "1 and 2 threads differ");
-    for from in [2, 4] {
-        let mut resumed = Renderer::new(&scene, settings.clone()).expect("settings");
-        resumed.set_film(run(2, from)).expect("film");
-        for _ in from..6 {
-            resumed.render_pass().expect("pass");
+    // Resumed inside the pilot, inside the probe passes and after them, on
+    // every built-in scene (at this size some keep every light path, some
+    // take the probe's share).
+    let mut divisors = Vec::new();
+    for (name, scene) in built_in_scenes() {
+        let scene = small(scene, 64, 48);
+        let settings = RenderSettings {
+            pilot_passes: 3,
+            ..vcm_settings(&scene, 7)
+        };
+        let passes = 3 + PROBE_PASSES + 2;
+        let run = |threads: usize, passes: u32| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool")
+                .install(|| {
+                    let mut r = Renderer::new(&scene, settings.clone()).expect("settings");
+                    for _ in 0..passes {
+                        r.render_pass().expect("pass");
+                    }
+                    (r.film().clone(), r.light_path_divisor())
+                })
+        };
+        let (one, divisor) = run(1, passes);
+        divisors.push((name.to_string(), divisor));
+        let two = run(2, passes).0;
+        assert_eq!(one.image(), two.image(), "{name}: 1 and 2 threads differ");
+        for from in [2, 4, 6, passes - 1] {
+            let mut resumed = Renderer::new(&scene, settings.clone()).expect("settings");
+            resumed.set_film(run(2, from).0).expect("film");
+            for _ in from..passes {
+                resumed.render_pass().expect("pass");
+            }
+            assert_eq!(
+                resumed.film().image(),
+                one.image(),
+                "{name}: resumed after {from} passes differs"
+            );
+            assert_eq!(
+                resumed.light_path_divisor(),
+                divisor,
+                "{name}: resumed after {from}"
+            );
         }
-        assert_eq!(
-            resumed.film().image(),
-            one.image(),
-            "resumed after {from} passes differs"
+        if name != "cornell-glass" {
+            continue;
+        }
+        assert_ne!(run(1, passes - 1).0.image(), one.image());
+        // The masks chosen matter: without pilot passes (every technique
+        // everywhere) the image differs.
+        let mut all = Renderer::new(
+            &scene,
+            RenderSettings {
+                pilot_passes: 0,
+                ..settings.clone()
+            },
+        )
+        .expect("settings");
+        for _ in 0..passes {
+            all.render_pass().expect("pass");
+        }
+        assert_ne!(all.film().image(), one.image(), "the masks changed nothing");
+    }
+    // Both choices were made, and rebuilt by resumed renders.
+    assert!(divisors.iter().all(|d| d.1.is_some()), "{divisors:?}");
+    for share in [1, LIGHT_PATH_PROBE] {
+        assert!(
+            divisors.iter().any(|d| d.1 == Some(share)),
+            "no scene chose 1/{share} of the light paths: {divisors:?}"
         );
     }
-    assert_ne!(run(1, 5).image(), one.image());
-    // The masks chosen matter: without pilot passes (every technique
-    // everywhere) the image differs.
-    let mut all = Renderer::new(
-        &scene,
-        RenderSettings {
-            pilot_passes: 0,
-            ..settings.clone()
-        },
-    )
-    .expect("settings");
-    for _ in 0..6 {
-        all.render_pass().expect("pass");
-    }
-    assert_ne!(all.film().image(), one.image(), "the masks changed nothing");
 }
 
 /// A pilot pass weighs every camera path under all four masks at once;

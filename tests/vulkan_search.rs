@@ -553,7 +553,9 @@ fn vcm_renders_the_same_with_both_backends() {
                 ..simppm::RenderSettings::default()
             };
             let mut r = simppm::Renderer::new(&scene, settings).expect("settings");
-            let forms: Vec<_> = (0..4)
+            // The pilot, the probe (where there is one) and masked passes.
+            let passes = 2 + simppm::integrators::vcm::efficiency::PROBE_PASSES + 2;
+            let forms: Vec<_> = (0..passes)
                 .map(|_| r.render_pass().expect("pass").search_form)
                 .collect();
             (r.film().image(), forms, r.fell_back())

@@ -8,7 +8,9 @@ use crate::integrators::ppm::{
     camera_pass, default_radius, photon_pass, photon_pass_into, radius_squared, CameraSettings, DirectLight,
     GlossyQuery, PhotonBuffers, PhotonSettings,
 };
-use crate::integrators::vcm::efficiency::Pilot;
+use crate::integrators::vcm::efficiency::{
+    Decision, Pilot, LIGHT_PATH_MARGIN, LIGHT_PATH_PROBE, PROBE_MERGED_ONLY_MAX, PROBE_PASSES,
+};
 use crate::integrators::vcm::mis::Mask;
 use crate::integrators::vcm::{vcm_pass_on, VcmPass, VcmSettings};
 use crate::scene::Scene;
@@ -188,6 +190,10 @@ pub struct Renderer<'a> {
     /// each pixel's mask.
     pilot: Pilot,
     masks: Option<Vec<Mask>>,
+    /// Where the pilot's masks need light paths, the probe passes'
+    /// statistics (fewer light paths), and the pilot's choice to compare.
+    probe: Option<(Pilot, Decision)>,
+    light_path_divisor: Option<u32>,
 }
 
 impl<'a> Renderer<'a> {
@@ -256,6 +262,8 @@ impl<'a> Renderer<'a> {
             passes_by_form: [0; 2],
             pilot: Pilot::new(cam.width, cam.height),
             masks: None,
+            probe: None,
+            light_path_divisor: None,
         })
     }
 
@@ -447,20 +455,38 @@ impl<'a> Renderer<'a> {
 
     fn vcm_settings(&self, k: u32) -> VcmSettings {
         let s = &self.settings;
+        // The pilot's passes trace every light path, the probe's a share,
+        // the passes after the share chosen (at least one light path).
+        let divisor = if k <= s.pilot_passes {
+            1
+        } else if k <= s.pilot_passes + PROBE_PASSES && self.probe.is_some() {
+            LIGHT_PATH_PROBE
+        } else {
+            self.light_path_divisor.unwrap_or(1)
+        };
         VcmSettings {
             seed: s.seed,
             max_depth: s.max_depth,
             radius: self.radius(k),
-            light_paths: s.photons,
+            light_paths: s.photons.div_ceil(divisor as usize).max(1),
             only: None,
         }
     }
 
+    /// Vertex connection and merging's light paths a pass after its pilot
+    /// and probe passes are the pilot's over this (`None`: not chosen yet).
+    pub fn light_path_divisor(&self) -> Option<u32> {
+        self.light_path_divisor
+    }
+
     /// Vertex connection and merging's pass `k`: a pilot pass (its
-    /// statistics summed) within the pilot passes, after them one with
-    /// each pixel's chosen mask. A render that starts or resumes past pass
-    /// 1 first renders the pilot passes it lacks, for their statistics
-    /// alone, so its masks are those of an uninterrupted render.
+    /// statistics summed) within the pilot passes; after them, where the
+    /// masks chosen need light paths, [`PROBE_PASSES`] probe passes with
+    /// `1 / LIGHT_PATH_PROBE` of the light paths; then passes with each
+    /// pixel's chosen mask and the share of the light paths chosen. A
+    /// render that starts or resumes past pass 1 first renders the pilot
+    /// and probe passes it lacks, for their statistics alone, so its
+    /// choices are those of an uninterrupted render.
     fn vcm_pass(&mut self, k: u32, report: &mut PassReport) -> Result<VcmPass> {
         let pilots = self.settings.pilot_passes;
         if k <= pilots {
@@ -472,27 +498,86 @@ impl<'a> Renderer<'a> {
             }
             return Ok(out);
         }
-        if self.masks.is_none() {
-            self.rebuild_pilot(pilots, report)?;
-            let masks = if pilots == 0 {
-                vec![Mask::ALL; self.scene.camera.pixels()]
-            } else {
-                let d = self.pilot.decide();
-                report.notices.push(format!(
-                    "vcm: techniques per pixel after {pilots} pilot passes: {}",
-                    d.summary()
-                ));
-                // The pilot's sums are not needed again (a resumed render
-                // rebuilds them): their memory goes back.
-                self.pilot = Pilot::new(0, 0);
-                d.masks
-            };
-            self.masks = Some(masks);
+        self.decide(report)?;
+        if self.light_path_divisor.is_none() && k <= pilots + PROBE_PASSES {
+            self.rebuild_probe(k - 1, report)?;
+            let out = self.vcm_pass_with(k, None)?;
+            let probe = self.probe.as_mut().expect("probing");
+            if probe.0.passes() + pilots == k - 1 {
+                probe
+                    .0
+                    .add(out.pilot.as_deref().unwrap_or_default(), out.light_cost);
+            }
+            self.choose_light_paths(report);
+            return Ok(out);
+        }
+        if self.light_path_divisor.is_none() {
+            self.rebuild_probe(pilots + PROBE_PASSES, report)?;
+            self.choose_light_paths(report);
         }
         let masks = self.masks.take();
         let out = self.vcm_pass_with(k, masks.as_deref());
         self.masks = masks;
         out
+    }
+
+    /// Chooses the masks from the pilot passes, once (rendering those it
+    /// lacks); where they need no light paths, nor does any pass after.
+    fn decide(&mut self, report: &mut PassReport) -> Result<()> {
+        if self.masks.is_some() {
+            return Ok(());
+        }
+        let pilots = self.settings.pilot_passes;
+        self.rebuild_pilot(pilots, report)?;
+        if pilots == 0 {
+            self.masks = Some(vec![Mask::ALL; self.scene.camera.pixels()]);
+            self.light_path_divisor = Some(1);
+            return Ok(());
+        }
+        let d = self.pilot.decide();
+        report.notices.push(format!(
+            "vcm: techniques per pixel after {pilots} pilot passes: {}",
+            d.summary()
+        ));
+        let merged_only = self.pilot.merged_only_share();
+        if d.masks.iter().any(|m| m.needs_light_paths()) && merged_only <= PROBE_MERGED_ONLY_MAX {
+            let cam = &self.scene.camera;
+            self.masks = Some(d.masks.clone());
+            self.probe = Some((Pilot::new(cam.width, cam.height), d));
+        } else {
+            self.masks = Some(d.masks);
+            self.light_path_divisor = Some(1);
+            self.pilot = Pilot::new(0, 0);
+        }
+        Ok(())
+    }
+
+    /// Once the probe passes are in: the masks and the share of the light
+    /// paths of the passes after, the pilot's or the probe's.
+    fn choose_light_paths(&mut self, report: &mut PassReport) {
+        let Some((probe, _)) = &self.probe else {
+            return;
+        };
+        if probe.passes() < PROBE_PASSES || self.light_path_divisor.is_some() {
+            return;
+        }
+        let (probe, pilot) = self.probe.take().expect("probing");
+        let d = probe.decide_with(Some(self.pilot.measured_gains()));
+        let ratio = d.error_time / pilot.error_time;
+        let take = ratio < LIGHT_PATH_MARGIN;
+        report.notices.push(format!(
+            "vcm: {PROBE_PASSES} probe passes with 1/{LIGHT_PATH_PROBE} of the light paths choose {} \
+             (predicted error x time {ratio:.2}x of the pilot's choice): {}",
+            d.summary(),
+            if take { "taken" } else { "all the light paths kept" }
+        ));
+        if take {
+            self.masks = Some(d.masks);
+        }
+        self.light_path_divisor = Some(if take { LIGHT_PATH_PROBE } else { 1 });
+        // The pilot's sums are not needed again (a resumed render rebuilds
+        // them): their memory goes back.
+        self.pilot = Pilot::new(0, 0);
     }
 
     /// Pass `k` of vertex connection and merging on the render's search,
@@ -521,6 +606,31 @@ impl<'a> Renderer<'a> {
              the film starts at pass {})",
             t.elapsed().as_secs_f64(),
             self.film.first_pass()
+        ));
+        Ok(())
+    }
+
+    /// Renders the probe passes up to pass `upto` this renderer lacks, for
+    /// their statistics alone.
+    fn rebuild_probe(&mut self, upto: u32, report: &mut PassReport) -> Result<()> {
+        let pilots = self.settings.pilot_passes;
+        let Some(done) = self.probe.as_ref().map(|p| p.0.passes()) else {
+            return Ok(());
+        };
+        let from = pilots + done + 1;
+        if from > upto {
+            return Ok(());
+        }
+        let t = Instant::now();
+        for j in from..=upto {
+            let out = self.vcm_pass_with(j, None)?;
+            if let Some((probe, _)) = self.probe.as_mut() {
+                probe.add(out.pilot.as_deref().unwrap_or_default(), out.light_cost);
+            }
+        }
+        report.notices.push(format!(
+            "vcm: rendered probe passes {from}..{upto} again for their statistics ({:.1} s)",
+            t.elapsed().as_secs_f64()
         ));
         Ok(())
     }

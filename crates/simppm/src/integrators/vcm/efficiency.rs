@@ -43,6 +43,10 @@
 //! three standard deviations over a wider window (17 × 17, 65 × 65; dim
 //! light found only as rare splats), over a window of up to 17 × 17.
 //!
+//! Where the masks chosen need light paths, probe passes with a share of
+//! them ([`LIGHT_PATH_PROBE`]) choose again ([`Pilot::decide_with`]), and
+//! the render keeps whichever choice is predicted better.
+//!
 //! A lane's mean may also stray from every technique's by more than what
 //! it misses and what noise explains: its variance is underestimated (its
 //! rare bright samples did not come in the window's pilot passes) or a
@@ -139,6 +143,9 @@ pub struct Decision {
     /// the best choice with light paths (below 1: the path tracer is
     /// predicted better everywhere; it is taken below `1 / PATH_MARGIN`).
     pub path_ratio: f64,
+    /// The predicted error × time of a pass with these masks (`A · B`),
+    /// to compare with another pilot's choice.
+    pub error_time: f64,
 }
 
 impl Decision {
@@ -206,6 +213,37 @@ const PATH_MARGIN: f64 = 0.7;
 /// bright sparkles on the floor); cornell-glass the same either way
 /// (4.3e-3, 4.2e-3). The pilot still weighs its lane.
 const CHOICES: [usize; 3] = [0, 1, 3];
+/// After the pilot, where its choice needs light paths, [`PROBE_PASSES`]
+/// probe passes weigh every technique with `1 / LIGHT_PATH_PROBE` of the
+/// light paths, and the masks are chosen again from them (with the
+/// pilot's gains with passes, which the probe is too short to measure);
+/// the passes after take the probe's masks and share of the light paths
+/// if its predicted error × time is below [`LIGHT_PATH_MARGIN`] of the
+/// pilot's choice. Fewer light paths make a pass cheaper and move the
+/// weights to the camera's techniques (light tracing's and merging's
+/// grow with the light paths): on spot-room, a room lit by a tiny lamp,
+/// rel MSE at 30 s 2.8e-4 with one light path per pixel, 5.6e-5 with
+/// 5 000 (of 65 536 pixels); on glass-spot, whose caustic only light
+/// paths draw, 3.1e-3 against 6.7e-3 with 4 096. The probe measures the
+/// share rather than modelling it: scaling the light paths' variance by
+/// their count (measured apart, from the spread between the even and the
+/// odd light paths) predicted no gain on spot-room, and the probe's
+/// masks differ (there: connections 92%, every technique 6%, against
+/// 69% and 28%).
+pub const LIGHT_PATH_PROBE: u32 = 16;
+/// Probe passes.
+pub const PROBE_PASSES: u32 = 4;
+/// No probe where more of the image than this only merging draws
+/// ([`Pilot::merged_only_share`]): fewer light paths draw that light more
+/// sparsely, and the probe passes' own noise there stays in the image
+/// (glass-spot, 2.7% of its light: rel MSE 4.2e-3 with the probe against
+/// 3.4e-3 without, at 30 s).
+pub const PROBE_MERGED_ONLY_MAX: f64 = 0.01;
+/// How much better the probe's choice must be predicted to be taken: its
+/// 4 passes predict roughly (metal-caustic: predicted 0.75× the pilot's
+/// choice, measured 1.25× at 30 s against a 300 s every-technique render;
+/// spot-room: predicted 0.18×, measured 0.2×).
+pub const LIGHT_PATH_MARGIN: f64 = 0.5;
 /// Rounds of the coordinate descent at most.
 const ROUNDS: usize = 16;
 
@@ -360,10 +398,46 @@ impl Pilot {
         out
     }
 
+    /// The share of the image's light (every technique's) that only
+    /// merging draws, over the pilot passes: light from paths connections
+    /// cannot draw ([`PilotSample::missed`]`[1]`).
+    pub fn merged_only_share(&self) -> f64 {
+        let missed: f64 = self.missed.iter().map(|m| m[1]).sum();
+        let image: f64 = self.sum.iter().map(|s| s[3]).sum();
+        if image > 0.0 {
+            missed / image
+        } else {
+            0.0
+        }
+    }
+
+    /// How much faster than `1 / n` each mask's error falls, as these
+    /// pilot passes measure it (the batches of `BATCHES`, weighed by their own
+    /// means).
+    pub fn measured_gains(&self) -> [f64; 4] {
+        if self.passes < 2 {
+            return [1.0; 4];
+        }
+        let n = f64::from(self.passes);
+        let mean: Vec<[f64; 4]> = self.sum.iter().map(|s| s.map(|v| v / n)).collect();
+        let weight: Vec<f64> = self
+            .window(&mean)
+            .iter()
+            .map(|m| 1.0 / (m[3] * m[3] + REL_MSE_EPSILON))
+            .collect();
+        self.gains(&weight)
+    }
+
     /// Chooses each pixel's mask (see the module documentation). Needs two
     /// pilot passes at least (a variance); with fewer every pixel keeps
     /// every technique.
     pub fn decide(&self) -> Decision {
+        self.decide_with(None)
+    }
+
+    /// [`Pilot::decide`], with the gains with passes of `gains` where given
+    /// (a probe too short to measure its own: [`LIGHT_PATH_PROBE`]).
+    pub fn decide_with(&self, gains: Option<[f64; 4]>) -> Decision {
         let pixels = self.sum.len();
         if self.passes < 2 || pixels == 0 {
             return Decision {
@@ -371,6 +445,7 @@ impl Pilot {
                 counts: [0, 0, 0, pixels],
                 gain: 1.0,
                 path_ratio: f64::INFINITY,
+                error_time: f64::INFINITY,
             };
         }
         let n = f64::from(self.passes);
@@ -395,7 +470,7 @@ impl Pilot {
             .iter()
             .map(|m| 1.0 / (m[3] * m[3] + REL_MSE_EPSILON))
             .collect();
-        let gains = self.gains(&weight);
+        let gains = gains.unwrap_or_else(|| self.gains(&weight));
         for v in &mut var {
             for k in 0..4 {
                 v[k] /= gains[k];
@@ -520,6 +595,7 @@ impl Pilot {
             counts,
             gain: if base > 0.0 { a * b / base } else { 1.0 },
             path_ratio,
+            error_time: a * b,
         }
     }
 }
