@@ -188,14 +188,23 @@ fn vcm_and_its_connections_alone_agree_with_the_path_tracer_on_every_built_in_sc
 #[test]
 fn vcm_is_deterministic_across_threads_and_resumes_exactly() {
     // Resumed inside the pilot, inside the probe passes and after them, on
-    // every built-in scene (at this size some keep every light path, some
-    // take the probe's share).
+    // every built-in scene (at this size all but spot-room keep every
+    // light path).
     let mut divisors = Vec::new();
     for (name, scene) in built_in_scenes() {
         let scene = small(scene, 64, 48);
+        let base = vcm_settings(&scene, 7);
+        // The lamp in the large room with 16 light paths per pixel: there
+        // the probe's share of them pays.
+        let photons = if name == "spot-room" {
+            16 * base.photons
+        } else {
+            base.photons
+        };
         let settings = RenderSettings {
             pilot_passes: 3,
-            ..vcm_settings(&scene, 7)
+            photons,
+            ..base
         };
         let passes = 3 + PROBE_PASSES + 2;
         let run = |threads: usize, passes: u32| {

@@ -98,6 +98,18 @@ impl VertexBsdf {
         })
     }
 
+    /// Whether it is a rough metal or rough glass (no diffuse part), which
+    /// a camera path keeps merging behind ([`super::mis::MergeReach`]).
+    pub fn glossy(&self) -> bool {
+        matches!(
+            self.lobe,
+            Lobe::Glossy {
+                bsdf: Glossy::Conductor { .. } | Glossy::Dielectric { .. },
+                ..
+            }
+        )
+    }
+
     /// The cosine of `w` to the shading normal.
     #[inline]
     pub fn cos(&self, w: Vec3) -> f32 {

@@ -20,7 +20,20 @@
 //! - `dvm`: the same sum over the merges further back,
 //!
 //! each updated by [`Partial::arrive`] at a hit and [`Partial::scatter`] at
-//! a bounce. Densities are in solid angle at the vertex that samples,
+//! a bounce.
+//!
+//! Merging is a technique of a full path at a non-specular vertex only
+//! while every vertex between it and the camera is specular or glossy
+//! (a rough metal or rough glass: [`super::bsdf::VertexBsdf::glossy`]): at
+//! the camera path's first diffuse vertex and before it, as the photon
+//! mapper gathers. A merge behind a diffuse vertex has the density of the
+//! merge at that vertex (two diffuse ends of one segment are symmetric)
+//! but a path tracer's variance: the camera path's one bounce must find
+//! the bright spot that the merge at the first vertex sees through all the
+//! light paths (measured on `scenes/spot-room`: such merges carry 5% of the
+//! light and the worst pixels' error, see docs/BENCHMARKS.md). [`MergeReach`]
+//! says where a camera vertex stands; a light subpath drops its merges
+//! behind a diffuse vertex ([`LightPartial::close`]). Densities are in solid angle at the vertex that samples,
 //! converted by the cosine at the receiving vertex and the squared
 //! distance. Russian roulette is left out of every density (as pbrt-v4's
 //! bidirectional path tracer does): the weights still sum to one over the
@@ -111,6 +124,62 @@ impl Mask {
     }
 }
 
+/// Where a camera vertex stands for merging (the module documentation):
+/// whether a merge at it is a technique of its full paths (`here`: no
+/// diffuse vertex between it and the camera), and merges on the light
+/// side beyond it (`beyond`: besides, it is glossy).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MergeReach {
+    /// A merge at this vertex.
+    pub here: bool,
+    /// Merges at the light subpath's vertices beyond this one.
+    pub beyond: bool,
+}
+
+impl MergeReach {
+    /// A camera path's start: its first non-specular vertex can merge.
+    pub const START: MergeReach = MergeReach {
+        here: true,
+        beyond: true,
+    };
+
+    /// At a non-specular vertex, `glossy` or not, reached with `self`.
+    #[inline]
+    pub fn at(self, glossy: bool) -> Self {
+        Self {
+            here: self.here,
+            beyond: self.here && glossy,
+        }
+    }
+
+    /// The reach of the next vertex after this one.
+    #[inline]
+    pub fn next(self) -> Self {
+        Self {
+            here: self.beyond,
+            beyond: self.beyond,
+        }
+    }
+
+    #[inline(always)]
+    fn h(self) -> f32 {
+        if self.here {
+            1.0
+        } else {
+            0.0
+        }
+    }
+
+    #[inline(always)]
+    fn b(self) -> f32 {
+        if self.beyond {
+            1.0
+        } else {
+            0.0
+        }
+    }
+}
+
 /// The constants of one pass's weights: the merging radius against the
 /// number of light paths.
 #[derive(Clone, Copy, Debug)]
@@ -172,14 +241,23 @@ impl Partial {
     }
 
     /// A non-specular bounce: the new direction at cosine `cos` drawn with
-    /// density `forward`, the way back with density `reverse`.
+    /// density `forward`, the way back with density `reverse`; `reach`
+    /// the vertex's for merging.
     #[inline]
-    pub fn scatter(&mut self, cos: f32, forward: f32, reverse: f32, f: &Factors, mask: Mask) {
+    pub fn scatter(
+        &mut self,
+        cos: f32,
+        forward: f32,
+        reverse: f32,
+        f: &Factors,
+        mask: Mask,
+        reach: MergeReach,
+    ) {
         let g = mis(cos / forward);
         let r = mis(reverse);
         let (dvcm, dvc, dvm) = (mask.c() * self.dvcm, self.dvc, self.dvm);
-        self.dvc = g * (dvc * r + dvcm + mask.m() * f.vm);
-        self.dvm = g * (dvm * r + dvcm * f.vc + 1.0);
+        self.dvc = g * (dvc * r + dvcm + mask.m() * reach.h() * f.vm);
+        self.dvm = g * (dvm * r + dvcm * f.vc + reach.h());
         self.dvcm = mis(1.0 / forward);
     }
 
@@ -198,7 +276,8 @@ impl Partial {
 /// term stands for, since the mask that decides which count is the pixel's
 /// whose camera path meets the light path (not known while it is traced):
 /// `[0]` the camera path's hit and the light sample, `[1]` connections and
-/// light tracing, `[2]` merges.
+/// light tracing, `[2]` merges (those with no diffuse vertex between
+/// them and the subpath's end; the others are never techniques).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LightPartial {
     dvcm: f32,
@@ -263,6 +342,15 @@ impl LightPartial {
         self.sample = false;
     }
 
+    /// Arrival at a vertex that is neither glossy nor specular (diffuse, a
+    /// plastic): no merge further back is a technique of a full path
+    /// through it any more (the module documentation).
+    #[inline]
+    pub fn close(&mut self) {
+        self.dvc[2] = 0.0;
+        self.dvm[2] = 0.0;
+    }
+
     /// A mirror or smooth glass ([`Partial::specular`]).
     #[inline]
     pub fn specular(&mut self, cos: f32) {
@@ -275,14 +363,16 @@ impl LightPartial {
         }
     }
 
-    /// The partial sums over the techniques of `mask`.
+    /// The partial sums over the techniques of `mask`, met by a camera
+    /// vertex whose [`MergeReach::beyond`] is `beyond` (light tracing:
+    /// true).
     #[inline]
-    pub fn eval(&self, mask: Mask) -> Partial {
-        let (c, m) = (mask.c(), mask.m());
+    pub fn eval(&self, mask: Mask, beyond: bool) -> Partial {
+        let (c, m) = (mask.c(), if beyond { 1.0 } else { 0.0 });
         Partial {
             dvcm: if self.sample { self.dvcm } else { c * self.dvcm },
-            dvc: self.dvc[0] + c * self.dvc[1] + m * self.dvc[2],
-            dvm: self.dvm[0] + c * self.dvm[1] + self.dvm[2],
+            dvc: self.dvc[0] + c * self.dvc[1] + mask.m() * m * self.dvc[2],
+            dvm: self.dvm[0] + c * self.dvm[1] + m * self.dvm[2],
         }
     }
 }
@@ -300,7 +390,9 @@ pub fn hit_weight(cam: &Partial, direct: f32, emission: f32) -> f32 {
 /// the BSDF's densities towards the light and back, `direct` the light
 /// sample's density in solid angle (infinite for a light without area),
 /// `emission_ratio` the density of emitting a light path that reaches the
-/// camera vertex over the light sample's (cosine at the vertex included).
+/// camera vertex over the light sample's (cosine at the vertex included),
+/// `reach` the camera vertex's.
+#[allow(clippy::too_many_arguments)]
 #[inline]
 pub fn light_sample_weight(
     cam: &Partial,
@@ -310,18 +402,21 @@ pub fn light_sample_weight(
     emission_ratio: f32,
     f: &Factors,
     mask: Mask,
+    reach: MergeReach,
 ) -> f32 {
     let w_light = if direct.is_finite() {
         mis(bsdf / direct)
     } else {
         0.0
     };
-    let w_camera = mis(emission_ratio) * (mask.m() * f.vm + mask.c() * cam.dvcm + cam.dvc * mis(reverse));
+    let w_camera =
+        mis(emission_ratio) * (mask.m() * reach.h() * f.vm + mask.c() * cam.dvcm + cam.dvc * mis(reverse));
     1.0 / (w_light + 1.0 + w_camera)
 }
 
-/// The weight of a connection between a camera vertex and a light vertex
-/// (`light` its [`LightPartial::eval`] for the pixel's mask):
+/// The weight of a connection between a camera vertex (its merge reach
+/// `reach`) and a light vertex (`light` its [`LightPartial::eval`] for the
+/// pixel's mask and `reach.beyond`):
 /// `cam_to_light` the camera vertex's BSDF density of reaching the light
 /// vertex (area measure there), `light_to_cam` the converse, `cam_reverse`
 /// and `light_reverse` each vertex's BSDF density back along its own
@@ -337,15 +432,16 @@ pub fn connection_weight(
     light_reverse: f32,
     f: &Factors,
     mask: Mask,
+    reach: MergeReach,
 ) -> f32 {
     let vm = mask.m() * f.vm;
-    let w_light = mis(cam_to_light) * (vm + light.dvcm + light.dvc * mis(light_reverse));
-    let w_camera = mis(light_to_cam) * (vm + mask.c() * cam.dvcm + cam.dvc * mis(cam_reverse));
+    let w_light = mis(cam_to_light) * (reach.b() * vm + light.dvcm + light.dvc * mis(light_reverse));
+    let w_camera = mis(light_to_cam) * (reach.h() * vm + mask.c() * cam.dvcm + cam.dvc * mis(cam_reverse));
     1.0 / (w_light + 1.0 + w_camera)
 }
 
 /// The weight of a light vertex reaching the camera (`light` its
-/// [`LightPartial::eval`] for the pixel's mask): `camera` the density of a
+/// [`LightPartial::eval`] for the pixel's mask, beyond `true`): `camera` the density of a
 /// camera path reaching the vertex (area measure), `reverse` the vertex's
 /// BSDF density back along the light path given the camera's direction.
 #[inline]
@@ -355,7 +451,8 @@ pub fn camera_weight(light: &Partial, camera: f32, reverse: f32, f: &Factors, ma
 }
 
 /// The weight of merging a light vertex (`light` its
-/// [`LightPartial::eval`] for the pixel's mask) at a camera vertex:
+/// [`LightPartial::eval`] for the pixel's mask and the camera vertex's
+/// [`MergeReach::beyond`]) at a camera vertex that can merge:
 /// `cam_forward` the camera vertex's BSDF density of the light vertex's
 /// direction, `cam_reverse` the converse.
 #[inline]

@@ -49,7 +49,7 @@ use glam::Vec3;
 use lights::{area_hit, emit, environment_hit, sample_direct};
 use mis::{
     camera_weight, connection_weight, hit_weight, light_sample_weight, merge_weight, Factors, LightPartial,
-    LightReach, Mask, Partial,
+    LightReach, Mask, MergeReach, Partial,
 };
 use rayon::prelude::*;
 use simppm_scheduler::BfsPairs;
@@ -154,6 +154,9 @@ struct CameraVertex {
     /// Whether two consecutive vertices of its subpath, the camera and
     /// this one included, are non-specular ([`LightReach::misses`]).
     edge: bool,
+    /// Whether merges on the light side beyond it are techniques
+    /// ([`MergeReach::beyond`]; a merge at it is).
+    beyond: bool,
     depth: u32,
     pixel: u32,
 }
@@ -581,6 +584,9 @@ impl Context<'_> {
                     return segments;
                 };
                 reach.diffuse(depth == 0);
+                if !bsdf.glossy() {
+                    partial.close();
+                }
                 let v = LightVertex {
                     bsdf,
                     wl,
@@ -665,7 +671,7 @@ impl Context<'_> {
             }
             let mw = self.weigh(
                 Technique::LightTracing,
-                camera_weight(&v.partial.eval(mask), camera_pdf, e.pdf_l, &self.f, mask),
+                camera_weight(&v.partial.eval(mask, true), camera_pdf, e.pdf_l, &self.f, mask),
             );
             if k == lanes.image {
                 splat.rgb = (value * mw).to_array();
@@ -710,6 +716,8 @@ impl Context<'_> {
         // Whether the last vertex was non-specular (the camera is), and
         // whether two consecutive ones were ([`LightReach::misses`]).
         let (mut last_diffuse, mut edge) = (true, false);
+        // Where the next non-specular vertex stands for merging.
+        let mut merging = MergeReach::START;
         for depth in 0..=st.max_depth {
             t.charge(&lanes, Cost::RAY, |_| true);
             let Some(hit) = scene.intersect(ray.origin, ray.dir) else {
@@ -768,16 +776,17 @@ impl Context<'_> {
             };
             edge |= last_diffuse;
             last_diffuse = true;
-            self.light_sample(&bsdf, we, &partial, &lanes, ray.weight, s, &mut t);
+            let reach = merging.at(bsdf.glossy());
+            self.light_sample(&bsdf, we, &partial, &lanes, reach, ray.weight, s, &mut t);
             if lanes.connect() {
                 for v in light {
                     if depth + v.depth + 2 <= st.max_depth {
                         t.charge(&lanes, Cost::CONNECT, |m| m.connect);
-                        self.connect(&bsdf, we, &partial, &lanes, v, ray.weight, &mut t);
+                        self.connect(&bsdf, we, &partial, &lanes, reach, v, ray.weight, &mut t);
                     }
                 }
             }
-            if lanes.merge() {
+            if lanes.merge() && reach.here {
                 t.charge(&lanes, Cost::QUERY, |m| m.merge);
                 merges.push(CameraVertex {
                     bsdf,
@@ -786,10 +795,12 @@ impl Context<'_> {
                     partial: partial[lanes.image],
                     partial_merge: partial[if self.pilot { 2 } else { lanes.image }],
                     edge,
+                    beyond: reach.beyond,
                     depth,
                     pixel: pixel as u32,
                 });
             }
+            merging = reach.next();
             bounces += 1;
             let mut weight = ray.weight;
             if bounces > ROULETTE_AFTER {
@@ -803,7 +814,7 @@ impl Context<'_> {
                 break;
             };
             for k in 0..lanes.n {
-                partial[k].scatter(x.cos, x.forward, x.reverse, f, lanes.masks[k]);
+                partial[k].scatter(x.cos, x.forward, x.reverse, f, lanes.masks[k], reach);
             }
             ray = PathRay {
                 origin: hit.position,
@@ -817,8 +828,8 @@ impl Context<'_> {
         t
     }
 
-    /// A light sample at the camera vertex `bsdf` (seen from `we`, the
-    /// camera path's weight `weight`).
+    /// A light sample at the camera vertex `bsdf` (seen from `we`, its
+    /// merge reach `reach`, the camera path's weight `weight`).
     #[allow(clippy::too_many_arguments)]
     fn light_sample(
         &self,
@@ -826,6 +837,7 @@ impl Context<'_> {
         we: Vec3,
         partial: &[Partial; 4],
         lanes: &Lanes,
+        reach: MergeReach,
         weight: Vec3,
         s: &mut PathSampler,
         t: &mut Tally,
@@ -852,12 +864,14 @@ impl Context<'_> {
                 d.emission_ratio * cos,
                 &self.f,
                 lanes.masks[k],
+                reach,
             );
             self.weigh(Technique::LightSample, mis)
         });
     }
 
-    /// The connection of a camera vertex with light vertex `v`.
+    /// The connection of a camera vertex (its merge reach `reach`) with
+    /// light vertex `v`.
     #[allow(clippy::too_many_arguments)]
     fn connect(
         &self,
@@ -865,6 +879,7 @@ impl Context<'_> {
         we: Vec3,
         partial: &[Partial; 4],
         lanes: &Lanes,
+        reach: MergeReach,
         v: &LightVertex,
         weight: Vec3,
         t: &mut Tally,
@@ -895,13 +910,14 @@ impl Context<'_> {
             }
             let mis = connection_weight(
                 &partial[k],
-                &v.partial.eval(mask),
+                &v.partial.eval(mask, reach.beyond),
                 ec.pdf_l * cl / d2,
                 el.pdf_e * cc / d2,
                 ec.pdf_e,
                 el.pdf_l,
                 &self.f,
                 mask,
+                reach,
             );
             self.weigh(Technique::Connection, mis)
         });
@@ -972,7 +988,7 @@ impl Context<'_> {
             } else {
                 self.masks[c.pixel as usize]
             };
-            let light = v.partial.eval(mask);
+            let light = v.partial.eval(mask, c.beyond);
             let mw = self.weigh(
                 Technique::Merge,
                 merge_weight(&c.partial, &light, e.pdf_l, e.pdf_e, f, mask),
@@ -983,8 +999,15 @@ impl Context<'_> {
                 return [rgb.x, rgb.y, rgb.z, 0.0, 0.0, 0.0, 1.0];
             }
             let m = Mask::EVERY[2];
-            let alone =
-                luminance(value) * merge_weight(&c.partial_merge, &v.partial.eval(m), e.pdf_l, e.pdf_e, f, m);
+            let alone = luminance(value)
+                * merge_weight(
+                    &c.partial_merge,
+                    &v.partial.eval(m, c.beyond),
+                    e.pdf_l,
+                    e.pdf_e,
+                    f,
+                    m,
+                );
             let y = luminance(rgb);
             let missed = v
                 .reach

@@ -8,14 +8,16 @@
 //! ends with the same [`Partial`] updates the integrator makes, and each
 //! technique's weight is evaluated as the integrator evaluates it: the
 //! camera path finding the light, the light sample, every connection,
-//! light tracing, and a merge at every non-specular vertex, for each mask
-//! of techniques a pixel can have.
+//! light tracing, and a merge at every non-specular vertex with no diffuse
+//! vertex between it and the camera (found here from the vertices'
+//! materials, not from [`MergeReach`]), for each mask of techniques a pixel
+//! can have.
 
 use super::bsdf::VertexBsdf;
 use super::lights::{area_hit, environment_hit, sample_direct, start_densities};
 use super::mis::{
     camera_weight, connection_weight, hit_weight, light_sample_weight, merge_weight, Factors, LightPartial,
-    Mask, Partial,
+    Mask, MergeReach, Partial,
 };
 use crate::geometry::SurfaceHit;
 use crate::materials::material::Material;
@@ -27,7 +29,6 @@ use std::path::PathBuf;
 /// A camera path's vertex: its hit, and its scattering unless specular.
 struct Vertex<'s> {
     hit: SurfaceHit,
-    #[allow(dead_code)]
     material: &'s Material,
     bsdf: Option<VertexBsdf>,
 }
@@ -123,6 +124,22 @@ fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors, m
             )
         );
 
+    // Whether a merge at camera vertex j is a technique: every
+    // non-specular vertex before it is a rough metal or rough glass.
+    let glossy = |v: &Vertex<'_>| {
+        matches!(
+            v.material.surface,
+            crate::materials::material::Surface::Glossy(
+                crate::materials::microfacet::Glossy::Conductor { .. }
+                    | crate::materials::microfacet::Glossy::Dielectric { .. }
+            )
+        )
+    };
+    let merges_at = |j: usize| path[..j - 1].iter().all(|v| v.bsdf.is_none() || glossy(v));
+    let reach = |j: usize| MergeReach {
+        here: merges_at(j),
+        beyond: merges_at(j) && glossy(&path[j - 1]),
+    };
     // The camera subpath's partial weights arriving at each vertex.
     let first = toward(0, 1);
     let cos0 = first.dot(cam.forward());
@@ -142,7 +159,7 @@ fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors, m
             None => c.specular(l.dot(v.hit.shading_normal).abs()),
             Some(b) => {
                 let e = b.eval(we, l)?;
-                c.scatter(b.cos(l), e.pdf_l, e.pdf_e, f, mask);
+                c.scatter(b.cos(l), e.pdf_l, e.pdf_e, f, mask, reach(j));
             }
         }
     }
@@ -169,6 +186,9 @@ fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors, m
             (to - p[j]).length_squared()
         });
         l.arrive(d2, wl.dot(v.hit.shading_normal).abs());
+        if v.bsdf.is_some() && !glossy(v) {
+            l.close();
+        }
         lights[j] = l;
         let e = toward(j, j - 1);
         match &v.bsdf {
@@ -210,6 +230,7 @@ fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors, m
         end.emission_ratio * cos,
         f,
         mask,
+        reach(k),
     ));
     // Connections of camera vertex j with light vertex j + 1.
     for j in (1..k).filter(|_| mask.connect) {
@@ -223,13 +244,14 @@ fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors, m
         let (cc, cl) = (bc.cos(w), bl.cos(w));
         sum += f64::from(connection_weight(
             &cams[j],
-            &lights[j + 1].eval(mask),
+            &lights[j + 1].eval(mask, reach(j).beyond),
             ec.pdf_l * cl / d2,
             el.pdf_e * cc / d2,
             ec.pdf_e,
             el.pdf_l,
             f,
             mask,
+            reach(j),
         ));
     }
     // Light tracing: the light subpath reaches vertex 1 and the eye.
@@ -238,16 +260,22 @@ fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors, m
         let e = b.eval(w, light_dir(1))?;
         let d2 = (p[1] - p[0]).length_squared();
         let camera_pdf = dp * dp / (cos0 * cos0 * cos0) * b.cos(w) / d2;
-        sum += f64::from(camera_weight(&lights[1].eval(mask), camera_pdf, e.pdf_l, f, mask));
+        sum += f64::from(camera_weight(
+            &lights[1].eval(mask, true),
+            camera_pdf,
+            e.pdf_l,
+            f,
+            mask,
+        ));
     }
-    // Merges at every non-specular vertex.
+    // Merges at every non-specular vertex with no diffuse one before it.
     if mask.merge {
-        for j in 1..=k {
+        for j in (1..=k).filter(|&j| merges_at(j)) {
             let Some(b) = path[j - 1].bsdf else { continue };
             let e = b.eval(toward(j, j - 1), light_dir(j))?;
             sum += f64::from(merge_weight(
                 &cams[j],
-                &lights[j].eval(mask),
+                &lights[j].eval(mask, reach(j).beyond),
                 e.pdf_l,
                 e.pdf_e,
                 f,
