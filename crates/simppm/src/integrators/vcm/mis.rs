@@ -7,7 +7,8 @@
 //! A full path of `k` vertices can be made by many techniques: the camera
 //! path finding the light, a light sample at any camera vertex, a
 //! connection between any pair of subpath vertices, the light path
-//! reaching the camera, and a merge at any non-specular vertex. Its weight
+//! reaching the camera, and a merge at a non-specular vertex (not behind a
+//! diffuse one: see below). Its weight
 //! under one of them is that technique's density over the sum of all of
 //! theirs (powered: [`mis`]). The densities differ only in which side
 //! sampled each vertex, so the sum factors into what each subpath carries:
@@ -479,8 +480,8 @@ pub fn merge_weight(
 /// other) are the camera path's hit of a light with area or of the
 /// environment, a light sample from the vertex before the light, a
 /// connection across any segment whose two ends are both non-specular
-/// (the camera counts as one: light tracing), and a merge at any
-/// non-specular vertex. So the path tracer can draw the path where the
+/// (the camera counts as one: light tracing), and a merge at the camera
+/// path's first non-specular vertex at least. So the path tracer can draw the path where the
 /// light can be hit or the vertex before it is non-specular, connections
 /// besides where any other segment has two non-specular ends, and
 /// merging wherever any technique but a light sample or hit acts: the

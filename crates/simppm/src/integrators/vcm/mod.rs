@@ -13,8 +13,10 @@
 //! - each light vertex connected to the camera (light tracing: splats
 //!   added to the pixels in light-path order, so the image does not
 //!   depend on the thread count),
-//! - each camera vertex merged with the light vertices within the pass's
-//!   radius, through the simultaneous range search: the camera vertices
+//! - each camera vertex up to the first diffuse one (past mirrors, glass,
+//!   rough metal and rough glass: [`MergeReach`]) merged with the light
+//!   vertices within the pass's radius, through the simultaneous range
+//!   search: the camera vertices
 //!   are the queries (their index in the query's `pixel` word), the light
 //!   vertices the photons (their index in the reserved word), and the
 //!   search's weighted leaves evaluate the camera vertex's BSDF and the
