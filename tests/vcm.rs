@@ -138,8 +138,13 @@ fn vcm_and_its_connections_alone_agree_with_the_path_tracer_on_every_built_in_sc
             };
             scene.camera.pixels()
         ];
+        // 8192 passes: the path tracer's estimate of cornell-glass's top
+        // right tile (light off the glass onto the ceiling, found only by
+        // rare hits of the lamp) converges from below; after 2048 passes
+        // it was 3.5% under that of 32 768 passes, after 8192 1.2%, which
+        // the tolerance from two seeds did not cover.
         let path: Vec<Vec<f64>> = [1, 2]
-            .map(|seed| tile_means(&path_image(&scene, seed, 2048, 16), w, 4))
+            .map(|seed| tile_means(&path_image(&scene, seed, 8192, 16), w, 4))
             .into();
         let bdpt: Vec<Vec<f64>> = [1, 2]
             .map(|seed| tile_means(&vcm_image(&scene, seed, 512, &bdpt_masks, 0.01), w, 4))

@@ -204,9 +204,11 @@ const BIAS_HORIZON: f64 = 4096.0;
 /// choice needs cost more than their counts say, and merging's bias is
 /// not counted). On cornell-box after 8 pilot passes with merging at the
 /// first diffuse vertex only, a mixed choice predicted 1.78x better than
-/// the path tracer measured 2.3x worse at 60 s (0.7 took it); every other
-/// built-in scene predicts the path tracer 5.5x worse or more.
-const PATH_MARGIN: f64 = 0.4;
+/// the path tracer measured 2.3x worse at 60 s (0.7 took it); with direct
+/// light the light samples' too, predicted 2.59x better, measured 2.0x
+/// worse (0.4 took it). Every other built-in scene predicts the path
+/// tracer 8.5x worse or more.
+const PATH_MARGIN: f64 = 0.25;
 /// The masks a pixel may take ([`Mask::index`]): not merging without
 /// connections. Merging alone saves only the connections' cost over every
 /// technique (a seventh of it on cornell-box), and its variance is the one

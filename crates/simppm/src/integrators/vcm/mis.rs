@@ -387,6 +387,35 @@ pub fn hit_weight(cam: &Partial, direct: f32, emission: f32) -> f32 {
     1.0 / (1.0 + mis(direct) * cam.dvcm + mis(emission) * cam.dvc)
 }
 
+/// The weight of emission a camera path finds right after its first vertex,
+/// non-specular and seen straight from the camera (`direct` as for
+/// [`hit_weight`]). Such direct light (a full path of one vertex) is drawn
+/// by the hit and the light sample alone, weighed against each other as
+/// the path tracer weighs them, not by light tracing or a merge with a
+/// light path's first hit: their densities beside a small lamp are high,
+/// so the weights would hand them the light, but their noise is a
+/// photon count's where a light sample has almost none (measured on
+/// spot-room: a ring of noise around the lamp's pool, see
+/// docs/BENCHMARKS.md), and a merge there blurs the lamp's shadows.
+#[inline]
+pub fn direct_hit_weight(cam: &Partial, direct: f32) -> f32 {
+    1.0 / (1.0 + mis(direct) * cam.dvcm)
+}
+
+/// The weight of a light sample at a camera path's first vertex
+/// (non-specular, seen straight from the camera): against the hit alone
+/// ([`direct_hit_weight`]); `bsdf` the BSDF's density towards the light,
+/// `direct` the light sample's (infinite for a light without area).
+#[inline]
+pub fn direct_light_sample_weight(bsdf: f32, direct: f32) -> f32 {
+    let w_light = if direct.is_finite() {
+        mis(bsdf / direct)
+    } else {
+        0.0
+    };
+    1.0 / (w_light + 1.0)
+}
+
 /// The weight of a light sample at a camera vertex: `bsdf` and `reverse`
 /// the BSDF's densities towards the light and back, `direct` the light
 /// sample's density in solid angle (infinite for a light without area),

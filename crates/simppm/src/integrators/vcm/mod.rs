@@ -50,8 +50,8 @@ use efficiency::{luminance, Cost, PilotSample};
 use glam::Vec3;
 use lights::{area_hit, emit, environment_hit, sample_direct};
 use mis::{
-    camera_weight, connection_weight, hit_weight, light_sample_weight, merge_weight, Factors, LightPartial,
-    LightReach, Mask, MergeReach, Partial,
+    camera_weight, connection_weight, direct_hit_weight, direct_light_sample_weight, hit_weight,
+    light_sample_weight, merge_weight, Factors, LightPartial, LightReach, Mask, MergeReach, Partial,
 };
 use rayon::prelude::*;
 use simppm_scheduler::BfsPairs;
@@ -630,6 +630,11 @@ impl Context<'_> {
     /// splat (in a pilot pass also where it adds nothing: it counts as a
     /// shadow ray of its pixel).
     fn to_camera(&self, v: &LightVertex) -> Option<Splat> {
+        // Direct light is the light samples' ([`direct_light_sample_weight`];
+        // a test's technique alone draws it too).
+        if v.depth == 0 && self.settings.only.is_none() {
+            return None;
+        }
         let cam = &self.scene.camera;
         let y = v.bsdf.hit.position;
         let (px, py, cos_cam) = cam.project(y)?;
@@ -729,8 +734,14 @@ impl Context<'_> {
                         t.add(&lanes, c, DRAWN, |_| 1.0);
                     } else {
                         let (direct, emission) = environment_hit(scene, ray.dir);
+                        let first = depth == 1 && bounces == 1;
                         t.add(&lanes, c, DRAWN, |k| {
-                            self.weigh(Technique::Hit, hit_weight(&partial[k], direct, emission))
+                            let mis = if first {
+                                direct_hit_weight(&partial[k], direct)
+                            } else {
+                                hit_weight(&partial[k], direct, emission)
+                            };
+                            self.weigh(Technique::Hit, mis)
                         });
                     }
                 } else if background_seen {
@@ -750,8 +761,14 @@ impl Context<'_> {
                 match (depth, area_hit(scene, &hit, ray.dir)) {
                     (0, _) | (_, None) => t.add(&lanes, c, DRAWN, |_| 1.0),
                     (_, Some((direct, emission))) => {
+                        let first = depth == 1 && bounces == 1;
                         t.add(&lanes, c, DRAWN, |k| {
-                            self.weigh(Technique::Hit, hit_weight(&partial[k], direct, emission))
+                            let mis = if first {
+                                direct_hit_weight(&partial[k], direct)
+                            } else {
+                                hit_weight(&partial[k], direct, emission)
+                            };
+                            self.weigh(Technique::Hit, mis)
                         });
                     }
                 }
@@ -779,7 +796,17 @@ impl Context<'_> {
             edge |= last_diffuse;
             last_diffuse = true;
             let reach = merging.at(bsdf.glossy());
-            self.light_sample(&bsdf, we, &partial, &lanes, reach, ray.weight, s, &mut t);
+            self.light_sample(
+                &bsdf,
+                we,
+                &partial,
+                &lanes,
+                reach,
+                depth == 0,
+                ray.weight,
+                s,
+                &mut t,
+            );
             if lanes.connect() {
                 for v in light {
                     if depth + v.depth + 2 <= st.max_depth {
@@ -831,7 +858,9 @@ impl Context<'_> {
     }
 
     /// A light sample at the camera vertex `bsdf` (seen from `we`, its
-    /// merge reach `reach`, the camera path's weight `weight`).
+    /// merge reach `reach`, `first` whether it is the camera path's first
+    /// vertex: [`direct_light_sample_weight`], the camera path's weight
+    /// `weight`).
     #[allow(clippy::too_many_arguments)]
     fn light_sample(
         &self,
@@ -840,6 +869,7 @@ impl Context<'_> {
         partial: &[Partial; 4],
         lanes: &Lanes,
         reach: MergeReach,
+        first: bool,
         weight: Vec3,
         s: &mut PathSampler,
         t: &mut Tally,
@@ -858,16 +888,20 @@ impl Context<'_> {
         let cos = bsdf.cos(d.w);
         let c = weight * e.f * d.li * cos;
         t.add(lanes, c, DRAWN, |k| {
-            let mis = light_sample_weight(
-                &partial[k],
-                e.pdf_l,
-                e.pdf_e,
-                d.pdf,
-                d.emission_ratio * cos,
-                &self.f,
-                lanes.masks[k],
-                reach,
-            );
+            let mis = if first {
+                direct_light_sample_weight(e.pdf_l, d.pdf)
+            } else {
+                light_sample_weight(
+                    &partial[k],
+                    e.pdf_l,
+                    e.pdf_e,
+                    d.pdf,
+                    d.emission_ratio * cos,
+                    &self.f,
+                    lanes.masks[k],
+                    reach,
+                )
+            };
             self.weigh(Technique::LightSample, mis)
         });
     }
@@ -974,7 +1008,9 @@ impl Context<'_> {
             let c = &cams[q.pixel as usize];
             let v = &lights[p._pad1 as usize];
             let none = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0];
-            if c.depth + v.depth + 1 > st.max_depth {
+            // Direct light is the light samples' ([`direct_light_sample_weight`];
+            // a test's technique alone draws it too).
+            if c.depth + v.depth + 1 > st.max_depth || (c.depth + v.depth == 0 && st.only.is_none()) {
                 return none;
             }
             // Only light on the same surface (as the photon mapper's rule).

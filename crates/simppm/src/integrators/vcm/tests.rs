@@ -11,13 +11,14 @@
 //! light tracing, and a merge at every non-specular vertex with no diffuse
 //! vertex between it and the camera (found here from the vertices'
 //! materials, not from [`MergeReach`]), for each mask of techniques a pixel
-//! can have.
+//! can have; a path of one vertex (direct light) by the hit and the light
+//! sample alone.
 
 use super::bsdf::VertexBsdf;
 use super::lights::{area_hit, environment_hit, sample_direct, start_densities};
 use super::mis::{
-    camera_weight, connection_weight, hit_weight, light_sample_weight, merge_weight, Factors, LightPartial,
-    Mask, MergeReach, Partial,
+    camera_weight, connection_weight, direct_hit_weight, direct_light_sample_weight, hit_weight,
+    light_sample_weight, merge_weight, Factors, LightPartial, Mask, MergeReach, Partial,
 };
 use crate::geometry::SurfaceHit;
 use crate::materials::material::Material;
@@ -201,6 +202,8 @@ fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors, m
     }
 
     let mut sum = 0.0f64;
+    // Direct light: one vertex, seen straight from the camera.
+    let direct_light = k == 1;
     // The camera path finds the light (an area light or the environment).
     if light_area {
         let mut at = c;
@@ -213,15 +216,27 @@ fn weight_sum(scene: &Scene, path: &[Vertex<'_>], end: &LightEnd, f: &Factors, m
             end.w.dot(hit.shading_normal).abs(),
         );
         let (direct, emission) = area_hit(scene, &hit, end.w)?;
-        sum += f64::from(hit_weight(&at, direct, emission));
+        sum += f64::from(if direct_light {
+            direct_hit_weight(&at, direct)
+        } else {
+            hit_weight(&at, direct, emission)
+        });
     } else if scene.lights.len() + scene.delta_lights.len() <= end.light {
         let (direct, emission) = environment_hit(scene, end.w);
-        sum += f64::from(hit_weight(&c, direct, emission));
+        sum += f64::from(if direct_light {
+            direct_hit_weight(&c, direct)
+        } else {
+            hit_weight(&c, direct, emission)
+        });
     }
     // The light sample at vertex k.
     let last = path[k - 1].bsdf?;
     let e = last.eval(toward(k, k - 1), end.w)?;
     let cos = last.cos(end.w);
+    if direct_light {
+        sum += f64::from(direct_light_sample_weight(e.pdf_l, end.sample_pdf));
+        return Some(sum);
+    }
     sum += f64::from(light_sample_weight(
         &cams[k],
         e.pdf_l,
